@@ -1,0 +1,23 @@
+"""The science of "Exploration via Empowerment Gain" in numpy/scipy, with no ROS import.
+
+Worlds (:mod:`.gridmap`, :mod:`.world`), the Dirichlet forward model (:mod:`.dirichlet`), T-step channels
+(:mod:`.channel`), Blahut-Arimoto (:mod:`.blahut_arimoto`), empowerment (:mod:`.empowerment`), the
+criteria (:mod:`.criteria`) and the exploration loop of Algorithm 1 (:mod:`.explorer`). Values in nats.
+"""
+
+from .blahut_arimoto import CapacityResult, blahut_arimoto, to_units
+from .channel import ChannelTooLargeError, compose_channels
+from .criteria import CRITERIA, GAIN_MODES, OBJECTIVES, GainResult, GainSettings, choose, compute_gains
+from .dirichlet import DirichletModel, dirichlet_kl
+from .empowerment import empowerment, empowerment_landscape
+from .explorer import ExplorationResult, Explorer, ExplorerConfig, explore
+from .gridmap import GridMap, MapError, builtin_map_names, load_map, parse_map
+from .world import ACTIONS, NOISE_PRESETS, WORLD_PRESETS, GridWorld, Transition, action_sequences
+
+__all__ = [
+    "ACTIONS", "CRITERIA", "GAIN_MODES", "NOISE_PRESETS", "OBJECTIVES", "WORLD_PRESETS", "CapacityResult",
+    "ChannelTooLargeError", "DirichletModel", "ExplorationResult", "Explorer", "ExplorerConfig", "GainResult",
+    "GainSettings", "GridMap", "GridWorld", "MapError", "Transition", "action_sequences", "blahut_arimoto",
+    "builtin_map_names", "choose", "compose_channels", "compute_gains", "dirichlet_kl", "empowerment",
+    "empowerment_landscape", "explore", "load_map", "parse_map", "to_units",
+]

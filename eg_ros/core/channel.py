@@ -1,0 +1,93 @@
+"""The T-step channel p(s_{T+1} | s, a_{1:T}) over all |A|^T action sequences.
+
+Row k of a channel is the distribution of the state after executing action sequence k of
+:func:`eg_ros.core.world.action_sequences` from the start state, i.e. ``e_s M[a_1] M[a_2] ... M[a_T]``.
+
+Several channels that share one model except for a few rows (the hypothetical updates of the
+candidate actions) are composed together: one matrix product per (level, action) for all of them,
+plus a rank-one correction ``v[s] * delta`` for every changed row (s, a).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Default ceiling for the memory of the channels of one gains request.
+DEFAULT_MAX_CHANNEL_BYTES = 2 * 1024**3
+
+
+class ChannelTooLargeError(MemoryError):
+    """A horizon whose channels would not fit in the memory allowed for them."""
+
+
+def channel_bytes(n_actions: int, n_states: int, horizon: int, n_channels: int = 1) -> int:
+    """Bytes of ``n_channels`` float64 channels of shape (A**T, S), counting the working copies of
+    composition and Blahut-Arimoto (about three times the channels themselves)."""
+    return 3 * 8 * n_channels * n_actions**horizon * n_states
+
+
+def check_channel_fits(n_actions: int, n_states: int, horizon: int, n_channels: int = 1,
+                       max_bytes: int = DEFAULT_MAX_CHANNEL_BYTES) -> None:
+    """Raise ChannelTooLargeError saying how much memory the channels would need and how to proceed."""
+    if int(horizon) != horizon or horizon < 1:
+        raise ValueError(f"horizon = {horizon} must be a whole number >= 1")
+    needed = channel_bytes(n_actions, n_states, horizon, n_channels)
+    if needed > max_bytes:
+        raise ChannelTooLargeError(
+            f"horizon {horizon} needs {n_channels} channel(s) of {n_actions}^{horizon} = {n_actions**horizon} "
+            f"action sequences x {n_states} states, about {needed / 1024**3:.2f} GiB, more than the "
+            f"{max_bytes / 1024**3:.2f} GiB allowed; use a shorter horizon or a smaller map")
+
+
+@dataclass(frozen=True)
+class RowChanges:
+    """Rows of the model changed per candidate: candidate ``candidate[j]`` replaces row
+    (``state[j]``, ``action[j]``) of the mean model by ``mean[action, state] + delta[j]``."""
+
+    candidate: np.ndarray  # (J,) int
+    state: np.ndarray      # (J,) int
+    action: np.ndarray     # (J,) int
+    delta: np.ndarray      # (J, S) float
+
+    @staticmethod
+    def none(n_states: int) -> "RowChanges":
+        empty = np.zeros(0, dtype=np.int64)
+        return RowChanges(empty, empty, empty, np.zeros((0, n_states)))
+
+
+def compose_channels(mean: np.ndarray, start: int | np.ndarray, horizon: int, n_candidates: int,
+                     changes: RowChanges | None = None) -> np.ndarray:
+    """(C, A**T, S) T-step channels for C candidate models.
+
+    Row ``sum_k a_k * A**(k-1)`` of a channel belongs to the action sequence (a_1, ..., a_T): the first
+    action is the least significant digit (see :func:`eg_ros.core.world.action_sequences`).
+
+    Args:
+        mean: (A, S, S) row-stochastic transition matrices shared by all candidates.
+        start: start state index, the same for every candidate, or (C,) one per candidate.
+        horizon: T >= 1.
+        n_candidates: C; a candidate without entries in ``changes`` uses ``mean`` unchanged.
+        changes: per-candidate row replacements (see RowChanges); None for none.
+    """
+    n_actions, n_states, _ = mean.shape
+    changes = RowChanges.none(n_states) if changes is None else changes
+    # Layout (prefixes, C, S): appending an action makes it the most significant index, so every level is
+    # one batched GEMM and a reshape without copying.
+    prefixes = np.zeros((1, n_candidates, n_states))
+    prefixes[0, np.arange(n_candidates), start] = 1.0
+    unique_pairs = len(np.unique(changes.action * n_candidates + changes.candidate)) == len(changes.candidate)
+    for _ in range(horizon):
+        count = prefixes.shape[0]
+        extended = np.matmul(prefixes.reshape(1, count * n_candidates, n_states), mean)
+        extended = extended.reshape(n_actions, count, n_candidates, n_states)
+        if len(changes.candidate):
+            weights = prefixes[:, changes.candidate, changes.state].T                 # (J, k): mass at the row
+            correction = weights[:, :, None] * changes.delta[:, None, :]              # (J, k, S)
+            if unique_pairs:
+                extended[changes.action, :, changes.candidate] += correction
+            else:
+                np.add.at(extended, (changes.action, slice(None), changes.candidate), correction)
+        prefixes = extended.reshape(n_actions * count, n_candidates, n_states)
+    return np.ascontiguousarray(prefixes.transpose(1, 0, 2))

@@ -1,0 +1,260 @@
+"""Exploration criteria: the gain of every candidate (action or action sequence) at a state.
+
+Each candidate comes with hypothetical experience: ``samples[c, j, k]`` is the state reached at step k of
+the j-th trajectory of candidate c (one step for the action objective, T steps for the sequence
+objective). The experience is either *oracle* (tried out in the real world without moving the agent, as
+in Algorithm 1) or *predictive* (drawn from the model's own posterior predictive, needing no oracle).
+
+- ``eg``: empowerment gain, E^T(s) under the model updated with the candidate's samples minus E^T(s) now.
+- ``ig``: information gain, KL(updated posterior || current posterior) summed over the touched (s, a).
+- ``pe``: prediction error (surprise), -log p(s' | s, a) of the samples under the current model,
+  summed over a trajectory's steps and averaged over trajectories.
+- ``novelty``: count-based novelty -log((N(s') + 1) / (N + S)) of the states the samples reach, with N(s')
+  the observed arrivals at s' and N all arrivals; summed and averaged like ``pe``.
+- ``random``: every gain 0, so the seeded tie-break picks uniformly.
+All gains are in nats.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .blahut_arimoto import BlahutArimotoBatch, blahut_arimoto, certify_near_best, check_ba_settings
+from .channel import DEFAULT_MAX_CHANNEL_BYTES, RowChanges, check_channel_fits, compose_channels
+from .dirichlet import DirichletModel, dirichlet_kl
+from .world import action_sequences
+
+CRITERIA = ("eg", "ig", "pe", "novelty", "random")
+OBJECTIVES = ("action", "sequence")
+GAIN_MODES = ("oracle", "predictive")
+#: Most hypothetical samples per candidate a request may ask for.
+MAX_SAMPLES = 10_000
+#: Iteration budget of the baseline E^T(s), which only shifts every gain equally (the paper's budget).
+BASELINE_MAX_ITERATIONS = 1000
+#: Share of the uniform source mixed into a warm start.
+WARM_START_UNIFORM_SHARE = 1e-10
+
+
+@dataclass(frozen=True)
+class GainSettings:
+    """What to compute. ``horizon`` is the empowerment horizon T (and the sequence length of the sequence
+    objective); ``samples`` the hypothetical trajectories per candidate."""
+
+    criterion: str = "eg"
+    horizon: int = 1
+    objective: str = "action"
+    samples: int = 10
+    gain_mode: str = "oracle"
+    tolerance: float = 1e-10
+    max_iterations: int = 10_000
+    stopping: str = "gap"
+    tie_tolerance: float = 1e-8
+    report_tolerance: float = 1e-6
+    max_channel_bytes: int = DEFAULT_MAX_CHANNEL_BYTES
+
+    def __post_init__(self) -> None:
+        if self.criterion not in CRITERIA:
+            raise ValueError(f"unknown criterion '{self.criterion}'; criteria are {', '.join(CRITERIA)}")
+        if self.objective not in OBJECTIVES:
+            raise ValueError(f"unknown objective '{self.objective}'; objectives are {', '.join(OBJECTIVES)}")
+        if self.gain_mode not in GAIN_MODES:
+            raise ValueError(f"unknown gain mode '{self.gain_mode}'; modes are {', '.join(GAIN_MODES)}")
+        if int(self.horizon) != self.horizon or self.horizon < 1:
+            raise ValueError(f"horizon = {self.horizon} must be a whole number >= 1")
+        if int(self.samples) != self.samples or not 1 <= self.samples <= MAX_SAMPLES:
+            raise ValueError(f"samples = {self.samples} must be a whole number from 1 to {MAX_SAMPLES}")
+        check_ba_settings(self.tolerance, self.max_iterations, self.stopping)
+        if not self.tie_tolerance >= 0:
+            raise ValueError(f"tie_tolerance = {self.tie_tolerance} must be >= 0 nats")
+        if not self.report_tolerance > 0:
+            raise ValueError(f"report_tolerance = {self.report_tolerance} must be > 0 nats")
+
+    @property
+    def trajectory_length(self) -> int:
+        return self.horizon if self.objective == "sequence" else 1
+
+    def candidates(self, n_actions: int) -> np.ndarray:
+        """(C, L) the action sequences of the candidates: the single actions, or all sequences of length T."""
+        if self.objective == "action":
+            return np.arange(n_actions)[:, None]
+        return action_sequences(self.horizon)
+
+    def needs_samples(self) -> bool:
+        return self.criterion != "random"
+
+    def check_fits(self, n_actions: int, n_states: int) -> None:
+        """ChannelTooLargeError if an ``eg`` request at this horizon would not fit in memory."""
+        if self.criterion == "eg":
+            n_candidates = len(self.candidates(n_actions)) + 1
+            check_channel_fits(n_actions, n_states, self.horizon, n_candidates, self.max_channel_bytes)
+
+
+@dataclass(frozen=True)
+class GainResult:
+    """Gains (C,) in nats; for ``eg`` also the current empowerment E^T(s), the most BA iterations and the
+    largest capacity gap of any channel, the source (A**T,) of E^T(s) (a warm start for the next request),
+    and whether the set of near-best candidates is certified by the BA bounds.
+
+    ``eg`` gains are as precise as the decision needs: the true gain of candidate c lies within
+    ``candidate_gaps[c] + gap_of_empowerment`` of ``gains[c]`` (a clearly losing candidate may stay coarse).
+    """
+
+    gains: np.ndarray
+    empowerment: float = float("nan")
+    iterations: int = 0
+    gap: float = 0.0
+    source: np.ndarray | None = None
+    certified: bool = True
+    candidate_gaps: np.ndarray | None = None
+    empowerment_gap: float = 0.0
+
+
+def predictive_samples(model: DirichletModel, state: int, sequences: np.ndarray, n_samples: int,
+                       rng: np.random.Generator) -> np.ndarray:
+    """(C, n, L) hypothetical trajectories drawn from the model: per candidate, theta ~ Dir(posterior) once
+    for each (s, a) its trajectories meet, then next states ~ Categorical(theta)."""
+    n_candidates, length = sequences.shape
+    visited = np.empty((n_candidates, n_samples, length), dtype=np.int64)
+    for c in range(n_candidates):
+        thetas: dict[tuple[int, int], np.ndarray] = {}
+        current = np.full(n_samples, state)
+        for k in range(length):
+            action = int(sequences[c, k])
+            for s in np.unique(current):
+                key = (int(s), action)
+                if key not in thetas:
+                    thetas[key] = rng.dirichlet(model.counts[action, s] + model.alpha)
+                here = np.flatnonzero(current == s)
+                current[here] = rng.choice(model.n_states, size=len(here), p=thetas[key])
+            visited[c, :, k] = current
+    return visited
+
+
+def check_samples(samples: np.ndarray, n_candidates: int, length: int, n_states: int) -> np.ndarray:
+    """Validate (C, n, L) hypothetical samples; ValueError naming the problem."""
+    samples = np.asarray(samples)
+    if samples.ndim != 3 or samples.shape[0] != n_candidates or samples.shape[2] != length or samples.shape[1] < 1:
+        raise ValueError(f"samples have shape {samples.shape}, expected (candidates, n >= 1, steps) = "
+                         f"({n_candidates}, n, {length})")
+    if not np.issubdtype(samples.dtype, np.integer):
+        raise ValueError("samples must be integer state indices")
+    if samples.size and (samples.min() < 0 or samples.max() >= n_states):
+        raise ValueError(f"samples name states outside 0..{n_states - 1}")
+    return samples.astype(np.int64, copy=False)
+
+
+def _hypothetical_rows(model: DirichletModel, state: int, sequences: np.ndarray, samples: np.ndarray):
+    """Group the candidates' hypothetical transitions by (candidate, s, a).
+
+    Returns (candidate, s, a) arrays of the J touched rows and the (J, S) counts added to each."""
+    n_candidates, n_samples, length = samples.shape
+    sources = np.concatenate([np.full((n_candidates, n_samples, 1), state), samples[:, :, :-1]], axis=2)
+    actions = np.broadcast_to(sequences[:, None, :], samples.shape)
+    candidate = np.broadcast_to(np.arange(n_candidates)[:, None, None], samples.shape)
+    keys = (candidate * model.n_states + sources) * model.n_actions + actions
+    unique_keys, inverse = np.unique(keys.ravel(), return_inverse=True)
+    added = np.zeros((len(unique_keys), model.n_states))
+    np.add.at(added, (inverse, samples.ravel()), 1.0)
+    rows_action = unique_keys % model.n_actions
+    rows_state = (unique_keys // model.n_actions) % model.n_states
+    rows_candidate = unique_keys // (model.n_actions * model.n_states)
+    return rows_candidate, rows_state, rows_action, added
+
+
+def _trajectory_mean(values: np.ndarray) -> np.ndarray:
+    """(C, n, L) per-step values -> (C,) sum over steps, mean over trajectories."""
+    return values.sum(axis=2).mean(axis=1)
+
+
+def compute_gains(model: DirichletModel, state: int, settings: GainSettings, samples: np.ndarray | None,
+                  initial_source: np.ndarray | None = None) -> GainResult:
+    """Gains of every candidate of ``settings`` at ``state``, from (C, n, L) hypothetical ``samples``.
+
+    ``initial_source`` (A**T,) warm-starts Blahut-Arimoto of every ``eg`` channel; it is ignored under the
+    ``change`` stopping rule, whose answer depends on the start (the paper starts from uniform).
+    """
+    state = model.check_state(state)
+    sequences = settings.candidates(model.n_actions)
+    n_candidates = len(sequences)
+    if settings.criterion == "random":
+        return GainResult(np.zeros(n_candidates))
+    samples = check_samples(samples, n_candidates, settings.trajectory_length, model.n_states)
+    if settings.criterion == "pe":
+        sources = np.concatenate([np.full(samples.shape[:2] + (1,), state), samples[:, :, :-1]], axis=2)
+        actions = np.broadcast_to(sequences[:, None, :], samples.shape)
+        return GainResult(_trajectory_mean(-np.log(model.mean()[actions, sources, samples])))
+    if settings.criterion == "novelty":
+        arrivals = model.arrival_counts()
+        novelty = -np.log((arrivals + 1.0) / (arrivals.sum() + model.n_states))
+        return GainResult(_trajectory_mean(novelty[samples]))
+    rows_candidate, rows_state, rows_action, added = _hypothetical_rows(model, state, sequences, samples)
+    current = model.counts[rows_action, rows_state] + model.alpha                      # (J, S)
+    if settings.criterion == "ig":
+        kl = dirichlet_kl(current + added, current)
+        return GainResult(np.bincount(rows_candidate, weights=kl, minlength=n_candidates))
+    settings.check_fits(model.n_actions, model.n_states)
+    mean = model.mean()
+    updated = (current + added) / (current + added).sum(axis=1, keepdims=True)
+    changes = RowChanges(rows_candidate, rows_state, rows_action, updated - mean[rows_action, rows_state])
+    # Candidate C (the last) is the current model, unchanged: the baseline E^T(s).
+    channels = compose_channels(mean, state, settings.horizon, n_candidates + 1, changes)
+    if settings.stopping == "change":
+        # The paper's rule: every channel from the uniform source until I changes by < tolerance.
+        result = blahut_arimoto(channels, settings.tolerance, settings.max_iterations, None, "change")
+        certified = False
+    else:
+        init = None
+        if initial_source is not None:
+            # A little of the uniform source keeps every sequence alive: BA's multiplicative update cannot
+            # revive an input whose mass has underflowed to zero.
+            share = WARM_START_UNIFORM_SHARE
+            init = np.broadcast_to((1.0 - share) * initial_source + share / len(initial_source), channels.shape[:2])
+        batch = BlahutArimotoBatch(channels, init)
+        # The baseline shifts every gain equally, so it is needed only to the reporting precision; the
+        # decision depends on the candidates alone, which run until the near-best set is proven.
+        baseline = np.array([n_candidates])
+        while True:
+            batch.iterate(baseline)
+            if (batch.gap[-1] <= settings.report_tolerance
+                    or batch.iterations[-1] >= min(settings.max_iterations, BASELINE_MAX_ITERATIONS)):
+                break
+        choice = certify_near_best(batch, np.arange(n_candidates), settings.tie_tolerance, settings.tolerance,
+                                   settings.max_iterations)
+        result, certified = choice.result, choice.certified
+        if not certified:
+            # The bounds could not prove the near-best set within the budget (BA converges sublinearly on
+            # degenerate channels, e.g. exact ties early in a run). Fall back to the convention of the plain
+            # algorithm: every channel from the uniform source, so symmetric candidates stay exactly equal.
+            result = blahut_arimoto(channels, settings.tolerance, settings.max_iterations, None, "gap")
+    empowerment_now = result.capacity[-1]
+    return GainResult(result.capacity[:-1] - empowerment_now, float(empowerment_now), int(result.iterations.max()),
+                      float(result.gap.max()), result.source[-1], certified, result.gap[:-1],
+                      float(result.gap[-1]))
+
+
+def choose(gains: np.ndarray, rng: np.random.Generator, tie_tolerance: float = 1e-8) -> int:
+    """Index of the largest gain; gains within ``tie_tolerance`` nats of the largest tie, broken by ``rng``
+    (always one draw, so the random stream does not depend on the number of ties)."""
+    best = gains.max()
+    ties = np.flatnonzero(gains >= best - tie_tolerance)
+    return int(ties[rng.integers(len(ties))])
+
+
+class WarmStarts:
+    """The last converged source of E^T(s) per (state, horizon): warm starts for the next request there.
+    Only speed depends on it: under the ``gap`` rule every answer is certified whatever the start."""
+
+    def __init__(self) -> None:
+        self._sources: dict[tuple[int, int], np.ndarray] = {}
+
+    def get(self, state: int, horizon: int) -> np.ndarray | None:
+        return self._sources.get((state, horizon))
+
+    def put(self, state: int, horizon: int, result: GainResult) -> None:
+        if result.source is not None:
+            self._sources[(state, horizon)] = result.source
+
+    def clear(self) -> None:
+        self._sources.clear()

@@ -1,0 +1,34 @@
+"""Empowerment of states under a transition model: the capacity of the T-step channel, in nats."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .blahut_arimoto import CapacityResult, blahut_arimoto
+from .channel import DEFAULT_MAX_CHANNEL_BYTES, channel_bytes, check_channel_fits, compose_channels
+
+
+def empowerment(transitions: np.ndarray, state: int, horizon: int, tolerance: float = 1e-10,
+                max_iterations: int = 10_000, max_channel_bytes: int = DEFAULT_MAX_CHANNEL_BYTES,
+                stopping: str = "gap") -> CapacityResult:
+    """Empowerment E^T(state) of (A, S, S) row-stochastic ``transitions``: a CapacityResult of one channel."""
+    n_actions, n_states, _ = transitions.shape
+    check_channel_fits(n_actions, n_states, horizon, 1, max_channel_bytes)
+    channel = compose_channels(transitions, state, horizon, 1)
+    return blahut_arimoto(channel, tolerance, max_iterations, stopping=stopping)
+
+
+def empowerment_landscape(transitions: np.ndarray, horizon: int, tolerance: float = 1e-10,
+                          max_iterations: int = 10_000, max_channel_bytes: int = DEFAULT_MAX_CHANNEL_BYTES,
+                          stopping: str = "gap") -> CapacityResult:
+    """Empowerment of every state, (S,) arrays in a CapacityResult; states are batched to fit memory."""
+    n_actions, n_states, _ = transitions.shape
+    check_channel_fits(n_actions, n_states, horizon, 1, max_channel_bytes)
+    batch = max(1, min(n_states, max_channel_bytes // channel_bytes(n_actions, n_states, horizon)))
+    parts = []
+    for first in range(0, n_states, batch):
+        starts = np.arange(first, min(first + batch, n_states))
+        channels = compose_channels(transitions, starts, horizon, len(starts))
+        parts.append(blahut_arimoto(channels, tolerance, max_iterations, stopping=stopping))
+    return CapacityResult(*(np.concatenate([getattr(p, f) for p in parts])
+                            for f in ("capacity", "gap", "iterations", "source")))

@@ -1,0 +1,171 @@
+"""The exploration loop of Algorithm 1 (one long rollout), in process.
+
+Per step: observe the state, get hypothetical experience for every candidate (oracle probe of the world
+or the model's predictive), compute the criterion's gains, choose the best with a seeded tie-break,
+execute, and update the model with the executed transition only. With the sequence objective the
+explorer chooses a whole action sequence; ``sequence_execution='whole'`` executes all of it before
+choosing again (a lava reset cuts it short), ``'first'`` executes its first action and chooses again.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .criteria import GainResult, GainSettings, WarmStarts, choose, compute_gains, predictive_samples
+from .dirichlet import DirichletModel, check_alpha
+from .empowerment import empowerment_landscape
+from .rng import Stream, generator
+from .world import GridWorld, Transition
+
+SEQUENCE_EXECUTIONS = ("whole", "first")
+
+
+@dataclass(frozen=True)
+class ExplorerConfig:
+    """Everything that decides a run besides the world. Gains in nats."""
+
+    criterion: str = "eg"
+    horizon: int = 1
+    objective: str = "action"
+    samples: int = 10
+    gain_mode: str = "oracle"
+    sequence_execution: str = "whole"
+    alpha: float = 0.01
+    tolerance: float = 1e-10
+    max_iterations: int = 10_000
+    stopping: str = "gap"
+    warm_start: bool = True
+    tie_tolerance: float = 1e-8
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        self.gain_settings()  # validates criterion, horizon, objective, samples, mode, BA settings
+        check_alpha(self.alpha)
+        if self.sequence_execution not in SEQUENCE_EXECUTIONS:
+            raise ValueError(f"unknown sequence_execution '{self.sequence_execution}'; use one of "
+                             f"{', '.join(SEQUENCE_EXECUTIONS)}")
+        if int(self.seed) != self.seed or self.seed < 0:
+            raise ValueError(f"seed = {self.seed} must be a non-negative integer")
+
+    def gain_settings(self) -> GainSettings:
+        return GainSettings(self.criterion, self.horizon, self.objective, self.samples, self.gain_mode,
+                            self.tolerance, self.max_iterations, self.stopping, self.tie_tolerance)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def plan_from_gains(config: ExplorerConfig, gains: np.ndarray, step: int) -> list[int]:
+    """The actions to execute next, from the gains of the candidates chosen at ``step``."""
+    choice = choose(gains, generator(config.seed, Stream.TIE_BREAK, step), config.tie_tolerance)
+    sequence = config.gain_settings().candidates(5)[choice] if config.objective == "sequence" else [choice]
+    if config.objective == "sequence" and config.sequence_execution == "first":
+        sequence = sequence[:1]
+    return [int(a) for a in sequence]
+
+
+@dataclass
+class ExplorationResult:
+    """What a run records. Arrays: visits (S,) steps started in each state; action_counts (A,);
+    state_action_counts (S, A); states and actions (steps,) per step; landscape (S,) nats or None."""
+
+    config: dict
+    world: str
+    n_states: int
+    steps: int = 0
+    visits: np.ndarray = field(default=None)
+    action_counts: np.ndarray = field(default=None)
+    state_action_counts: np.ndarray = field(default=None)
+    states: list = field(default_factory=list)
+    actions: list = field(default_factory=list)
+    lava_entries: int = 0
+    resets: int = 0
+    seconds: float = 0.0
+    landscape: np.ndarray | None = None
+
+
+class Explorer:
+    """Runs Algorithm 1 over a GridWorld with a DirichletModel, step by step."""
+
+    def __init__(self, world: GridWorld, config: ExplorerConfig):
+        self.world, self.config = world, config
+        self.settings = config.gain_settings()
+        self.settings.check_fits(world.n_actions, world.n_states)
+        self.model = DirichletModel(world.n_states, world.n_actions, config.alpha)
+        self.plan: list[int] = []
+        self.last_gains: GainResult | None = None
+        self.warm_starts = WarmStarts()
+        self.result = ExplorationResult(config.to_dict(), world.grid.name, world.n_states,
+                                        visits=np.zeros(world.n_states, dtype=np.int64),
+                                        action_counts=np.zeros(world.n_actions, dtype=np.int64),
+                                        state_action_counts=np.zeros((world.n_states, world.n_actions),
+                                                                     dtype=np.int64))
+
+    def hypothetical_samples(self, step: int) -> np.ndarray | None:
+        """(C, n, L) experience for the candidates at the current state, or None if the criterion needs none."""
+        settings = self.settings
+        if not settings.needs_samples():
+            return None
+        if settings.gain_mode == "predictive":
+            return predictive_samples(self.model, self.world.state, settings.candidates(self.world.n_actions),
+                                      settings.samples, generator(self.config.seed, Stream.PREDICTIVE, step))
+        if settings.objective == "sequence":
+            return self.world.probe_sequences(settings.horizon, settings.samples)
+        return self.world.probe(settings.samples)[:, :, None]
+
+    def step(self) -> Transition:
+        """Choose (if no plan is pending), execute and learn from one action."""
+        world, step = self.world, self.world.step_count
+        state = world.state
+        if not self.plan:
+            samples = self.hypothetical_samples(step)
+            warm = self.warm_starts.get(state, self.settings.horizon) if self.config.warm_start else None
+            self.last_gains = compute_gains(self.model, state, self.settings, samples, warm)
+            self.warm_starts.put(state, self.settings.horizon, self.last_gains)
+            self.plan = plan_from_gains(self.config, self.last_gains.gains, step)
+        action = self.plan.pop(0)
+        transition = world.step(action)
+        self.model.update(transition.state, transition.action, transition.next_state)
+        self._record(transition)
+        if transition.reset_to >= 0:
+            self.plan.clear()
+        return transition
+
+    def _record(self, transition: Transition) -> None:
+        result = self.result
+        result.steps += 1
+        result.visits[transition.state] += 1
+        result.action_counts[transition.action] += 1
+        result.state_action_counts[transition.state, transition.action] += 1
+        result.states.append(transition.state)
+        result.actions.append(transition.action)
+        lava = self.world.grid.lava
+        result.lava_entries += int(lava[transition.next_state] and not lava[transition.state])
+        result.resets += int(transition.reset_to >= 0)
+
+    def run(self, steps: int, landscape: bool = False,
+            progress: Callable[[int, int], None] | None = None) -> ExplorationResult:
+        """Run ``steps`` steps; ``landscape`` adds the empowerment of every state under the final model."""
+        if int(steps) != steps or steps < 0:
+            raise ValueError(f"steps = {steps} must be a whole number >= 0")
+        started = time.perf_counter()
+        for done in range(1, int(steps) + 1):
+            self.step()
+            if progress is not None:
+                progress(done, int(steps))
+        if landscape:
+            self.result.landscape = empowerment_landscape(
+                self.model.mean(), self.config.horizon, self.config.tolerance, self.config.max_iterations,
+                stopping=self.config.stopping).capacity
+        self.result.seconds += time.perf_counter() - started
+        return self.result
+
+
+def explore(world: GridWorld, config: ExplorerConfig, steps: int = 50_000, landscape: bool = False,
+            progress: Callable[[int, int], None] | None = None) -> ExplorationResult:
+    """One run of Algorithm 1: ``steps`` steps of ``config`` in ``world`` (50,000 as in the paper)."""
+    return Explorer(world, config).run(steps, landscape, progress)

@@ -1,0 +1,161 @@
+"""Grid maps: parsing the plain-text map format and the built-in maps.
+
+Map format (one character per cell, every row the same length):
+
+    #   wall
+    .   free cell
+    L   lava (a free cell that is a perfect sink)
+    S   free cell where the agent starts (at most one; without it the start is drawn uniformly)
+
+Lines starting with ``;`` are comments; blank lines are ignored. The grid must be enclosed by walls
+or the agent could step off it, so the parser pads nothing: a free cell on the border is an error.
+Cell coordinates are (x, y) with x the column and y the row counted from the top line; "up" is y - 1.
+States are the free cells (lava included) numbered row by row, left to right.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+WALL, FREE, LAVA, START = "#", ".", "L", "S"
+KNOWN_CHARACTERS = {WALL, FREE, LAVA, START}
+#: Largest number of free cells a map may have. The forward model holds |S| x |A| x |S| float64
+#: counts, so 4,096 cells already need 640 MiB; beyond that the dense model does not fit sensibly.
+MAX_FREE_CELLS = 4096
+
+
+class MapError(ValueError):
+    """A map text that cannot be used, with the line and column of the problem where known."""
+
+
+@dataclass(frozen=True)
+class GridMap:
+    """A parsed map.
+
+    Attributes:
+        name: where the map came from (built-in name or file path).
+        rows: the map text, one string per row.
+        cells: (S, 2) int array of the (x, y) of every state.
+        lava: (S,) bool array, True where the state is lava.
+        start: state index of the start cell, or None for a uniformly random start.
+    """
+
+    name: str
+    rows: tuple[str, ...]
+    cells: np.ndarray
+    lava: np.ndarray
+    start: int | None
+    _index: dict[tuple[int, int], int] = field(repr=False, compare=False, default_factory=dict)
+
+    @property
+    def width(self) -> int:
+        return len(self.rows[0])
+
+    @property
+    def height(self) -> int:
+        return len(self.rows)
+
+    @property
+    def n_states(self) -> int:
+        return len(self.cells)
+
+    def state_of(self, x: int, y: int) -> int:
+        """State index of cell (x, y); raises KeyError naming the cell if it is a wall or off the map."""
+        try:
+            return self._index[(x, y)]
+        except KeyError:
+            raise KeyError(f"cell ({x}, {y}) is not a free cell of map '{self.name}'") from None
+
+    def is_free(self, x: int, y: int) -> bool:
+        return (x, y) in self._index
+
+    def wall_mask(self) -> np.ndarray:
+        """(height, width) bool array, True on walls."""
+        return np.array([[ch == WALL for ch in row] for row in self.rows], dtype=bool)
+
+
+def parse_map(text: str, name: str = "<text>", max_free_cells: int = MAX_FREE_CELLS) -> GridMap:
+    """Parse a map in the format of this module's docstring; raise MapError naming any problem."""
+    rows: list[str] = []
+    line_numbers: list[int] = []
+    for number, raw in enumerate(text.splitlines(), start=1):
+        line = raw.rstrip("\r\n").rstrip()
+        if not line or line.lstrip().startswith(";"):
+            continue
+        rows.append(line)
+        line_numbers.append(number)
+    if not rows:
+        raise MapError(f"map '{name}' has no rows: write one line per grid row using {sorted(KNOWN_CHARACTERS)}")
+    width = len(rows[0])
+    for row, number in zip(rows, line_numbers):
+        if len(row) != width:
+            raise MapError(
+                f"map '{name}' line {number}: ragged row of length {len(row)}, expected {width} like the first "
+                "row; every row must have the same number of cells")
+        for column, ch in enumerate(row):
+            if ch not in KNOWN_CHARACTERS:
+                raise MapError(
+                    f"map '{name}' line {number} column {column + 1}: unknown character {ch!r}; use '#' wall, "
+                    "'.' free, 'L' lava, 'S' start")
+    cells: list[tuple[int, int]] = []
+    lava: list[bool] = []
+    start: int | None = None
+    height = len(rows)
+    for y, (row, number) in enumerate(zip(rows, line_numbers)):
+        for x, ch in enumerate(row):
+            if ch == WALL:
+                continue
+            if x in (0, width - 1) or y in (0, height - 1):
+                raise MapError(
+                    f"map '{name}' line {number} column {x + 1}: free cell {ch!r} on the border; enclose the "
+                    "map with walls '#'")
+            if ch == START:
+                if start is not None:
+                    raise MapError(f"map '{name}' line {number}: a second start cell 'S'; a map has at most one")
+                start = len(cells)
+            cells.append((x, y))
+            lava.append(ch == LAVA)
+    if not cells:
+        raise MapError(f"map '{name}' has no free cell: mark at least one cell '.'")
+    if all(lava):
+        raise MapError(f"map '{name}' has only lava cells: mark at least one cell '.' the agent can be reset to")
+    if len(cells) > max_free_cells:
+        raise MapError(
+            f"map '{name}' has {len(cells)} free cells, more than the limit of {max_free_cells} (the dense "
+            "forward model needs |S|^2 x 5 x 8 bytes); use a smaller map")
+    return GridMap(name=name, rows=tuple(rows), cells=np.array(cells, dtype=np.int64).reshape(-1, 2),
+                   lava=np.array(lava, dtype=bool), start=start,
+                   _index={cell: i for i, cell in enumerate(cells)})
+
+
+def with_start(grid: GridMap, x: int, y: int) -> GridMap:
+    """The same map with its start moved to cell (x, y); MapError if that cell is a wall or lava."""
+    if not grid.is_free(x, y):
+        raise MapError(f"start ({x}, {y}) is inside a wall or off map '{grid.name}'; choose a free cell")
+    state = grid.state_of(x, y)
+    if grid.lava[state]:
+        raise MapError(f"start ({x}, {y}) is a lava cell of map '{grid.name}'; choose a cell that is not lava")
+    return GridMap(grid.name, grid.rows, grid.cells, grid.lava, state, grid._index)
+
+
+def builtin_map_names() -> list[str]:
+    """Names of the maps shipped in ``eg_ros/core/maps`` (file stem of each ``.txt``)."""
+    folder = resources.files("eg_ros.core") / "maps"
+    return sorted(Path(str(entry)).stem for entry in folder.iterdir() if str(entry).endswith(".txt"))
+
+
+def load_map(name_or_path: str) -> GridMap:
+    """A built-in map by name, or a map file by path; MapError naming the choices when neither exists."""
+    if name_or_path in builtin_map_names():
+        text = (resources.files("eg_ros.core") / "maps" / f"{name_or_path}.txt").read_text()
+        return parse_map(text, name=name_or_path)
+    path = Path(name_or_path)
+    if path.is_file():
+        return parse_map(path.read_text(), name=str(path))
+    raise MapError(
+        f"no built-in map or file named '{name_or_path}'; built-in maps: {', '.join(builtin_map_names())}, "
+        "or give the path of a map file")

@@ -1,0 +1,232 @@
+"""The grid world: five actions, walls, action noise, lava sinks with an unobserved reset.
+
+Action noise: with probability ``p[s, a]`` the chosen action ``a`` is replaced by one drawn uniformly from
+all five actions, which may be ``a`` itself; the effective probability of a different action is
+``p * 4 / 5``. A move into a wall leaves the agent where it is. Lava is a perfect sink: every action keeps
+the agent there. After ``lava_reset_after`` actions taken inside lava (each observed as a lava -> lava
+transition) the agent is moved to a uniformly random non-lava cell; that jump is reported as
+``reset_to`` and is never a transition of the forward model.
+
+All randomness comes from :func:`eg_ros.core.rng.generator` at the world's step counter, so a world
+rebuilt from (map, noise, seed, step, state) continues exactly as the original.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+
+from .gridmap import GridMap, load_map
+from .rng import Stream, generator
+
+ACTIONS: tuple[str, ...] = ("left", "right", "up", "down", "stay")
+N_ACTIONS = len(ACTIONS)
+_DELTAS = ((-1, 0), (1, 0), (0, -1), (0, 1), (0, 0))
+
+#: The paper's action-noise levels p_a (Appendix A): noise on "up" with p_a and on "left" with 2 p_a.
+ACTION_NOISE_LEVELS = {"action_small": 0.05, "action_medium": 0.1, "action_large": 0.2}
+NOISE_PRESETS = ("none", *ACTION_NOISE_LEVELS, "state_dependent")
+
+#: Built-in worlds: a map and a noise preset, one per experiment of the paper.
+WORLD_PRESETS: dict[str, tuple[str, str]] = {
+    "open_room": ("open_room", "none"),
+    "two_rooms": ("two_rooms", "none"),
+    "four_rooms": ("four_rooms", "none"),
+    "lava_room": ("lava_room", "none"),
+    "corridor": ("corridor", "none"),
+    "action_noise_small": ("open_room", "action_small"),
+    "action_noise_medium": ("open_room", "action_medium"),
+    "action_noise_large": ("open_room", "action_large"),
+    "state_noise_room": ("open_room", "state_dependent"),
+}
+
+
+def action_index(action: int | str) -> int:
+    """Index of an action given by index or name; ValueError naming the valid actions otherwise."""
+    if isinstance(action, str):
+        if action not in ACTIONS:
+            raise ValueError(f"unknown action '{action}'; actions are {', '.join(ACTIONS)}")
+        return ACTIONS.index(action)
+    if not 0 <= int(action) < N_ACTIONS:
+        raise ValueError(f"action index {action} out of range; actions are 0..{N_ACTIONS - 1} ({', '.join(ACTIONS)})")
+    return int(action)
+
+
+def _check_probability(value: float, what: str) -> float:
+    value = float(value)
+    if not 0.0 <= value <= 1.0 or np.isnan(value):
+        raise ValueError(f"{what} = {value} is not a probability; give a value in [0, 1]")
+    return value
+
+
+def noise_matrix(grid: GridMap, noise: str | Mapping[str, float] | np.ndarray | None = "none") -> np.ndarray:
+    """The (S, A) replacement probabilities p[s, a] of a noise preset, a per-action mapping or an array.
+
+    Presets: ``none``; ``action_small`` / ``action_medium`` / ``action_large`` (up: p_a, left: 2 p_a, with
+    p_a = 0.05 / 0.1 / 0.2); ``state_dependent`` (columns left of or on the centre line noiseless, the
+    columns right of it from 0.1 rising linearly to 0.4 in the rightmost column, for every action).
+    A mapping such as ``{"up": 0.1, "left": 0.2}`` sets per-action probabilities in every state.
+    """
+    n_states = grid.n_states
+    if noise is None or (isinstance(noise, str) and noise == "none"):
+        return np.zeros((n_states, N_ACTIONS))
+    if isinstance(noise, str):
+        if noise in ACTION_NOISE_LEVELS:
+            p_a = ACTION_NOISE_LEVELS[noise]
+            return noise_matrix(grid, {"up": p_a, "left": 2 * p_a})
+        if noise == "state_dependent":
+            xs = grid.cells[:, 0]
+            centre = (xs.min() + xs.max()) / 2.0
+            noisy_columns = np.unique(xs[xs > centre])
+            levels = np.linspace(0.1, 0.4, len(noisy_columns)) if len(noisy_columns) > 1 else np.array([0.4])
+            per_state = np.zeros(n_states)
+            for column, level in zip(noisy_columns, levels):
+                per_state[xs == column] = level
+            return np.repeat(per_state[:, None], N_ACTIONS, axis=1)
+        raise ValueError(f"unknown noise preset '{noise}'; presets are {', '.join(NOISE_PRESETS)}, or give "
+                         "per-action probabilities such as {'up': 0.1, 'left': 0.2}")
+    if isinstance(noise, Mapping):
+        matrix = np.zeros((n_states, N_ACTIONS))
+        for name, value in noise.items():
+            matrix[:, action_index(name)] = _check_probability(value, f"noise probability of '{name}'")
+        return matrix
+    matrix = np.asarray(noise, dtype=float)
+    if matrix.shape != (n_states, N_ACTIONS):
+        raise ValueError(f"noise array has shape {matrix.shape}, expected (states, actions) = ({n_states}, {N_ACTIONS})")
+    if np.isnan(matrix).any() or (matrix < 0).any() or (matrix > 1).any():
+        raise ValueError("noise array has entries outside [0, 1]; every entry is a probability")
+    return matrix
+
+
+@dataclass(frozen=True)
+class Transition:
+    """One executed step. ``next_state`` is what the model observes; ``reset_to`` is -1 or the cell the
+    agent was moved to out of lava afterwards (not a transition of the model)."""
+
+    step: int
+    state: int
+    action: int
+    next_state: int
+    reset_to: int = -1
+
+    @property
+    def state_after(self) -> int:
+        return self.reset_to if self.reset_to >= 0 else self.next_state
+
+
+class GridWorld:
+    """The true world. Stateful: current cell, step counter, steps spent inside lava."""
+
+    def __init__(self, grid: GridMap, noise: str | Mapping[str, float] | np.ndarray | None = "none",
+                 lava_reset_after: int = 1, seed: int = 0):
+        if int(lava_reset_after) != lava_reset_after or lava_reset_after < 0:
+            raise ValueError(f"lava_reset_after = {lava_reset_after} must be a whole number >= 0 (actions taken "
+                             "inside lava before the reset)")
+        if int(seed) != seed or seed < 0:
+            raise ValueError(f"seed = {seed} must be a non-negative integer")
+        self.grid = grid
+        self.noise = noise_matrix(grid, noise)
+        self.lava_reset_after = int(lava_reset_after)
+        self.seed = int(seed)
+        self.n_states = grid.n_states
+        self.n_actions = N_ACTIONS
+        self.next_state_table = self._deterministic_moves()
+        self._resettable = np.flatnonzero(~grid.lava)
+        self.step_count = 0
+        self.steps_in_lava = 0
+        self.state = self._start_state()
+
+    @classmethod
+    def from_preset(cls, name: str, noise: str | Mapping[str, float] | None = None, **kwargs) -> "GridWorld":
+        """A built-in world (see WORLD_PRESETS), a built-in map or a map file, with its preset noise
+        unless ``noise`` is given."""
+        map_name, preset_noise = WORLD_PRESETS.get(name, (name, "none"))
+        return cls(load_map(map_name), noise=preset_noise if noise is None else noise, **kwargs)
+
+    def _deterministic_moves(self) -> np.ndarray:
+        table = np.empty((self.n_states, N_ACTIONS), dtype=np.int64)
+        for s, (x, y) in enumerate(self.grid.cells):
+            for a, (dx, dy) in enumerate(_DELTAS):
+                if self.grid.lava[s] or not self.grid.is_free(x + dx, y + dy):
+                    table[s, a] = s
+                else:
+                    table[s, a] = self.grid.state_of(x + dx, y + dy)
+        return table
+
+    def _start_state(self) -> int:
+        if self.grid.start is not None:
+            return self.grid.start
+        rng = generator(self.seed, Stream.WORLD_START, 0)
+        return int(self._resettable[rng.integers(len(self._resettable))])
+
+    def restore(self, state: int, step_count: int, steps_in_lava: int = 0) -> None:
+        """Continue from a known point of a run (after a restart)."""
+        if not 0 <= state < self.n_states:
+            raise ValueError(f"state {state} out of range 0..{self.n_states - 1}")
+        self.state, self.step_count, self.steps_in_lava = int(state), int(step_count), int(steps_in_lava)
+
+    def transition_matrices(self) -> np.ndarray:
+        """The true dynamics as (A, S, S) row-stochastic matrices P[a, s, s']."""
+        matrices = np.zeros((N_ACTIONS, self.n_states, self.n_states))
+        states = np.arange(self.n_states)
+        for a in range(N_ACTIONS):
+            keep = 1.0 - self.noise[:, a] * np.where(self.grid.lava, 0.0, 1.0)
+            np.add.at(matrices[a], (states, self.next_state_table[:, a]), keep)
+            for b in range(N_ACTIONS):
+                np.add.at(matrices[a], (states, self.next_state_table[:, b]), (1.0 - keep) / N_ACTIONS)
+        return matrices
+
+    def _sample(self, states: np.ndarray, actions: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Next states for arrays of states and chosen actions (same shape); draws a fixed amount."""
+        replace = rng.random(states.shape) < self.noise[states, actions]
+        drawn = rng.integers(0, N_ACTIONS, size=states.shape)
+        executed = np.where(replace, drawn, actions)
+        return self.next_state_table[states, executed]
+
+    def probe(self, n_samples: int) -> np.ndarray:
+        """(A, n) next states of trying each action n times from the current cell, without moving."""
+        rng = generator(self.seed, Stream.WORLD_PROBE, self.step_count)
+        states = np.full((N_ACTIONS, n_samples), self.state)
+        actions = np.repeat(np.arange(N_ACTIONS)[:, None], n_samples, axis=1)
+        return self._sample(states, actions, rng)
+
+    def probe_sequences(self, horizon: int, n_samples: int) -> np.ndarray:
+        """(A**T, n, T) cells visited by n trajectories of every action sequence of length T from the
+        current cell, without moving; sequences in the order of :func:`action_sequences`."""
+        rng = generator(self.seed, Stream.WORLD_PROBE, self.step_count)
+        sequences = action_sequences(horizon)
+        states = np.full((len(sequences), n_samples), self.state)
+        visited = np.empty((len(sequences), n_samples, horizon), dtype=np.int64)
+        for k in range(horizon):
+            actions = np.repeat(sequences[:, k:k + 1], n_samples, axis=1)
+            states = self._sample(states, actions, rng)
+            visited[:, :, k] = states
+        return visited
+
+    def step(self, action: int) -> Transition:
+        """Execute an action: returns the transition and advances the step counter."""
+        action = action_index(action)
+        rng = generator(self.seed, Stream.WORLD_STEP, self.step_count)
+        state = self.state
+        next_state = int(self._sample(np.array([state]), np.array([action]), rng)[0])
+        reset_pick = int(self._resettable[rng.integers(len(self._resettable))])
+        reset_to = -1
+        if self.grid.lava[next_state]:
+            self.steps_in_lava = self.steps_in_lava + 1 if self.grid.lava[state] else 0
+            if self.steps_in_lava >= self.lava_reset_after:
+                reset_to, self.steps_in_lava = reset_pick, 0
+        transition = Transition(self.step_count, state, action, next_state, reset_to)
+        self.state = transition.state_after
+        self.step_count += 1
+        return transition
+
+
+def action_sequences(horizon: int) -> np.ndarray:
+    """(A**T, T) every action sequence of length T, in the order of the composed channel's rows: row
+    ``sum_k a_k * A**(k-1)`` is (a_1, ..., a_T), the first action the least significant digit."""
+    if horizon < 1:
+        raise ValueError(f"horizon = {horizon} must be at least 1")
+    index = np.arange(N_ACTIONS**horizon)
+    return np.stack([(index // N_ACTIONS**k) % N_ACTIONS for k in range(horizon)], axis=1)

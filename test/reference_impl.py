@@ -1,0 +1,147 @@
+"""A deliberately simple reference of Blahut-Arimoto and Algorithm 1: loops, no caching, no batching.
+
+It copies the whole model for every candidate, recomputes every mean from the counts, composes each
+channel sequence by sequence and runs Blahut-Arimoto on one channel at a time from the uniform source.
+It shares with the fast path only the world and the random draws (probes, predictive samples, tie-break
+streams), so that both face the same experience; everything computed from it is written again here.
+The fast path in ``eg_ros.core`` must make the same decisions.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from scipy.special import digamma, gammaln
+
+from eg_ros.core.criteria import predictive_samples
+from eg_ros.core.rng import Stream, generator
+from eg_ros.core.world import GridWorld, action_sequences
+
+
+def capacity(channel: np.ndarray, tolerance: float, max_iterations: int, stopping: str) -> tuple[float, float, int]:
+    """(capacity lower bound, gap, iterations) of one (X, Y) channel, nats, from the uniform source."""
+    n_inputs = channel.shape[0]
+    source = np.full(n_inputs, 1.0 / n_inputs)
+    previous = None
+    best_upper = np.inf
+    logs = np.log(np.where(channel > 0, channel, 1.0))
+    for iteration in range(1, max_iterations + 1):
+        output = source @ channel
+        divergence = (channel * (logs - np.log(np.where(channel > 0, output, 1.0)))).sum(axis=1)
+        information = float(np.dot(source, divergence))
+        best_upper = min(best_upper, float(divergence.max()))
+        if stopping == "gap" and best_upper - information <= tolerance:
+            break
+        if stopping == "change" and previous is not None and abs(information - previous) < tolerance:
+            break
+        previous = information
+        source = source * np.exp(divergence - divergence.max())
+        source /= source.sum()
+    return information, max(best_upper - information, 0.0), iteration
+
+
+def channel_of(counts: np.ndarray, alpha: float, state: int, horizon: int) -> np.ndarray:
+    """(A**T, S) channel of the posterior mean of (A, S, S) counts, one sequence at a time."""
+    n_states = counts.shape[1]
+    mean = (counts + alpha) / (counts.sum(axis=2, keepdims=True) + alpha * n_states)
+    rows = []
+    for sequence in action_sequences(horizon):
+        distribution = np.zeros(n_states)
+        distribution[state] = 1.0
+        for action in sequence:
+            distribution = distribution @ mean[action]
+        rows.append(distribution)
+    return np.array(rows)
+
+
+def dirichlet_kl(posterior: np.ndarray, prior: np.ndarray) -> float:
+    """KL(Dir(posterior) || Dir(prior)), written out term by term."""
+    value = gammaln(posterior.sum()) - gammaln(prior.sum())
+    for a, b in zip(posterior, prior):
+        value += gammaln(b) - gammaln(a) + (a - b) * (digamma(a) - digamma(posterior.sum()))
+    return float(value)
+
+
+def gains(counts: np.ndarray, alpha: float, state: int, criterion: str, horizon: int, objective: str,
+          samples: np.ndarray | None, tolerance: float, max_iterations: int, stopping: str) -> np.ndarray:
+    """Gains of every candidate (actions, or action sequences of length T), nats."""
+    n_actions, n_states, _ = counts.shape
+    sequences = action_sequences(horizon) if objective == "sequence" else np.arange(n_actions)[:, None]
+    if criterion == "random":
+        return np.zeros(len(sequences))
+    mean = (counts + alpha) / (counts.sum(axis=2, keepdims=True) + alpha * n_states)
+    arrivals = counts.sum(axis=(0, 1))
+    empowerment_now = None
+    result = []
+    for c, sequence in enumerate(sequences):
+        updated = counts.copy()
+        value = 0.0
+        for trajectory in samples[c]:
+            here = state
+            for action, there in zip(sequence, trajectory):
+                if criterion == "pe":
+                    value += -np.log(mean[action, here, there]) / len(samples[c])
+                elif criterion == "novelty":
+                    value += -np.log((arrivals[there] + 1) / (arrivals.sum() + n_states)) / len(samples[c])
+                updated[action, here, there] += 1
+                here = there
+        if criterion == "ig":
+            for a in range(n_actions):
+                for s in range(n_states):
+                    if not np.array_equal(updated[a, s], counts[a, s]):
+                        value += dirichlet_kl(updated[a, s] + alpha, counts[a, s] + alpha)
+        if criterion == "eg":
+            if empowerment_now is None:
+                empowerment_now = capacity(channel_of(counts, alpha, state, horizon), tolerance, max_iterations,
+                                           stopping)[0]
+            value = capacity(channel_of(updated, alpha, state, horizon), tolerance, max_iterations,
+                             stopping)[0] - empowerment_now
+        result.append(value)
+    return np.array(result)
+
+
+def explore(world: GridWorld, criterion: str, steps: int, horizon: int = 1, objective: str = "action",
+            samples: int = 10, gain_mode: str = "oracle", sequence_execution: str = "whole", alpha: float = 0.01,
+            tolerance: float = 1e-10, max_iterations: int = 10_000, stopping: str = "gap",
+            tie_tolerance: float = 1e-8, seed: int = 0) -> dict:
+    """Algorithm 1 written plainly: returns the visits per state, the executed actions, the counts and the
+    seconds each step took."""
+    n_states, n_actions = world.n_states, world.n_actions
+    counts = np.zeros((n_actions, n_states, n_states))
+    visits = np.zeros(n_states, dtype=np.int64)
+    actions: list[int] = []
+    plan: list[int] = []
+    step_seconds: list[float] = []
+    sequences = action_sequences(horizon) if objective == "sequence" else np.arange(n_actions)[:, None]
+    for _ in range(steps):
+        started = time.perf_counter()
+        step, state = world.step_count, world.state
+        if not plan:
+            experience = None
+            if criterion != "random":
+                if gain_mode == "predictive":
+                    from eg_ros.core.dirichlet import DirichletModel
+                    experience = predictive_samples(DirichletModel.from_counts(counts, alpha), state, sequences,
+                                                    samples, generator(seed, Stream.PREDICTIVE, step))
+                elif objective == "sequence":
+                    experience = world.probe_sequences(horizon, samples)
+                else:
+                    experience = world.probe(samples)[:, :, None]
+            values = gains(counts, alpha, state, criterion, horizon, objective, experience, tolerance,
+                           max_iterations, stopping)
+            best = max(values)
+            ties = [c for c, v in enumerate(values) if v >= best - tie_tolerance]
+            choice = ties[generator(seed, Stream.TIE_BREAK, step).integers(len(ties))]
+            plan = [int(a) for a in sequences[choice]]
+            if objective == "sequence" and sequence_execution == "first":
+                plan = plan[:1]
+        action = plan.pop(0)
+        transition = world.step(action)
+        counts[transition.action, transition.state, transition.next_state] += 1
+        visits[transition.state] += 1
+        actions.append(transition.action)
+        if transition.reset_to >= 0:
+            plan = []
+        step_seconds.append(time.perf_counter() - started)
+    return {"visits": visits, "actions": actions, "counts": counts, "step_seconds": step_seconds}

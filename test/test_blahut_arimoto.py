@@ -1,0 +1,126 @@
+"""Blahut-Arimoto against channels whose capacity is known in closed form, and against a generic optimiser."""
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+import reference_impl
+from eg_ros.core.blahut_arimoto import blahut_arimoto, certify_near_best, BlahutArimotoBatch, to_units
+
+
+def binary_entropy(p: float) -> float:
+    return -p * np.log(p) - (1 - p) * np.log(1 - p)
+
+
+@pytest.mark.parametrize("p", [0.01, 0.1, 0.25, 0.4])
+def test_binary_symmetric_channel_capacity_is_ln2_minus_entropy(p):
+    channel = np.array([[[1 - p, p], [p, 1 - p]]])
+    result = blahut_arimoto(channel)
+    assert result.capacity[0] == pytest.approx(np.log(2) - binary_entropy(p), abs=1e-10)
+    assert result.gap[0] <= 1e-10
+
+
+@pytest.mark.parametrize("p", [0.1, 0.5, 0.9])
+def test_z_channel_capacity_matches_closed_form(p):
+    # Input 0 always arrives; input 1 flips to 0 with probability p.
+    channel = np.array([[[1.0, 0.0], [p, 1 - p]]])
+    closed_form = np.log(1 + (1 - p) * p ** (p / (1 - p)))
+    result = blahut_arimoto(channel, tolerance=1e-12)
+    assert result.capacity[0] == pytest.approx(closed_form, abs=1e-11)
+
+
+def test_noiseless_channel_capacity_is_ln_of_distinct_outputs():
+    # Five inputs onto three distinct outputs: capacity ln 3, reached in the first iterations.
+    channel = np.zeros((1, 5, 3))
+    for x, y in enumerate([0, 1, 1, 2, 2]):
+        channel[0, x, y] = 1.0
+    assert blahut_arimoto(channel).capacity[0] == pytest.approx(np.log(3), abs=1e-12)
+
+
+def test_random_channels_match_a_generic_optimiser_and_the_reference():
+    rng = np.random.default_rng(7)
+    channels = rng.dirichlet(np.full(6, 0.3), size=(4, 5))        # 4 channels, 5 inputs, 6 outputs
+
+    def negative_information(logits, channel):
+        source = np.exp(logits - logits.max())
+        source /= source.sum()
+        output = source @ channel
+        return -np.sum(source[:, None] * channel * np.log(channel / output))
+
+    result = blahut_arimoto(channels, tolerance=1e-11)
+    for c, channel in enumerate(channels):
+        best = min((minimize(negative_information, rng.normal(size=5), args=(channel,), method="Nelder-Mead",
+                             options={"xatol": 1e-10, "fatol": 1e-13, "maxiter": 20000}) for _ in range(3)),
+                   key=lambda r: r.fun)
+        assert result.capacity[c] == pytest.approx(-best.fun, abs=1e-7)
+        reference, gap, _ = reference_impl.capacity(channel, 1e-11, 100000, "gap")
+        assert result.capacity[c] == pytest.approx(reference, abs=1e-10)
+        assert 0 <= result.gap[c] <= 1e-11
+
+
+def test_gap_certifies_the_capacity_from_any_start():
+    rng = np.random.default_rng(3)
+    channels = rng.dirichlet(np.full(8, 0.2), size=(3, 12))
+    exact = blahut_arimoto(channels, tolerance=1e-13, max_iterations=200000).capacity
+    for _ in range(5):
+        start = rng.dirichlet(np.ones(12), size=3)
+        coarse = blahut_arimoto(channels, tolerance=1e-4, initial_source=start)
+        assert np.all(coarse.capacity <= exact + 1e-12)
+        assert np.all(coarse.capacity + coarse.gap >= exact - 1e-12)
+        assert np.all(coarse.gap <= 1e-4)
+
+
+def test_paper_rule_stops_on_small_change_and_reports_its_gap():
+    rng = np.random.default_rng(5)
+    channels = rng.dirichlet(np.full(10, 0.5), size=(2, 30))
+    paper = blahut_arimoto(channels, tolerance=1e-6, max_iterations=1000, stopping="change")
+    exact = blahut_arimoto(channels, tolerance=1e-13, max_iterations=200000).capacity
+    assert np.all(paper.iterations < 1000)
+    assert np.all(paper.capacity <= exact + 1e-12)
+    assert np.all(paper.capacity + paper.gap >= exact - 1e-12)
+    for c in range(2):
+        reference, _, iterations = reference_impl.capacity(channels[c], 1e-6, 1000, "change")
+        assert paper.iterations[c] == iterations
+        assert paper.capacity[c] == pytest.approx(reference, abs=1e-12)
+
+
+def test_max_iterations_bounds_the_work():
+    rng = np.random.default_rng(1)
+    channels = rng.dirichlet(np.full(10, 0.5), size=(2, 30))
+    result = blahut_arimoto(channels, tolerance=1e-15, max_iterations=3)
+    assert list(result.iterations) == [3, 3]
+    assert np.all(result.gap > 1e-15)
+
+
+def test_certified_near_best_set_equals_the_exact_one():
+    rng = np.random.default_rng(11)
+    base = rng.dirichlet(np.full(6, 0.4), size=9)
+    # Candidates: two identical channels (an exact tie), one clearly worse, one slightly different.
+    worse = base.copy()
+    worse[:, :] = 0.7 * base + 0.3 / 6
+    nudged = base.copy()
+    nudged[0] = 0.999 * base[0] + 0.001 * base[1]
+    channels = np.stack([base, base, worse, nudged])
+    exact = blahut_arimoto(channels, tolerance=1e-13, max_iterations=500000).capacity
+    expected = exact >= exact.max() - 1e-8
+    choice = certify_near_best(BlahutArimotoBatch(channels), np.arange(4), 1e-8, 1e-12, 500000)
+    assert choice.certified
+    assert list(choice.tied) == list(expected)
+
+
+def test_units_convert_nats_to_bits():
+    assert to_units(np.log(2), "bits") == pytest.approx(1.0)
+    assert to_units(1.5, "nats") == 1.5
+    with pytest.raises(ValueError, match="unknown units 'furlongs'"):
+        to_units(1.0, "furlongs")
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"tolerance": 0}, "tolerance = 0"),
+    ({"tolerance": float("nan")}, "tolerance = nan"),
+    ({"max_iterations": 0}, "max_iterations = 0"),
+    ({"stopping": "sometime"}, "unknown stopping rule 'sometime'"),
+])
+def test_bad_settings_are_refused_with_the_reason(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        blahut_arimoto(np.eye(2)[None], **kwargs)

@@ -1,0 +1,69 @@
+"""The Dirichlet forward model: updates, closed-form KL against Monte Carlo, predictive."""
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from eg_ros.core.dirichlet import DirichletModel, dirichlet_kl
+
+
+def test_kl_matches_monte_carlo_from_scipy():
+    rng = np.random.default_rng(0)
+    posterior, prior = np.array([3.0, 1.5, 0.7, 2.2]), np.array([1.0, 1.0, 0.5, 0.8])
+    theta = stats.dirichlet(posterior).rvs(size=400_000, random_state=rng)
+    log_ratio = stats.dirichlet(posterior).logpdf(theta.T) - stats.dirichlet(prior).logpdf(theta.T)
+    estimate, error = log_ratio.mean(), log_ratio.std() / np.sqrt(len(theta))
+    assert dirichlet_kl(posterior, prior) == pytest.approx(estimate, abs=5 * error)
+    assert dirichlet_kl(prior, prior) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_updates_match_hand_counts():
+    model = DirichletModel(n_states=3, n_actions=2, alpha=0.5)
+    for s, a, s_next in [(0, 1, 2), (0, 1, 2), (0, 1, 0), (2, 0, 1)]:
+        model.update(s, a, s_next)
+    assert model.counts[1, 0].tolist() == [1, 0, 2]
+    # mean = (counts + alpha) / (n + S alpha) = ([1, 0, 2] + 0.5) / (3 + 1.5)
+    assert np.allclose(model.mean()[1, 0], [1.5 / 4.5, 0.5 / 4.5, 2.5 / 4.5])
+    assert np.allclose(model.mean()[0, 1], [1 / 3] * 3)                 # untouched row: the prior mean
+    assert model.n_updates == 4
+    assert model.arrival_counts().tolist() == [1, 1, 2]
+    assert model.surprise(0, 1, np.array([2]))[0] == pytest.approx(-np.log(2.5 / 4.5))
+    snapshot = DirichletModel.from_counts(model.counts, alpha=0.5)
+    assert np.array_equal(snapshot.mean(), model.mean())
+
+
+def test_hypothetical_rows_leave_the_model_unchanged():
+    model = DirichletModel(4, 5)
+    model.update(1, 2, 3)
+    before = model.counts.copy()
+    added = np.array([0.0, 0.0, 0.0, 10.0])
+    row = model.mean_row(1, 2, added)
+    assert row[3] == pytest.approx((11 + 0.01) / (11 + 0.04))
+    assert model.information_gain(1, 2, added) > 0
+    assert np.array_equal(model.counts, before)
+
+
+def test_predictive_samples_follow_the_posterior():
+    model = DirichletModel(3, 1, alpha=1.0)
+    for _ in range(50):
+        model.update(0, 0, 1)
+    rng = np.random.default_rng(2)
+    draws = np.concatenate([model.sample_predictive(0, 0, 1, rng) for _ in range(4000)])
+    assert np.mean(draws == 1) == pytest.approx(51 / 53, abs=0.02)
+
+
+@pytest.mark.parametrize("alpha", [0, -1, float("nan"), float("inf")])
+def test_alpha_must_be_positive(alpha):
+    with pytest.raises(ValueError, match="must be a positive finite Dirichlet concentration"):
+        DirichletModel(3, 5, alpha=alpha)
+
+
+def test_out_of_range_updates_are_refused():
+    model = DirichletModel(3, 5)
+    with pytest.raises(ValueError, match="state 7 out of range"):
+        model.update(7, 0, 1)
+    with pytest.raises(ValueError, match="action 5 out of range"):
+        model.update(0, 5, 1)
+    with pytest.raises(ValueError, match="next state -1 out of range"):
+        model.update(0, 0, -1)
+    assert model.n_updates == 0

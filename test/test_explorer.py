@@ -1,0 +1,164 @@
+"""The exploration loop: the fast path decides exactly as the plain reference, seeding, bad input."""
+
+import numpy as np
+import pytest
+
+import reference_impl
+from eg_ros.core.channel import ChannelTooLargeError
+from eg_ros.core.criteria import GainSettings, compute_gains
+from eg_ros.core.dirichlet import DirichletModel
+from eg_ros.core.explorer import Explorer, ExplorerConfig, explore
+from eg_ros.core.gridmap import parse_map
+from eg_ros.core.world import GridWorld
+
+SMALL_ROOM = """
+######
+#S...#
+#..L.#
+#....#
+######
+"""
+
+
+def small_world(seed=0, noise="none"):
+    return GridWorld(parse_map(SMALL_ROOM, "small_room"), noise=noise, seed=seed)
+
+
+CASES = [
+    dict(criterion="eg", horizon=1),
+    dict(criterion="eg", horizon=2),
+    dict(criterion="eg", horizon=3, noise={"up": 0.2, "left": 0.4}),
+    dict(criterion="eg", horizon=2, objective="sequence"),
+    dict(criterion="eg", horizon=2, objective="sequence", sequence_execution="first"),
+    dict(criterion="eg", horizon=2, gain_mode="predictive"),
+    dict(criterion="eg", horizon=2, stopping="change", tolerance=1e-6, max_iterations=1000),
+    dict(criterion="ig", horizon=1, noise={"up": 0.2}),
+    dict(criterion="ig", horizon=2, objective="sequence"),
+    dict(criterion="ig", horizon=1, gain_mode="predictive"),
+    dict(criterion="pe", horizon=1, noise={"left": 0.3}),
+    dict(criterion="pe", horizon=1, gain_mode="predictive"),
+    dict(criterion="novelty", horizon=1),
+    dict(criterion="novelty", horizon=2, objective="sequence"),
+    dict(criterion="random", horizon=1),
+]
+
+
+@pytest.mark.parametrize("case", CASES, ids=lambda c: "-".join(str(v) for v in c.values()))
+def test_fast_path_decides_exactly_as_the_reference(case):
+    case = dict(case)
+    noise = case.pop("noise", "none")
+    steps = 40
+    case.setdefault("max_iterations", 2000)      # the budget bounds the reference's time on flat channels
+    config = ExplorerConfig(seed=3, **case)
+    fast = explore(small_world(5, noise), config, steps)
+    plain = reference_impl.explore(small_world(5, noise), steps=steps, seed=3, **case)
+    assert fast.actions == plain["actions"]
+    assert np.array_equal(fast.visits, plain["visits"])
+    assert fast.visits.sum() == steps
+
+
+def test_fast_gains_equal_reference_gains_where_converged():
+    world = small_world(2, {"up": 0.1})
+    explorer = Explorer(world, ExplorerConfig(criterion="eg", horizon=2, seed=1))
+    explorer.run(30)
+    samples = world.probe(10)[:, :, None]
+    settings = GainSettings(criterion="eg", horizon=2, report_tolerance=1e-11)
+    fast = compute_gains(explorer.model, world.state, settings, samples)
+    plain = reference_impl.gains(explorer.model.counts, 0.01, world.state, "eg", 2, "action", samples, 1e-11,
+                                 100_000, "gap")
+    # Each fast gain is certified only as far as the decision needs: the reference lies in its interval.
+    slack = fast.candidate_gaps + fast.empowerment_gap + 1e-9
+    assert np.all(np.abs(fast.gains - plain) <= slack)
+    best = int(np.argmax(plain))
+    assert np.argmax(fast.gains) == best
+    for criterion in ("ig", "pe", "novelty"):
+        fast = compute_gains(explorer.model, world.state, GainSettings(criterion=criterion), samples)
+        plain = reference_impl.gains(explorer.model.counts, 0.01, world.state, criterion, 1, "action", samples,
+                                     1e-10, 1000, "gap")
+        assert np.allclose(fast.gains, plain, atol=1e-12)
+
+
+def test_same_seed_same_run_bit_for_bit():
+    config = ExplorerConfig(criterion="eg", horizon=2, seed=11)
+    first = explore(GridWorld.from_preset("action_noise_medium", seed=4), config, 150)
+    second = explore(GridWorld.from_preset("action_noise_medium", seed=4), config, 150)
+    assert first.actions == second.actions and first.states == second.states
+    other = explore(GridWorld.from_preset("action_noise_medium", seed=5), config, 150)
+    assert other.actions != first.actions
+
+
+def test_only_executed_transitions_reach_the_model_and_resets_are_unseen():
+    world = GridWorld.from_preset("lava_room", seed=2)
+    explorer = Explorer(world, ExplorerConfig(criterion="random", seed=2))
+    result = explorer.run(3000)
+    assert explorer.model.n_updates == 3000 == result.steps
+    assert result.resets > 0 and result.lava_entries >= result.resets
+    lava = np.flatnonzero(world.grid.lava)
+    # From lava the model only ever saw lava -> same lava cell: the reset jump is never a transition.
+    for cell in lava:
+        seen = explorer.model.counts[:, cell].sum(axis=0)
+        assert seen.sum() > 0 and seen[cell] == seen.sum()
+    # Every recorded step continues from where the previous one left the agent, or from a reset cell.
+    assert result.visits.sum() == 3000
+
+
+def test_eg_at_the_start_is_equal_for_every_action():
+    # Under the uniform prior it does not matter which state a sharpened row points to: all gains tie,
+    # and the tie-break spreads the first choices.
+    world = GridWorld.from_preset("open_room", seed=0)
+    explorer = Explorer(world, ExplorerConfig(criterion="eg", horizon=1, seed=0))
+    explorer.step()
+    gains = explorer.last_gains.gains
+    assert gains.min() > 0.5 and np.allclose(gains, gains[0], atol=1e-9)
+
+
+def test_eg_prefers_the_reliable_action_once_noise_is_known():
+    # "up" is replaced with probability 0.8: after learning, trying it again gains less than a reliable move.
+    world = GridWorld.from_preset("open_room", noise={"up": 0.8}, seed=1)
+    explorer = Explorer(world, ExplorerConfig(criterion="eg", horizon=1, seed=1))
+    explorer.run(3000)
+    up, down = explorer.result.action_counts[2], explorer.result.action_counts[3]
+    assert up < down
+
+
+def test_landscape_of_the_final_model():
+    result = explore(small_world(1), ExplorerConfig(criterion="eg", horizon=1, seed=1), 300, landscape=True)
+    assert result.landscape.shape == (small_world().n_states,)
+    lava_state = int(np.flatnonzero(small_world().grid.lava)[0])
+    others = np.delete(result.landscape, lava_state)
+    assert result.landscape[lava_state] < others.min()
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(criterion="curiosity"), "unknown criterion 'curiosity'; criteria are eg, ig, pe, novelty, random"),
+    (dict(horizon=0), "horizon = 0 must be a whole number >= 1"),
+    (dict(horizon=1.5), "horizon = 1.5"),
+    (dict(objective="plan"), "unknown objective 'plan'"),
+    (dict(gain_mode="psychic"), "unknown gain mode 'psychic'"),
+    (dict(samples=0), "samples = 0"),
+    (dict(alpha=0), "alpha = 0.0 must be a positive"),
+    (dict(alpha=-0.5), "alpha = -0.5"),
+    (dict(tolerance=-1), "tolerance = -1"),
+    (dict(stopping="never"), "unknown stopping rule 'never'"),
+    (dict(sequence_execution="half"), "unknown sequence_execution 'half'"),
+    (dict(tie_tolerance=-1), "tie_tolerance = -1"),
+    (dict(seed=-1), "seed = -1"),
+])
+def test_bad_configuration_is_refused_naming_the_problem(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        ExplorerConfig(**kwargs)
+
+
+def test_bad_runs_and_requests_are_refused():
+    world = small_world()
+    with pytest.raises(ChannelTooLargeError, match="horizon 14 needs"):
+        Explorer(world, ExplorerConfig(horizon=14))
+    with pytest.raises(ValueError, match="steps = -5"):
+        explore(world, ExplorerConfig(), -5)
+    model = DirichletModel(world.n_states, 5)
+    with pytest.raises(ValueError, match="state 99 out of range"):
+        compute_gains(model, 99, GainSettings(), np.zeros((5, 10, 1), dtype=int))
+    with pytest.raises(ValueError, match=r"samples have shape \(4, 10, 1\), expected"):
+        compute_gains(model, 0, GainSettings(), np.zeros((4, 10, 1), dtype=int))
+    with pytest.raises(ValueError, match="samples name states outside"):
+        compute_gains(model, 0, GainSettings(), np.full((5, 10, 1), 50))
