@@ -1,0 +1,12 @@
+# The explorer's progress, published on `progress`.
+std_msgs/Header header
+uint64 steps_done
+uint64 steps_total
+float64 steps_per_second
+string criterion
+uint32 horizon
+string objective
+uint64[] visits          # steps started in each state
+uint64[] action_counts   # executed actions: left, right, up, down, stay
+uint64 lava_entries
+uint64 resets
