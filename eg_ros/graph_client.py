@@ -1,0 +1,83 @@
+"""A script-style client of a running graph (as in nav2_simple_commander): blocking waits happen here, in a
+script, never inside a node's callbacks."""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+import numpy as np
+import rclpy
+from rclpy.node import Node
+
+from eg_ros.nodes.common import LATCHED_QOS
+from eg_ros_interfaces.msg import Progress
+from eg_ros_interfaces.srv import ComputeGains, Execute, GetLandscape, GetSnapshot, GetTransitions, Probe
+
+SERVICE_TYPES = {"execute": Execute, "probe": Probe, "model/compute_gains": ComputeGains,
+                 "empowerment/compute_gains": ComputeGains, "model/snapshot": GetSnapshot,
+                 "gridworld/transitions": GetTransitions, "empowerment/landscape": GetLandscape}
+
+
+class GraphClient(Node):
+    def __init__(self, name: str = "eg_ros_run") -> None:
+        super().__init__(name)
+        self.clients_by_name = {name: self.create_client(kind, name) for name, kind in SERVICE_TYPES.items()}
+        self.progress: Progress | None = None
+        self.create_subscription(Progress, "progress", self._on_progress, LATCHED_QOS)
+
+    def _on_progress(self, msg: Progress) -> None:
+        self.progress = msg
+
+    def wait_ready(self, services: list[str], timeout: float, check_alive: Callable[[], None]) -> None:
+        deadline = time.monotonic() + timeout
+        for name in services:
+            while not self.clients_by_name[name].wait_for_service(timeout_sec=0.2):
+                check_alive()
+                if time.monotonic() > deadline:
+                    raise TimeoutError(f"service '{name}' did not appear within {timeout} s")
+
+    def call(self, name: str, request, timeout: float = 60.0):
+        future = self.clients_by_name[name].call_async(request)
+        rclpy.spin_until_future_complete(self, future, timeout_sec=timeout)
+        if future.result() is None:
+            raise TimeoutError(f"service '{name}' did not answer within {timeout} s")
+        return future.result()
+
+    def follow(self, steps: int, check_alive: Callable[[], None],
+               on_progress: Callable[[Progress], None] | None) -> Progress:
+        """Spin until the explorer reports ``steps`` steps done; the last progress message."""
+        seen = -1
+        while self.progress is None or self.progress.steps_done < steps or self.progress.steps_total != steps:
+            rclpy.spin_once(self, timeout_sec=0.2)
+            check_alive()
+            if self.progress is not None and self.progress.steps_done != seen and on_progress is not None:
+                seen = self.progress.steps_done
+                on_progress(self.progress)
+        if on_progress is not None and self.progress.steps_done != seen:
+            on_progress(self.progress)
+        return self.progress
+
+    def transitions(self, count: int, chunk: int = 20_000) -> np.ndarray:
+        """(count, 4) [state, action, next_state, reset_to] of every executed step, from the gridworld."""
+        rows = []
+        while len(rows) < count:
+            response = self.call("gridworld/transitions",
+                                 GetTransitions.Request(first_step=len(rows), count=min(chunk, count - len(rows))))
+            if not response.success or not response.transitions:
+                raise RuntimeError(f"gridworld/transitions: {response.message or 'no transitions returned'}")
+            for msg in response.transitions:
+                if msg.step != len(rows):
+                    raise RuntimeError(f"gridworld/transitions returned step {msg.step} where {len(rows)} was due")
+                rows.append((msg.state, msg.action, msg.next_state, msg.reset_to))
+        return np.array(rows, dtype=np.int64).reshape(-1, 4)
+
+    def snapshot(self) -> dict:
+        response = self.call("model/snapshot", GetSnapshot.Request())
+        return {"sequence": response.sequence, "total": float(np.sum(response.counts)), "alpha": response.alpha}
+
+    def landscape(self, horizon: int) -> np.ndarray:
+        response = self.call("empowerment/landscape", GetLandscape.Request(horizon=horizon), timeout=600.0)
+        if not response.success:
+            raise RuntimeError(f"empowerment/landscape: {response.message}")
+        return np.asarray(response.empowerment)

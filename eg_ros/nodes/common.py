@@ -1,0 +1,164 @@
+"""What the four nodes share: message conversions, QoS profiles, parameter helpers and the main loop."""
+
+from __future__ import annotations
+
+import json
+import time
+from typing import Callable
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Time
+from nav_msgs.msg import OccupancyGrid
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.task import Future
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from eg_ros.core.gridmap import GridMap
+from eg_ros.core.world import WORLD_PRESETS, GridWorld, Transition
+from eg_ros_interfaces.msg import ProbeResult, Transition as TransitionMsg
+
+FRAME = "map"
+#: Every transition must arrive: reliable, and nothing dropped from history while a reader is slow.
+STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+#: Grids for RViz and late subscribers: the latest one is kept for whoever joins.
+LATCHED_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def make_world(world: str, noise: str, lava_reset_after: int, seed: int) -> GridWorld:
+    """A GridWorld from node parameters; ``noise`` is '' (the world's preset), a preset name, or JSON such
+    as '{"up": 0.1, "left": 0.2}'."""
+    noise_spec: str | dict | None = None
+    if noise.strip().startswith("{"):
+        try:
+            noise_spec = json.loads(noise)
+        except json.JSONDecodeError as error:
+            raise ValueError(f"noise '{noise}' is not valid JSON: {error.msg}") from None
+    elif noise.strip():
+        noise_spec = noise.strip()
+    return GridWorld.from_preset(world, noise=noise_spec, lava_reset_after=lava_reset_after, seed=seed)
+
+
+def world_names() -> str:
+    return ", ".join(WORLD_PRESETS)
+
+
+def transition_to_msg(transition: Transition, stamp: Time) -> TransitionMsg:
+    msg = TransitionMsg()
+    msg.header.stamp, msg.header.frame_id = stamp, FRAME
+    msg.step, msg.state, msg.action = transition.step, transition.state, transition.action
+    msg.next_state, msg.reset_to = transition.next_state, transition.reset_to
+    return msg
+
+
+def transition_from_msg(msg: TransitionMsg) -> Transition:
+    return Transition(int(msg.step), int(msg.state), int(msg.action), int(msg.next_state), int(msg.reset_to))
+
+
+def probe_to_msg(samples: np.ndarray, step: int, state: int) -> ProbeResult:
+    """(C, n, L) samples as a ProbeResult."""
+    msg = ProbeResult()
+    msg.step, msg.state = int(step), int(state)
+    msg.candidates, msg.samples, msg.length = (int(v) for v in samples.shape)
+    msg.next_states = samples.astype(np.uint32).ravel().tolist()
+    return msg
+
+
+def probe_from_msg(msg: ProbeResult) -> np.ndarray:
+    """The (C, n, L) samples of a ProbeResult; ValueError if its sizes do not match its data."""
+    shape = (int(msg.candidates), int(msg.samples), int(msg.length))
+    data = np.asarray(msg.next_states, dtype=np.int64)
+    if data.size != shape[0] * shape[1] * shape[2]:
+        raise ValueError(f"probe holds {data.size} states, but candidates x samples x length = {shape}")
+    return data.reshape(shape)
+
+
+def grid_message(grid: GridMap, values: np.ndarray | None, stamp: Time) -> OccupancyGrid:
+    """An OccupancyGrid of the map (``values`` None: walls 100, lava 50, free 0) or of per-state values scaled
+    to 0..100 over their range (walls -1). Row 0 of the message is the bottom line of the map text."""
+    msg = OccupancyGrid()
+    msg.header.stamp, msg.header.frame_id = stamp, FRAME
+    msg.info.resolution = 1.0
+    msg.info.width, msg.info.height = grid.width, grid.height
+    cells = np.full((grid.height, grid.width), 100 if values is None else -1, dtype=np.int8)
+    if values is None:
+        levels = np.where(grid.lava, 50, 0)
+    else:
+        values = np.asarray(values, dtype=float)
+        span = values.max() - values.min()
+        levels = np.zeros(len(values)) if span <= 0 else (values - values.min()) / span * 100.0
+    cells[grid.cells[:, 1], grid.cells[:, 0]] = np.round(levels).astype(np.int8)
+    msg.data = np.flipud(cells).ravel().tolist()
+    return msg
+
+
+def cell_centre(grid: GridMap, state: int) -> tuple[float, float]:
+    """(x, y) in the map frame of a state's cell centre (y up, as in the OccupancyGrid)."""
+    x, y = grid.cells[state]
+    return float(x) + 0.5, float(grid.height - 1 - y) + 0.5
+
+
+def spin(node_factory: Callable[[], Node], args: list[str] | None = None) -> int:
+    """Create the node and spin it until Ctrl-C or shutdown; the exit code.
+
+    One thread: callbacks that must wait are coroutines awaiting futures (see SequenceGate), so nothing
+    blocks the executor and the node's state needs no locks."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = node_factory()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as error:
+        # Bad parameters at start: say what is wrong and exit non-zero instead of a traceback.
+        print(f"[{getattr(node, 'get_name', lambda: 'eg_ros')()}] cannot start: {error}", flush=True)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+class SequenceGate:
+    """How many transitions a node has applied, and futures for callers waiting to see a given number.
+
+    Waits expire through ``expire()``, which the node calls from one periodic timer: creating and destroying
+    timers per request (or inside their own callbacks) left rclpy's executor unable to dispatch services."""
+
+    def __init__(self) -> None:
+        self.value = 0
+        self._waiting: list[tuple[int, float, Future]] = []
+
+    def set(self, value: int) -> None:
+        self.value = value
+        self._settle(time.monotonic())
+
+    def expire(self) -> None:
+        self._settle(time.monotonic())
+
+    def _settle(self, now: float) -> None:
+        still = []
+        for target, deadline, future in self._waiting:
+            if future.done():
+                continue
+            if target <= self.value:
+                future.set_result(True)
+            elif now >= deadline:
+                future.set_result(False)
+            else:
+                still.append((target, deadline, future))
+        self._waiting = still
+
+    async def reached(self, target: int, timeout: float) -> bool:
+        """Wait until ``value >= target`` or about ``timeout`` seconds pass, without blocking the executor."""
+        if self.value >= target:
+            return True
+        future = Future()
+        self._waiting.append((target, time.monotonic() + timeout, future))
+        return bool(await future)

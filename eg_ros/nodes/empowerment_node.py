@@ -1,0 +1,206 @@
+"""empowerment: a mirror of the model's posterior (snapshot, then the update stream) that serves empowerment
+gains (eg) by Blahut-Arimoto, and the empowerment landscape of all states."""
+
+from __future__ import annotations
+
+import traceback
+
+import numpy as np
+from nav_msgs.msg import OccupancyGrid
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.node import Node
+
+from eg_ros.core.blahut_arimoto import STOPPING_RULES, UNITS, check_ba_settings, to_units
+from eg_ros.core.criteria import GainSettings, WarmStarts, compute_gains, predictive_samples
+from eg_ros.core.dirichlet import DirichletModel
+from eg_ros.core.empowerment import empowerment_landscape
+from eg_ros.core.rng import Stream, generator
+from eg_ros.nodes.common import LATCHED_QOS, STREAM_QOS, SequenceGate, grid_message, make_world, probe_from_msg, spin
+from eg_ros_interfaces.msg import ModelUpdate
+from eg_ros_interfaces.srv import ComputeGains, GetLandscape, GetSnapshot
+
+
+class EmpowermentNode(Node):
+    def __init__(self) -> None:
+        super().__init__("empowerment")
+        self.declare_parameter("world", "open_room", ParameterDescriptor(read_only=True))
+        self.declare_parameter("tolerance", 1e-10, ParameterDescriptor(description="BA tolerance, nats"))
+        self.declare_parameter("max_iterations", 10_000)
+        self.declare_parameter("stopping", "gap", ParameterDescriptor(description="gap (certified) or change (paper)"))
+        self.declare_parameter("tie_tolerance", 1e-8)
+        self.declare_parameter("units", "nats", ParameterDescriptor(description="nats or bits"))
+        self.declare_parameter("landscape_horizon", 1)
+        self.declare_parameter("landscape_every", 0, ParameterDescriptor(
+            description="publish the landscape every N model updates (0: only on request)"))
+        self.declare_parameter("wait_timeout", 10.0)
+        self.add_on_set_parameters_callback(self.validate_parameters)
+        self.validate_parameters([], raise_errors=True)
+        self.grid = make_world(self.get_parameter("world").value, "", 1, 0).grid
+        self.model: DirichletModel | None = None
+        self.mirrored = SequenceGate()
+        self.warm_starts = WarmStarts()
+        self._resyncing = False
+        self._since_landscape = 0
+        self.landscape_pub = self.create_publisher(OccupancyGrid, "empowerment_landscape", LATCHED_QOS)
+        # Reentrant: a gains request awaiting the update stream must not hold the node's (mutually exclusive)
+        # default group, or the subscription that would wake it could never run. One thread runs them all.
+        group = ReentrantCallbackGroup()
+        self.snapshot_client = self.create_client(GetSnapshot, "model/snapshot", callback_group=group)
+        self.create_subscription(ModelUpdate, "model_update", self.on_update, STREAM_QOS, callback_group=group)
+        self.create_service(ComputeGains, "~/compute_gains", self.compute_gains, callback_group=group)
+        self.create_service(GetLandscape, "~/landscape", self.landscape, callback_group=group)
+        self._snapshot_requested = False
+        self.create_timer(0.1, self.housekeeping, callback_group=group)
+        self.resync("start")
+
+    def validate_parameters(self, parameters, raise_errors: bool = False) -> SetParametersResult:
+        """Refuse bad values with a reason; the node keeps its old values and goes on serving."""
+        names = ("stopping", "tolerance", "max_iterations", "units", "tie_tolerance", "landscape_horizon",
+                 "landscape_every")
+        values = {name: self.get_parameter(name).value for name in names}
+        values.update({p.name: p.value for p in parameters})
+        try:
+            if values["stopping"] not in STOPPING_RULES:
+                raise ValueError(f"stopping '{values['stopping']}' unknown; use one of {', '.join(STOPPING_RULES)}")
+            check_ba_settings(float(values["tolerance"]), values["max_iterations"], values["stopping"])
+            if values["units"] not in UNITS:
+                raise ValueError(f"units '{values['units']}' unknown; use one of {', '.join(UNITS)}")
+            if not float(values["tie_tolerance"]) >= 0:
+                raise ValueError(f"tie_tolerance = {values['tie_tolerance']} must be >= 0")
+            if values["landscape_horizon"] < 1 or values["landscape_every"] < 0:
+                raise ValueError("landscape_horizon must be >= 1 and landscape_every >= 0")
+        except (ValueError, TypeError) as error:
+            if raise_errors:
+                raise ValueError(str(error)) from None
+            return SetParametersResult(successful=False, reason=str(error))
+        return SetParametersResult(successful=True)
+
+    # -- mirroring ------------------------------------------------------------------------------------
+    def resync(self, why: str) -> None:
+        """Ask for the model's whole posterior (sent by housekeeping once the model serves); updates that
+        arrive meanwhile are covered by the snapshot or re-applied after it."""
+        if not self._resyncing:
+            self._resyncing, self._snapshot_requested = True, False
+            self.get_logger().info(f"resynchronising from the model's snapshot ({why})")
+
+    def housekeeping(self) -> None:
+        self.mirrored.expire()
+        if self._resyncing and not self._snapshot_requested and self.snapshot_client.service_is_ready():
+            self._snapshot_requested = True
+            self.snapshot_client.call_async(GetSnapshot.Request()).add_done_callback(self._on_snapshot)
+
+    def _on_snapshot(self, future) -> None:
+        response = future.result()
+        if response is None:
+            self._snapshot_requested = False                 # ask again at the next housekeeping
+            return
+        counts = np.zeros(response.n_actions * response.n_states * response.n_states)
+        counts[np.asarray(response.indices, dtype=np.int64)] = response.counts
+        model = DirichletModel.from_counts(counts.reshape(response.n_actions, response.n_states, response.n_states),
+                                           response.alpha)
+        self.model = model
+        self._resyncing = False
+        self.mirrored.set(int(response.sequence))
+        self.get_logger().info(f"mirror at sequence {response.sequence} ({model.n_states} states)")
+
+    def on_update(self, msg: ModelUpdate) -> None:
+        if self.model is None or self._resyncing:
+            return                                       # the coming snapshot includes it or later ones
+        sequence = int(msg.sequence)
+        if sequence <= self.mirrored.value:
+            return
+        if sequence != self.mirrored.value + 1:
+            self.get_logger().error(f"gap in the model updates: mirror at {self.mirrored.value}, received {sequence}")
+            self.resync("gap")
+            return
+        t = msg.transition
+        self.model.update(int(t.state), int(t.action), int(t.next_state))
+        self.mirrored.set(sequence)
+        self._since_landscape += 1
+        every = self.get_parameter("landscape_every").value
+        if every and self._since_landscape >= every:
+            self._since_landscape = 0
+            self.publish_landscape(self.get_parameter("landscape_horizon").value)
+
+    # -- services -------------------------------------------------------------------------------------
+    async def _wait_for(self, expected: int) -> None:
+        timeout = self.get_parameter("wait_timeout").value
+        if not await self.mirrored.reached(expected, timeout) or self.model is None:
+            raise ValueError(f"the mirror has {self.mirrored.value} transitions, the request expects {expected}; "
+                             f"still waiting after {timeout} s, retry")
+
+    async def compute_gains(self, request: ComputeGains.Request,
+                            response: ComputeGains.Response) -> ComputeGains.Response:
+        units = self.get_parameter("units").value
+        response.units = units
+        try:
+            if request.criterion != "eg":
+                raise ValueError(f"criterion '{request.criterion}' is not served here; the empowerment node serves "
+                                 "eg (ig, pe, novelty: model/compute_gains)")
+            get = lambda name: self.get_parameter(name).value  # noqa: E731
+            settings = GainSettings(criterion="eg", horizon=int(request.horizon),
+                                    objective=request.objective or "action", samples=max(1, request.samples),
+                                    gain_mode=request.gain_mode or "oracle", tolerance=get("tolerance"),
+                                    max_iterations=get("max_iterations"), stopping=get("stopping"),
+                                    tie_tolerance=get("tie_tolerance"))
+            await self._wait_for(int(request.expected_sequence))
+            self.model.check_state(request.state)
+            settings.check_fits(self.model.n_actions, self.model.n_states)
+            if settings.gain_mode == "predictive":
+                samples = predictive_samples(self.model, request.state, settings.candidates(5), settings.samples,
+                                             generator(int(request.seed), Stream.PREDICTIVE, int(request.step)))
+            else:
+                samples = probe_from_msg(request.probe)
+            warm = self.warm_starts.get(int(request.state), settings.horizon)
+            result = compute_gains(self.model, int(request.state), settings, samples, warm)
+            self.warm_starts.put(int(request.state), settings.horizon, result)
+            response.sequence = self.mirrored.value
+            response.gains = np.asarray(to_units(result.gains, units)).tolist()
+            response.gaps = np.asarray(to_units(result.candidate_gaps, units)).tolist()
+            response.empowerment = float(to_units(result.empowerment, units))
+            response.empowerment_gap = float(to_units(result.empowerment_gap, units))
+            response.iterations, response.certified = result.iterations, result.certified
+            response.success = True
+        except (ValueError, MemoryError) as error:
+            response.success, response.message = False, str(error)
+            self.get_logger().warning(f"compute_gains refused: {error}")
+        except Exception as error:  # noqa: BLE001 - a failed request must still be answered
+            response.success, response.message = False, f"internal error: {error!r}"
+            self.get_logger().error(f"compute_gains failed: {traceback.format_exc()}")
+        return response
+
+    def _landscape(self, horizon: int):
+        if self.model is None:
+            raise ValueError("no posterior mirrored yet; the model node is not reachable")
+        mean, sequence = self.model.mean(), self.mirrored.value
+        get = lambda name: self.get_parameter(name).value  # noqa: E731
+        result = empowerment_landscape(mean, horizon, get("tolerance"), min(get("max_iterations"), 1000),
+                                       stopping=get("stopping"))
+        return result, sequence
+
+    def publish_landscape(self, horizon: int) -> None:
+        result, _ = self._landscape(horizon)
+        self.landscape_pub.publish(grid_message(self.grid, result.capacity, self.get_clock().now().to_msg()))
+
+    def landscape(self, request: GetLandscape.Request, response: GetLandscape.Response) -> GetLandscape.Response:
+        units = self.get_parameter("units").value
+        response.units = units
+        try:
+            horizon = int(request.horizon) or self.get_parameter("landscape_horizon").value
+            result, response.sequence = self._landscape(horizon)
+            response.empowerment = np.asarray(to_units(result.capacity, units)).tolist()
+            response.gaps = np.asarray(to_units(result.gap, units)).tolist()
+            self.landscape_pub.publish(grid_message(self.grid, result.capacity, self.get_clock().now().to_msg()))
+            response.success = True
+        except (ValueError, MemoryError) as error:
+            response.success, response.message = False, str(error)
+        return response
+
+
+def main(args: list[str] | None = None) -> int:
+    return spin(EmpowermentNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,212 @@
+"""explorer: the loop of Algorithm 1 over the graph. Criterion, horizon and objective swap live.
+
+The loop runs in its own thread, a script-style client as in nav2_simple_commander: it sends requests
+and waits there for their futures, which the executor (spinning in the main thread) completes. No
+callback ever blocks.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+from nav_msgs.msg import OccupancyGrid
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.node import Node
+
+from eg_ros.core.explorer import ExplorerConfig, plan_from_gains
+from eg_ros.core.world import Transition
+from eg_ros.nodes.common import LATCHED_QOS, grid_message, make_world, probe_from_msg, spin, transition_from_msg
+from eg_ros_interfaces.msg import Progress, State
+from eg_ros_interfaces.srv import ComputeGains, Execute, Probe
+
+LIVE = ("criterion", "horizon", "objective")
+CONFIG_PARAMETERS = ("criterion", "horizon", "objective", "samples", "gain_mode", "sequence_execution", "seed",
+                     "tie_tolerance")
+
+
+class ServiceUnavailable(RuntimeError):
+    """A service did not answer within the retry budget."""
+
+
+class ExplorerNode(Node):
+    def __init__(self) -> None:
+        super().__init__("explorer")
+        self.declare_parameter("world", "open_room", ParameterDescriptor(read_only=True))
+        self.declare_parameter("criterion", "eg", ParameterDescriptor(description="eg, ig, pe, novelty, random (live)"))
+        self.declare_parameter("horizon", 1, ParameterDescriptor(description="empowerment horizon T (live)"))
+        self.declare_parameter("objective", "action", ParameterDescriptor(description="action or sequence (live)"))
+        self.declare_parameter("samples", 10)
+        self.declare_parameter("gain_mode", "oracle")
+        self.declare_parameter("sequence_execution", "whole")
+        self.declare_parameter("tie_tolerance", 1e-8)
+        self.declare_parameter("steps", 50_000, ParameterDescriptor(read_only=True))
+        self.declare_parameter("seed", 0, ParameterDescriptor(read_only=True))
+        self.declare_parameter("progress_every", 100)
+        self.declare_parameter("service_timeout", 30.0, ParameterDescriptor(
+            description="seconds one request may take before it is retried"))
+        self.declare_parameter("max_backoff", 5.0)
+        self.declare_parameter("max_attempts", 20)
+        self.add_on_set_parameters_callback(self.validate)
+        self.add_post_set_parameters_callback(self.announce)
+        self.config = self.current_config()
+        if self.get_parameter("steps").value < 0:
+            raise ValueError(f"steps = {self.get_parameter('steps').value} must be >= 0")
+        self.grid = make_world(self.get_parameter("world").value, "", 1, 0).grid
+        self.execute_client = self.create_client(Execute, "execute")
+        self.probe_client = self.create_client(Probe, "probe")
+        self.gain_clients = {"model": self.create_client(ComputeGains, "model/compute_gains"),
+                             "empowerment": self.create_client(ComputeGains, "empowerment/compute_gains")}
+        self.progress_pub = self.create_publisher(Progress, "progress", LATCHED_QOS)
+        self.visitation_pub = self.create_publisher(OccupancyGrid, "visitation", LATCHED_QOS)
+        self._first_state: State | None = None
+        self._state_received = threading.Event()
+        self.create_subscription(State, "state", self.on_state, LATCHED_QOS)
+        n_states = self.grid.n_states
+        self.visits = np.zeros(n_states, dtype=np.int64)
+        self.action_counts = np.zeros(5, dtype=np.int64)
+        self.lava_entries = self.resets = 0
+        self.done = threading.Event()
+        self._loop = threading.Thread(target=self.run_loop, name="exploration", daemon=True)
+        self._loop.start()
+
+    # -- parameters -----------------------------------------------------------------------------------
+    def current_config(self, overrides: dict | None = None) -> ExplorerConfig:
+        values = {name: self.get_parameter(name).value for name in CONFIG_PARAMETERS}
+        values.update(overrides or {})
+        return ExplorerConfig(**values)
+
+    def validate(self, parameters) -> SetParametersResult:
+        """Refuse a value that makes no valid configuration, with the reason; the run goes on unchanged."""
+        changes = {p.name: p.value for p in parameters if p.name in CONFIG_PARAMETERS}
+        try:
+            config = self.current_config(changes)
+            world = make_world(self.get_parameter("world").value, "", 1, 0)
+            config.gain_settings().check_fits(world.n_actions, world.n_states)
+        except (ValueError, TypeError, MemoryError) as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        for p in parameters:
+            if p.name in ("progress_every", "max_attempts") and p.value < 1:
+                return SetParametersResult(successful=False, reason=f"{p.name} must be >= 1")
+        return SetParametersResult(successful=True)
+
+    def announce(self, parameters) -> None:
+        changed = [f"{p.name}={p.value}" for p in parameters if p.name in LIVE]
+        if changed:
+            self.get_logger().info(f"now {', '.join(changed)}: takes effect at the next decision")
+
+    # -- calls with bounded retries ---------------------------------------------------------------------
+    def call(self, client, request, what: str):
+        backoff = 0.1
+        for attempt in range(1, self.get_parameter("max_attempts").value + 1):
+            if client.wait_for_service(timeout_sec=backoff if attempt > 1 else 1.0):
+                future = client.call_async(request)
+                answered = threading.Event()
+                future.add_done_callback(lambda _: answered.set())
+                if answered.wait(self.get_parameter("service_timeout").value) and future.result() is not None:
+                    response = future.result()
+                    if response.success or "retry" not in response.message:
+                        return response
+                    reason = response.message
+                else:
+                    client.remove_pending_request(future)
+                    reason = "no answer in time"
+            else:
+                reason = f"service {client.srv_name} unavailable"
+            self.get_logger().warning(f"{what}: {reason}; retrying in {backoff:.1f} s (attempt {attempt})")
+            time.sleep(backoff)
+            backoff = min(backoff * 2, self.get_parameter("max_backoff").value)
+        raise ServiceUnavailable(f"{what}: no answer after {self.get_parameter('max_attempts').value} attempts")
+
+    # -- the loop ---------------------------------------------------------------------------------------
+    def on_state(self, msg: State) -> None:
+        if self._first_state is None:
+            self._first_state = msg
+            self._state_received.set()
+
+    def gains(self, config: ExplorerConfig, state: int, step: int, probe) -> np.ndarray:
+        settings = config.gain_settings()
+        n_candidates = len(settings.candidates(5))
+        if config.criterion == "random":
+            return np.zeros(n_candidates)
+        request = ComputeGains.Request(criterion=config.criterion, state=state, horizon=config.horizon,
+                                       objective=config.objective, gain_mode=config.gain_mode, samples=config.samples,
+                                       seed=config.seed, step=step, expected_sequence=step)
+        if config.gain_mode == "oracle":
+            if probe is None or probe_from_msg(probe).shape != (n_candidates, config.samples,
+                                                                settings.trajectory_length):
+                response = self.call(self.probe_client, Probe.Request(
+                    step=step, samples=config.samples, horizon=settings.trajectory_length), "probe")
+                if not response.success:
+                    raise RuntimeError(f"probe refused: {response.message}")
+                probe = response.probe
+            request.probe = probe
+        server = "empowerment" if config.criterion == "eg" else "model"
+        response = self.call(self.gain_clients[server], request, f"{server}/compute_gains")
+        if not response.success:
+            raise RuntimeError(f"{server}/compute_gains refused: {response.message}")
+        return np.asarray(response.gains)
+
+    def record(self, transition: Transition) -> None:
+        self.visits[transition.state] += 1
+        self.action_counts[transition.action] += 1
+        lava = self.grid.lava
+        self.lava_entries += int(lava[transition.next_state] and not lava[transition.state])
+        self.resets += int(transition.reset_to >= 0)
+
+    def publish_progress(self, done: int, total: int, rate: float) -> None:
+        msg = Progress()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.steps_done, msg.steps_total, msg.steps_per_second = done, total, rate
+        config = self.config
+        msg.criterion, msg.horizon, msg.objective = config.criterion, config.horizon, config.objective
+        msg.visits = self.visits.astype(np.uint64).tolist()
+        msg.action_counts = self.action_counts.astype(np.uint64).tolist()
+        msg.lava_entries, msg.resets = self.lava_entries, self.resets
+        self.progress_pub.publish(msg)
+        self.visitation_pub.publish(grid_message(self.grid, self.visits, msg.header.stamp))
+
+    def run_loop(self) -> None:
+        try:
+            self._run()
+        except (ServiceUnavailable, RuntimeError) as error:
+            self.get_logger().error(f"exploration stopped: {error}")
+
+    def _run(self) -> None:
+        self._state_received.wait()
+        step, state = int(self._first_state.step), int(self._first_state.state)
+        total = self.get_parameter("steps").value
+        self.get_logger().info(f"exploring from state {state} at step {step} for {total} steps")
+        started, plan, probe = time.monotonic(), [], None
+        while step < total:
+            config = self.config = self.current_config()
+            if not plan:
+                plan = plan_from_gains(config, self.gains(config, state, step, probe), step)
+            action = plan.pop(0)
+            probe_next = not plan and config.criterion != "random" and config.gain_mode == "oracle"
+            length = config.horizon if config.objective == "sequence" else 1
+            response = self.call(self.execute_client, Execute.Request(
+                step=step, action=action, probe_samples=config.samples if probe_next else 0,
+                probe_horizon=length), "execute")
+            if not response.success:
+                raise RuntimeError(f"execute refused: {response.message}")
+            transition = transition_from_msg(response.transition)
+            self.record(transition)
+            step, state = step + 1, transition.state_after
+            probe = response.probe if probe_next else None
+            if transition.reset_to >= 0 and plan:
+                plan, probe = [], None            # a lava reset cuts a sequence short; probe the new cell
+            if step % self.get_parameter("progress_every").value == 0 or step == total:
+                self.publish_progress(step, total, step / max(time.monotonic() - started, 1e-9))
+        self.publish_progress(step, total, step / max(time.monotonic() - started, 1e-9))
+        self.get_logger().info(f"done: {step} steps")
+        self.done.set()
+
+
+def main(args: list[str] | None = None) -> int:
+    return spin(ExplorerNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

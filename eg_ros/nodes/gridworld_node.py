@@ -1,0 +1,128 @@
+"""gridworld: the true world. Executes actions, publishes states and transitions, serves probes."""
+
+from __future__ import annotations
+
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import OccupancyGrid
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+
+from eg_ros.core.world import Transition
+from eg_ros.nodes.common import (FRAME, LATCHED_QOS, STREAM_QOS, cell_centre, grid_message, make_world, probe_to_msg,
+                                 spin, transition_to_msg, world_names)
+from eg_ros_interfaces.msg import State, Transition as TransitionMsg
+from eg_ros_interfaces.srv import Execute, GetTransitions, Probe
+
+MAX_PROBE_SAMPLES = 10_000
+MAX_PROBE_HORIZON = 6
+MAX_TRANSITIONS_PER_REQUEST = 100_000
+
+
+class GridworldNode(Node):
+    def __init__(self) -> None:
+        super().__init__("gridworld")
+        fixed = ParameterDescriptor(read_only=True)
+        self.declare_parameter("world", "open_room", ParameterDescriptor(
+            read_only=True, description=f"built-in world ({world_names()}) or map file path"))
+        self.declare_parameter("noise", "", ParameterDescriptor(
+            read_only=True, description="'' for the world's preset, a preset name, or JSON per-action probabilities"))
+        self.declare_parameter("lava_reset_after", 1, fixed)
+        self.declare_parameter("seed", 0, fixed)
+        get = self.get_parameter
+        self.world = make_world(get("world").value, get("noise").value, get("lava_reset_after").value,
+                                get("seed").value)
+        self.grid = self.world.grid
+        self.history: list[Transition] = []
+        self.state_pub = self.create_publisher(State, "state", LATCHED_QOS)
+        self.transition_pub = self.create_publisher(TransitionMsg, "transition", STREAM_QOS)
+        self.pose_pub = self.create_publisher(PoseStamped, "agent_pose", 10)
+        self.map_pub = self.create_publisher(OccupancyGrid, "map", LATCHED_QOS)
+        self.create_service(Execute, "execute", self.execute)
+        self.create_service(Probe, "probe", self.probe)
+        self.create_service(GetTransitions, "~/transitions", self.transitions)
+        self.map_pub.publish(grid_message(self.grid, None, self.get_clock().now().to_msg()))
+        self.publish_state(reset=False)
+        self.get_logger().info(f"world '{get('world').value}' with {self.world.n_states} states, agent at state "
+                               f"{self.world.state}, seed {self.world.seed}")
+
+    def publish_state(self, reset: bool) -> None:
+        stamp = self.get_clock().now().to_msg()
+        msg = State()
+        msg.header.stamp, msg.header.frame_id = stamp, FRAME
+        msg.step, msg.state, msg.reset = self.world.step_count, self.world.state, reset
+        msg.x, msg.y = (int(v) for v in self.grid.cells[self.world.state])
+        self.state_pub.publish(msg)
+        pose = PoseStamped()
+        pose.header = msg.header
+        pose.pose.position.x, pose.pose.position.y = cell_centre(self.grid, self.world.state)
+        pose.pose.orientation.w = 1.0
+        self.pose_pub.publish(pose)
+
+    def _probe(self, samples: int, horizon: int):
+        if not 1 <= samples <= MAX_PROBE_SAMPLES:
+            raise ValueError(f"samples = {samples} must be from 1 to {MAX_PROBE_SAMPLES}")
+        if not 1 <= horizon <= MAX_PROBE_HORIZON:
+            raise ValueError(f"horizon = {horizon} must be from 1 to {MAX_PROBE_HORIZON}")
+        data = (self.world.probe(samples)[:, :, None] if horizon == 1
+                else self.world.probe_sequences(horizon, samples))
+        return probe_to_msg(data, self.world.step_count, self.world.state)
+
+    def execute(self, request: Execute.Request, response: Execute.Response) -> Execute.Response:
+        step = int(request.step)
+        try:
+            if step < self.world.step_count:
+                # A retried request: answer with what happened, never step twice.
+                transition = self.history[step]
+                if transition.action != request.action:
+                    raise ValueError(f"step {step} was already executed with action {transition.action}, "
+                                     f"not {request.action}")
+                response.message = f"step {step} was already executed; returning its transition"
+            elif step > self.world.step_count:
+                raise ValueError(f"step {step} is ahead of the world, which has executed {self.world.step_count} "
+                                 "steps; execute steps in order")
+            else:
+                if request.action > 4:
+                    raise ValueError(f"action {request.action} out of range 0..4 (left, right, up, down, stay)")
+                transition = self.world.step(int(request.action))
+                self.history.append(transition)
+                self.transition_pub.publish(transition_to_msg(transition, self.get_clock().now().to_msg()))
+                self.publish_state(reset=transition.reset_to >= 0)
+            response.transition = transition_to_msg(transition, self.get_clock().now().to_msg())
+            if request.probe_samples > 0 and step + 1 == self.world.step_count:
+                response.probe = self._probe(int(request.probe_samples), max(1, int(request.probe_horizon)))
+            response.success = True
+        except ValueError as error:
+            response.success, response.message = False, str(error)
+            self.get_logger().warning(f"execute refused: {error}")
+        return response
+
+    def probe(self, request: Probe.Request, response: Probe.Response) -> Probe.Response:
+        try:
+            if request.step != self.world.step_count:
+                raise ValueError(f"probe for step {request.step}, but the world is at step {self.world.step_count}")
+            response.probe = self._probe(int(request.samples), max(1, int(request.horizon)))
+            response.success = True
+        except ValueError as error:
+            response.success, response.message = False, str(error)
+            self.get_logger().warning(f"probe refused: {error}")
+        return response
+
+    def transitions(self, request: GetTransitions.Request,
+                    response: GetTransitions.Response) -> GetTransitions.Response:
+        first, count = int(request.first_step), min(int(request.count), MAX_TRANSITIONS_PER_REQUEST)
+        chosen = self.history[first:first + count]
+        if first > len(self.history):
+            response.success, response.message = False, f"first_step {first} beyond the {len(self.history)} executed"
+            return response
+        stamp = self.get_clock().now().to_msg()
+        response.transitions = [transition_to_msg(t, stamp) for t in chosen]
+        response.success = True
+        return response
+
+
+def main(args: list[str] | None = None) -> int:
+    return spin(GridworldNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,144 @@
+"""model: the Dirichlet posteriors. Applies every transition exactly once and in order, serves the posterior
+and the gains of ig, pe and novelty."""
+
+from __future__ import annotations
+
+import traceback
+
+import numpy as np
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.node import Node
+
+from eg_ros.core.criteria import GainSettings, compute_gains, predictive_samples
+from eg_ros.core.dirichlet import DirichletModel
+from eg_ros.core.rng import Stream, generator
+from eg_ros.core.world import Transition
+from eg_ros.nodes.common import STREAM_QOS, SequenceGate, make_world, probe_from_msg, spin, transition_from_msg, transition_to_msg
+from eg_ros_interfaces.msg import ModelUpdate, Transition as TransitionMsg
+from eg_ros_interfaces.srv import ComputeGains, GetSnapshot, GetTransitions
+
+MODEL_CRITERIA = ("ig", "pe", "novelty")
+
+
+class ModelNode(Node):
+    def __init__(self) -> None:
+        super().__init__("model")
+        fixed = ParameterDescriptor(read_only=True)
+        self.declare_parameter("world", "open_room", fixed)
+        self.declare_parameter("alpha", 0.01, ParameterDescriptor(read_only=True, description="Dirichlet prior"))
+        self.declare_parameter("wait_timeout", 10.0, ParameterDescriptor(
+            description="seconds a gains request waits for the transitions it expects"))
+        world = make_world(self.get_parameter("world").value, "", 1, 0)
+        self.model = DirichletModel(world.n_states, world.n_actions, self.get_parameter("alpha").value)
+        self.applied = SequenceGate()
+        self._pending: dict[int, Transition] = {}
+        self._repairing = False
+        # Reentrant: a gains request awaiting a transition must not block the subscription that brings it.
+        group = ReentrantCallbackGroup()
+        self.update_pub = self.create_publisher(ModelUpdate, "model_update", STREAM_QOS)
+        self.create_subscription(TransitionMsg, "transition", self.on_transition, STREAM_QOS, callback_group=group)
+        self.history_client = self.create_client(GetTransitions, "gridworld/transitions", callback_group=group)
+        self.create_service(GetSnapshot, "~/snapshot", self.snapshot, callback_group=group)
+        self.create_service(ComputeGains, "~/compute_gains", self.compute_gains, callback_group=group)
+        self.create_timer(0.1, self.applied.expire, callback_group=group)
+        self.get_logger().info(f"Dirichlet model over {world.n_states} states, alpha {self.model.alpha}")
+
+    # -- the transition stream -------------------------------------------------------------------------
+    def on_transition(self, msg: TransitionMsg) -> None:
+        self.receive(transition_from_msg(msg))
+
+    def receive(self, transition: Transition) -> None:
+        if transition.step < self.applied.value:
+            return                                       # a duplicate: already applied
+        self._pending[transition.step] = transition
+        self._apply_pending()
+        if self._pending and not self._repairing:
+            missing = self.applied.value
+            self.get_logger().error(
+                f"gap in the transition stream: expected step {missing}, received up to step "
+                f"{max(self._pending)}; requesting the missing steps from the gridworld")
+            self._repairing = True
+            self._request_repair(missing, min(self._pending) - missing)
+
+    def _apply_pending(self) -> None:
+        while self.applied.value in self._pending:
+            transition = self._pending.pop(self.applied.value)
+            if max(transition.state, transition.next_state) >= self.model.n_states or transition.action > 4:
+                self.get_logger().error(f"transition {transition} does not fit this model of "
+                                        f"{self.model.n_states} states; is the model's world the gridworld's?")
+            self.model.update(transition.state, transition.action, transition.next_state)
+            update = ModelUpdate()
+            update.header.stamp = self.get_clock().now().to_msg()
+            update.sequence = self.applied.value + 1
+            update.transition = transition_to_msg(transition, update.header.stamp)
+            self.update_pub.publish(update)
+            self.applied.set(self.applied.value + 1)
+
+    def _request_repair(self, first: int, count: int) -> None:
+        request = GetTransitions.Request(first_step=first, count=count)
+        future = self.history_client.call_async(request)
+        future.add_done_callback(self._on_repair)
+
+    def _on_repair(self, future) -> None:
+        response = future.result()
+        self._repairing = False
+        if response is None or not response.success:
+            self.get_logger().error(f"repair failed: {getattr(response, 'message', 'no response')}")
+            return
+        for msg in response.transitions:
+            self._pending.setdefault(int(msg.step), transition_from_msg(msg))
+        self._apply_pending()
+        self.get_logger().info(f"gap repaired: model at sequence {self.applied.value}")
+
+    # -- services ----------------------------------------------------------------------------------------
+    def snapshot(self, request: GetSnapshot.Request, response: GetSnapshot.Response) -> GetSnapshot.Response:
+        flat = self.model.counts.ravel()
+        nonzero = np.flatnonzero(flat)
+        response.sequence = self.applied.value
+        response.n_states, response.n_actions = self.model.n_states, self.model.n_actions
+        response.alpha = self.model.alpha
+        response.indices = nonzero.astype(np.uint64).tolist()
+        response.counts = flat[nonzero].tolist()
+        return response
+
+    async def compute_gains(self, request: ComputeGains.Request,
+                            response: ComputeGains.Response) -> ComputeGains.Response:
+        response.units = "nats"
+        try:
+            if request.criterion not in MODEL_CRITERIA:
+                raise ValueError(f"criterion '{request.criterion}' is not served here; the model serves "
+                                 f"{', '.join(MODEL_CRITERIA)} (eg: empowerment/compute_gains)")
+            settings = GainSettings(criterion=request.criterion, horizon=max(1, request.horizon),
+                                    objective=request.objective or "action", samples=max(1, request.samples),
+                                    gain_mode=request.gain_mode or "oracle")
+            timeout = self.get_parameter("wait_timeout").value
+            if not await self.applied.reached(int(request.expected_sequence), timeout):
+                raise ValueError(f"the model has applied {self.applied.value} transitions, the request expects "
+                                 f"{request.expected_sequence}; still waiting after {timeout} s, retry")
+            self.model.check_state(request.state)
+            if settings.gain_mode == "predictive":
+                samples = predictive_samples(self.model, request.state, settings.candidates(5), settings.samples,
+                                             generator(int(request.seed), Stream.PREDICTIVE, int(request.step)))
+            else:
+                samples = probe_from_msg(request.probe)
+            result = compute_gains(self.model, int(request.state), settings, samples)
+            response.sequence = self.applied.value
+            response.gains = result.gains.tolist()
+            response.gaps = [0.0] * len(result.gains)
+            response.success, response.certified = True, True
+        except ValueError as error:
+            response.success, response.message = False, str(error)
+            self.get_logger().warning(f"compute_gains refused: {error}")
+        except Exception as error:  # noqa: BLE001 - a failed request must still be answered
+            response.success, response.message = False, f"internal error: {error!r}"
+            self.get_logger().error(f"compute_gains failed: {traceback.format_exc()}")
+        return response
+
+
+def main(args: list[str] | None = None) -> int:
+    return spin(ModelNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,278 @@
+"""Start the graph as processes, follow a run, collect its results (used by scripts/run_experiment.py)."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import fcntl
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from eg_ros.core.explorer import ExplorerConfig, explore
+from eg_ros.core.world import ACTIONS, WORLD_PRESETS, GridWorld
+from eg_ros.results import write_heat_map
+
+NODES = ("gridworld", "model", "empowerment", "explorer")
+DOMAIN_IDS = range(1, 102)          # valid ROS 2 domain ids on Linux with the default port mapping
+
+
+class ExperimentError(RuntimeError):
+    """Bad arguments, a missing build, a node that died: the message says which and what to do."""
+
+
+def parse_arguments(argv: list[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="run_experiment.py", description=__doc__)
+    parser.add_argument("--world", default="open_room", help=f"built-in world ({', '.join(WORLD_PRESETS)}) or a map file")
+    parser.add_argument("--noise", default="", help="noise preset or JSON per-action probabilities ('' = world's)")
+    parser.add_argument("--criterion", default="eg", help="eg, ig, pe, novelty or random")
+    parser.add_argument("--horizon", type=int, default=3)
+    parser.add_argument("--objective", default="action", help="action or sequence")
+    parser.add_argument("--samples", type=int, default=10, help="hypothetical samples per candidate")
+    parser.add_argument("--gain-mode", default="oracle", help="oracle (probe the world) or predictive")
+    parser.add_argument("--steps", type=int, default=50_000)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--alpha", type=float, default=0.01)
+    parser.add_argument("--lava-reset-after", type=int, default=1)
+    parser.add_argument("--out", type=Path, default=None, help="results folder (default results/<name>); must not exist")
+    parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a free one)")
+    parser.add_argument("--landscape", action="store_true", help="also record the empowerment landscape at the end")
+    parser.add_argument("--compare-core", action="store_true",
+                        help="also run the in-process core with the same settings and check the graph matched it")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--start-timeout", type=float, default=60.0, help="seconds to wait for the nodes to serve")
+    arguments = parser.parse_args(argv)
+    check_arguments(arguments)
+    return arguments
+
+
+def check_arguments(arguments: argparse.Namespace) -> None:
+    """Refuse settings that make no sense before any process starts."""
+    try:
+        arguments.config = ExplorerConfig(criterion=arguments.criterion, horizon=arguments.horizon,
+                                          objective=arguments.objective, samples=arguments.samples,
+                                          gain_mode=arguments.gain_mode, alpha=arguments.alpha, seed=arguments.seed)
+        world = make_core_world(arguments)
+        arguments.config.gain_settings().check_fits(world.n_actions, world.n_states)
+    except (ValueError, MemoryError) as error:
+        raise ExperimentError(str(error)) from None
+    if arguments.steps < 0:
+        raise ExperimentError(f"--steps {arguments.steps} must be >= 0")
+    if arguments.domain_id is not None and arguments.domain_id not in DOMAIN_IDS:
+        raise ExperimentError(f"--domain-id {arguments.domain_id} must be from 1 to {DOMAIN_IDS[-1]}")
+    if arguments.out is None:
+        name = f"{Path(arguments.world).stem}_{arguments.criterion}_T{arguments.horizon}_seed{arguments.seed}"
+        arguments.out = Path("results") / f"{time.strftime('%Y%m%d-%H%M%S')}_{name}"
+    if arguments.out.exists():
+        raise ExperimentError(f"results folder {arguments.out} already exists; choose another --out (nothing is "
+                              "overwritten)")
+
+
+def make_core_world(arguments: argparse.Namespace) -> GridWorld:
+    from eg_ros.nodes.common import make_world
+    return make_world(arguments.world, arguments.noise, arguments.lava_reset_after, arguments.seed)
+
+
+def claim_domain_id(requested: int | None):
+    """A domain id and the lock that keeps other runs of this machine off it while we hold it."""
+    locks = Path(tempfile.gettempdir()) / "eg_ros_domains"
+    locks.mkdir(exist_ok=True)
+    candidates = [requested] if requested is not None else list(DOMAIN_IDS)
+    for domain in candidates:
+        handle = open(locks / f"{domain}.lock", "w")
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return domain, handle
+        except BlockingIOError:
+            handle.close()
+    raise ExperimentError(f"ROS_DOMAIN_ID {requested} is in use by another eg_ros run" if requested is not None
+                          else "no free ROS_DOMAIN_ID: too many eg_ros runs on this machine")
+
+
+def node_environment(domain: int) -> dict[str, str]:
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(domain)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def executable(node: str) -> Path:
+    """The installed executable of a node, found the way `ros2 run` finds it (ament index)."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+    try:
+        prefix = Path(get_package_prefix("eg_ros"))
+    except PackageNotFoundError:
+        raise ExperimentError("package eg_ros is not built or not on AMENT_PREFIX_PATH; run "
+                              "python3 scripts/bootstrap.py (or colcon build --paths . msg_defs)") from None
+    path = prefix / "lib" / "eg_ros" / node
+    if not path.exists():
+        raise ExperimentError(f"{path} is missing: rebuild with python3 scripts/bootstrap.py")
+    return path
+
+
+@dataclass
+class Graph:
+    """The node processes of one run; stop() ends every one of them, whatever happened."""
+
+    folder: Path
+    env: dict[str, str]
+    processes: dict[str, subprocess.Popen] = field(default_factory=dict)
+
+    def start(self, node: str, parameters: dict) -> None:
+        arguments = [str(executable(node)), "--ros-args"]
+        for key, value in parameters.items():
+            arguments += ["-p", f"{key}:={json.dumps(value) if isinstance(value, str) else value}"]
+        log = open(self.folder / "logs" / f"{node}.log", "w")
+        self.processes[node] = subprocess.Popen(arguments, env=self.env, stdout=log, stderr=subprocess.STDOUT,
+                                                stdin=subprocess.DEVNULL, start_new_session=True)
+
+    def check_alive(self) -> None:
+        for node, process in self.processes.items():
+            if process.poll() is not None:
+                tail = "\n".join((self.folder / "logs" / f"{node}.log").read_text().splitlines()[-15:])
+                raise ExperimentError(f"node '{node}' died with exit code {process.returncode}; its last log "
+                                      f"lines:\n{tail}")
+
+    def stop(self, grace: float = 5.0) -> None:
+        for process in self.processes.values():
+            if process.poll() is None:
+                os.killpg(process.pid, signal.SIGINT)
+        deadline = time.monotonic() + grace
+        for process in self.processes.values():
+            try:
+                process.wait(max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                os.killpg(process.pid, signal.SIGKILL)
+                process.wait()
+
+
+def node_parameters(arguments: argparse.Namespace) -> dict[str, dict]:
+    world = {"world": arguments.world}
+    return {
+        "gridworld": {**world, "noise": arguments.noise, "lava_reset_after": arguments.lava_reset_after,
+                      "seed": arguments.seed},
+        "model": {**world, "alpha": arguments.alpha},
+        "empowerment": {**world},
+        "explorer": {**world, "criterion": arguments.criterion, "horizon": arguments.horizon,
+                     "objective": arguments.objective, "samples": arguments.samples,
+                     "gain_mode": arguments.gain_mode, "steps": arguments.steps, "seed": arguments.seed},
+    }
+
+
+def progress_bar(done: int, total: int, rate: float, width: int = 30) -> str:
+    filled = int(width * done / max(total, 1))
+    return f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} steps, {rate:.0f} steps/s"
+
+
+def run_experiment(arguments: argparse.Namespace) -> int:
+    import rclpy
+    from eg_ros.graph_client import GraphClient
+
+    folder: Path = arguments.out
+    (folder / "logs").mkdir(parents=True)
+    domain, lock = claim_domain_id(arguments.domain_id)
+    env = node_environment(domain)
+    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+    graph = Graph(folder, env)
+    parameters = node_parameters(arguments)
+    started = time.monotonic()
+    rclpy.init()
+    client = None
+    try:
+        for node in ("gridworld", "model", "empowerment"):
+            graph.start(node, parameters[node])
+        client = GraphClient()
+        client.wait_ready(["execute", "probe", "model/compute_gains", "model/snapshot", "empowerment/compute_gains"],
+                          arguments.start_timeout, graph.check_alive)
+        graph.start("explorer", parameters["explorer"])
+        ready = time.monotonic()
+        progress = client.follow(arguments.steps, graph.check_alive,
+                                 None if arguments.quiet else lambda p: print(progress_bar(
+                                     p.steps_done, p.steps_total, p.steps_per_second), end="", flush=True))
+        finished = time.monotonic()
+        if not arguments.quiet:
+            print()
+        transitions = client.transitions(arguments.steps)
+        snapshot = client.snapshot()
+        landscape = client.landscape(arguments.horizon) if arguments.landscape else None
+    finally:
+        if client is not None:
+            client.destroy_node()
+        rclpy.try_shutdown()
+        graph.stop()
+        lock.close()
+    world = make_core_world(arguments)
+    summary = write_results(folder, arguments, world, transitions, progress, snapshot, landscape,
+                            {"domain_id": domain, "seconds_total": time.monotonic() - started,
+                             "seconds_exploring": finished - ready,
+                             "steps_per_second": arguments.steps / max(finished - ready, 1e-9)})
+    if arguments.compare_core:
+        core = explore(make_core_world(arguments), arguments.config, arguments.steps)
+        same = core.actions == summary.pop("_actions") and np.array_equal(core.visits, summary["_visits"])
+        summary["graph_equals_core"] = bool(same)
+        (folder / "summary.json").write_text(json.dumps({k: v for k, v in summary.items() if not k.startswith("_")},
+                                                        indent=2))
+        if not same:
+            print(f"graph and core runs differ: see {folder}", file=sys.stderr)
+            return 1
+    print(f"results in {folder}: {arguments.steps} steps in {finished - ready:.1f} s "
+          f"({arguments.steps / max(finished - ready, 1e-9):.0f} steps/s)")
+    return 0
+
+
+def write_results(folder: Path, arguments, world: GridWorld, transitions: np.ndarray, progress, snapshot,
+                  landscape, timing: dict) -> dict:
+    """Write the results folder; returns the summary (with private '_' entries for the caller)."""
+    states, actions, next_states, resets = transitions.T
+    visits = np.bincount(states, minlength=world.n_states)
+    action_counts = np.bincount(actions, minlength=len(ACTIONS))
+    if not np.array_equal(visits, np.asarray(progress.visits)):
+        raise ExperimentError("the explorer's visitation counts differ from the gridworld's record of transitions")
+    config = {key: (str(value) if isinstance(value, Path) else value) for key, value in vars(arguments).items()
+              if key != "config"}
+    config["explorer_config"] = arguments.config.to_dict()
+    config["node_parameters"] = node_parameters(arguments)
+    (folder / "config.json").write_text(json.dumps(config, indent=2))
+    np.save(folder / "visits.npy", visits)
+    np.save(folder / "action_counts.npy", action_counts)
+    np.save(folder / "transitions.npy", transitions)
+    with open(folder / "visits.csv", "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["state", "x", "y", "lava", "visits"])
+        for s, (x, y) in enumerate(world.grid.cells):
+            writer.writerow([s, int(x), int(y), int(world.grid.lava[s]), int(visits[s])])
+    with open(folder / "action_counts.csv", "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["action", "count"])
+        writer.writerows([name, int(count)] for name, count in zip(ACTIONS, action_counts))
+    with open(folder / "transitions.csv", "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["step", "state", "action", "next_state", "reset_to"])
+        writer.writerows([k, *map(int, row)] for k, row in enumerate(transitions))
+    if landscape is not None:
+        np.save(folder / "empowerment_landscape.npy", landscape)
+    write_heat_map(world.grid, visits, folder / "visitation.png",
+                   f"{arguments.criterion} T={arguments.horizon}, {world.grid.name}, {len(states)} steps")
+    summary = {
+        "steps": int(len(states)), "world": world.grid.name, "criterion": arguments.criterion,
+        "horizon": arguments.horizon, "objective": arguments.objective, "seed": arguments.seed,
+        "lava_entries": int(np.sum(world.grid.lava[next_states] & ~world.grid.lava[states])),
+        "resets": int(np.sum(resets >= 0)), "states_visited": int(np.count_nonzero(visits)),
+        "n_states": world.n_states, "model_transitions": int(snapshot["total"]),
+        "model_sequence": int(snapshot["sequence"]), **timing,
+    }
+    if summary["model_transitions"] != summary["steps"]:
+        raise ExperimentError(f"the model holds {summary['model_transitions']} transitions for {summary['steps']} "
+                              "executed steps")
+    (folder / "summary.json").write_text(json.dumps(summary, indent=2))
+    summary["_actions"], summary["_visits"] = [int(a) for a in actions], visits
+    return summary

@@ -1,0 +1,45 @@
+"""Figures of a run: the visitation heat map drawn over the map (matplotlib, no display needed)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from eg_ros.core.gridmap import GridMap  # noqa: E402
+
+
+def grid_image(grid: GridMap, values: np.ndarray) -> np.ma.MaskedArray:
+    """(height, width) per-cell values with walls masked; row 0 is the top line of the map."""
+    image = np.full((grid.height, grid.width), np.nan)
+    image[grid.cells[:, 1], grid.cells[:, 0]] = values
+    return np.ma.masked_invalid(image)
+
+
+def draw_heat_map(axes, grid: GridMap, values: np.ndarray, vmin: float | None = None, vmax: float | None = None,
+                  cmap: str = "viridis"):
+    """Per-state values over the map: walls dark grey, lava cells outlined in orange. Returns the image."""
+    axes.set_facecolor("#404040")
+    image = axes.imshow(grid_image(grid, values), cmap=cmap, vmin=vmin, vmax=vmax, interpolation="nearest")
+    for x, y in grid.cells[grid.lava]:
+        axes.add_patch(plt.Rectangle((x - 0.5, y - 0.5), 1, 1, fill=False, edgecolor="orange", linewidth=2.5,
+                                     hatch="//"))
+    axes.set_xticks([])
+    axes.set_yticks([])
+    return image
+
+
+def write_heat_map(grid: GridMap, visits: np.ndarray, path: Path, title: str) -> None:
+    """The visitation frequency of every state as a PNG."""
+    figure, axes = plt.subplots(figsize=(5, 5 * grid.height / grid.width + 0.6))
+    frequency = visits / max(visits.sum(), 1)
+    image = draw_heat_map(axes, grid, frequency)
+    figure.colorbar(image, ax=axes, fraction=0.046, pad=0.04, label="visitation frequency")
+    axes.set_title(title, fontsize=9)
+    figure.tight_layout()
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
