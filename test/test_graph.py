@@ -1,0 +1,171 @@
+"""The ROS 2 graph end to end: install layout, graph equals core, live parameters, service errors,
+containment. Every graph runs as real processes on its own ROS_DOMAIN_ID, discovery on loopback only."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+rclpy = pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
+
+from eg_ros.orchestration import Graph, claim_domain_id, executable, node_environment  # noqa: E402
+
+
+def run_experiment(tmp_path: Path, *arguments: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(ROOT / "scripts" / "run_experiment.py"), *arguments],
+                          capture_output=True, text=True, timeout=300, cwd=tmp_path)
+
+
+def test_install_layout_is_what_ros2_run_looks_up():
+    from ament_index_python.packages import get_package_prefix, get_package_share_directory
+    prefix = Path(get_package_prefix("eg_ros"))
+    for node in ("gridworld", "model", "empowerment", "explorer"):
+        assert (prefix / "lib" / "eg_ros" / node).is_file()
+        assert os.access(prefix / "lib" / "eg_ros" / node, os.X_OK)
+    share = Path(get_package_share_directory("eg_ros"))
+    assert (share / "package.xml").is_file() and (share / "rviz" / "eg_ros.rviz").is_file()
+    assert (prefix / "share" / "ament_index" / "resource_index" / "packages" / "eg_ros").is_file()
+    assert Path(get_package_share_directory("eg_ros_interfaces"), "srv", "ComputeGains.srv").is_file()
+
+
+@pytest.mark.parametrize("criterion, horizon, extra", [
+    ("eg", 2, []), ("eg", 1, ["--gain-mode", "predictive"]), ("eg", 2, ["--objective", "sequence"]),
+    ("ig", 1, []), ("pe", 1, ["--noise", '{"up": 0.3}']), ("novelty", 1, []), ("random", 1, []),
+])
+def test_graph_run_equals_core_run(tmp_path, criterion, horizon, extra):
+    out = tmp_path / "run"
+    result = run_experiment(tmp_path, "--world", "lava_room", "--criterion", criterion, "--horizon", str(horizon),
+                            "--steps", "120", "--seed", "4", "--out", str(out), "--compare-core", "--quiet", *extra)
+    assert result.returncode == 0, result.stderr[-3000:]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["graph_equals_core"] is True
+    assert summary["steps"] == summary["model_transitions"] == 120
+    visits = np.load(out / "visits.npy")
+    assert visits.sum() == 120
+    transitions = np.load(out / "transitions.npy")
+    assert np.array_equal(np.bincount(transitions[:, 0], minlength=len(visits)), visits)
+    assert (out / "visitation.png").stat().st_size > 1000
+    config = json.loads((out / "config.json").read_text())
+    assert config["criterion"] == criterion and config["node_parameters"]["explorer"]["steps"] == 120
+
+
+def test_orchestration_refuses_bad_arguments_and_existing_folders(tmp_path):
+    existing = tmp_path / "taken"
+    existing.mkdir()
+    cases = [(["--out", str(existing)], "already exists"), (["--criterion", "telepathy"], "unknown criterion"),
+             (["--horizon", "0"], "horizon = 0"), (["--steps", "-3"], "--steps -3"),
+             (["--world", "nowhere"], "no built-in map or file named 'nowhere'"),
+             (["--horizon", "14"], "horizon 14 needs"), (["--domain-id", "500"], "--domain-id 500")]
+    for arguments, message in cases:
+        result = run_experiment(tmp_path, *arguments)
+        assert result.returncode == 2 and message in result.stderr, (arguments, result.stderr)
+    assert list(existing.iterdir()) == []
+
+
+@pytest.fixture(scope="module")
+def graph(tmp_path_factory):
+    """A running graph (long run) and an rclpy node to talk to it, on a domain of its own."""
+    folder = tmp_path_factory.mktemp("graph")
+    (folder / "logs").mkdir()
+    domain, lock = claim_domain_id(None)
+    env = node_environment(domain)
+    os.environ.update({"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE":
+                       env["ROS_AUTOMATIC_DISCOVERY_RANGE"]})
+    running = Graph(folder, env)
+    world = {"world": "open_room"}
+    for node, parameters in [("gridworld", world), ("model", world), ("empowerment", world),
+                             ("explorer", {**world, "criterion": "eg", "horizon": 1, "steps": 10_000_000})]:
+        running.start(node, parameters)
+    rclpy.init()
+    from eg_ros.graph_client import GraphClient
+    client = GraphClient("test_client")
+    client.wait_ready(["execute", "probe", "model/compute_gains", "empowerment/compute_gains"], 60,
+                      running.check_alive)
+    yield running, client
+    client.destroy_node()
+    rclpy.try_shutdown()
+    running.stop()
+    lock.close()
+
+
+def set_parameter(client, node: str, name: str, value):
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+    kinds = {str: (ParameterType.PARAMETER_STRING, "string_value"), int: (ParameterType.PARAMETER_INTEGER,
+                                                                           "integer_value")}
+    kind, field = kinds[type(value)]
+    parameter_value = ParameterValue(type=kind, **{field: value})
+    service = client.create_client(SetParameters, f"{node}/set_parameters")
+    assert service.wait_for_service(10)
+    future = service.call_async(SetParameters.Request(parameters=[Parameter(name=name, value=parameter_value)]))
+    rclpy.spin_until_future_complete(client, future, timeout_sec=10)
+    return future.result().results[0]
+
+
+def wait_for_progress(client, predicate, timeout=30.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        rclpy.spin_once(client, timeout_sec=0.2)
+        if client.progress is not None and predicate(client.progress):
+            return client.progress
+    raise AssertionError(f"no progress message satisfied the condition in {timeout} s: {client.progress}")
+
+
+def test_explorer_rejects_bad_parameters_and_swaps_criterion_live(graph):
+    running, client = graph
+    first = wait_for_progress(client, lambda p: p.steps_done >= 100)
+    for name, value, reason in [("criterion", "telepathy", "unknown criterion 'telepathy'"),
+                                ("horizon", 0, "horizon = 0"), ("horizon", 14, "horizon 14 needs"),
+                                ("objective", "plan", "unknown objective 'plan'")]:
+        result = set_parameter(client, "explorer", name, value)
+        assert not result.successful and reason in result.reason
+    assert wait_for_progress(client, lambda p: p.steps_done > first.steps_done + 100).criterion == "eg"
+    assert set_parameter(client, "explorer", "criterion", "ig").successful
+    swapped = wait_for_progress(client, lambda p: p.criterion == "ig")
+    assert swapped.horizon == 1
+    assert set_parameter(client, "explorer", "horizon", 2).successful
+    assert wait_for_progress(client, lambda p: p.horizon == 2).criterion == "ig"
+    running.check_alive()
+
+
+def test_services_refuse_bad_requests_and_keep_serving(graph):
+    running, client = graph
+    from eg_ros_interfaces.srv import ComputeGains
+    bad = [("empowerment/compute_gains", ComputeGains.Request(criterion="eg", state=999, horizon=1),
+            "state 999 out of range"),
+           ("empowerment/compute_gains", ComputeGains.Request(criterion="eg", state=0, horizon=0), "horizon = 0"),
+           ("empowerment/compute_gains", ComputeGains.Request(criterion="ig", state=0, horizon=1), "not served here"),
+           ("model/compute_gains", ComputeGains.Request(criterion="ig", state=0, horizon=1, gain_mode="psychic"),
+            "unknown gain mode"),
+           ("model/compute_gains", ComputeGains.Request(criterion="eg", state=0, horizon=1), "not served here")]
+    for service, request, message in bad:
+        response = client.call(service, request)
+        assert not response.success and message in response.message, (service, response.message)
+    good = client.call("model/compute_gains", ComputeGains.Request(criterion="novelty", state=0, horizon=1,
+                                                                   gain_mode="predictive", samples=3))
+    assert good.success and len(good.gains) == 5
+    good = client.call("empowerment/compute_gains", ComputeGains.Request(criterion="eg", state=5, horizon=1,
+                                                                         gain_mode="predictive", samples=3))
+    assert good.success and len(good.gains) == 5 and good.units == "nats"
+    running.check_alive()
+
+
+def test_every_node_process_stays_on_loopback_and_its_own_domain(graph):
+    running, _ = graph
+    domains = set()
+    for node, process in running.processes.items():
+        environ = dict(entry.split("=", 1) for entry in
+                       Path(f"/proc/{process.pid}/environ").read_bytes().decode().split("\0") if "=" in entry)
+        assert environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE",
+                                                                          "LOCALHOST")
+        domains.add(environ["ROS_DOMAIN_ID"])
+    assert domains == {os.environ["ROS_DOMAIN_ID"]}
+    assert executable("explorer").name == "explorer"
