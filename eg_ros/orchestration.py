@@ -216,7 +216,9 @@ def run_experiment(arguments: argparse.Namespace) -> int:
                              "seconds_exploring": finished - ready,
                              "steps_per_second": arguments.steps / max(finished - ready, 1e-9)})
     if arguments.compare_core:
+        core_started = time.monotonic()
         core = explore(make_core_world(arguments), arguments.config, arguments.steps)
+        summary["core_seconds"] = time.monotonic() - core_started
         same = core.actions == summary.pop("_actions") and np.array_equal(core.visits, summary["_visits"])
         summary["graph_equals_core"] = bool(same)
         (folder / "summary.json").write_text(json.dumps({k: v for k, v in summary.items() if not k.startswith("_")},

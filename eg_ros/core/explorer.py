@@ -22,6 +22,7 @@ from .rng import Stream, generator
 from .world import GridWorld, Transition
 
 SEQUENCE_EXECUTIONS = ("whole", "first")
+LANDSCAPE_MAX_ITERATIONS = 1000
 
 
 @dataclass(frozen=True)
@@ -158,9 +159,11 @@ class Explorer:
             if progress is not None:
                 progress(done, int(steps))
         if landscape:
+            # For display: the paper's budget of 1000 iterations per state (flat channels of unvisited
+            # states would otherwise take the whole max_iterations).
             self.result.landscape = empowerment_landscape(
-                self.model.mean(), self.config.horizon, self.config.tolerance, self.config.max_iterations,
-                stopping=self.config.stopping).capacity
+                self.model.mean(), self.config.horizon, self.config.tolerance,
+                min(self.config.max_iterations, LANDSCAPE_MAX_ITERATIONS), stopping=self.config.stopping).capacity
         self.result.seconds += time.perf_counter() - started
         return self.result
 
