@@ -10,7 +10,6 @@ Sets itself up on first use (scripts/bootstrap.py).
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 

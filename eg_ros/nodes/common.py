@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import time
+import traceback
 from typing import Callable
 
 import numpy as np
@@ -15,7 +16,10 @@ from rclpy.task import Future
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from eg_ros.core.criteria import GainSettings, predictive_samples
+from eg_ros.core.dirichlet import DirichletModel
 from eg_ros.core.gridmap import GridMap
+from eg_ros.core.rng import Stream, generator
 from eg_ros.core.world import WORLD_PRESETS, GridWorld, Transition
 from eg_ros_interfaces.msg import ProbeResult, Transition as TransitionMsg
 
@@ -73,6 +77,28 @@ def probe_from_msg(msg: ProbeResult) -> np.ndarray:
     if data.size != shape[0] * shape[1] * shape[2]:
         raise ValueError(f"probe holds {data.size} states, but candidates x samples x length = {shape}")
     return data.reshape(shape)
+
+
+def request_samples(model: DirichletModel, request, settings: GainSettings) -> np.ndarray:
+    """(C, n, L) hypothetical samples of a ComputeGains request: drawn from the posterior (predictive mode,
+    seeded by the request's seed and step, as the in-process explorer draws them) or carried in its probe."""
+    if settings.gain_mode == "predictive":
+        return predictive_samples(model, int(request.state), settings.candidates(5), settings.samples,
+                                  generator(int(request.seed), Stream.PREDICTIVE, int(request.step)))
+    return probe_from_msg(request.probe)
+
+
+def refuse(node: Node, response, error: Exception, what: str):
+    """Answer a failed request with its reason (the node goes on serving); unexpected errors are logged with
+    their traceback."""
+    response.success = False
+    if isinstance(error, (ValueError, MemoryError)):
+        response.message = str(error)
+        node.get_logger().warning(f"{what} refused: {error}")
+    else:
+        response.message = f"internal error: {error!r}"
+        node.get_logger().error(f"{what} failed: {traceback.format_exc()}")
+    return response
 
 
 def grid_message(grid: GridMap, values: np.ndarray | None, stamp: Time) -> OccupancyGrid:

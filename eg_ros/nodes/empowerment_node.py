@@ -3,8 +3,6 @@ gains (eg) by Blahut-Arimoto, and the empowerment landscape of all states."""
 
 from __future__ import annotations
 
-import traceback
-
 import numpy as np
 from nav_msgs.msg import OccupancyGrid
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
@@ -12,11 +10,11 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
 from eg_ros.core.blahut_arimoto import STOPPING_RULES, UNITS, check_ba_settings, to_units
-from eg_ros.core.criteria import GainSettings, WarmStarts, compute_gains, predictive_samples
+from eg_ros.core.criteria import GainSettings, WarmStarts, compute_gains
 from eg_ros.core.dirichlet import DirichletModel
 from eg_ros.core.empowerment import empowerment_landscape
-from eg_ros.core.rng import Stream, generator
-from eg_ros.nodes.common import LATCHED_QOS, STREAM_QOS, SequenceGate, grid_message, make_world, probe_from_msg, spin
+from eg_ros.nodes.common import (LATCHED_QOS, STREAM_QOS, SequenceGate, grid_message, make_world, refuse,
+                                 request_samples, spin)
 from eg_ros_interfaces.msg import ModelUpdate
 from eg_ros_interfaces.srv import ComputeGains, GetLandscape, GetSnapshot
 
@@ -147,11 +145,7 @@ class EmpowermentNode(Node):
             await self._wait_for(int(request.expected_sequence))
             self.model.check_state(request.state)
             settings.check_fits(self.model.n_actions, self.model.n_states)
-            if settings.gain_mode == "predictive":
-                samples = predictive_samples(self.model, request.state, settings.candidates(5), settings.samples,
-                                             generator(int(request.seed), Stream.PREDICTIVE, int(request.step)))
-            else:
-                samples = probe_from_msg(request.probe)
+            samples = request_samples(self.model, request, settings)
             warm = self.warm_starts.get(int(request.state), settings.horizon)
             result = compute_gains(self.model, int(request.state), settings, samples, warm)
             self.warm_starts.put(int(request.state), settings.horizon, result)
@@ -162,12 +156,8 @@ class EmpowermentNode(Node):
             response.empowerment_gap = float(to_units(result.empowerment_gap, units))
             response.iterations, response.certified = result.iterations, result.certified
             response.success = True
-        except (ValueError, MemoryError) as error:
-            response.success, response.message = False, str(error)
-            self.get_logger().warning(f"compute_gains refused: {error}")
-        except Exception as error:  # noqa: BLE001 - a failed request must still be answered
-            response.success, response.message = False, f"internal error: {error!r}"
-            self.get_logger().error(f"compute_gains failed: {traceback.format_exc()}")
+        except Exception as error:  # noqa: BLE001 - every request is answered, and the node keeps serving
+            return refuse(self, response, error, "compute_gains")
         return response
 
     def _landscape(self, horizon: int):

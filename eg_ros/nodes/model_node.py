@@ -3,18 +3,16 @@ and the gains of ig, pe and novelty."""
 
 from __future__ import annotations
 
-import traceback
-
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
-from eg_ros.core.criteria import GainSettings, compute_gains, predictive_samples
+from eg_ros.core.criteria import GainSettings, compute_gains
 from eg_ros.core.dirichlet import DirichletModel
-from eg_ros.core.rng import Stream, generator
 from eg_ros.core.world import Transition
-from eg_ros.nodes.common import STREAM_QOS, SequenceGate, make_world, probe_from_msg, spin, transition_from_msg, transition_to_msg
+from eg_ros.nodes.common import (STREAM_QOS, SequenceGate, make_world, refuse, request_samples, spin,
+                                 transition_from_msg, transition_to_msg)
 from eg_ros_interfaces.msg import ModelUpdate, Transition as TransitionMsg
 from eg_ros_interfaces.srv import ComputeGains, GetSnapshot, GetTransitions
 
@@ -117,22 +115,14 @@ class ModelNode(Node):
                 raise ValueError(f"the model has applied {self.applied.value} transitions, the request expects "
                                  f"{request.expected_sequence}; still waiting after {timeout} s, retry")
             self.model.check_state(request.state)
-            if settings.gain_mode == "predictive":
-                samples = predictive_samples(self.model, request.state, settings.candidates(5), settings.samples,
-                                             generator(int(request.seed), Stream.PREDICTIVE, int(request.step)))
-            else:
-                samples = probe_from_msg(request.probe)
+            samples = request_samples(self.model, request, settings)
             result = compute_gains(self.model, int(request.state), settings, samples)
             response.sequence = self.applied.value
             response.gains = result.gains.tolist()
             response.gaps = [0.0] * len(result.gains)
             response.success, response.certified = True, True
-        except ValueError as error:
-            response.success, response.message = False, str(error)
-            self.get_logger().warning(f"compute_gains refused: {error}")
-        except Exception as error:  # noqa: BLE001 - a failed request must still be answered
-            response.success, response.message = False, f"internal error: {error!r}"
-            self.get_logger().error(f"compute_gains failed: {traceback.format_exc()}")
+        except Exception as error:  # noqa: BLE001 - every request is answered, and the node keeps serving
+            return refuse(self, response, error, "compute_gains")
         return response
 
 
