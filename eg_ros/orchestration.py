@@ -119,6 +119,13 @@ def executable(node: str) -> Path:
     return path
 
 
+def _die_with_parent() -> None:
+    """In the child before exec: SIGTERM it when the orchestrator dies, even by SIGKILL, so no node is
+    ever left behind (Linux prctl PR_SET_PDEATHSIG; it survives exec)."""
+    import ctypes
+    ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)
+
+
 @dataclass
 class Graph:
     """The node processes of one run; stop() ends every one of them, whatever happened."""
@@ -133,7 +140,8 @@ class Graph:
             arguments += ["-p", f"{key}:={json.dumps(value) if isinstance(value, str) else value}"]
         log = open(self.folder / "logs" / f"{node}.log", "w")
         self.processes[node] = subprocess.Popen(arguments, env=self.env, stdout=log, stderr=subprocess.STDOUT,
-                                                stdin=subprocess.DEVNULL, start_new_session=True)
+                                                stdin=subprocess.DEVNULL, start_new_session=True,
+                                                preexec_fn=_die_with_parent)
 
     def check_alive(self) -> None:
         for node, process in self.processes.items():

@@ -169,3 +169,27 @@ def test_every_node_process_stays_on_loopback_and_its_own_domain(graph):
         domains.add(environ["ROS_DOMAIN_ID"])
     assert domains == {os.environ["ROS_DOMAIN_ID"]}
     assert executable("explorer").name == "explorer"
+
+
+def test_nodes_do_not_outlive_a_killed_orchestrator(tmp_path):
+    """SIGKILL the orchestration script mid-run: every node it started must exit by itself."""
+    import signal
+    out = tmp_path / "run"
+    process = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_experiment.py"), "--world", "open_room",
+                                "--criterion", "random", "--steps", "10000000", "--out", str(out), "--quiet"],
+                               cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 60
+    while not (out / "logs" / "explorer.log").exists() and time.monotonic() < deadline:
+        time.sleep(0.2)
+    time.sleep(3)
+    children = subprocess.run(["pgrep", "-P", str(process.pid)], capture_output=True, text=True).stdout.split()
+    assert len(children) == 4
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    deadline = time.monotonic() + 20
+    alive = children
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.5)
+        alive = [pid for pid in children if Path(f"/proc/{pid}").exists()
+                 and "Z" not in Path(f"/proc/{pid}/stat").read_text().split()[2]]
+    assert not alive, f"nodes left running: {alive}"

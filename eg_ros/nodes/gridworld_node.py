@@ -9,7 +9,7 @@ from rclpy.node import Node
 
 from eg_ros.core.world import Transition
 from eg_ros.nodes.common import (FRAME, LATCHED_QOS, STREAM_QOS, cell_centre, grid_message, make_world, probe_to_msg,
-                                 spin, transition_to_msg, world_names)
+                                 refuse, spin, transition_to_msg, world_names)
 from eg_ros_interfaces.msg import State, Transition as TransitionMsg
 from eg_ros_interfaces.srv import Execute, GetTransitions, Probe
 
@@ -91,9 +91,8 @@ class GridworldNode(Node):
             if request.probe_samples > 0 and step + 1 == self.world.step_count:
                 response.probe = self._probe(int(request.probe_samples), max(1, int(request.probe_horizon)))
             response.success = True
-        except ValueError as error:
-            response.success, response.message = False, str(error)
-            self.get_logger().warning(f"execute refused: {error}")
+        except Exception as error:  # noqa: BLE001 - every request is answered, and the node keeps serving
+            return refuse(self, response, error, "execute")
         return response
 
     def probe(self, request: Probe.Request, response: Probe.Response) -> Probe.Response:
@@ -102,9 +101,8 @@ class GridworldNode(Node):
                 raise ValueError(f"probe for step {request.step}, but the world is at step {self.world.step_count}")
             response.probe = self._probe(int(request.samples), max(1, int(request.horizon)))
             response.success = True
-        except ValueError as error:
-            response.success, response.message = False, str(error)
-            self.get_logger().warning(f"probe refused: {error}")
+        except Exception as error:  # noqa: BLE001 - every request is answered, and the node keeps serving
+            return refuse(self, response, error, "probe")
         return response
 
     def transitions(self, request: GetTransitions.Request,
