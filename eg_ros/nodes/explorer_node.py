@@ -48,12 +48,12 @@ class ExplorerNode(Node):
             description="seconds one request may take before it is retried"))
         self.declare_parameter("max_backoff", 5.0)
         self.declare_parameter("max_attempts", 20)
+        self.grid = make_world(self.get_parameter("world").value, "", 1, 0).grid
         self.add_on_set_parameters_callback(self.validate)
         self.add_post_set_parameters_callback(self.announce)
         self.config = self.current_config()
         if self.get_parameter("steps").value < 0:
             raise ValueError(f"steps = {self.get_parameter('steps').value} must be >= 0")
-        self.grid = make_world(self.get_parameter("world").value, "", 1, 0).grid
         self.execute_client = self.create_client(Execute, "execute")
         self.probe_client = self.create_client(Probe, "probe")
         self.gain_clients = {"model": self.create_client(ComputeGains, "model/compute_gains"),
@@ -82,8 +82,7 @@ class ExplorerNode(Node):
         changes = {p.name: p.value for p in parameters if p.name in CONFIG_PARAMETERS}
         try:
             config = self.current_config(changes)
-            world = make_world(self.get_parameter("world").value, "", 1, 0)
-            config.gain_settings().check_fits(world.n_actions, world.n_states)
+            config.gain_settings().check_fits(5, self.grid.n_states)
         except (ValueError, TypeError, MemoryError) as error:
             return SetParametersResult(successful=False, reason=str(error))
         for p in parameters:
