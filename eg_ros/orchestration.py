@@ -41,6 +41,8 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--steps", type=int, default=50_000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--alpha", type=float, default=0.01)
+    parser.add_argument("--support", default="all",
+                        help="model support: all (every state) or neighbours (the cell and the cells next to it)")
     parser.add_argument("--lava-reset-after", type=int, default=1)
     parser.add_argument("--out", type=Path, default=None, help="results folder (default results/<name>); must not exist")
     parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a free one)")
@@ -59,7 +61,8 @@ def check_arguments(arguments: argparse.Namespace) -> None:
     try:
         arguments.config = ExplorerConfig(criterion=arguments.criterion, horizon=arguments.horizon,
                                           objective=arguments.objective, samples=arguments.samples,
-                                          gain_mode=arguments.gain_mode, alpha=arguments.alpha, seed=arguments.seed)
+                                          gain_mode=arguments.gain_mode, alpha=arguments.alpha,
+                                          support=arguments.support, seed=arguments.seed)
         world = make_core_world(arguments)
         arguments.config.gain_settings().check_fits(world.n_actions, world.n_states)
     except (ValueError, MemoryError) as error:
@@ -168,7 +171,7 @@ def node_parameters(arguments: argparse.Namespace) -> dict[str, dict]:
     return {
         "gridworld": {**world, "noise": arguments.noise, "lava_reset_after": arguments.lava_reset_after,
                       "seed": arguments.seed},
-        "model": {**world, "alpha": arguments.alpha},
+        "model": {**world, "alpha": arguments.alpha, "support": arguments.support},
         "empowerment": {**world},
         "explorer": {**world, "criterion": arguments.criterion, "horizon": arguments.horizon,
                      "objective": arguments.objective, "samples": arguments.samples,

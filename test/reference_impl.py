@@ -41,10 +41,27 @@ def capacity(channel: np.ndarray, tolerance: float, max_iterations: int, stoppin
     return information, max(best_upper - information, 0.0), iteration
 
 
-def channel_of(counts: np.ndarray, alpha: float, state: int, horizon: int) -> np.ndarray:
+def prior_of(world: GridWorld, alpha: float, support: str) -> np.ndarray:
+    """(S, S) Dirichlet prior of every row: alpha on every state, or on s and the cells next to it."""
+    n_states = world.n_states
+    if support == "all":
+        return np.full((n_states, n_states), alpha)
+    prior = np.zeros((n_states, n_states))
+    for s, (x, y) in enumerate(world.grid.cells):
+        for t, (u, v) in enumerate(world.grid.cells):
+            if abs(int(x) - int(u)) + abs(int(y) - int(v)) <= 1:
+                prior[s, t] = alpha
+    return prior
+
+
+def mean_of(counts: np.ndarray, prior: np.ndarray) -> np.ndarray:
+    return (counts + prior) / (counts.sum(axis=2, keepdims=True) + prior.sum(axis=1)[:, None])
+
+
+def channel_of(counts: np.ndarray, prior: np.ndarray, state: int, horizon: int) -> np.ndarray:
     """(A**T, S) channel of the posterior mean of (A, S, S) counts, one sequence at a time."""
     n_states = counts.shape[1]
-    mean = (counts + alpha) / (counts.sum(axis=2, keepdims=True) + alpha * n_states)
+    mean = mean_of(counts, prior)
     rows = []
     for sequence in action_sequences(horizon):
         distribution = np.zeros(n_states)
@@ -56,21 +73,23 @@ def channel_of(counts: np.ndarray, alpha: float, state: int, horizon: int) -> np
 
 
 def dirichlet_kl(posterior: np.ndarray, prior: np.ndarray) -> float:
-    """KL(Dir(posterior) || Dir(prior)), written out term by term."""
+    """KL(Dir(posterior) || Dir(prior)), written out term by term over the prior's support."""
     value = gammaln(posterior.sum()) - gammaln(prior.sum())
     for a, b in zip(posterior, prior):
+        if b == 0:
+            continue
         value += gammaln(b) - gammaln(a) + (a - b) * (digamma(a) - digamma(posterior.sum()))
     return float(value)
 
 
-def gains(counts: np.ndarray, alpha: float, state: int, criterion: str, horizon: int, objective: str,
+def gains(counts: np.ndarray, prior: np.ndarray, state: int, criterion: str, horizon: int, objective: str,
           samples: np.ndarray | None, tolerance: float, max_iterations: int, stopping: str) -> np.ndarray:
     """Gains of every candidate (actions, or action sequences of length T), nats."""
     n_actions, n_states, _ = counts.shape
     sequences = action_sequences(horizon) if objective == "sequence" else np.arange(n_actions)[:, None]
     if criterion == "random":
         return np.zeros(len(sequences))
-    mean = (counts + alpha) / (counts.sum(axis=2, keepdims=True) + alpha * n_states)
+    mean = mean_of(counts, prior)
     arrivals = counts.sum(axis=(0, 1))
     empowerment_now = None
     result = []
@@ -90,25 +109,26 @@ def gains(counts: np.ndarray, alpha: float, state: int, criterion: str, horizon:
             for a in range(n_actions):
                 for s in range(n_states):
                     if not np.array_equal(updated[a, s], counts[a, s]):
-                        value += dirichlet_kl(updated[a, s] + alpha, counts[a, s] + alpha)
+                        value += dirichlet_kl(updated[a, s] + prior[s], counts[a, s] + prior[s])
         if criterion == "eg":
             if empowerment_now is None:
-                empowerment_now = capacity(channel_of(counts, alpha, state, horizon), tolerance, max_iterations,
+                empowerment_now = capacity(channel_of(counts, prior, state, horizon), tolerance, max_iterations,
                                            stopping)[0]
-            value = capacity(channel_of(updated, alpha, state, horizon), tolerance, max_iterations,
+            value = capacity(channel_of(updated, prior, state, horizon), tolerance, max_iterations,
                              stopping)[0] - empowerment_now
         result.append(value)
     return np.array(result)
 
 
 def explore(world: GridWorld, criterion: str, steps: int, horizon: int = 1, objective: str = "action",
-            samples: int = 10, gain_mode: str = "oracle", sequence_execution: str = "whole", alpha: float = 0.01,
+            samples: int = 10, gain_mode: str = "oracle", sequence_execution: str = "whole", alpha: float = 0.01, support: str = "all",
             tolerance: float = 1e-10, max_iterations: int = 10_000, stopping: str = "gap",
             tie_tolerance: float = 1e-8, seed: int = 0) -> dict:
     """Algorithm 1 written plainly: returns the visits per state, the executed actions, the counts and the
     seconds each step took."""
     n_states, n_actions = world.n_states, world.n_actions
     counts = np.zeros((n_actions, n_states, n_states))
+    prior = prior_of(world, alpha, support)
     visits = np.zeros(n_states, dtype=np.int64)
     actions: list[int] = []
     plan: list[int] = []
@@ -122,13 +142,14 @@ def explore(world: GridWorld, criterion: str, steps: int, horizon: int = 1, obje
             if criterion != "random":
                 if gain_mode == "predictive":
                     from eg_ros.core.dirichlet import DirichletModel
-                    experience = predictive_samples(DirichletModel.from_counts(counts, alpha), state, sequences,
+                    model = DirichletModel.from_counts(counts, alpha, prior > 0)
+                    experience = predictive_samples(model, state, sequences,
                                                     samples, generator(seed, Stream.PREDICTIVE, step))
                 elif objective == "sequence":
                     experience = world.probe_sequences(horizon, samples)
                 else:
                     experience = world.probe(samples)[:, :, None]
-            values = gains(counts, alpha, state, criterion, horizon, objective, experience, tolerance,
+            values = gains(counts, prior, state, criterion, horizon, objective, experience, tolerance,
                            max_iterations, stopping)
             best = max(values)
             ties = [c for c, v in enumerate(values) if v >= best - tie_tolerance]

@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from eg_ros.core.dirichlet import DirichletModel, dirichlet_kl
+from eg_ros.core.channel import reachable_states
+from eg_ros.core.dirichlet import DirichletModel, dirichlet_kl, support_mask
+from eg_ros.core.gridmap import parse_map
 
 
 def test_kl_matches_monte_carlo_from_scipy():
@@ -67,3 +69,37 @@ def test_out_of_range_updates_are_refused():
     with pytest.raises(ValueError, match="next state -1 out of range"):
         model.update(0, 0, -1)
     assert model.n_updates == 0
+
+
+def test_kl_over_a_smaller_support_is_the_kl_of_the_smaller_dirichlet():
+    posterior, prior = np.array([3.0, 0.0, 0.7, 0.0]), np.array([1.0, 0.0, 0.5, 0.0])
+    assert dirichlet_kl(posterior, prior) == pytest.approx(dirichlet_kl(posterior[[0, 2]], prior[[0, 2]]), rel=1e-12)
+    with pytest.raises(ValueError, match="outside the prior's support"):
+        dirichlet_kl(np.array([3.0, 1.0]), np.array([1.0, 0.0]))
+
+
+def test_neighbour_support_predicts_the_adjacent_cells_and_refuses_jumps():
+    grid = parse_map("#####\n#...#\n#.#.#\n#####")                  # states 0 1 2 / 3 . 4
+    support = support_mask(grid, "neighbours")
+    assert support[0].tolist() == [True, True, False, True, False]   # itself, right, down
+    assert support[4].tolist() == [False, False, True, False, True]  # itself, up (a wall on its left)
+    model = DirichletModel(grid.n_states, 5, 0.01, support)
+    assert np.allclose(model.mean()[2, 0], [1 / 3, 1 / 3, 0, 1 / 3, 0])
+    model.update(0, 1, 1)
+    assert model.mean()[1, 0, 1] == pytest.approx(1.01 / 1.03)
+    assert model.mean()[1, 0, [2, 4]].tolist() == [0.0, 0.0]
+    with pytest.raises(ValueError, match="outside the model's support"):
+        model.update(0, 1, 4)
+    theta = model.draw_row(0, 1, np.random.default_rng(0))
+    assert theta[[2, 4]].tolist() == [0.0, 0.0] and theta.sum() == pytest.approx(1.0)
+    assert support_mask(grid, "all") is None
+    with pytest.raises(ValueError, match="unknown support 'nearby'"):
+        support_mask(grid, "nearby")
+
+
+def test_channel_columns_are_the_cells_within_reach():
+    grid = parse_map("#######\n#.....#\n#######")
+    support = support_mask(grid, "neighbours")
+    assert reachable_states(support, 0, 2).tolist() == [0, 1, 2]
+    assert reachable_states(support, 2, 1).tolist() == [1, 2, 3]
+    assert reachable_states(support, 2, 10).tolist() == [0, 1, 2, 3, 4]

@@ -43,7 +43,7 @@ def test_fast_channel_equals_the_sequence_by_sequence_reference():
     mean = (counts + 0.01) / (counts.sum(axis=2, keepdims=True) + 0.06)
     for horizon in (1, 2, 3):
         assert np.allclose(compose_channels(mean, 2, horizon, 1)[0],
-                           reference_impl.channel_of(counts, 0.01, 2, horizon), atol=1e-14)
+                           reference_impl.channel_of(counts, np.full(counts.shape[1:], 0.01), 2, horizon), atol=1e-14)
 
 
 def test_row_changes_equal_composing_the_changed_model():

@@ -40,6 +40,11 @@ CASES = [
     dict(criterion="novelty", horizon=1),
     dict(criterion="novelty", horizon=2, objective="sequence"),
     dict(criterion="random", horizon=1),
+    dict(criterion="eg", horizon=3, support="neighbours"),
+    dict(criterion="eg", horizon=2, objective="sequence", support="neighbours", noise={"up": 0.2}),
+    dict(criterion="eg", horizon=2, gain_mode="predictive", support="neighbours"),
+    dict(criterion="ig", horizon=1, gain_mode="predictive", support="neighbours", noise={"left": 0.3}),
+    dict(criterion="pe", horizon=1, support="neighbours", noise={"left": 0.3}),
 ]
 
 
@@ -57,15 +62,16 @@ def test_fast_path_decides_exactly_as_the_reference(case):
     assert fast.visits.sum() == steps
 
 
-def test_fast_gains_equal_reference_gains_where_converged():
+@pytest.mark.parametrize("support", ["all", "neighbours"])
+def test_fast_gains_equal_reference_gains_where_converged(support):
     world = small_world(2, {"up": 0.1})
-    explorer = Explorer(world, ExplorerConfig(criterion="eg", horizon=2, seed=1))
+    explorer = Explorer(world, ExplorerConfig(criterion="eg", horizon=2, support=support, seed=1))
     explorer.run(30)
     samples = world.probe(10)[:, :, None]
     settings = GainSettings(criterion="eg", horizon=2, report_tolerance=1e-11)
     fast = compute_gains(explorer.model, world.state, settings, samples)
-    plain = reference_impl.gains(explorer.model.counts, 0.01, world.state, "eg", 2, "action", samples, 1e-11,
-                                 100_000, "gap")
+    plain = reference_impl.gains(explorer.model.counts, explorer.model.prior, world.state, "eg", 2, "action",
+                                 samples, 1e-11, 100_000, "gap")
     # Each fast gain is certified only as far as the decision needs: the reference lies in its interval.
     slack = fast.candidate_gaps + fast.empowerment_gap + 1e-9
     assert np.all(np.abs(fast.gains - plain) <= slack)
@@ -73,8 +79,8 @@ def test_fast_gains_equal_reference_gains_where_converged():
     assert np.argmax(fast.gains) == best
     for criterion in ("ig", "pe", "novelty"):
         fast = compute_gains(explorer.model, world.state, GainSettings(criterion=criterion), samples)
-        plain = reference_impl.gains(explorer.model.counts, 0.01, world.state, criterion, 1, "action", samples,
-                                     1e-10, 1000, "gap")
+        plain = reference_impl.gains(explorer.model.counts, explorer.model.prior, world.state, criterion, 1,
+                                     "action", samples, 1e-10, 1000, "gap")
         assert np.allclose(fast.gains, plain, atol=1e-12)
 
 

@@ -57,6 +57,19 @@ class RowChanges:
         return RowChanges(empty, empty, empty, np.zeros((0, n_states)))
 
 
+def reachable_states(support: np.ndarray, start: int, horizon: int) -> np.ndarray:
+    """Sorted indices of the states a (S, S) bool ``support`` allows within ``horizon`` steps of ``start``:
+    the only columns a T-step channel from ``start`` can have mass in."""
+    reached = np.zeros(len(support), dtype=bool)
+    reached[start] = True
+    for _ in range(horizon):
+        grown = reached | support[reached].any(axis=0)
+        if (grown == reached).all():
+            break
+        reached = grown
+    return np.flatnonzero(reached)
+
+
 def compose_channels(mean: np.ndarray, start: int | np.ndarray, horizon: int, n_candidates: int,
                      changes: RowChanges | None = None) -> np.ndarray:
     """(C, A**T, S) T-step channels for C candidate models.

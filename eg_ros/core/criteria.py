@@ -22,7 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .blahut_arimoto import BlahutArimotoBatch, blahut_arimoto, certify_near_best, check_ba_settings
-from .channel import DEFAULT_MAX_CHANNEL_BYTES, RowChanges, check_channel_fits, compose_channels
+from .channel import (DEFAULT_MAX_CHANNEL_BYTES, RowChanges, check_channel_fits, compose_channels,
+                      reachable_states)
 from .dirichlet import DirichletModel, dirichlet_kl
 from .world import action_sequences
 
@@ -125,7 +126,7 @@ def predictive_samples(model: DirichletModel, state: int, sequences: np.ndarray,
             for s in np.unique(current):
                 key = (int(s), action)
                 if key not in thetas:
-                    thetas[key] = rng.dirichlet(model.counts[action, s] + model.alpha)
+                    thetas[key] = model.draw_row(int(s), action, rng)
                 here = np.flatnonzero(current == s)
                 current[here] = rng.choice(model.n_states, size=len(here), p=thetas[key])
             visited[c, :, k] = current
@@ -190,16 +191,28 @@ def compute_gains(model: DirichletModel, state: int, settings: GainSettings, sam
         novelty = -np.log((arrivals + 1.0) / (arrivals.sum() + model.n_states))
         return GainResult(_trajectory_mean(novelty[samples]))
     rows_candidate, rows_state, rows_action, added = _hypothetical_rows(model, state, sequences, samples)
-    current = model.counts[rows_action, rows_state] + model.alpha                      # (J, S)
+    current = model.posterior(rows_state, rows_action)                                 # (J, S)
     if settings.criterion == "ig":
         kl = dirichlet_kl(current + added, current)
         return GainResult(np.bincount(rows_candidate, weights=kl, minlength=n_candidates))
     settings.check_fits(model.n_actions, model.n_states)
     mean = model.mean()
     updated = (current + added) / (current + added).sum(axis=1, keepdims=True)
-    changes = RowChanges(rows_candidate, rows_state, rows_action, updated - mean[rows_action, rows_state])
+    deltas = updated - mean[rows_action, rows_state]
+    start = state
+    if not model.full_support:
+        # Compose over the cells within T steps only: the channel has no mass anywhere else, so the
+        # capacities are the same, at a fraction of the work.
+        local = reachable_states(model.support, state, settings.horizon)
+        position = np.full(model.n_states, -1)
+        position[local] = np.arange(len(local))
+        kept = position[rows_state] >= 0
+        rows_candidate, rows_state, rows_action = rows_candidate[kept], position[rows_state[kept]], rows_action[kept]
+        deltas = deltas[kept][:, local]
+        mean, start = mean[:, local][:, :, local], int(position[state])
+    changes = RowChanges(rows_candidate, rows_state, rows_action, deltas)
     # Candidate C (the last) is the current model, unchanged: the baseline E^T(s).
-    channels = compose_channels(mean, state, settings.horizon, n_candidates + 1, changes)
+    channels = compose_channels(mean, start, settings.horizon, n_candidates + 1, changes)
     if settings.stopping == "change":
         # The paper's rule: every channel from the uniform source until I changes by < tolerance.
         result = blahut_arimoto(channels, settings.tolerance, settings.max_iterations, None, "change")

@@ -1,9 +1,18 @@
 """The Bayesian forward model: per (state, action) a Categorical over next states with a Dirichlet prior.
 
-Support: every state of the map (all free cells, lava included). The agent knows which states exist
-(its observation space) but nothing of the geometry, so it cannot rule out any next state a priori;
-this is also the paper's choice of a model that does not generalise between cells. With alpha = 0.01
-an unvisited (s, a) predicts all S states equally, and a few observations make it nearly certain.
+The support (which next states s' the Categorical of (s, a) may put mass on) is a choice the paper does
+not state; two are offered, and every result names the one it used:
+
+- ``all`` (default): every state of the map (all free cells, lava included). The agent knows which
+  states exist (its observation space) but nothing of the geometry, so it rules out no next state a
+  priori. An unvisited (s, a) predicts all S states equally.
+- ``neighbours``: s itself and the free cells next to it. The agent knows that one action moves it by
+  at most one cell (true of every world here: noise replaces the action, lava keeps the agent, and the
+  lava reset is never observed) but not where the walls are or what an action does. An unvisited (s, a)
+  predicts its at most five neighbours equally, and the T-step channel lives on the cells within T steps.
+
+Neither generalises between cells, as in the paper. With alpha = 0.01 a few observations make a row
+nearly certain.
 
 Counts are stored as ``counts[a, s, s']`` so that ``mean()[a]`` is the row-stochastic matrix of action a.
 """
@@ -21,34 +30,72 @@ def check_alpha(alpha: float) -> float:
     return alpha
 
 
+SUPPORTS = ("all", "neighbours")
+
+
+def support_mask(grid, support: str) -> np.ndarray | None:
+    """(S, S) bool support of the model of ``grid`` (a GridMap), or None for ``all`` (every state)."""
+    if support == "all":
+        return None
+    if support == "neighbours":
+        return grid.neighbourhood()
+    raise ValueError(f"unknown support '{support}'; use one of {', '.join(SUPPORTS)}")
+
+
 def dirichlet_kl(posterior: np.ndarray, prior: np.ndarray) -> np.ndarray:
-    """KL(Dir(posterior) || Dir(prior)) in nats over the last axis; arrays (..., K) of positive parameters."""
+    """KL(Dir(posterior) || Dir(prior)) in nats over the last axis; arrays (..., K) of non-negative parameters.
+
+    An entry that is 0 in the prior lies outside the support and must be 0 in the posterior too; it is
+    left out (the Dirichlet lives on the other entries)."""
+    present = prior > 0
+    if present.all():
+        post0, prior0 = posterior.sum(-1), prior.sum(-1)
+        return (gammaln(post0) - gammaln(posterior).sum(-1) - gammaln(prior0) + gammaln(prior).sum(-1)
+                + ((posterior - prior) * (digamma(posterior) - digamma(post0)[..., None])).sum(-1))
+    if (posterior[~present] != 0).any():
+        raise ValueError("posterior has mass outside the prior's support")
     post0, prior0 = posterior.sum(-1), prior.sum(-1)
-    return (gammaln(post0) - gammaln(posterior).sum(-1) - gammaln(prior0) + gammaln(prior).sum(-1)
-            + ((posterior - prior) * (digamma(posterior) - digamma(post0)[..., None])).sum(-1))
+    posterior, prior = np.where(present, posterior, 1.0), np.where(present, prior, 1.0)
+    terms = (gammaln(prior) - gammaln(posterior)
+             + (posterior - prior) * (digamma(posterior) - digamma(post0)[..., None]))
+    return gammaln(post0) - gammaln(prior0) + np.where(present, terms, 0.0).sum(-1)
 
 
 class DirichletModel:
     """Dirichlet(alpha) posteriors of the one-step forward model, updated one transition at a time."""
 
-    def __init__(self, n_states: int, n_actions: int, alpha: float = 0.01):
+    def __init__(self, n_states: int, n_actions: int, alpha: float = 0.01, support: np.ndarray | None = None):
+        """``support``: (S, S) bool, True where s' is possible after s (see :func:`support_mask`); None: all."""
         self.n_states, self.n_actions = int(n_states), int(n_actions)
         self.alpha = check_alpha(alpha)
+        if support is None:
+            support = np.ones((self.n_states, self.n_states), dtype=bool)
+        support = np.asarray(support, dtype=bool)
+        if support.shape != (self.n_states, self.n_states) or not support.any(axis=1).all():
+            raise ValueError(f"support must be an (S, S) = ({self.n_states}, {self.n_states}) bool array with "
+                             "at least one possible next state per state")
+        self.support = support
+        self.full_support = bool(support.all())
+        #: (S, S) Dirichlet prior of every row (a, s): alpha on the support of s, 0 elsewhere.
+        self.prior = np.where(support, self.alpha, 0.0)
         self.counts = np.zeros((self.n_actions, self.n_states, self.n_states))
         self.row_totals = np.zeros((self.n_actions, self.n_states))
-        self._mean = np.full((self.n_actions, self.n_states, self.n_states), 1.0 / self.n_states)
+        self._mean = np.broadcast_to(self.prior / self.prior.sum(1, keepdims=True), self.counts.shape).copy()
         self.n_updates = 0
 
     @classmethod
-    def from_counts(cls, counts: np.ndarray, alpha: float = 0.01) -> "DirichletModel":
+    def from_counts(cls, counts: np.ndarray, alpha: float = 0.01, support: np.ndarray | None = None
+                    ) -> "DirichletModel":
         """A model holding given (A, S, S) counts (a snapshot)."""
         counts = np.asarray(counts, dtype=float)
         if counts.ndim != 3 or counts.shape[1] != counts.shape[2] or (counts < 0).any():
             raise ValueError(f"counts must be a non-negative (A, S, S) array, got shape {counts.shape}")
-        model = cls(counts.shape[1], counts.shape[0], alpha)
+        model = cls(counts.shape[1], counts.shape[0], alpha, support)
+        if (counts[:, ~model.support] != 0).any():
+            raise ValueError("counts have transitions outside the model's support")
         model.counts = counts.copy()
         model.row_totals = counts.sum(-1)
-        model._mean = (counts + model.alpha) / (model.row_totals[..., None] + model.alpha * model.n_states)
+        model._mean = (counts + model.prior) / (model.row_totals[..., None] + model.prior.sum(1)[:, None])
         model.n_updates = int(round(counts.sum()))
         return model
 
@@ -66,6 +113,9 @@ class DirichletModel:
         """Add ``count`` observations of state --action--> next_state; only that mean row is recomputed."""
         s, a = self.check_state(state), self.check_action(action)
         s_next = self.check_state(next_state, "next state")
+        if not self.support[s, s_next]:
+            raise ValueError(f"transition {s} -> {s_next} lies outside the model's support (state {s_next} is "
+                             f"not next to state {s}); use the support 'all' for this world")
         self.counts[a, s, s_next] += count
         self.row_totals[a, s] += count
         self._mean[a, s] = self.mean_row(s, a, None)
@@ -82,12 +132,27 @@ class DirichletModel:
         if added is not None:
             counts = counts + added
             total = total + added.sum()
-        return (counts + self.alpha) / (total + self.alpha * self.n_states)
+        prior = self.prior[state]
+        return (counts + prior) / (total + prior.sum())
+
+    def posterior(self, states: np.ndarray | int, actions: np.ndarray | int) -> np.ndarray:
+        """(..., S) Dirichlet parameters (counts + prior) of the rows (states, actions)."""
+        return self.counts[actions, states] + self.prior[states]
 
     def information_gain(self, state: int, action: int, added: np.ndarray) -> float:
         """KL(posterior after adding ``added`` (S,) counts || current posterior) at (state, action), nats."""
-        current = self.counts[action, state] + self.alpha
+        current = self.posterior(state, action)
         return float(dirichlet_kl(current + added, current))
+
+    def draw_row(self, state: int, action: int, rng: np.random.Generator) -> np.ndarray:
+        """(S,) theta ~ Dir(posterior of (state, action)), 0 outside the support."""
+        parameters = self.posterior(state, action)
+        if self.full_support:
+            return rng.dirichlet(parameters)
+        theta = np.zeros(self.n_states)
+        possible = self.support[state]
+        theta[possible] = rng.dirichlet(parameters[possible])
+        return theta
 
     def surprise(self, state: int, action: int, next_states: np.ndarray) -> np.ndarray:
         """-log p(next_state | state, action) under the posterior predictive (= posterior mean), nats."""
@@ -96,7 +161,7 @@ class DirichletModel:
     def sample_predictive(self, state: int, action: int, n_samples: int, rng: np.random.Generator) -> np.ndarray:
         """(n,) next states from the Dirichlet-multinomial posterior predictive: theta ~ Dir(posterior) once,
         then n draws from Categorical(theta)."""
-        theta = rng.dirichlet(self.counts[action, state] + self.alpha)
+        theta = self.draw_row(state, action, rng)
         return rng.choice(self.n_states, size=n_samples, p=theta)
 
     def arrival_counts(self) -> np.ndarray:

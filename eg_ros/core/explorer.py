@@ -16,7 +16,7 @@ from typing import Callable
 import numpy as np
 
 from .criteria import GainResult, GainSettings, WarmStarts, choose, compute_gains, predictive_samples
-from .dirichlet import DirichletModel, check_alpha
+from .dirichlet import SUPPORTS, DirichletModel, check_alpha, support_mask
 from .empowerment import empowerment_landscape
 from .rng import Stream, generator
 from .world import GridWorld, Transition
@@ -36,6 +36,7 @@ class ExplorerConfig:
     gain_mode: str = "oracle"
     sequence_execution: str = "whole"
     alpha: float = 0.01
+    support: str = "all"
     tolerance: float = 1e-10
     max_iterations: int = 10_000
     stopping: str = "gap"
@@ -46,6 +47,8 @@ class ExplorerConfig:
     def __post_init__(self) -> None:
         self.gain_settings()  # validates criterion, horizon, objective, samples, mode, BA settings
         check_alpha(self.alpha)
+        if self.support not in SUPPORTS:
+            raise ValueError(f"unknown support '{self.support}'; use one of {', '.join(SUPPORTS)}")
         if self.sequence_execution not in SEQUENCE_EXECUTIONS:
             raise ValueError(f"unknown sequence_execution '{self.sequence_execution}'; use one of "
                              f"{', '.join(SEQUENCE_EXECUTIONS)}")
@@ -96,7 +99,8 @@ class Explorer:
         self.world, self.config = world, config
         self.settings = config.gain_settings()
         self.settings.check_fits(world.n_actions, world.n_states)
-        self.model = DirichletModel(world.n_states, world.n_actions, config.alpha)
+        self.model = DirichletModel(world.n_states, world.n_actions, config.alpha,
+                                    support_mask(world.grid, config.support))
         self.plan: list[int] = []
         self.last_gains: GainResult | None = None
         self.warm_starts = WarmStarts()

@@ -73,6 +73,16 @@ class GridMap:
     def is_free(self, x: int, y: int) -> bool:
         return (x, y) in self._index
 
+    def neighbourhood(self) -> np.ndarray:
+        """(S, S) bool: True where s' is s itself or a free cell next to s (left, right, up, down)."""
+        near = np.eye(self.n_states, dtype=bool)
+        for s, (x, y) in enumerate(self.cells):
+            for dx, dy in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+                neighbour = self._index.get((int(x) + dx, int(y) + dy))
+                if neighbour is not None:
+                    near[s, neighbour] = True
+        return near
+
     def wall_mask(self) -> np.ndarray:
         """(height, width) bool array, True on walls."""
         return np.array([[ch == WALL for ch in row] for row in self.rows], dtype=bool)

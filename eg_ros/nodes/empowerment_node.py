@@ -11,7 +11,7 @@ from rclpy.node import Node
 
 from eg_ros.core.blahut_arimoto import STOPPING_RULES, UNITS, check_ba_settings, to_units
 from eg_ros.core.criteria import GainSettings, WarmStarts, compute_gains
-from eg_ros.core.dirichlet import DirichletModel
+from eg_ros.core.dirichlet import DirichletModel, support_mask
 from eg_ros.core.empowerment import empowerment_landscape
 from eg_ros.nodes.common import (LATCHED_QOS, STREAM_QOS, SequenceGate, grid_message, make_world, refuse,
                                  request_samples, spin)
@@ -96,7 +96,7 @@ class EmpowermentNode(Node):
         counts = np.zeros(response.n_actions * response.n_states * response.n_states)
         counts[np.asarray(response.indices, dtype=np.int64)] = response.counts
         model = DirichletModel.from_counts(counts.reshape(response.n_actions, response.n_states, response.n_states),
-                                           response.alpha)
+                                           response.alpha, support_mask(self.grid, response.support))
         self.model = model
         self._resyncing = False
         self.mirrored.set(int(response.sequence))

@@ -9,7 +9,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
 from eg_ros.core.criteria import GainSettings, compute_gains
-from eg_ros.core.dirichlet import DirichletModel
+from eg_ros.core.dirichlet import DirichletModel, support_mask
 from eg_ros.core.world import Transition
 from eg_ros.nodes.common import (STREAM_QOS, SequenceGate, make_world, refuse, request_samples, spin,
                                  transition_from_msg, transition_to_msg)
@@ -25,10 +25,15 @@ class ModelNode(Node):
         fixed = ParameterDescriptor(read_only=True)
         self.declare_parameter("world", "open_room", fixed)
         self.declare_parameter("alpha", 0.01, ParameterDescriptor(read_only=True, description="Dirichlet prior"))
+        self.declare_parameter("support", "all", ParameterDescriptor(
+            read_only=True, description="next states each row may reach: all, or neighbours (s and adjacent cells)"))
         self.declare_parameter("wait_timeout", 10.0, ParameterDescriptor(
             description="seconds a gains request waits for the transitions it expects"))
         world = make_world(self.get_parameter("world").value, "", 1, 0)
-        self.model = DirichletModel(world.n_states, world.n_actions, self.get_parameter("alpha").value)
+        support = self.get_parameter("support").value
+        self.model = DirichletModel(world.n_states, world.n_actions, self.get_parameter("alpha").value,
+                                    support_mask(world.grid, support))
+        self.support = support
         self.applied = SequenceGate()
         self._pending: dict[int, Transition] = {}
         self._repairing = False
@@ -40,7 +45,8 @@ class ModelNode(Node):
         self.create_service(GetSnapshot, "~/snapshot", self.snapshot, callback_group=group)
         self.create_service(ComputeGains, "~/compute_gains", self.compute_gains, callback_group=group)
         self.create_timer(0.1, self.applied.expire, callback_group=group)
-        self.get_logger().info(f"Dirichlet model over {world.n_states} states, alpha {self.model.alpha}")
+        self.get_logger().info(f"Dirichlet model over {world.n_states} states, alpha {self.model.alpha}, "
+                               f"support {support}")
 
     # -- the transition stream -------------------------------------------------------------------------
     def on_transition(self, msg: TransitionMsg) -> None:
@@ -96,6 +102,7 @@ class ModelNode(Node):
         response.sequence = self.applied.value
         response.n_states, response.n_actions = self.model.n_states, self.model.n_actions
         response.alpha = self.model.alpha
+        response.support = self.support
         response.indices = nonzero.astype(np.uint64).tolist()
         response.counts = flat[nonzero].tolist()
         return response
