@@ -1,0 +1,1 @@
+"""Reproduction of "Exploration via Empowerment Gain": experiment definitions, cached parallel runs, report."""
