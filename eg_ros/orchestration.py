@@ -19,10 +19,18 @@ import numpy as np
 
 from eg_ros.core.explorer import ExplorerConfig, explore
 from eg_ros.core.world import ACTIONS, WORLD_PRESETS, GridWorld
+from eg_ros.record import read_transitions
 from eg_ros.results import write_heat_map
 
 NODES = ("gridworld", "model", "empowerment", "explorer")
 DOMAIN_IDS = range(1, 102)          # valid ROS 2 domain ids on Linux with the default port mapping
+
+
+#: Nodes whose state survives a restart (the model's record, the empowerment node's snapshot).
+RESPAWNABLE = ("model", "empowerment")
+MAX_RESPAWNS = 3
+#: The model's durable record of every applied transition, in the results folder.
+RECORD_NAME = "record.sqlite"
 
 
 class ExperimentError(RuntimeError):
@@ -51,6 +59,9 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
                         help="also run the in-process core with the same settings and check the graph matched it")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--start-timeout", type=float, default=60.0, help="seconds to wait for the nodes to serve")
+    parser.add_argument("--no-respawn", dest="respawn", action="store_false",
+                        help=f"end the run when a node dies instead of restarting the model or empowerment node "
+                             f"(at most {MAX_RESPAWNS} times each)")
     arguments = parser.parse_args(argv)
     check_arguments(arguments)
     return arguments
@@ -131,27 +142,48 @@ def _die_with_parent() -> None:
 
 @dataclass
 class Graph:
-    """The node processes of one run; stop() ends every one of them, whatever happened."""
+    """The node processes of one run; stop() ends every one of them, whatever happened.
+
+    With ``respawn``, a dead model or empowerment node is started again with the same parameters: the model
+    rebuilds its posterior from its record and catches up from the gridworld, the empowerment node
+    resynchronises from the model's snapshot. The gridworld and the explorer hold state no record keeps
+    (the world, the plan), so their death ends the run with a clear error instead of a wrong result."""
 
     folder: Path
     env: dict[str, str]
+    respawn: bool = True
     processes: dict[str, subprocess.Popen] = field(default_factory=dict)
+    parameters: dict[str, dict] = field(default_factory=dict)
+    respawns: dict[str, int] = field(default_factory=dict)
 
     def start(self, node: str, parameters: dict) -> None:
         arguments = [str(executable(node)), "--ros-args"]
         for key, value in parameters.items():
             arguments += ["-p", f"{key}:={json.dumps(value) if isinstance(value, str) else value}"]
-        log = open(self.folder / "logs" / f"{node}.log", "w")
+        log = open(self.folder / "logs" / f"{node}.log", "a" if node in self.processes else "w")
         self.processes[node] = subprocess.Popen(arguments, env=self.env, stdout=log, stderr=subprocess.STDOUT,
                                                 stdin=subprocess.DEVNULL, start_new_session=True,
                                                 preexec_fn=_die_with_parent)
+        self.parameters[node] = parameters
+        (self.folder / "nodes.json").write_text(json.dumps(
+            {name: {"pid": p.pid, "respawns": self.respawns.get(name, 0), "parameters": self.parameters[name]}
+             for name, p in self.processes.items()}, indent=2))
 
     def check_alive(self) -> None:
-        for node, process in self.processes.items():
-            if process.poll() is not None:
-                tail = "\n".join((self.folder / "logs" / f"{node}.log").read_text().splitlines()[-15:])
-                raise ExperimentError(f"node '{node}' died with exit code {process.returncode}; its last log "
-                                      f"lines:\n{tail}")
+        for node, process in list(self.processes.items()):
+            if process.poll() is None:
+                continue
+            tail = "\n".join((self.folder / "logs" / f"{node}.log").read_text().splitlines()[-15:])
+            if self.respawn and node in RESPAWNABLE and self.respawns.get(node, 0) < MAX_RESPAWNS:
+                self.respawns[node] = self.respawns.get(node, 0) + 1
+                print(f"\nnode '{node}' died with exit code {process.returncode}; respawning it "
+                      f"({self.respawns[node]} of at most {MAX_RESPAWNS})", file=sys.stderr, flush=True)
+                self.start(node, self.parameters[node])
+                continue
+            why = (f"; {node} cannot be respawned without losing the run" if node not in RESPAWNABLE else
+                   f"; respawned {self.respawns.get(node, 0)} times already" if self.respawn else "")
+            raise ExperimentError(f"node '{node}' died with exit code {process.returncode}{why}; its last log "
+                                  f"lines:\n{tail}")
 
     def stop(self, grace: float = 5.0) -> None:
         for process in self.processes.values():
@@ -171,7 +203,8 @@ def node_parameters(arguments: argparse.Namespace) -> dict[str, dict]:
     return {
         "gridworld": {**world, "noise": arguments.noise, "lava_reset_after": arguments.lava_reset_after,
                       "seed": arguments.seed},
-        "model": {**world, "alpha": arguments.alpha, "support": arguments.support},
+        "model": {**world, "alpha": arguments.alpha, "support": arguments.support,
+                  "record": str((arguments.out / RECORD_NAME).resolve())},
         "empowerment": {**world},
         "explorer": {**world, "criterion": arguments.criterion, "horizon": arguments.horizon,
                      "objective": arguments.objective, "samples": arguments.samples,
@@ -193,7 +226,7 @@ def run_experiment(arguments: argparse.Namespace) -> int:
     domain, lock = claim_domain_id(arguments.domain_id)
     env = node_environment(domain)
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
-    graph = Graph(folder, env)
+    graph = Graph(folder, env, arguments.respawn)
     parameters = node_parameters(arguments)
     started = time.monotonic()
     rclpy.init()
@@ -222,7 +255,7 @@ def run_experiment(arguments: argparse.Namespace) -> int:
         graph.stop()
         lock.close()
     world = make_core_world(arguments)
-    summary = write_results(folder, arguments, world, transitions, progress, snapshot, landscape,
+    summary = write_results(folder, arguments, world, transitions, progress, snapshot, landscape, graph.respawns,
                             {"domain_id": domain, "seconds_total": time.monotonic() - started,
                              "seconds_exploring": finished - ready,
                              "steps_per_second": arguments.steps / max(finished - ready, 1e-9)})
@@ -243,7 +276,7 @@ def run_experiment(arguments: argparse.Namespace) -> int:
 
 
 def write_results(folder: Path, arguments, world: GridWorld, transitions: np.ndarray, progress, snapshot,
-                  landscape, timing: dict) -> dict:
+                  landscape, respawns: dict, timing: dict) -> dict:
     """Write the results folder; returns the summary (with private '_' entries for the caller)."""
     states, actions, next_states, resets = transitions.T
     visits = np.bincount(states, minlength=world.n_states)
@@ -283,6 +316,12 @@ def write_results(folder: Path, arguments, world: GridWorld, transitions: np.nda
         "n_states": world.n_states, "model_transitions": int(snapshot["total"]),
         "model_sequence": int(snapshot["sequence"]), **timing,
     }
+    recorded = np.array([row[1:] for row in read_transitions(folder / RECORD_NAME)], dtype=np.int64).reshape(-1, 4)
+    if not np.array_equal(recorded, transitions):
+        raise ExperimentError(f"the model's record ({len(recorded)} transitions) differs from the gridworld's "
+                              f"{len(transitions)} executed steps")
+    summary["recorded_transitions"] = int(len(recorded))
+    summary["respawns"] = dict(respawns)
     if summary["model_transitions"] != summary["steps"]:
         raise ExperimentError(f"the model holds {summary['model_transitions']} transitions for {summary['steps']} "
                               "executed steps")

@@ -103,7 +103,7 @@ class ExplorerNode(Node):
                 future = client.call_async(request)
                 answered = threading.Event()
                 future.add_done_callback(lambda _: answered.set())
-                if answered.wait(self.get_parameter("service_timeout").value) and future.result() is not None:
+                if self._await(client, answered) and future.result() is not None:
                     response = future.result()
                     if response.success or "retry" not in response.message:
                         return response
@@ -117,6 +117,15 @@ class ExplorerNode(Node):
             time.sleep(backoff)
             backoff = min(backoff * 2, self.get_parameter("max_backoff").value)
         raise ServiceUnavailable(f"{what}: no answer after {self.get_parameter('max_attempts').value} attempts")
+
+    def _await(self, client, answered: threading.Event) -> bool:
+        """Wait for an answer up to service_timeout, but give up as soon as the server is gone (a crashed node
+        never answers; its respawned successor gets the request again)."""
+        deadline = time.monotonic() + self.get_parameter("service_timeout").value
+        while not answered.wait(0.25):
+            if time.monotonic() >= deadline or not client.service_is_ready():
+                return answered.is_set()
+        return True
 
     # -- the loop ---------------------------------------------------------------------------------------
     def on_state(self, msg: State) -> None:

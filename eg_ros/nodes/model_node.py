@@ -11,12 +11,15 @@ from rclpy.node import Node
 from eg_ros.core.criteria import GainSettings, compute_gains
 from eg_ros.core.dirichlet import DirichletModel, support_mask
 from eg_ros.core.world import Transition
+from eg_ros.record import TransitionRecord
 from eg_ros.nodes.common import (STREAM_QOS, SequenceGate, make_world, refuse, request_samples, spin,
                                  transition_from_msg, transition_to_msg)
 from eg_ros_interfaces.msg import ModelUpdate, Transition as TransitionMsg
 from eg_ros_interfaces.srv import ComputeGains, GetSnapshot, GetTransitions
 
 MODEL_CRITERIA = ("ig", "pe", "novelty")
+#: Transitions fetched per catch-up request (the gridworld caps a response too).
+MAX_CATCH_UP = 10_000
 
 
 class ModelNode(Node):
@@ -27,6 +30,9 @@ class ModelNode(Node):
         self.declare_parameter("alpha", 0.01, ParameterDescriptor(read_only=True, description="Dirichlet prior"))
         self.declare_parameter("support", "all", ParameterDescriptor(
             read_only=True, description="next states each row may reach: all, or neighbours (s and adjacent cells)"))
+        self.declare_parameter("record", "", ParameterDescriptor(
+            read_only=True, description="SQLite file recording every applied transition ('' = none); on start the "
+            "model replays it and carries on from the step after its last"))
         self.declare_parameter("wait_timeout", 10.0, ParameterDescriptor(
             description="seconds a gains request waits for the transitions it expects"))
         world = make_world(self.get_parameter("world").value, "", 1, 0)
@@ -37,6 +43,13 @@ class ModelNode(Node):
         self.applied = SequenceGate()
         self._pending: dict[int, Transition] = {}
         self._repairing = False
+        self.record = None
+        if self.get_parameter("record").value:
+            self.record = TransitionRecord(self.get_parameter("record").value, {
+                "world": self.get_parameter("world").value, "alpha": self.model.alpha, "support": support})
+            for transition in self.record.transitions():
+                self.model.update(transition.state, transition.action, transition.next_state)
+            self.applied.set(self.record.count)
         # Reentrant: a gains request awaiting a transition must not block the subscription that brings it.
         group = ReentrantCallbackGroup()
         self.update_pub = self.create_publisher(ModelUpdate, "model_update", STREAM_QOS)
@@ -47,6 +60,10 @@ class ModelNode(Node):
         self.create_timer(0.1, self.applied.expire, callback_group=group)
         self.get_logger().info(f"Dirichlet model over {world.n_states} states, alpha {self.model.alpha}, "
                                f"support {support}")
+        if self.applied.value:
+            self.get_logger().info(f"rebuilt from the record {self.record.path}: {self.applied.value} transitions")
+        # Whatever the gridworld executed while this node was down arrives through the repair path.
+        self._catch_up = self.create_timer(0.2, self._ask_for_missed, callback_group=group)
 
     # -- the transition stream -------------------------------------------------------------------------
     def on_transition(self, msg: TransitionMsg) -> None:
@@ -72,12 +89,21 @@ class ModelNode(Node):
                 self.get_logger().error(f"transition {transition} does not fit this model of "
                                         f"{self.model.n_states} states; is the model's world the gridworld's?")
             self.model.update(transition.state, transition.action, transition.next_state)
+            if self.record is not None:
+                self.record.append(transition)          # durable before anyone is told
             update = ModelUpdate()
             update.header.stamp = self.get_clock().now().to_msg()
             update.sequence = self.applied.value + 1
             update.transition = transition_to_msg(transition, update.header.stamp)
             self.update_pub.publish(update)
             self.applied.set(self.applied.value + 1)
+
+    def _ask_for_missed(self) -> None:
+        """Once the gridworld serves, fetch every transition from our sequence on (none after a fresh start)."""
+        if self.history_client.service_is_ready() and not self._repairing:
+            self._catch_up.cancel()
+            self._repairing = True
+            self._request_repair(self.applied.value, MAX_CATCH_UP)
 
     def _request_repair(self, first: int, count: int) -> None:
         request = GetTransitions.Request(first_step=first, count=count)
@@ -90,10 +116,16 @@ class ModelNode(Node):
         if response is None or not response.success:
             self.get_logger().error(f"repair failed: {getattr(response, 'message', 'no response')}")
             return
+        before = self.applied.value
         for msg in response.transitions:
-            self._pending.setdefault(int(msg.step), transition_from_msg(msg))
+            if int(msg.step) >= before:
+                self._pending.setdefault(int(msg.step), transition_from_msg(msg))
         self._apply_pending()
-        self.get_logger().info(f"gap repaired: model at sequence {self.applied.value}")
+        if self.applied.value > before:
+            self.get_logger().info(f"caught up from the gridworld: model at sequence {self.applied.value}")
+        if len(response.transitions) == MAX_CATCH_UP:
+            self._repairing = True
+            self._request_repair(self.applied.value, MAX_CATCH_UP)
 
     # -- services ----------------------------------------------------------------------------------------
     def snapshot(self, request: GetSnapshot.Request, response: GetSnapshot.Response) -> GetSnapshot.Response:
@@ -118,7 +150,12 @@ class ModelNode(Node):
                                     objective=request.objective or "action", samples=max(1, request.samples),
                                     gain_mode=request.gain_mode or "oracle")
             timeout = self.get_parameter("wait_timeout").value
-            if not await self.applied.reached(int(request.expected_sequence), timeout):
+            expected = int(request.expected_sequence)
+            if expected > self.applied.value and not self._repairing and self.history_client.service_is_ready():
+                # The caller has seen transitions this node has not (lost messages, or a restart): fetch them.
+                self._repairing = True
+                self._request_repair(self.applied.value, expected - self.applied.value)
+            if not await self.applied.reached(expected, timeout):
                 raise ValueError(f"the model has applied {self.applied.value} transitions, the request expects "
                                  f"{request.expected_sequence}; still waiting after {timeout} s, retry")
             self.model.check_state(request.state)

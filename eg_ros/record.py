@@ -1,0 +1,79 @@
+"""The durable record of a run's transitions: an SQLite database in WAL mode, one row per applied step.
+
+The model node appends each transition *before* it publishes the update (the acknowledgement), in its own
+committed transaction, so a SIGKILL loses nothing acknowledged: a restarted model replays the record and
+asks the gridworld only for what came after. WAL with synchronous=NORMAL survives the death of the process
+(the OS holds the written pages); only a power loss can take the last commits. Readers (a results script,
+`sqlite3`) may open it while the run goes on.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+from pathlib import Path
+
+from eg_ros.core.world import Transition
+
+SCHEMA = """
+CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS transitions (
+    step INTEGER PRIMARY KEY, state INTEGER NOT NULL, action INTEGER NOT NULL, next_state INTEGER NOT NULL,
+    reset_to INTEGER NOT NULL);
+"""
+
+
+class RecordError(ValueError):
+    """A record that does not belong to this run or has a hole."""
+
+
+class TransitionRecord:
+    """Append-only, crash-safe record of the transitions applied, keyed by step (0, 1, 2, ...)."""
+
+    def __init__(self, path: str | Path, identity: dict):
+        """Open or create the record at ``path``; ``identity`` (world, alpha, support, ...) must match the
+        one it was created with, so a record is never replayed into another run's model."""
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._db = sqlite3.connect(self.path, isolation_level=None, check_same_thread=False)
+        self._db.execute("PRAGMA journal_mode=WAL")
+        self._db.execute("PRAGMA synchronous=NORMAL")
+        self._db.executescript(SCHEMA)
+        stored = self._db.execute("SELECT value FROM meta WHERE key = 'identity'").fetchone()
+        if stored is None:
+            self._db.execute("INSERT INTO meta VALUES ('identity', ?)", (json.dumps(identity, sort_keys=True),))
+        elif json.loads(stored[0]) != json.loads(json.dumps(identity)):
+            raise RecordError(f"record {self.path} belongs to another run ({stored[0]}), not {identity}; "
+                              "give this run its own record path")
+        self.count = self._check_contiguous()
+
+    def _check_contiguous(self) -> int:
+        count, last = self._db.execute("SELECT COUNT(*), MAX(step) FROM transitions").fetchone()
+        if count and last != count - 1:
+            raise RecordError(f"record {self.path} has {count} transitions but its last step is {last}: "
+                              "steps are missing")
+        return int(count)
+
+    def append(self, transition: Transition) -> None:
+        """Commit one transition; its step must be the next one (the record never holds a step twice)."""
+        if transition.step != self.count:
+            raise RecordError(f"record {self.path} holds steps 0..{self.count - 1}; cannot append step "
+                              f"{transition.step}")
+        self._db.execute("INSERT INTO transitions VALUES (?, ?, ?, ?, ?)",
+                         (transition.step, transition.state, transition.action, transition.next_state,
+                          transition.reset_to))
+        self.count += 1
+
+    def transitions(self) -> list[Transition]:
+        rows = self._db.execute("SELECT step, state, action, next_state, reset_to FROM transitions ORDER BY step")
+        return [Transition(*map(int, row)) for row in rows]
+
+    def close(self) -> None:
+        self._db.close()
+
+
+def read_transitions(path: str | Path) -> list[tuple[int, int, int, int, int]]:
+    """(step, state, action, next_state, reset_to) rows of a record, read-only (the run may still write)."""
+    with sqlite3.connect(f"file:{Path(path)}?mode=ro", uri=True) as db:
+        return [tuple(map(int, row)) for row in
+                db.execute("SELECT step, state, action, next_state, reset_to FROM transitions ORDER BY step")]

@@ -1,0 +1,97 @@
+"""Crashes in the middle of a run: a SIGKILLed model or empowerment node is respawned, and the run still
+equals an uninterrupted core run, with every step recorded exactly once. Real processes, own domain each."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
+
+from eg_ros.record import RecordError, TransitionRecord, read_transitions  # noqa: E402
+from eg_ros.core.world import Transition  # noqa: E402
+
+STEPS = 400
+
+
+def start_run(tmp_path: Path, *arguments: str) -> tuple[subprocess.Popen, Path]:
+    out = tmp_path / "run"
+    process = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_experiment.py"), "--world", "lava_room",
+                                "--steps", str(STEPS), "--seed", "2", "--out", str(out), "--compare-core", "--quiet",
+                                *arguments], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return process, out
+
+
+def wait_for_recorded(out: Path, count: int, timeout: float = 120.0) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            if len(read_transitions(out / "record.sqlite")) >= count:
+                return
+        except Exception:  # noqa: BLE001 - the record may not exist yet
+            pass
+        time.sleep(0.1)
+    raise AssertionError(f"the record did not reach {count} transitions in {timeout} s")
+
+
+@pytest.mark.parametrize("victim, criterion", [("model", "ig"), ("empowerment", "eg")])
+def test_a_killed_node_is_respawned_and_the_run_equals_the_core(tmp_path, victim, criterion):
+    process, out = start_run(tmp_path, "--criterion", criterion, "--horizon", "1")
+    wait_for_recorded(out, STEPS // 3)
+    pid = json.loads((out / "nodes.json").read_text())[victim]["pid"]
+    os.kill(pid, signal.SIGKILL)
+    stdout, stderr = process.communicate(timeout=300)
+    assert process.returncode == 0, stderr[-3000:]
+    assert f"node '{victim}' died with exit code -9; respawning it (1 of at most 3)" in stderr
+    summary = json.loads((out / "summary.json").read_text())
+    # Visits and actions equal an uninterrupted in-process run with the same seed.
+    assert summary["graph_equals_core"] is True
+    assert summary["respawns"] == {victim: 1}
+    # The posterior holds exactly one count per executed step; the record holds every step exactly once.
+    assert summary["model_transitions"] == summary["recorded_transitions"] == STEPS
+    record = read_transitions(out / "record.sqlite")
+    assert [row[0] for row in record] == list(range(STEPS))
+    # The run can be recomputed from the record alone.
+    visits = np.bincount([row[1] for row in record], minlength=len(np.load(out / "visits.npy")))
+    assert np.array_equal(visits, np.load(out / "visits.npy"))
+    assert json.loads((out / "nodes.json").read_text())[victim]["respawns"] == 1
+    if victim == "model":
+        assert "rebuilt from the record" in (out / "logs" / "model.log").read_text()
+    else:
+        assert "resynchronising from the model's snapshot (start)" in (out / "logs" / "empowerment.log").read_text()
+
+
+def test_without_respawn_a_dead_node_ends_the_run_naming_it(tmp_path):
+    process, out = start_run(tmp_path, "--criterion", "ig", "--no-respawn")
+    wait_for_recorded(out, 50)
+    os.kill(json.loads((out / "nodes.json").read_text())["model"]["pid"], signal.SIGKILL)
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 2
+    assert "node 'model' died with exit code -9; its last log lines:" in stderr
+
+
+def test_record_refuses_another_run_a_repeated_step_and_a_hole(tmp_path):
+    path = tmp_path / "record.sqlite"
+    record = TransitionRecord(path, {"world": "open_room", "alpha": 0.01})
+    record.append(Transition(0, 3, 1, 4))
+    record.append(Transition(1, 4, 4, 4))
+    with pytest.raises(RecordError, match="holds steps 0..1; cannot append step 1"):
+        record.append(Transition(1, 4, 4, 4))
+    record.close()
+    assert TransitionRecord(path, {"world": "open_room", "alpha": 0.01}).count == 2
+    with pytest.raises(RecordError, match="belongs to another run"):
+        TransitionRecord(path, {"world": "lava_room", "alpha": 0.01})
+    import sqlite3
+    with sqlite3.connect(path) as db:
+        db.execute("INSERT INTO transitions VALUES (5, 1, 1, 1, -1)")
+    with pytest.raises(RecordError, match="steps are missing"):
+        TransitionRecord(path, {"world": "open_room", "alpha": 0.01})
