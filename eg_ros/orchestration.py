@@ -26,11 +26,14 @@ NODES = ("gridworld", "model", "empowerment", "explorer")
 DOMAIN_IDS = range(1, 102)          # valid ROS 2 domain ids on Linux with the default port mapping
 
 
-#: Nodes whose state survives a restart (the model's record, the empowerment node's snapshot).
-RESPAWNABLE = ("model", "empowerment")
+#: Nodes whose state survives a restart: the gridworld's and the model's records, the model's snapshot for
+#: the empowerment node, the gridworld's state and history for the explorer.
+RESPAWNABLE = ("gridworld", "model", "empowerment", "explorer")
 MAX_RESPAWNS = 3
 #: The model's durable record of every applied transition, in the results folder.
 RECORD_NAME = "record.sqlite"
+#: The gridworld's record of every executed step, so that a restarted gridworld resumes the same world.
+WORLD_RECORD_NAME = "world_record.sqlite"
 
 
 class ExperimentError(RuntimeError):
@@ -60,8 +63,8 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--start-timeout", type=float, default=60.0, help="seconds to wait for the nodes to serve")
     parser.add_argument("--no-respawn", dest="respawn", action="store_false",
-                        help=f"end the run when a node dies instead of restarting the model or empowerment node "
-                             f"(at most {MAX_RESPAWNS} times each)")
+                        help=f"end the run when a node dies instead of restarting it (at most {MAX_RESPAWNS} times "
+                             "each)")
     arguments = parser.parse_args(argv)
     check_arguments(arguments)
     return arguments
@@ -144,10 +147,11 @@ def _die_with_parent() -> None:
 class Graph:
     """The node processes of one run; stop() ends every one of them, whatever happened.
 
-    With ``respawn``, a dead model or empowerment node is started again with the same parameters: the model
-    rebuilds its posterior from its record and catches up from the gridworld, the empowerment node
-    resynchronises from the model's snapshot. The gridworld and the explorer hold state no record keeps
-    (the world, the plan), so their death ends the run with a clear error instead of a wrong result."""
+    With ``respawn``, a dead node is started again with the same parameters: the gridworld resumes its world
+    from its record, the model rebuilds its posterior from its record and catches up from the gridworld, the
+    empowerment node resynchronises from the model's snapshot, and the explorer continues at the gridworld's
+    step with its counts rebuilt from the gridworld's history. A restarted explorer has its start-up
+    parameters again (live changes are lost) and drops a partly executed action sequence."""
 
     folder: Path
     env: dict[str, str]
@@ -180,8 +184,7 @@ class Graph:
                       f"({self.respawns[node]} of at most {MAX_RESPAWNS})", file=sys.stderr, flush=True)
                 self.start(node, self.parameters[node])
                 continue
-            why = (f"; {node} cannot be respawned without losing the run" if node not in RESPAWNABLE else
-                   f"; respawned {self.respawns.get(node, 0)} times already" if self.respawn else "")
+            why = f"; respawned {self.respawns.get(node, 0)} times already" if self.respawn else ""
             raise ExperimentError(f"node '{node}' died with exit code {process.returncode}{why}; its last log "
                                   f"lines:\n{tail}")
 
@@ -202,7 +205,7 @@ def node_parameters(arguments: argparse.Namespace) -> dict[str, dict]:
     world = {"world": arguments.world}
     return {
         "gridworld": {**world, "noise": arguments.noise, "lava_reset_after": arguments.lava_reset_after,
-                      "seed": arguments.seed},
+                      "seed": arguments.seed, "record": str((arguments.out / WORLD_RECORD_NAME).resolve())},
         "model": {**world, "alpha": arguments.alpha, "support": arguments.support,
                   "record": str((arguments.out / RECORD_NAME).resolve())},
         "empowerment": {**world},

@@ -1,5 +1,5 @@
-"""Crashes in the middle of a run: a SIGKILLed model or empowerment node is respawned, and the run still
-equals an uninterrupted core run, with every step recorded exactly once. Real processes, own domain each."""
+"""Crashes in the middle of a run: any SIGKILLed node is respawned, and the run still equals an uninterrupted
+core run, with every step recorded exactly once. Real processes, own domain each."""
 
 from __future__ import annotations
 
@@ -43,7 +43,8 @@ def wait_for_recorded(out: Path, count: int, timeout: float = 120.0) -> None:
     raise AssertionError(f"the record did not reach {count} transitions in {timeout} s")
 
 
-@pytest.mark.parametrize("victim, criterion", [("model", "ig"), ("empowerment", "eg")])
+@pytest.mark.parametrize("victim, criterion", [("model", "ig"), ("empowerment", "eg"), ("gridworld", "eg"),
+                                               ("explorer", "pe")])
 def test_a_killed_node_is_respawned_and_the_run_equals_the_core(tmp_path, victim, criterion):
     process, out = start_run(tmp_path, "--criterion", criterion, "--horizon", "1")
     wait_for_recorded(out, STEPS // 3)
@@ -64,10 +65,10 @@ def test_a_killed_node_is_respawned_and_the_run_equals_the_core(tmp_path, victim
     visits = np.bincount([row[1] for row in record], minlength=len(np.load(out / "visits.npy")))
     assert np.array_equal(visits, np.load(out / "visits.npy"))
     assert json.loads((out / "nodes.json").read_text())[victim]["respawns"] == 1
-    if victim == "model":
-        assert "rebuilt from the record" in (out / "logs" / "model.log").read_text()
-    else:
-        assert "resynchronising from the model's snapshot (start)" in (out / "logs" / "empowerment.log").read_text()
+    log = (out / "logs" / f"{victim}.log").read_text()
+    assert {"model": "rebuilt from the record", "empowerment": "resynchronising from the model's snapshot (start)",
+            "gridworld": "resumed from the record", "explorer": "resumed a run at step"}[victim] in log
+    assert [row[1:] for row in read_transitions(out / "world_record.sqlite")] == [row[1:] for row in record]
 
 
 def test_without_respawn_a_dead_node_ends_the_run_naming_it(tmp_path):

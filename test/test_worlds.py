@@ -159,3 +159,18 @@ def test_bad_world_arguments_are_refused():
         GridWorld.from_preset("open_room", seed=-3)
     with pytest.raises(ValueError, match="unknown action 'fly'"):
         GridWorld.from_preset("open_room").step("fly")
+
+
+def test_a_world_resumes_after_its_recorded_steps_exactly_as_if_it_had_run_on():
+    uninterrupted = GridWorld.from_preset("lava_room", seed=3, lava_reset_after=2)
+    actions = [int(a) for a in np.random.default_rng(0).integers(0, 5, size=600)]
+    history = [uninterrupted.step(a) for a in actions]
+    lava = uninterrupted.grid.lava
+    # Cut right after an entry into lava, where the time spent inside decides the next reset.
+    cut = next(k + 1 for k, t in enumerate(history) if lava[t.next_state] and not lava[t.state] and t.reset_to < 0)
+    resumed = GridWorld.from_preset("lava_room", seed=3, lava_reset_after=2)
+    resumed.resume(history[:cut])
+    assert [resumed.step(a) for a in actions[cut:]] == history[cut:]
+    broken = history[:10] + history[11:]
+    with pytest.raises(ValueError, match="does not follow step 9"):
+        GridWorld.from_preset("lava_room", seed=3).resume(broken)

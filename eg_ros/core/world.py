@@ -167,6 +167,21 @@ class GridWorld:
             raise ValueError(f"state {state} out of range 0..{self.n_states - 1}")
         self.state, self.step_count, self.steps_in_lava = int(state), int(step_count), int(steps_in_lava)
 
+    def resume(self, transitions: list[Transition]) -> None:
+        """Continue a run after its recorded ``transitions`` (steps 0..n-1, in order), e.g. after a restart:
+        the cell, the step counter and the time spent in lava are as if the steps had just been executed."""
+        state, steps_in_lava = self._start_state(), 0
+        for k, transition in enumerate(transitions):
+            if transition.step != k or transition.state != state:
+                raise ValueError(f"recorded step {transition.step} (from state {transition.state}) does not follow "
+                                 f"step {k - 1}, which left the agent in state {state}")
+            if self.grid.lava[transition.next_state]:
+                steps_in_lava = steps_in_lava + 1 if self.grid.lava[transition.state] else 0
+            if transition.reset_to >= 0:
+                steps_in_lava = 0
+            state = transition.state_after
+        self.restore(state, len(transitions), steps_in_lava)
+
     def transition_matrices(self) -> np.ndarray:
         """The true dynamics as (A, S, S) row-stochastic matrices P[a, s, s']."""
         matrices = np.zeros((N_ACTIONS, self.n_states, self.n_states))

@@ -19,7 +19,7 @@ from eg_ros.core.explorer import ExplorerConfig, plan_from_gains
 from eg_ros.core.world import Transition
 from eg_ros.nodes.common import LATCHED_QOS, grid_message, make_world, probe_from_msg, spin, transition_from_msg
 from eg_ros_interfaces.msg import Progress, State
-from eg_ros_interfaces.srv import ComputeGains, Execute, Probe
+from eg_ros_interfaces.srv import ComputeGains, Execute, GetTransitions, Probe
 
 LIVE = ("criterion", "horizon", "objective")
 CONFIG_PARAMETERS = ("criterion", "horizon", "objective", "samples", "gain_mode", "sequence_execution", "seed",
@@ -56,6 +56,7 @@ class ExplorerNode(Node):
             raise ValueError(f"steps = {self.get_parameter('steps').value} must be >= 0")
         self.execute_client = self.create_client(Execute, "execute")
         self.probe_client = self.create_client(Probe, "probe")
+        self.history_client = self.create_client(GetTransitions, "gridworld/transitions")
         self.gain_clients = {"model": self.create_client(ComputeGains, "model/compute_gains"),
                              "empowerment": self.create_client(ComputeGains, "empowerment/compute_gains")}
         self.progress_pub = self.create_publisher(Progress, "progress", LATCHED_QOS)
@@ -163,6 +164,18 @@ class ExplorerNode(Node):
         self.lava_entries += int(lava[transition.next_state] and not lava[transition.state])
         self.resets += int(transition.reset_to >= 0)
 
+    def recount(self, steps: int) -> None:
+        """Resuming a run (after a restart): count the steps already executed from the gridworld's history."""
+        while int(self.visits.sum()) < steps:
+            done = int(self.visits.sum())
+            response = self.call(self.history_client, GetTransitions.Request(first_step=done, count=steps - done),
+                                 "gridworld/transitions")
+            if not response.success or not response.transitions:
+                raise RuntimeError(f"cannot resume: gridworld/transitions answered '{response.message}'")
+            for msg in response.transitions[:steps - done]:
+                self.record(transition_from_msg(msg))
+        self.get_logger().info(f"resumed a run at step {steps}: counts rebuilt from the gridworld's history")
+
     def publish_progress(self, done: int, total: int, rate: float) -> None:
         msg = Progress()
         msg.header.stamp = self.get_clock().now().to_msg()
@@ -186,7 +199,9 @@ class ExplorerNode(Node):
         step, state = int(self._first_state.step), int(self._first_state.state)
         total = self.get_parameter("steps").value
         self.get_logger().info(f"exploring from state {state} at step {step} for {total} steps")
-        started, plan, probe = time.monotonic(), [], None
+        if step:
+            self.recount(step)
+        started, plan, probe, first = time.monotonic(), [], None, step
         while step < total:
             config = self.config = self.current_config()
             if not plan:
@@ -206,8 +221,8 @@ class ExplorerNode(Node):
             if transition.reset_to >= 0 and plan:
                 plan, probe = [], None            # a lava reset cuts a sequence short; probe the new cell
             if step % self.get_parameter("progress_every").value == 0 or step == total:
-                self.publish_progress(step, total, step / max(time.monotonic() - started, 1e-9))
-        self.publish_progress(step, total, step / max(time.monotonic() - started, 1e-9))
+                self.publish_progress(step, total, (step - first) / max(time.monotonic() - started, 1e-9))
+        self.publish_progress(step, total, (step - first) / max(time.monotonic() - started, 1e-9))
         self.get_logger().info(f"done: {step} steps")
         self.done.set()
 

@@ -8,6 +8,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from eg_ros.core.world import Transition
+from eg_ros.record import TransitionRecord
 from eg_ros.nodes.common import (FRAME, LATCHED_QOS, STREAM_QOS, cell_centre, grid_message, make_world, probe_to_msg,
                                  refuse, spin, transition_to_msg, world_names)
 from eg_ros_interfaces.msg import State, Transition as TransitionMsg
@@ -28,11 +29,20 @@ class GridworldNode(Node):
             read_only=True, description="'' for the world's preset, a preset name, or JSON per-action probabilities"))
         self.declare_parameter("lava_reset_after", 1, fixed)
         self.declare_parameter("seed", 0, fixed)
+        self.declare_parameter("record", "", ParameterDescriptor(
+            read_only=True, description="SQLite file recording every executed step ('' = none); on start the "
+            "world resumes after its last step"))
         get = self.get_parameter
         self.world = make_world(get("world").value, get("noise").value, get("lava_reset_after").value,
                                 get("seed").value)
         self.grid = self.world.grid
         self.history: list[Transition] = []
+        self.record = None
+        if get("record").value:
+            self.record = TransitionRecord(get("record").value, {
+                name: get(name).value for name in ("world", "noise", "lava_reset_after", "seed")})
+            self.history = self.record.transitions()
+            self.world.resume(self.history)
         self.state_pub = self.create_publisher(State, "state", LATCHED_QOS)
         self.transition_pub = self.create_publisher(TransitionMsg, "transition", STREAM_QOS)
         self.pose_pub = self.create_publisher(PoseStamped, "agent_pose", 10)
@@ -44,6 +54,8 @@ class GridworldNode(Node):
         self.publish_state(reset=False)
         self.get_logger().info(f"world '{get('world').value}' with {self.world.n_states} states, agent at state "
                                f"{self.world.state}, seed {self.world.seed}")
+        if self.history:
+            self.get_logger().info(f"resumed from the record {self.record.path} after {len(self.history)} steps")
 
     def publish_state(self, reset: bool) -> None:
         stamp = self.get_clock().now().to_msg()
@@ -84,6 +96,8 @@ class GridworldNode(Node):
                 if request.action > 4:
                     raise ValueError(f"action {request.action} out of range 0..4 (left, right, up, down, stay)")
                 transition = self.world.step(int(request.action))
+                if self.record is not None:
+                    self.record.append(transition)      # durable before the step is announced
                 self.history.append(transition)
                 self.transition_pub.publish(transition_to_msg(transition, self.get_clock().now().to_msg()))
                 self.publish_state(reset=transition.reset_to >= 0)

@@ -3,6 +3,8 @@ and the gains of ig, pe and novelty."""
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -20,6 +22,9 @@ from eg_ros_interfaces.srv import ComputeGains, GetSnapshot, GetTransitions
 MODEL_CRITERIA = ("ig", "pe", "novelty")
 #: Transitions fetched per catch-up request (the gridworld caps a response too).
 MAX_CATCH_UP = 10_000
+CATCH_UP_PERIOD = 0.5
+#: Seconds after which an unanswered repair request (the gridworld died meanwhile) is sent again.
+REPAIR_TIMEOUT = 5.0
 
 
 class ModelNode(Node):
@@ -43,6 +48,7 @@ class ModelNode(Node):
         self.applied = SequenceGate()
         self._pending: dict[int, Transition] = {}
         self._repairing = False
+        self._repair_sent = 0.0
         self.record = None
         if self.get_parameter("record").value:
             self.record = TransitionRecord(self.get_parameter("record").value, {
@@ -62,8 +68,9 @@ class ModelNode(Node):
                                f"support {support}")
         if self.applied.value:
             self.get_logger().info(f"rebuilt from the record {self.record.path}: {self.applied.value} transitions")
-        # Whatever the gridworld executed while this node was down arrives through the repair path.
-        self._catch_up = self.create_timer(0.2, self._ask_for_missed, callback_group=group)
+        # Whatever the gridworld executed while this node was down, or announced while it was not listening,
+        # arrives through the repair path: asking costs one small request per period.
+        self.create_timer(CATCH_UP_PERIOD, self._ask_for_missed, callback_group=group)
 
     # -- the transition stream -------------------------------------------------------------------------
     def on_transition(self, msg: TransitionMsg) -> None:
@@ -99,14 +106,17 @@ class ModelNode(Node):
             self.applied.set(self.applied.value + 1)
 
     def _ask_for_missed(self) -> None:
-        """Once the gridworld serves, fetch every transition from our sequence on (none after a fresh start)."""
+        """Fetch every transition the gridworld executed from our sequence on (usually none)."""
+        if self._repairing and time.monotonic() - self._repair_sent > REPAIR_TIMEOUT:
+            self.get_logger().warning(f"no answer from gridworld/transitions in {REPAIR_TIMEOUT} s; asking again")
+            self._repairing = False
         if self.history_client.service_is_ready() and not self._repairing:
-            self._catch_up.cancel()
             self._repairing = True
             self._request_repair(self.applied.value, MAX_CATCH_UP)
 
     def _request_repair(self, first: int, count: int) -> None:
         request = GetTransitions.Request(first_step=first, count=count)
+        self._repair_sent = time.monotonic()
         future = self.history_client.call_async(request)
         future.add_done_callback(self._on_repair)
 
