@@ -124,3 +124,33 @@ def test_units_convert_nats_to_bits():
 def test_bad_settings_are_refused_with_the_reason(kwargs, message):
     with pytest.raises(ValueError, match=message):
         blahut_arimoto(np.eye(2)[None], **kwargs)
+
+
+def test_newton_polish_certifies_a_degenerate_channel_that_ba_converges_on_slowly():
+    # Two noiseless symbols (capacity ln 2), a duplicate of the first, and inputs that are mixtures of the two:
+    # identical rows, affinely dependent rows and inactive inputs whose divergence is close to the capacity.
+    rows = [[1.0, 0.0], [0.0, 1.0], [1.0, 0.0]] + [[w, 1 - w] for w in (0.5, 0.02, 0.98)]
+    channel = np.array(rows)[None]
+    batch = BlahutArimotoBatch(channel)
+    for _ in range(60):
+        batch.iterate(np.array([0]))
+    assert batch.gap[0] > 1e-5                        # plain BA is far from certified here
+    batch.polish(np.array([0]))
+    assert batch.gap[0] <= 1e-13
+    assert batch.lower[0] == pytest.approx(np.log(2), abs=1e-13)
+
+
+def test_newton_polish_agrees_with_long_ba_on_random_low_rank_channels():
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        base = rng.dirichlet(np.full(12, 0.3), size=4)
+        mixing = rng.dirichlet(np.full(4, 0.2), size=40)        # 40 inputs, rank 4: massively dependent
+        channel = (mixing @ base)[None]
+        long_run = blahut_arimoto(channel, 1e-12, 200_000)
+        batch = BlahutArimotoBatch(channel)
+        for _ in range(60):
+            batch.iterate(np.array([0]))
+        batch.polish(np.array([0]))
+        assert batch.gap[0] <= 1e-12
+        # The polished value lies inside the bracket that 200,000 BA iterations reach, and is far tighter.
+        assert long_run.capacity[0] - 1e-12 <= batch.lower[0] <= long_run.capacity[0] + long_run.gap[0] + 1e-12

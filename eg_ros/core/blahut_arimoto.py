@@ -20,6 +20,9 @@ import numpy as np
 NATS_PER_BIT = float(np.log(2.0))
 UNITS = ("nats", "bits")
 STOPPING_RULES = ("gap", "change")
+#: Iterations after which an uncertified channel's source is refined by Newton's method (polish_source),
+#: and the iterations between refinements.
+POLISH_AFTER, POLISH_EVERY = 60, 200
 #: The paper's stopping rule and budget (Appendix A).
 PAPER_STOPPING = {"stopping": "change", "tolerance": 1e-6, "max_iterations": 1000}
 
@@ -111,6 +114,16 @@ class BlahutArimotoBatch:
         weights = source * np.exp(divergence - upper[:, None])
         self.source[which] = weights / weights.sum(axis=1, keepdims=True)
 
+    def polish(self, which: np.ndarray) -> None:
+        """Refine the sources of channels ``which`` by :func:`polish_source`, keeping a refined source only
+        where its bounds are tighter, then evaluate the bounds there (one iteration)."""
+        for c in which:
+            refined = polish_source(self.channels[c], self.neg_entropy[c], self.source[c])
+            lower, divergence = _information(self.channels[c], self.neg_entropy[c], refined)
+            if divergence.max() - lower < self.upper[c] - self.lower[c] and lower >= self.lower[c] - 1e-15:
+                self.source[c] = refined
+        self.iterate(np.asarray(which))
+
     @property
     def gap(self) -> np.ndarray:
         return np.maximum(self.upper - self.lower, 0.0)
@@ -123,6 +136,102 @@ class BlahutArimotoBatch:
 
     def result(self) -> CapacityResult:
         return CapacityResult(self.lower.copy(), self.gap, self.iterations.copy(), self.source.copy())
+
+
+def _information(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray) -> tuple[float, np.ndarray]:
+    """I(source) and the (X,) divergences KL(p(.|x) || q) of one (X, Y) channel."""
+    output = source @ channel
+    divergence = neg_entropy - channel @ np.log(np.where(output > 0, output, 1.0))
+    return float(source @ divergence), divergence
+
+
+def _without_dependent_rows(channel, neg_entropy, active, source):
+    """While the active rows are affinely dependent, move the source along a direction that keeps the output
+    (hence every divergence) fixed and does not lower I, until an input's mass reaches 0, and drop it."""
+    while len(active) > 1:
+        constraints = np.vstack([channel[active].T, np.ones(len(active))])
+        _, singular, vt = np.linalg.svd(constraints, full_matrices=True)
+        rank = int((singular > 1e-12 * singular[0]).sum())
+        if rank == len(active):
+            break
+        null = vt[rank:]                    # rows span {n : n W_A = 0, sum n = 0}
+        _, divergence = _information(channel[active], neg_entropy[active], source)
+        direction = null.T @ (null @ divergence)
+        if np.abs(direction).max() < 1e-14:
+            direction = null[0]             # I is flat along the null space: any dependent input may go
+        if not (direction < 0).any():
+            direction = -direction
+        shrinking = direction < 0
+        ratios = np.where(shrinking, -source / np.where(shrinking, direction, -1.0), np.inf)
+        hit = int(np.argmin(ratios))
+        source = np.maximum(source + ratios[hit] * direction, 0.0)
+        keep = source > 0
+        keep[hit] = False
+        active, source = active[keep], source[keep] / source[keep].sum()
+    return active, source
+
+
+def polish_source(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray, mass_share: float = 0.01,
+                  rounds: int = 8, newton_steps: int = 50) -> np.ndarray:
+    """A capacity-achieving source of one (X, Y) channel, refined from a Blahut-Arimoto iterate (X,).
+
+    BA converges linearly at a rate set by how close the best unused input comes to the capacity, which on
+    the near-degenerate channels of a learnt model means thousands of iterations. Here the inputs holding
+    at least ``mass_share`` of the largest mass form an active set; Newton's method solves the capacity
+    problem on it (after removing affinely dependent rows, along which I is linear), and inputs whose
+    divergence exceeds the capacity join the set until the KKT conditions hold. The caller keeps whichever
+    source has the better bounds, so the answer stays certified either way.
+    """
+    active = np.flatnonzero(source >= mass_share * source.max())
+    # Identical rows are one input: keep the first of each, holding their mass.
+    _, first, group = np.unique(channel[active], axis=0, return_index=True, return_inverse=True)
+    p = np.bincount(group.ravel(), weights=source[active], minlength=len(first))
+    active, p = active[first], p / p.sum()
+    polished = source
+    for _ in range(rounds):
+        for _ in range(newton_steps):
+            active, p = _without_dependent_rows(channel, neg_entropy, active, p)
+            rows = channel[active]
+            value, divergence = _information(rows, neg_entropy[active], p)
+            output = p @ rows
+            used = output > 0
+            hessian = -(rows[:, used] / output[used]) @ rows[:, used].T
+            n = len(active)
+            system = np.zeros((n + 1, n + 1))
+            system[:n, :n], system[:n, n], system[n, :n] = hessian, -1.0, 1.0
+            try:
+                step = np.linalg.solve(system, np.concatenate([-divergence, [0.0]]))[:n]
+            except np.linalg.LinAlgError:
+                return polished
+            # The longest step (at most Newton's) that keeps every mass >= 0; then halve while I falls.
+            size, hit = 1.0, -1
+            shrinking = step < 0
+            if shrinking.any():
+                ratios = np.where(shrinking, -p / np.where(shrinking, step, -1.0), np.inf)
+                hit = int(np.argmin(ratios))
+                size, hit = (float(ratios[hit]), hit) if ratios[hit] < 1.0 else (1.0, -1)
+            while True:
+                trial = p + size * step
+                if hit >= 0:
+                    trial[hit] = 0.0
+                trial = np.maximum(trial, 0.0)
+                trial /= trial.sum()
+                if _information(rows, neg_entropy[active], trial)[0] >= value - 1e-15 or size < 1e-12:
+                    break
+                size, hit = size / 2, -1
+            keep = trial > 0
+            active, p = active[keep], trial[keep]
+            if hit < 0 and np.abs(size * step).max() < 1e-14:
+                break
+        polished = np.zeros(len(source))
+        polished[active] = p
+        capacity, divergence = _information(channel, neg_entropy, polished)
+        violators = np.setdiff1d(np.flatnonzero(divergence > capacity + 1e-14), active)
+        if not len(violators):
+            break
+        joining = violators[np.argmax(divergence[violators])]
+        active, p = np.append(active, joining), np.append(p * (1 - 1e-3), 1e-3)
+    return polished
 
 
 def blahut_arimoto(channels: np.ndarray, tolerance: float = 1e-10, max_iterations: int = 10_000,
@@ -189,6 +298,10 @@ def certify_near_best(batch: BlahutArimotoBatch, candidates: np.ndarray, tie_tol
         if not needed.any():
             certified = False
             break
+        slow = needed & (batch.iterations[candidates] >= POLISH_AFTER) & (
+            (batch.iterations[candidates] - POLISH_AFTER) % POLISH_EVERY == 0)
+        if slow.any():
+            batch.polish(candidates[slow])
         batch.iterate(candidates[needed])
     tied = batch.lower[candidates] >= batch.lower[candidates].max() - tie_tolerance
     return CertifiedChoice(batch.result(), tied, certified)

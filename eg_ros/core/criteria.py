@@ -21,7 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .blahut_arimoto import BlahutArimotoBatch, blahut_arimoto, certify_near_best, check_ba_settings
+from .blahut_arimoto import (POLISH_AFTER, BlahutArimotoBatch, blahut_arimoto, certify_near_best,
+                             check_ba_settings)
 from .channel import (DEFAULT_MAX_CHANNEL_BYTES, RowChanges, check_channel_fits, compose_channels,
                       reachable_states)
 from .dirichlet import DirichletModel, dirichlet_kl
@@ -233,6 +234,8 @@ def compute_gains(model: DirichletModel, state: int, settings: GainSettings, sam
             if (batch.gap[-1] <= settings.report_tolerance
                     or batch.iterations[-1] >= min(settings.max_iterations, BASELINE_MAX_ITERATIONS)):
                 break
+            if batch.iterations[-1] == POLISH_AFTER:
+                batch.polish(baseline)
         choice = certify_near_best(batch, np.arange(n_candidates), settings.tie_tolerance, settings.tolerance,
                                    settings.max_iterations)
         result, certified = choice.result, choice.certified
