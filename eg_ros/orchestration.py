@@ -19,6 +19,7 @@ import numpy as np
 
 from eg_ros.core.explorer import ExplorerConfig, explore
 from eg_ros.core.world import ACTIONS, WORLD_PRESETS, GridWorld
+from eg_ros.bag import write_bag
 from eg_ros.record import read_transitions
 from eg_ros.results import write_heat_map
 
@@ -34,6 +35,8 @@ MAX_RESPAWNS = 3
 RECORD_NAME = "record.sqlite"
 #: The gridworld's record of every executed step, so that a restarted gridworld resumes the same world.
 WORLD_RECORD_NAME = "world_record.sqlite"
+#: The executed steps and states as a rosbag2 bag (sqlite3), written at the end of a run.
+BAG_NAME = "bag"
 
 
 class ExperimentError(RuntimeError):
@@ -309,6 +312,8 @@ def write_results(folder: Path, arguments, world: GridWorld, transitions: np.nda
         writer.writerows([k, *map(int, row)] for k, row in enumerate(transitions))
     if landscape is not None:
         np.save(folder / "empowerment_landscape.npy", landscape)
+    start = int(transitions[0, 0]) if len(transitions) else world.state
+    write_bag(folder / BAG_NAME, transitions, world.grid, start)
     write_heat_map(world.grid, visits, folder / "visitation.png",
                    f"{arguments.criterion} T={arguments.horizon}, {world.grid.name}, {len(states)} steps")
     summary = {

@@ -17,6 +17,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
 
+from eg_ros.bag import read_bag_transitions  # noqa: E402
 from eg_ros.record import RecordError, TransitionRecord, read_transitions  # noqa: E402
 from eg_ros.core.world import Transition  # noqa: E402
 
@@ -61,9 +62,12 @@ def test_a_killed_node_is_respawned_and_the_run_equals_the_core(tmp_path, victim
     assert summary["model_transitions"] == summary["recorded_transitions"] == STEPS
     record = read_transitions(out / "record.sqlite")
     assert [row[0] for row in record] == list(range(STEPS))
-    # The run can be recomputed from the record alone.
+    # The run can be recomputed from the record alone, and from the bag alone.
     visits = np.bincount([row[1] for row in record], minlength=len(np.load(out / "visits.npy")))
     assert np.array_equal(visits, np.load(out / "visits.npy"))
+    bag = read_bag_transitions(out / "bag")
+    assert bag.tolist() == [list(row[1:]) for row in record]
+    assert np.array_equal(np.bincount(bag[:, 0], minlength=len(visits)), visits)
     assert json.loads((out / "nodes.json").read_text())[victim]["respawns"] == 1
     log = (out / "logs" / f"{victim}.log").read_text()
     assert {"model": "rebuilt from the record", "empowerment": "resynchronising from the model's snapshot (start)",

@@ -22,7 +22,7 @@ UNITS = ("nats", "bits")
 STOPPING_RULES = ("gap", "change")
 #: Iterations after which an uncertified channel's source is refined by Newton's method (polish_source),
 #: and the iterations between refinements.
-POLISH_AFTER, POLISH_EVERY = 60, 200
+POLISH_AFTER, POLISH_EVERY = 30, 200
 #: The paper's stopping rule and budget (Appendix A).
 PAPER_STOPPING = {"stopping": "change", "tolerance": 1e-6, "max_iterations": 1000}
 
@@ -189,8 +189,9 @@ def polish_source(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndarr
     active, p = active[first], p / p.sum()
     polished = source
     for _ in range(rounds):
+        # Independent rows stay independent as inputs leave; only a joining input can make them dependent.
+        active, p = _without_dependent_rows(channel, neg_entropy, active, p)
         for _ in range(newton_steps):
-            active, p = _without_dependent_rows(channel, neg_entropy, active, p)
             rows = channel[active]
             value, divergence = _information(rows, neg_entropy[active], p)
             output = p @ rows
