@@ -99,8 +99,9 @@ def graph(tmp_path_factory):
 def set_parameter(client, node: str, name: str, value):
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
     from rcl_interfaces.srv import SetParameters
-    kinds = {str: (ParameterType.PARAMETER_STRING, "string_value"), int: (ParameterType.PARAMETER_INTEGER,
-                                                                           "integer_value")}
+    kinds = {str: (ParameterType.PARAMETER_STRING, "string_value"),
+             int: (ParameterType.PARAMETER_INTEGER, "integer_value"),
+             float: (ParameterType.PARAMETER_DOUBLE, "double_value")}
     kind, field = kinds[type(value)]
     parameter_value = ParameterValue(type=kind, **{field: value})
     service = client.create_client(SetParameters, f"{node}/set_parameters")

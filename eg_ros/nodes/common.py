@@ -9,6 +9,7 @@ from typing import Callable
 
 import numpy as np
 import rclpy
+from rclpy.exceptions import ParameterException
 from builtin_interfaces.msg import Time
 from nav_msgs.msg import OccupancyGrid
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -140,9 +141,12 @@ def spin(node_factory: Callable[[], Node], args: list[str] | None = None) -> int
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except ValueError as error:
-        # Bad parameters at start: say what is wrong and exit non-zero instead of a traceback.
-        print(f"[{getattr(node, 'get_name', lambda: 'eg_ros')()}] cannot start: {error}", flush=True)
+    except (ValueError, TypeError, MemoryError, ParameterException) as error:
+        # Bad parameters at start (a value out of range, of the wrong type, a map that cannot be used, a
+        # horizon too large for memory): say what is wrong and exit non-zero instead of a traceback.
+        name = (node.get_name() if node is not None
+                else getattr(node_factory, "__name__", "eg_ros").removesuffix("Node").lower())
+        print(f"[{name}] cannot start: {error}", flush=True)
         return 2
     finally:
         if node is not None:

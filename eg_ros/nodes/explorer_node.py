@@ -52,6 +52,7 @@ class ExplorerNode(Node):
         self.add_on_set_parameters_callback(self.validate)
         self.add_post_set_parameters_callback(self.announce)
         self.config = self.current_config()
+        self.config.gain_settings().check_fits(5, self.grid.n_states)     # a horizon too large for memory
         if self.get_parameter("steps").value < 0:
             raise ValueError(f"steps = {self.get_parameter('steps').value} must be >= 0")
         self.execute_client = self.create_client(Execute, "execute")

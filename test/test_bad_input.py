@@ -1,0 +1,116 @@
+"""Bad input to the nodes: each refused with a message naming the problem, and nothing lost.
+
+At start, a node given a bad parameter exits with code 2 and says why; at run time, `ros2 param set` with a
+bad value is refused with the reason and the node keeps its old value; bad service requests are answered
+with success = false and the node keeps serving. Real node processes, a ROS_DOMAIN_ID of their own."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+from pathlib import Path
+
+import pytest
+
+rclpy = pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
+
+from eg_ros.core.gridmap import MAX_FREE_CELLS  # noqa: E402
+from eg_ros.orchestration import claim_domain_id, executable, node_environment  # noqa: E402
+from test_graph import graph, set_parameter  # noqa: E402,F401  (the running graph fixture)
+
+
+@pytest.fixture(scope="module")
+def start_env():
+    domain, lock = claim_domain_id(None)
+    yield node_environment(domain)
+    lock.close()
+
+
+@pytest.fixture(scope="module")
+def maps(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("maps")
+    side = int(MAX_FREE_CELLS ** 0.5) + 3
+    files = {"ragged": "#####\n#..#\n#####\n", "unknown": "#####\n#.X.#\n#####\n", "no_free": "###\n###\n",
+             "huge": "\n".join(["#" * side] + ["#" + "." * (side - 2) + "#"] * (side - 2) + ["#" * side]) + "\n"}
+    paths = {}
+    for name, text in files.items():
+        paths[name] = folder / f"{name}.txt"
+        paths[name].write_text(text)
+    return paths
+
+
+def start_node(env, node: str, parameters: dict) -> subprocess.CompletedProcess:
+    arguments = [str(executable(node)), "--ros-args"]
+    for key, value in parameters.items():
+        # Strings quoted as YAML, the way the orchestration script passes them.
+        arguments += ["-p", f"{key}:={json.dumps(value) if key in ('noise', 'world') else value}"]
+    return subprocess.run(arguments, env=env, capture_output=True, text=True, timeout=60)
+
+
+START_CASES = [
+    ("gridworld", {"world": "/nowhere/map.txt"}, "no built-in map or file named '/nowhere/map.txt'"),
+    ("gridworld", {"world": "@ragged"}, "line 2"),
+    ("gridworld", {"world": "@unknown"}, "'X'"),
+    ("gridworld", {"world": "@no_free"}, "has no free cell"),
+    ("gridworld", {"world": "@huge"}, f"{MAX_FREE_CELLS}"),
+    ("gridworld", {"noise": '{"up": 1.5}'}, "is not a probability; give a value in [0, 1]"),
+    ("gridworld", {"noise": "stormy"}, "unknown noise preset 'stormy'"),
+    ("gridworld", {"seed": -4}, "seed = -4 must be a non-negative integer"),
+    ("gridworld", {"seed": "four"}, "seed"),
+    ("model", {"alpha": 0.0}, "alpha = 0.0 must be a positive"),
+    ("model", {"alpha": -1.0}, "alpha = -1.0 must be a positive"),
+    ("model", {"support": "nearby"}, "unknown support 'nearby'"),
+    ("empowerment", {"tolerance": -1.0}, "tolerance = -1.0 must be a positive"),
+    ("empowerment", {"units": "furlongs"}, "units 'furlongs' unknown"),
+    ("empowerment", {"max_iterations": 0}, "max_iterations = 0 must be a whole number >= 1"),
+    ("explorer", {"criterion": "telepathy"}, "unknown criterion 'telepathy'"),
+    ("explorer", {"horizon": 0}, "horizon = 0 must be a whole number >= 1"),
+    ("explorer", {"horizon": 14}, "horizon 14 needs"),
+    ("explorer", {"horizon": "three"}, "horizon"),
+    ("explorer", {"steps": -5}, "steps = -5 must be >= 0"),
+    ("explorer", {"samples": 0}, "samples = 0 must be a whole number from 1"),
+]
+
+
+@pytest.mark.parametrize("node, parameters, message", START_CASES,
+                         ids=[f"{n}-{'-'.join(map(str, p.values()))}"[:60] for n, p, _ in START_CASES])
+def test_a_node_refuses_bad_parameters_at_start(start_env, maps, node, parameters, message):
+    parameters = {k: (str(maps[v[1:]]) if isinstance(v, str) and v.startswith("@") else v) for k, v in parameters.items()}
+    result = start_node(start_env, node, parameters)
+    output = result.stdout + result.stderr
+    assert result.returncode == 2, output[-2000:]
+    assert f"[{node}] cannot start:" in output and message in output, output[-2000:]
+    assert "Traceback" not in output
+
+
+def test_every_node_refuses_bad_values_at_run_time_and_keeps_its_own(graph):  # noqa: F811
+    running, client = graph
+    cases = [("gridworld", "seed", 7, "read-only"), ("model", "alpha", "0.5", "read-only"),
+             ("model", "support", "neighbours", "read-only"),
+             ("empowerment", "units", "furlongs", "units 'furlongs' unknown"),
+             ("empowerment", "stopping", "soon", "stopping 'soon' unknown"),
+             ("explorer", "horizon", "three", "Wrong parameter type"), ("explorer", "samples", 0, "samples = 0"),
+             ("explorer", "steps", 5, "read-only")]
+    for node, name, value, reason in cases:
+        result = set_parameter(client, node, name, value)
+        assert not result.successful and reason in result.reason, (node, name, result.reason)
+    assert set_parameter(client, "empowerment", "units", "bits").successful
+    running.check_alive()
+
+
+def test_bad_requests_to_the_gridworld_and_a_stale_sequence_are_answered_and_the_nodes_keep_serving(graph):  # noqa: F811
+    running, client = graph
+    from eg_ros_interfaces.srv import ComputeGains, Execute, GetTransitions, Probe
+    assert set_parameter(client, "empowerment", "wait_timeout", 0.5).successful
+    bad = [("execute", Execute.Request(step=10**12, action=1), "is ahead of the world"),
+           ("probe", Probe.Request(step=10**12, samples=10, horizon=1), "but the world is at step"),
+           ("gridworld/transitions", GetTransitions.Request(first_step=10**12, count=5), "beyond the"),
+           ("empowerment/compute_gains", ComputeGains.Request(criterion="eg", state=3, horizon=1, samples=3,
+                                                              gain_mode="predictive", expected_sequence=10**12),
+            "retry")]
+    for service, request, message in bad:
+        response = client.call(service, request)
+        assert not response.success and message in response.message, (service, response.message)
+    good = client.call("gridworld/transitions", GetTransitions.Request(first_step=0, count=3))
+    assert good.success and [t.step for t in good.transitions] == [0, 1, 2]
+    running.check_alive()
