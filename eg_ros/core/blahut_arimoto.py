@@ -171,6 +171,22 @@ def _without_dependent_rows(channel, neg_entropy, active, source):
     return active, source
 
 
+_PROJECTIONS: dict[int, np.ndarray] = {}
+
+
+def _identical_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(first index of each distinct row, (n,) group of every row), groups numbered in order of first
+    appearance. Rows are keyed by a random projection, and the grouping is checked exactly."""
+    width = rows.shape[1]
+    if width not in _PROJECTIONS:
+        _PROJECTIONS[width] = np.random.default_rng(width).random(width)
+    key = rows @ _PROJECTIONS[width]
+    _, first, group = np.unique(key, return_index=True, return_inverse=True)
+    if not (rows == rows[first[group]]).all():           # a collision of keys: group exactly instead
+        _, first, group = np.unique(rows, axis=0, return_index=True, return_inverse=True)
+    return first, group.ravel()
+
+
 def polish_source(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray, mass_share: float = 0.01,
                   rounds: int = 8, newton_steps: int = 50) -> np.ndarray:
     """A capacity-achieving source of one (X, Y) channel, refined from a Blahut-Arimoto iterate (X,).
@@ -184,8 +200,8 @@ def polish_source(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndarr
     """
     active = np.flatnonzero(source >= mass_share * source.max())
     # Identical rows are one input: keep the first of each, holding their mass.
-    _, first, group = np.unique(channel[active], axis=0, return_index=True, return_inverse=True)
-    p = np.bincount(group.ravel(), weights=source[active], minlength=len(first))
+    first, group = _identical_rows(channel[active])
+    p = np.bincount(group, weights=source[active], minlength=len(first))
     active, p = active[first], p / p.sum()
     polished = source
     for _ in range(rounds):
@@ -227,7 +243,9 @@ def polish_source(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndarr
         polished = np.zeros(len(source))
         polished[active] = p
         capacity, divergence = _information(channel, neg_entropy, polished)
-        violators = np.setdiff1d(np.flatnonzero(divergence > capacity + 1e-14), active)
+        beating = divergence > capacity + 1e-14
+        beating[active] = False
+        violators = np.flatnonzero(beating)
         if not len(violators):
             break
         joining = violators[np.argmax(divergence[violators])]
