@@ -122,6 +122,10 @@ def node_environment(domain: int) -> dict[str, str]:
     env["ROS_DOMAIN_ID"] = str(domain)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env["PYTHONUNBUFFERED"] = "1"
+    # One BLAS thread per node: four nodes on a small machine would otherwise oversubscribe its cores (a
+    # multithreaded SVD ran ten times slower than a single-threaded one here).
+    for variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        env.setdefault(variable, "1")
     return env
 
 

@@ -13,6 +13,8 @@ import json
 import sqlite3
 from pathlib import Path
 
+import numpy as np
+
 from eg_ros.core.world import Transition
 
 SCHEMA = """
@@ -77,3 +79,32 @@ def read_transitions(path: str | Path) -> list[tuple[int, int, int, int, int]]:
     with sqlite3.connect(f"file:{Path(path)}?mode=ro", uri=True) as db:
         return [tuple(map(int, row)) for row in
                 db.execute("SELECT step, state, action, next_state, reset_to FROM transitions ORDER BY step")]
+
+
+class TransitionLog:
+    """The executed steps in memory, 32 bytes each (not a Python object per step): a 50,000-step run holds
+    1.6 MiB. Indexing returns a Transition, slicing a list of them."""
+
+    def __init__(self, transitions: list[Transition] = ()) -> None:
+        self._rows = np.zeros((max(1024, 2 * len(transitions)), 4), dtype=np.int64)
+        self._count = 0
+        for transition in transitions:
+            self.append(transition)
+
+    def __len__(self) -> int:
+        return self._count
+
+    def append(self, transition: Transition) -> None:
+        if transition.step != self._count:
+            raise RecordError(f"step {transition.step} appended after {self._count} steps")
+        if self._count == len(self._rows):
+            self._rows = np.concatenate([self._rows, np.zeros_like(self._rows)])
+        self._rows[self._count] = (transition.state, transition.action, transition.next_state, transition.reset_to)
+        self._count += 1
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return [self[k] for k in range(*index.indices(self._count))]
+        if not 0 <= index < self._count:
+            raise IndexError(f"step {index} not executed (steps 0..{self._count - 1})")
+        return Transition(int(index), *map(int, self._rows[index]))

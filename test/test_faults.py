@@ -100,3 +100,18 @@ def test_record_refuses_another_run_a_repeated_step_and_a_hole(tmp_path):
         db.execute("INSERT INTO transitions VALUES (5, 1, 1, 1, -1)")
     with pytest.raises(RecordError, match="steps are missing"):
         TransitionRecord(path, {"world": "open_room", "alpha": 0.01})
+
+
+def test_the_in_memory_log_of_steps_returns_what_was_appended():
+    from eg_ros.core.world import GridWorld
+    from eg_ros.record import TransitionLog
+    world = GridWorld.from_preset("lava_room", seed=2)
+    steps = [world.step(k % 5) for k in range(3000)]            # grows past its first allocation twice
+    log = TransitionLog(steps[:10])
+    for transition in steps[10:]:
+        log.append(transition)
+    assert len(log) == 3000 and log[:] == steps and log[2999] == steps[2999] and log[100:105] == steps[100:105]
+    with pytest.raises(RecordError, match="step 7 appended after 3000 steps"):
+        log.append(steps[7])
+    with pytest.raises(IndexError, match="step 3000 not executed"):
+        log[3000]

@@ -147,28 +147,41 @@ def _information(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndarra
 
 def _without_dependent_rows(channel, neg_entropy, active, source):
     """While the active rows are affinely dependent, move the source along a direction that keeps the output
-    (hence every divergence) fixed and does not lower I, until an input's mass reaches 0, and drop it."""
-    while len(active) > 1:
-        constraints = np.vstack([channel[active].T, np.ones(len(active))])
-        _, singular, vt = np.linalg.svd(constraints, full_matrices=True)
-        rank = int((singular > 1e-12 * singular[0]).sum())
-        if rank == len(active):
-            break
-        null = vt[rank:]                    # rows span {n : n W_A = 0, sum n = 0}
-        _, divergence = _information(channel[active], neg_entropy[active], source)
+    (hence every divergence) fixed and does not lower I, until an input's mass reaches 0, and drop it.
+
+    One SVD finds the null space {n : n W_A = 0, sum n = 0}; each drop then removes one dimension from it by
+    elimination, so k dependent rows cost one SVD and k small updates."""
+    if len(active) < 2:
+        return active, source
+    constraints = np.vstack([channel[active].T, np.ones(len(active))])
+    _, singular, vt = np.linalg.svd(constraints, full_matrices=True)
+    rank = int((singular > 1e-12 * singular[0]).sum())
+    null = vt[rank:]                                       # (k, n), orthonormal rows
+    # Along the null space the output is fixed, so the divergences are too: I is linear there.
+    _, divergence = _information(channel[active], neg_entropy[active], source)
+    while len(null):
         direction = null.T @ (null @ divergence)
         if np.abs(direction).max() < 1e-14:
-            direction = null[0]             # I is flat along the null space: any dependent input may go
+            direction = null[0]                            # I is flat here: any dependent input may go
         if not (direction < 0).any():
             direction = -direction
         shrinking = direction < 0
         ratios = np.where(shrinking, -source / np.where(shrinking, direction, -1.0), np.inf)
         hit = int(np.argmin(ratios))
         source = np.maximum(source + ratios[hit] * direction, 0.0)
-        keep = source > 0
+        source[hit] = 0.0
+        # The null space of the remaining inputs: combinations of the rows with no weight on ``hit``.
+        column = null[:, hit]
+        pivot = int(np.argmax(np.abs(column)))
+        if abs(column[pivot]) > 1e-14:
+            null = np.delete(null - np.outer(column / column[pivot], null[pivot]), pivot, axis=0)
+        null = np.delete(null, hit, axis=1)
+        keep = np.ones(len(active), dtype=bool)
         keep[hit] = False
-        active, source = active[keep], source[keep] / source[keep].sum()
-    return active, source
+        active, source, divergence = active[keep], source[keep], divergence[keep]
+        if len(null):
+            null = np.linalg.qr(null.T)[0].T               # orthonormal again
+    return active, source / source.sum()
 
 
 _PROJECTIONS: dict[int, np.ndarray] = {}

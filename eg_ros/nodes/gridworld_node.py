@@ -8,7 +8,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from eg_ros.core.world import Transition
-from eg_ros.record import TransitionRecord
+from eg_ros.record import TransitionLog, TransitionRecord
 from eg_ros.nodes.common import (FRAME, LATCHED_QOS, STREAM_QOS, cell_centre, grid_message, make_world, probe_to_msg,
                                  refuse, spin, transition_to_msg, world_names)
 from eg_ros_interfaces.msg import State, Transition as TransitionMsg
@@ -36,13 +36,14 @@ class GridworldNode(Node):
         self.world = make_world(get("world").value, get("noise").value, get("lava_reset_after").value,
                                 get("seed").value)
         self.grid = self.world.grid
-        self.history: list[Transition] = []
+        self.history = TransitionLog()
         self.record = None
         if get("record").value:
             self.record = TransitionRecord(get("record").value, {
                 name: get(name).value for name in ("world", "noise", "lava_reset_after", "seed")})
-            self.history = self.record.transitions()
-            self.world.resume(self.history)
+            recorded = self.record.transitions()
+            self.world.resume(recorded)
+            self.history = TransitionLog(recorded)
         self.state_pub = self.create_publisher(State, "state", LATCHED_QOS)
         self.transition_pub = self.create_publisher(TransitionMsg, "transition", STREAM_QOS)
         self.pose_pub = self.create_publisher(PoseStamped, "agent_pose", 10)
