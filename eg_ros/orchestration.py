@@ -340,3 +340,20 @@ def write_results(folder: Path, arguments, world: GridWorld, transitions: np.nda
     (folder / "summary.json").write_text(json.dumps(summary, indent=2))
     summary["_actions"], summary["_visits"] = [int(a) for a in actions], visits
     return summary
+
+
+def main(argv: list[str]) -> int:
+    """The command line of scripts/run_experiment.py (also ``python -m eg_ros.orchestration`` once set up)."""
+    try:
+        arguments = parse_arguments(argv)
+        return run_experiment(arguments)
+    except ExperimentError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("\ninterrupted: every node was stopped", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(sys.argv[1:]))

@@ -19,20 +19,7 @@ import bootstrap  # noqa: E402
 if __name__ == "__main__":
     bootstrap.reexec_in_environment(__file__, sys.argv[1:])
 
-from eg_ros.orchestration import ExperimentError, parse_arguments, run_experiment  # noqa: E402
-
-
-def main(argv: list[str]) -> int:
-    try:
-        arguments = parse_arguments(argv)
-        return run_experiment(arguments)
-    except ExperimentError as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("\ninterrupted: every node was stopped", file=sys.stderr)
-        return 130
-
+from eg_ros.orchestration import main  # noqa: E402
 
 if __name__ == "__main__":
     raise SystemExit(main(sys.argv[1:]))

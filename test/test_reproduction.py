@@ -102,3 +102,23 @@ def test_arguments_that_make_no_sense_are_refused(arguments, message):
     finished = reproduce(*arguments)
     assert finished.returncode == 2
     assert message in finished.stderr
+
+
+def test_the_ros_path_reproduces_the_core_runs_exactly(tmp_path):
+    pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
+    common = ["--only", "two_rooms", "--runs", "1", "--steps", "60", "--cache", tmp_path / "cache"]
+    core = reproduce(*common, "--out", tmp_path / "core")
+    graph = reproduce(*common, "--ros", "--out", tmp_path / "ros")
+    assert core.returncode == 0, core.stderr[-3000:]
+    assert graph.returncode == 0, graph.stderr[-3000:]
+    assert "engine `ros`" in (tmp_path / "ros" / "REPORT.md").read_text()
+    runs: dict[tuple[str, str], dict] = {}
+    for path in (tmp_path / "cache").glob("*.npz"):
+        with np.load(path) as data:
+            spec = json.loads(str(data["spec"]))
+            runs[(spec["label"], spec["engine"])] = {"visits": data["visits"], "actions": data["action_counts"]}
+    labels = {label for label, _ in runs}
+    assert labels == {"IG", "EG T=1", "EG T=1 predictive", "novelty", "random"}
+    for label in labels:
+        assert np.array_equal(runs[(label, "ros")]["visits"], runs[(label, "core")]["visits"]), label
+        assert np.array_equal(runs[(label, "ros")]["actions"], runs[(label, "core")]["actions"]), label

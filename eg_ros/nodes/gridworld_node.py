@@ -58,6 +58,11 @@ class GridworldNode(Node):
         if self.history:
             self.get_logger().info(f"resumed from the record {self.record.path} after {len(self.history)} steps")
 
+    def destroy_node(self) -> None:
+        if self.record is not None:
+            self.record.close()        # checkpoints the WAL into the one file a user copies
+        super().destroy_node()
+
     def publish_state(self, reset: bool) -> None:
         stamp = self.get_clock().now().to_msg()
         msg = State()

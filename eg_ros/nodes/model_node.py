@@ -72,6 +72,11 @@ class ModelNode(Node):
         # arrives through the repair path: asking costs one small request per period.
         self.create_timer(CATCH_UP_PERIOD, self._ask_for_missed, callback_group=group)
 
+    def destroy_node(self) -> None:
+        if self.record is not None:
+            self.record.close()        # checkpoints the WAL into the one file a user copies
+        super().destroy_node()
+
     # -- the transition stream -------------------------------------------------------------------------
     def on_transition(self, msg: TransitionMsg) -> None:
         self.receive(transition_from_msg(msg))

@@ -24,7 +24,6 @@ import numpy as np
 from eg_ros.core.explorer import ExplorerConfig, explore
 from eg_ros.core.world import GridWorld
 
-ROOT = Path(__file__).resolve().parents[2]
 ENGINES = ("core", "ros")
 
 
@@ -83,7 +82,7 @@ def _run_graph(spec: RunSpec) -> dict:
     config = spec.config()
     with tempfile.TemporaryDirectory(prefix="eg_ros_reproduce_") as scratch:
         out = Path(scratch) / "run"
-        command = [sys.executable, str(ROOT / "scripts" / "run_experiment.py"), "--world", spec.world,
+        command = [sys.executable, "-m", "eg_ros.orchestration", "--world", spec.world,
                    "--criterion", config.criterion, "--horizon", str(config.horizon), "--objective", config.objective,
                    "--samples", str(config.samples), "--gain-mode", config.gain_mode, "--alpha", str(config.alpha),
                    "--support", config.support, "--steps", str(spec.steps), "--seed", str(spec.seed),
