@@ -88,6 +88,8 @@ class GridworldNode(Node):
     def execute(self, request: Execute.Request, response: Execute.Response) -> Execute.Response:
         step = int(request.step)
         try:
+            if request.action > 4:
+                raise ValueError(f"action {request.action} out of range 0..4 (left, right, up, down, stay)")
             if step < self.world.step_count:
                 # A retried request: answer with what happened, never step twice.
                 transition = self.history[step]
@@ -99,8 +101,6 @@ class GridworldNode(Node):
                 raise ValueError(f"step {step} is ahead of the world, which has executed {self.world.step_count} "
                                  "steps; execute steps in order")
             else:
-                if request.action > 4:
-                    raise ValueError(f"action {request.action} out of range 0..4 (left, right, up, down, stay)")
                 transition = self.world.step(int(request.action))
                 if self.record is not None:
                     self.record.append(transition)      # durable before the step is announced
