@@ -145,7 +145,8 @@ def _information(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndarra
     return float(source @ divergence), divergence
 
 
-def _without_dependent_rows(channel, neg_entropy, active, source):
+def _without_dependent_rows(channel: np.ndarray, neg_entropy: np.ndarray, active: np.ndarray,
+                            source: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """While the active rows are affinely dependent, move the source along a direction that keeps the output
     (hence every divergence) fixed and does not lower I, until an input's mass reaches 0, and drop it.
 

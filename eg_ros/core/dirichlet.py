@@ -48,13 +48,10 @@ def dirichlet_kl(posterior: np.ndarray, prior: np.ndarray) -> np.ndarray:
     An entry that is 0 in the prior lies outside the support and must be 0 in the posterior too; it is
     left out (the Dirichlet lives on the other entries)."""
     present = prior > 0
-    if present.all():
-        post0, prior0 = posterior.sum(-1), prior.sum(-1)
-        return (gammaln(post0) - gammaln(posterior).sum(-1) - gammaln(prior0) + gammaln(prior).sum(-1)
-                + ((posterior - prior) * (digamma(posterior) - digamma(post0)[..., None])).sum(-1))
     if (posterior[~present] != 0).any():
         raise ValueError("posterior has mass outside the prior's support")
     post0, prior0 = posterior.sum(-1), prior.sum(-1)
+    # Absent entries become 1 (finite gamma functions) and are masked out of the sum.
     posterior, prior = np.where(present, posterior, 1.0), np.where(present, prior, 1.0)
     terms = (gammaln(prior) - gammaln(posterior)
              + (posterior - prior) * (digamma(posterior) - digamma(post0)[..., None]))
