@@ -84,6 +84,7 @@ class BlahutArimotoBatch:
         self.previous_lower = np.full(n_channels, np.nan)
         self.iterations = np.zeros(n_channels, dtype=np.int64)
         self._subset: np.ndarray | None = None
+        self._unpolishable: set[int] = set()
         self._subset_channels = channels
         self._subset_neg_entropy = self.neg_entropy
 
@@ -117,12 +118,16 @@ class BlahutArimotoBatch:
     def polish(self, which: np.ndarray) -> None:
         """Refine the sources of channels ``which`` by :func:`polish_source`, keeping a refined source only
         where its bounds are tighter, then evaluate the bounds there (one iteration)."""
+        which = np.asarray([c for c in which if c not in self._unpolishable], dtype=np.int64)
         for c in which:
             refined = polish_source(self.channels[c], self.neg_entropy[c], self.source[c])
             lower, divergence = _information(self.channels[c], self.neg_entropy[c], refined)
             if divergence.max() - lower < self.upper[c] - self.lower[c] and lower >= self.lower[c] - 1e-15:
                 self.source[c] = refined
-        self.iterate(np.asarray(which))
+            else:
+                self._unpolishable.add(int(c))     # it would fail again from the same start: BA goes on alone
+        if len(which):
+            self.iterate(which)
 
     @property
     def gap(self) -> np.ndarray:
