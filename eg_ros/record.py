@@ -67,8 +67,24 @@ class TransitionRecord:
         self.count += 1
 
     def transitions(self) -> list[Transition]:
-        rows = self._db.execute("SELECT step, state, action, next_state, reset_to FROM transitions ORDER BY step")
-        return [Transition(*map(int, row)) for row in rows]
+        return self[0:self.count]
+
+    def __len__(self) -> int:
+        return self.count
+
+    def __getitem__(self, index):
+        """Step ``index`` as a Transition, or a list of them for a slice, read from the file (so a long run's
+        history costs no memory)."""
+        if isinstance(index, slice):
+            first, stop, stride = index.indices(self.count)
+            rows = self._db.execute("SELECT step, state, action, next_state, reset_to FROM transitions "
+                                    "WHERE step >= ? AND step < ? ORDER BY step", (first, stop)).fetchall()
+            return [Transition(*map(int, row)) for row in rows][::stride]
+        if not 0 <= index < self.count:
+            raise IndexError(f"step {index} not executed (steps 0..{self.count - 1})")
+        row = self._db.execute("SELECT step, state, action, next_state, reset_to FROM transitions WHERE step = ?",
+                               (int(index),)).fetchone()
+        return Transition(*map(int, row))
 
     def close(self) -> None:
         self._db.close()

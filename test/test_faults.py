@@ -91,6 +91,9 @@ def test_record_refuses_another_run_a_repeated_step_and_a_hole(tmp_path):
     record.append(Transition(1, 4, 4, 4))
     with pytest.raises(RecordError, match="holds steps 0..1; cannot append step 1"):
         record.append(Transition(1, 4, 4, 4))
+    assert len(record) == 2 and record[1] == Transition(1, 4, 4, 4) and record[0:5] == record.transitions()
+    with pytest.raises(IndexError, match="step 2 not executed"):
+        record[2]
     record.close()
     assert TransitionRecord(path, {"world": "open_room", "alpha": 0.01}).count == 2
     with pytest.raises(RecordError, match="belongs to another run"):

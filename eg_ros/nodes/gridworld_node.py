@@ -36,14 +36,14 @@ class GridworldNode(Node):
         self.world = make_world(get("world").value, get("noise").value, get("lava_reset_after").value,
                                 get("seed").value)
         self.grid = self.world.grid
-        self.history = TransitionLog()
+        # The executed steps: the record when there is one (nothing in memory), else a compact log.
         self.record = None
+        self.history: TransitionLog | TransitionRecord = TransitionLog()
         if get("record").value:
             self.record = TransitionRecord(get("record").value, {
                 name: get(name).value for name in ("world", "noise", "lava_reset_after", "seed")})
-            recorded = self.record.transitions()
-            self.world.resume(recorded)
-            self.history = TransitionLog(recorded)
+            self.world.resume(self.record.transitions())
+            self.history = self.record
         self.state_pub = self.create_publisher(State, "state", LATCHED_QOS)
         self.transition_pub = self.create_publisher(TransitionMsg, "transition", STREAM_QOS)
         self.pose_pub = self.create_publisher(PoseStamped, "agent_pose", 10)
@@ -102,9 +102,7 @@ class GridworldNode(Node):
                                  "steps; execute steps in order")
             else:
                 transition = self.world.step(int(request.action))
-                if self.record is not None:
-                    self.record.append(transition)      # durable before the step is announced
-                self.history.append(transition)
+                self.history.append(transition)         # durable (with a record) before the step is announced
                 self.transition_pub.publish(transition_to_msg(transition, self.get_clock().now().to_msg()))
                 self.publish_state(reset=transition.reset_to >= 0)
             response.transition = transition_to_msg(transition, self.get_clock().now().to_msg())
