@@ -18,7 +18,7 @@ def heat_map_figure(panels: list[list[tuple[str, object, np.ndarray] | None]], p
     """Rows of (title, GridMap, (S,) mean visitation frequency) panels on one shared colour scale."""
     n_rows, n_columns = len(panels), max(len(row) for row in panels)
     figure, axes = plt.subplots(n_rows, n_columns, figsize=(2.3 * n_columns, 2.5 * n_rows + 0.8), squeeze=False)
-    vmax = max(float(values.max()) for row in panels for panel in row if panel for values in [panel[2]])
+    vmax = max(float(panel[2].max()) for row in panels for panel in row if panel)
     image = None
     for r, row in enumerate(panels):
         for c in range(n_columns):

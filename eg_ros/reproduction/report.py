@@ -206,7 +206,7 @@ def draw_figures(folder: Path, experiments: list[Experiment], runs: Runs, measur
         name = f"fig{figure}_visitation.png"
         figures.heat_map_figure(panels, folder / name, f"Figure {figure}: visitation frequency, one colour scale")
         written.append(name)
-    levels = [e for e in by_figure.get("3", [])]
+    levels = by_figure.get("3", [])
     if levels:
         groups = {f"p_a = {NOISE_LEVELS[e.world]}": {v.label: np.array([[s / max(r.action_counts.sum(), 1)
                                                                          for s in r.action_counts]
