@@ -131,13 +131,16 @@ def spin(node_factory: Callable[[], Node], args: list[str] | None = None) -> int
     """Create the node and spin it until Ctrl-C or shutdown; the exit code.
 
     One thread: callbacks that must wait are coroutines awaiting futures (see SequenceGate), so nothing
-    blocks the executor and the node's state needs no locks."""
+    blocks the executor and the node's state needs no locks. A node with a ``drive(executor)`` method (the
+    explorer) runs it first: a loop that spins the executor while it waits for its own requests."""
     rclpy.init(args=args)
     node = None
     try:
         node = node_factory()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
+        if hasattr(node, "drive"):
+            node.drive(executor)       # a script-style node (the explorer) runs its loop in this thread first
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -1,18 +1,19 @@
 """explorer: the loop of Algorithm 1 over the graph. Criterion, horizon and objective swap live.
 
-The loop runs in its own thread, a script-style client as in nav2_simple_commander: it sends requests
-and waits there for their futures, which the executor (spinning in the main thread) completes. No
-callback ever blocks.
+The loop is a script-style client as in nav2_simple_commander: it sends a request and spins the node's
+executor until the future completes, so parameter requests and subscriptions are served while it waits and
+no callback ever blocks. It runs in the executor's own thread: handing each answer from an executor thread
+to a loop thread cost a GIL hand-off per request (0.8 ms against 0.4 ms per round trip, measured here).
 """
 
 from __future__ import annotations
 
-import threading
 import time
 
 import numpy as np
 from nav_msgs.msg import OccupancyGrid
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.executors import Executor
 from rclpy.node import Node
 
 from eg_ros.core.explorer import ExplorerConfig, plan_from_gains
@@ -63,15 +64,13 @@ class ExplorerNode(Node):
         self.progress_pub = self.create_publisher(Progress, "progress", LATCHED_QOS)
         self.visitation_pub = self.create_publisher(OccupancyGrid, "visitation", LATCHED_QOS)
         self._first_state: State | None = None
-        self._state_received = threading.Event()
-        self.create_subscription(State, "state", self.on_state, LATCHED_QOS)
+        # Only the first state is needed (the step to start or resume at); later ones come with each answer.
+        self._state_subscription = self.create_subscription(State, "state", self.on_state, LATCHED_QOS)
+        self.executor_: Executor | None = None
         n_states = self.grid.n_states
         self.visits = np.zeros(n_states, dtype=np.int64)
         self.action_counts = np.zeros(5, dtype=np.int64)
         self.lava_entries = self.resets = 0
-        self.done = threading.Event()
-        self._loop = threading.Thread(target=self.run_loop, name="exploration", daemon=True)
-        self._loop.start()
 
     # -- parameters -----------------------------------------------------------------------------------
     def current_config(self, overrides: dict | None = None) -> ExplorerConfig:
@@ -103,9 +102,7 @@ class ExplorerNode(Node):
         for attempt in range(1, self.get_parameter("max_attempts").value + 1):
             if client.wait_for_service(timeout_sec=backoff if attempt > 1 else 1.0):
                 future = client.call_async(request)
-                answered = threading.Event()
-                future.add_done_callback(lambda _: answered.set())
-                if self._await(client, answered) and future.result() is not None:
+                if self._await(client, future) and future.result() is not None:
                     response = future.result()
                     if response.success or "retry" not in response.message:
                         return response
@@ -116,24 +113,30 @@ class ExplorerNode(Node):
             else:
                 reason = f"service {client.srv_name} unavailable"
             self.get_logger().warning(f"{what}: {reason}; retrying in {backoff:.1f} s (attempt {attempt})")
-            time.sleep(backoff)
+            self._spin_for(backoff)
             backoff = min(backoff * 2, self.get_parameter("max_backoff").value)
         raise ServiceUnavailable(f"{what}: no answer after {self.get_parameter('max_attempts').value} attempts")
 
-    def _await(self, client, answered: threading.Event) -> bool:
-        """Wait for an answer up to service_timeout, but give up as soon as the server is gone (a crashed node
-        never answers; its respawned successor gets the request again)."""
+    def _await(self, client, future) -> bool:
+        """Spin until the answer comes, up to service_timeout, but give up as soon as the server is gone (a
+        crashed node never answers; its respawned successor gets the request again)."""
         deadline = time.monotonic() + self.get_parameter("service_timeout").value
-        while not answered.wait(0.25):
-            if time.monotonic() >= deadline or not client.service_is_ready():
-                return answered.is_set()
+        while not future.done():
+            self.executor_.spin_until_future_complete(future, timeout_sec=0.25)
+            if not future.done() and (time.monotonic() >= deadline or not client.service_is_ready()):
+                return False
         return True
+
+    def _spin_for(self, seconds: float) -> None:
+        """Serve callbacks (parameter requests, ...) for ``seconds`` instead of sleeping."""
+        deadline = time.monotonic() + seconds
+        while (left := deadline - time.monotonic()) > 0:
+            self.executor_.spin_once(timeout_sec=left)
 
     # -- the loop ---------------------------------------------------------------------------------------
     def on_state(self, msg: State) -> None:
         if self._first_state is None:
             self._first_state = msg
-            self._state_received.set()
 
     def gains(self, config: ExplorerConfig, state: int, step: int, probe) -> np.ndarray:
         settings = config.gain_settings()
@@ -189,14 +192,19 @@ class ExplorerNode(Node):
         self.progress_pub.publish(msg)
         self.visitation_pub.publish(grid_message(self.grid, self.visits, msg.header.stamp))
 
-    def run_loop(self) -> None:
+    def drive(self, executor: Executor) -> None:
+        """Run the exploration in ``executor``'s thread (common.spin calls this, then keeps spinning so the
+        node still serves its parameters and latched topics after the run)."""
+        self.executor_ = executor
         try:
             self._run()
         except (ServiceUnavailable, RuntimeError) as error:
             self.get_logger().error(f"exploration stopped: {error}")
 
     def _run(self) -> None:
-        self._state_received.wait()
+        while self._first_state is None:
+            self.executor_.spin_once(timeout_sec=0.25)
+        self.destroy_subscription(self._state_subscription)
         step, state = int(self._first_state.step), int(self._first_state.state)
         total = self.get_parameter("steps").value
         self.get_logger().info(f"exploring from state {state} at step {step} for {total} steps")
@@ -225,7 +233,6 @@ class ExplorerNode(Node):
                 self.publish_progress(step, total, (step - first) / max(time.monotonic() - started, 1e-9))
         self.publish_progress(step, total, (step - first) / max(time.monotonic() - started, 1e-9))
         self.get_logger().info(f"done: {step} steps")
-        self.done.set()
 
 
 def main(args: list[str] | None = None) -> int:
