@@ -23,6 +23,9 @@ STOPPING_RULES = ("gap", "change")
 #: Iterations after which an uncertified channel's source is refined by Newton's method (polish_source),
 #: and the iterations between refinements.
 POLISH_AFTER, POLISH_EVERY = 30, 200
+#: Levenberg-Marquardt damping of the polish's Newton step, relative to the Hessian's largest diagonal entry:
+#: where it starts, and where it gives up (the step is then the gradient's, scaled by 1/damping).
+DAMPING_START, DAMPING_CAP = 1e-8, 1e4
 #: The paper's stopping rule and budget (Appendix A).
 PAPER_STOPPING = {"stopping": "change", "tolerance": 1e-6, "max_iterations": 1000}
 
@@ -223,9 +226,11 @@ def polish_source(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndarr
     p = np.bincount(group, weights=source[active], minlength=len(first))
     active, p = active[first], p / p.sum()
     polished = source
+    joining = -1                                  # the input that joined this round (a state index)
     for _ in range(rounds):
         # Independent rows stay independent as inputs leave; only a joining input can make them dependent.
         active, p = _without_dependent_rows(channel, neg_entropy, active, p)
+        damping = 0.0
         for _ in range(newton_steps):
             rows = channel[active]
             value, divergence = _information(rows, neg_entropy[active], p)
@@ -234,7 +239,7 @@ def polish_source(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndarr
             hessian = -(rows[:, used] / output[used]) @ rows[:, used].T
             n = len(active)
             system = np.zeros((n + 1, n + 1))
-            system[:n, :n], system[:n, n], system[n, :n] = hessian, -1.0, 1.0
+            system[:n, :n], system[:n, n], system[n, :n] = hessian - damping * np.eye(n), -1.0, 1.0
             try:
                 step = np.linalg.solve(system, np.concatenate([-divergence, [0.0]]))[:n]
             except np.linalg.LinAlgError:
@@ -246,6 +251,14 @@ def polish_source(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndarr
                 ratios = np.where(shrinking, -p / np.where(shrinking, step, -1.0), np.inf)
                 hit = int(np.argmin(ratios))
                 size, hit = (float(ratios[hit]), hit) if ratios[hit] < 1.0 else (1.0, -1)
+            if hit >= 0 and active[hit] == joining and damping < DAMPING_CAP * np.abs(np.diag(hessian)).max():
+                # Near-dependent rows make Newton's step huge along an almost flat direction, and it would
+                # throw the input that just joined straight out again (the late-run stall: the same join
+                # repeated every round). Damping turns the step towards the gradient, which raises the mass
+                # of an input whose divergence exceeds the capacity (Levenberg-Marquardt).
+                damping = max(10.0 * damping, DAMPING_START * np.abs(np.diag(hessian)).max())
+                continue
+            damping /= 10.0
             while True:
                 trial = p + size * step
                 if hit >= 0:
@@ -267,7 +280,7 @@ def polish_source(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndarr
         violators = np.flatnonzero(beating)
         if not len(violators):
             break
-        joining = violators[np.argmax(divergence[violators])]
+        joining = int(violators[np.argmax(divergence[violators])])
         active, p = np.append(active, joining), np.append(p * (1 - 1e-3), 1e-3)
     return polished
 
