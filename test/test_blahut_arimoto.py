@@ -1,11 +1,16 @@
 """Blahut-Arimoto against channels whose capacity is known in closed form, and against a generic optimiser."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy.optimize import minimize
 
 import reference_impl
 from eg_ros.core.blahut_arimoto import blahut_arimoto, certify_near_best, BlahutArimotoBatch, to_units
+from eg_ros.core.channel import compose_channels
+from eg_ros.core.criteria import GainSettings, compute_gains
+from eg_ros.core.dirichlet import DirichletModel
 
 
 def binary_entropy(p: float) -> float:
@@ -154,3 +159,27 @@ def test_newton_polish_agrees_with_long_ba_on_random_low_rank_channels():
         assert batch.gap[0] <= 1e-12
         # The polished value lies inside the bracket that 200,000 BA iterations reach, and is far tighter.
         assert long_run.capacity[0] - 1e-12 <= batch.lower[0] <= long_run.capacity[0] + long_run.gap[0] + 1e-12
+
+
+def test_polish_keeps_a_joining_input_that_newton_alone_throws_out():
+    # A learnt model of the open room after 30,600 steps of EG at T = 3 (seed 0), saved as sparse counts: at
+    # state 38 the capacity-achieving source has 23 inputs, one of them with mass ~3e-5 whose row is nearly
+    # a mixture of the others. Undamped Newton zeroed that input whenever it joined, so the polish returned
+    # BA's source unchanged, certification ran out of iterations and the step took over a second.
+    data = np.load(Path(__file__).parent / "data" / "late_run_stall.npz")
+    counts = np.zeros(int(np.prod(data["shape"])))
+    counts[data["indices"]] = data["counts"]
+    model = DirichletModel.from_counts(counts.reshape(data["shape"]), float(data["alpha"]))
+    state, horizon = int(data["state"]), int(data["horizon"])
+    channel = compose_channels(model.mean(), state, horizon, 1)
+    batch = BlahutArimotoBatch(channel, data["warm_start"][None])
+    for _ in range(30):
+        batch.iterate(np.array([0]))
+    assert batch.gap[0] > 1e-3                        # BA from the stale warm start is far off
+    batch.polish(np.array([0]))
+    assert batch.gap[0] <= 1e-12
+    long_run = blahut_arimoto(channel, 1e-12, 40_000)
+    assert long_run.capacity[0] - 1e-12 <= batch.lower[0] <= long_run.capacity[0] + long_run.gap[0] + 1e-12
+    settings = GainSettings(criterion="eg", horizon=horizon)
+    result = compute_gains(model, state, settings, data["samples"], data["warm_start"])
+    assert result.certified and result.candidate_gaps.max() <= settings.tolerance
