@@ -21,8 +21,12 @@ NATS_PER_BIT = float(np.log(2.0))
 UNITS = ("nats", "bits")
 STOPPING_RULES = ("gap", "change")
 #: Iterations after which an uncertified channel's source is refined by Newton's method (polish_source),
-#: and the iterations between refinements.
-POLISH_AFTER, POLISH_EVERY = 30, 200
+#: and the iterations between refinements. A polish costs about as much as a hundred iterations of a small
+#: batch, so with many candidates (the sequence objective's 25) the first one waits for
+#: POLISH_ITERATIONS_PER_CANDIDATE iterations per candidate: 30 for the action objective, 100 for 25
+#: sequences. Measured: the state-noise room's sequence objective (T = 2) ran 13.8 -> 6.7 ms a step with
+#: the same decisions, while the open and lava rooms' action objective ran slower with 100 than with 30.
+POLISH_AFTER, POLISH_EVERY, POLISH_ITERATIONS_PER_CANDIDATE = 30, 200, 4
 #: Levenberg-Marquardt damping of the polish's Newton step, relative to the Hessian's largest diagonal entry:
 #: where it starts, and where it gives up (the step is then the gradient's, scaled by 1/damping).
 DAMPING_START, DAMPING_CAP = 1e-8, 1e4
@@ -239,7 +243,9 @@ def polish_source(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndarr
             hessian = -(rows[:, used] / output[used]) @ rows[:, used].T
             n = len(active)
             system = np.zeros((n + 1, n + 1))
-            system[:n, :n], system[:n, n], system[n, :n] = hessian - damping * np.eye(n), -1.0, 1.0
+            system[:n, :n], system[:n, n], system[n, :n] = hessian, -1.0, 1.0
+            if damping:
+                system[:n, :n] -= damping * np.eye(n)
             try:
                 step = np.linalg.solve(system, np.concatenate([-divergence, [0.0]]))[:n]
             except np.linalg.LinAlgError:
@@ -333,6 +339,7 @@ def certify_near_best(batch: BlahutArimotoBatch, candidates: np.ndarray, tie_tol
     The answer is the set the exact capacities give (up to ``tolerance`` at its boundary), whatever the
     starting sources, at a fraction of the iterations that full convergence needs when margins are wide.
     """
+    polish_after = max(POLISH_AFTER, POLISH_ITERATIONS_PER_CANDIDATE * len(candidates))
     while True:
         lower, upper = batch.lower[candidates], batch.upper[candidates]
         # c is near-best for sure if it beats every *other* candidate's upper bound less the tolerance
@@ -349,8 +356,8 @@ def certify_near_best(batch: BlahutArimotoBatch, candidates: np.ndarray, tie_tol
         if not needed.any():
             certified = False
             break
-        slow = needed & (batch.iterations[candidates] >= POLISH_AFTER) & (
-            (batch.iterations[candidates] - POLISH_AFTER) % POLISH_EVERY == 0)
+        slow = needed & (batch.iterations[candidates] >= polish_after) & (
+            (batch.iterations[candidates] - polish_after) % POLISH_EVERY == 0)
         if slow.any():
             batch.polish(candidates[slow])
         batch.iterate(candidates[needed])
