@@ -91,16 +91,25 @@ def compose_channels(mean: np.ndarray, start: int | np.ndarray, horizon: int, n_
     prefixes = np.zeros((1, n_candidates, n_states))
     prefixes[0, np.arange(n_candidates), start] = 1.0
     unique_pairs = len(np.unique(changes.action * n_candidates + changes.candidate)) == len(changes.candidate)
-    for _ in range(horizon):
+    for level in range(horizon):
         count = prefixes.shape[0]
-        extended = np.matmul(prefixes.reshape(1, count * n_candidates, n_states), mean)
-        extended = extended.reshape(n_actions, count, n_candidates, n_states)
+        weights = prefixes[:, changes.candidate, changes.state].T                     # (J, k): mass at the row
+        correction = weights[:, :, None] * changes.delta[:, None, :]                  # (J, k, S)
+        if level < horizon - 1:
+            extended = np.matmul(prefixes.reshape(1, count * n_candidates, n_states), mean)
+            extended = extended.reshape(n_actions, count, n_candidates, n_states)
+            index = (changes.action, slice(None), changes.candidate)
+        else:
+            # The last level is the largest: compute it straight into the (C, A, k, S) layout of the result
+            # (a copy of the prefixes, 1/A of its size, instead of a transposed copy of the whole channel).
+            by_candidate = np.ascontiguousarray(prefixes.transpose(1, 0, 2))[:, None]  # (C, 1, k, S)
+            extended = np.matmul(by_candidate, mean[None])                             # (C, A, k, S)
+            index = (changes.candidate, changes.action)
         if len(changes.candidate):
-            weights = prefixes[:, changes.candidate, changes.state].T                 # (J, k): mass at the row
-            correction = weights[:, :, None] * changes.delta[:, None, :]              # (J, k, S)
             if unique_pairs:
-                extended[changes.action, :, changes.candidate] += correction
+                extended[index] += correction
             else:
-                np.add.at(extended, (changes.action, slice(None), changes.candidate), correction)
-        prefixes = extended.reshape(n_actions * count, n_candidates, n_states)
-    return np.ascontiguousarray(prefixes.transpose(1, 0, 2))
+                np.add.at(extended, index, correction)
+        if level < horizon - 1:
+            prefixes = extended.reshape(n_actions * count, n_candidates, n_states)
+    return extended.reshape(n_candidates, n_actions * count, n_states)
