@@ -235,9 +235,11 @@ def polish_source(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndarr
         # Independent rows stay independent as inputs leave; only a joining input can make them dependent.
         active, p = _without_dependent_rows(channel, neg_entropy, active, p)
         damping = 0.0
+        # The rows, I and divergences of the current iterate, carried from one Newton step to the next (an
+        # input whose mass reaches 0 leaves the output, hence every other divergence, unchanged).
+        rows, negative = channel[active], neg_entropy[active]
+        value, divergence = _information(rows, negative, p)
         for _ in range(newton_steps):
-            rows = channel[active]
-            value, divergence = _information(rows, neg_entropy[active], p)
             output = p @ rows
             used = output > 0
             hessian = -(rows[:, used] / output[used]) @ rows[:, used].T
@@ -271,11 +273,16 @@ def polish_source(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndarr
                     trial[hit] = 0.0
                 trial = np.maximum(trial, 0.0)
                 trial /= trial.sum()
-                if _information(rows, neg_entropy[active], trial)[0] >= value - 1e-15 or size < 1e-12:
+                trial_value, trial_divergence = _information(rows, negative, trial)
+                if trial_value >= value - 1e-15 or size < 1e-12:
                     break
                 size, hit = size / 2, -1
             keep = trial > 0
-            active, p = active[keep], trial[keep]
+            if keep.all():
+                p, value, divergence = trial, trial_value, trial_divergence
+            else:
+                active, rows, negative = active[keep], rows[keep], negative[keep]
+                p, value, divergence = trial[keep], trial_value, trial_divergence[keep]
             if hit < 0 and np.abs(size * step).max() < 1e-14:
                 break
         polished = np.zeros(len(source))
