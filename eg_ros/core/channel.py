@@ -86,30 +86,22 @@ def compose_channels(mean: np.ndarray, start: int | np.ndarray, horizon: int, n_
     """
     n_actions, n_states, _ = mean.shape
     changes = RowChanges.none(n_states) if changes is None else changes
-    # Layout (prefixes, C, S): appending an action makes it the most significant index, so every level is
-    # one batched GEMM and a reshape without copying.
-    prefixes = np.zeros((1, n_candidates, n_states))
-    prefixes[0, np.arange(n_candidates), start] = 1.0
+    # Layout (C, prefixes, S): appending an action makes it the most significant index, so every level is
+    # one batched product into (C, A, prefixes, S) and a reshape without copying. (A (prefixes, C, S) layout
+    # with one GEMM per action needed a transposed copy of the whole channel at the end, and composed 6
+    # channels at T = 3 in 0.77 ms against 0.30 ms.)
+    prefixes = np.zeros((n_candidates, 1, n_states))
+    prefixes[np.arange(n_candidates), 0, start] = 1.0
     unique_pairs = len(np.unique(changes.action * n_candidates + changes.candidate)) == len(changes.candidate)
-    for level in range(horizon):
-        count = prefixes.shape[0]
-        weights = prefixes[:, changes.candidate, changes.state].T                     # (J, k): mass at the row
-        correction = weights[:, :, None] * changes.delta[:, None, :]                  # (J, k, S)
-        if level < horizon - 1:
-            extended = np.matmul(prefixes.reshape(1, count * n_candidates, n_states), mean)
-            extended = extended.reshape(n_actions, count, n_candidates, n_states)
-            index = (changes.action, slice(None), changes.candidate)
-        else:
-            # The last level is the largest: compute it straight into the (C, A, k, S) layout of the result
-            # (a copy of the prefixes, 1/A of its size, instead of a transposed copy of the whole channel).
-            by_candidate = np.ascontiguousarray(prefixes.transpose(1, 0, 2))[:, None]  # (C, 1, k, S)
-            extended = np.matmul(by_candidate, mean[None])                             # (C, A, k, S)
-            index = (changes.candidate, changes.action)
+    for _ in range(horizon):
+        count = prefixes.shape[1]
+        extended = np.matmul(prefixes[:, None], mean[None])                         # (C, A, k, S)
         if len(changes.candidate):
+            weights = prefixes[changes.candidate, :, changes.state]                   # (J, k): mass at the row
+            correction = weights[:, :, None] * changes.delta[:, None, :]              # (J, k, S)
             if unique_pairs:
-                extended[index] += correction
+                extended[changes.candidate, changes.action] += correction
             else:
-                np.add.at(extended, index, correction)
-        if level < horizon - 1:
-            prefixes = extended.reshape(n_actions * count, n_candidates, n_states)
-    return extended.reshape(n_candidates, n_actions * count, n_states)
+                np.add.at(extended, (changes.candidate, changes.action), correction)
+        prefixes = extended.reshape(n_candidates, n_actions * count, n_states)
+    return prefixes

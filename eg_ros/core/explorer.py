@@ -15,6 +15,7 @@ from typing import Callable
 
 import numpy as np
 
+from .allocator import reuse_freed_memory
 from .criteria import GainResult, GainSettings, WarmStarts, choose, compute_gains, predictive_samples
 from .dirichlet import SUPPORTS, DirichletModel, check_alpha, support_mask
 from .empowerment import empowerment_landscape
@@ -96,6 +97,7 @@ class Explorer:
     """Runs Algorithm 1 over a GridWorld with a DirichletModel, step by step."""
 
     def __init__(self, world: GridWorld, config: ExplorerConfig):
+        reuse_freed_memory()          # a long loop of large temporaries: see eg_ros.core.allocator
         self.world, self.config = world, config
         self.settings = config.gain_settings()
         self.settings.check_fits(world.n_actions, world.n_states)

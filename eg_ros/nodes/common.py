@@ -17,6 +17,7 @@ from rclpy.task import Future
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from eg_ros.core.allocator import reuse_freed_memory
 from eg_ros.core.criteria import GainSettings, predictive_samples
 from eg_ros.core.dirichlet import DirichletModel
 from eg_ros.core.gridmap import GridMap
@@ -133,6 +134,7 @@ def spin(node_factory: Callable[[], Node], args: list[str] | None = None) -> int
     One thread: callbacks that must wait are coroutines awaiting futures (see SequenceGate), so nothing
     blocks the executor and the node's state needs no locks. A node with a ``drive(executor)`` method (the
     explorer) runs it first: a loop that spins the executor while it waits for its own requests."""
+    reuse_freed_memory()              # every request allocates and frees MB-sized arrays: see eg_ros.core.allocator
     rclpy.init(args=args)
     node = None
     try:
