@@ -4,8 +4,8 @@ Row k of a channel is the distribution of the state after executing action seque
 :func:`eg_ros.core.world.action_sequences` from the start state, i.e. ``e_s M[a_1] M[a_2] ... M[a_T]``.
 
 Several channels that share one model except for a few rows (the hypothetical updates of the
-candidate actions) are composed together: one matrix product per (level, action) for all of them,
-plus a rank-one correction ``v[s] * delta`` for every changed row (s, a).
+candidate actions) are composed together: one batched matrix product per level for all of them, plus a
+rank-one correction ``v[s] * delta`` for every changed row (s, a).
 """
 
 from __future__ import annotations
