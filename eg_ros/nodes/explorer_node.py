@@ -3,7 +3,8 @@
 The loop is a script-style client as in nav2_simple_commander: it sends a request and spins the node's
 executor until the future completes, so parameter requests and subscriptions are served while it waits and
 no callback ever blocks. It runs in the executor's own thread: handing each answer from an executor thread
-to a loop thread cost a GIL hand-off per request (0.8 ms against 0.4 ms per round trip, measured here).
+to a loop thread cost a GIL hand-off per request (0.61 ms against 0.38 ms per round trip in
+scripts/benchmark_ros_floor.py).
 """
 
 from __future__ import annotations
