@@ -115,3 +115,19 @@ def test_bad_requests_to_the_gridworld_and_a_stale_sequence_are_answered_and_the
     good = client.call("gridworld/transitions", GetTransitions.Request(first_step=0, count=3))
     assert good.success and [t.step for t in good.transitions] == [0, 1, 2]
     running.check_alive()
+
+
+def test_an_explorer_that_cannot_go_on_exits_non_zero_and_says_why(start_env):
+    # A gridworld but no model: the first ig request finds no server. After its retries the explorer must
+    # end (exit 1) with the reason, not stay up idle while a supervisor waits for progress.
+    gridworld = subprocess.Popen([str(executable("gridworld")), "--ros-args", "-p", "seed:=3"], env=start_env,
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        result = start_node(start_env, "explorer", {"criterion": "ig", "steps": 10, "max_attempts": 2,
+                                                    "max_backoff": 0.2})
+    finally:
+        gridworld.terminate()
+        gridworld.wait(timeout=10)
+    output = result.stdout + result.stderr
+    assert result.returncode == 1, output
+    assert "exploration stopped: model/compute_gains: no answer after 2 attempts" in output

@@ -195,12 +195,17 @@ class ExplorerNode(Node):
 
     def drive(self, executor: Executor) -> None:
         """Run the exploration in ``executor``'s thread (common.spin calls this, then keeps spinning so the
-        node still serves its parameters and latched topics after the run)."""
+        node still serves its parameters and latched topics after the run).
+
+        A run that cannot go on (a service gone past every retry, a refused request) ends the process with
+        exit code 1: a node that stayed up without exploring left its supervisor waiting for ever, while a
+        dead one is named, and respawned to resume from the gridworld's step, by the orchestration script."""
         self.executor_ = executor
         try:
             self._run()
         except (ServiceUnavailable, RuntimeError) as error:
             self.get_logger().error(f"exploration stopped: {error}")
+            raise SystemExit(1) from None
 
     def _run(self) -> None:
         while self._first_state is None:
