@@ -23,6 +23,8 @@ CREATE TABLE IF NOT EXISTS transitions (
     step INTEGER PRIMARY KEY, state INTEGER NOT NULL, action INTEGER NOT NULL, next_state INTEGER NOT NULL,
     reset_to INTEGER NOT NULL);
 """
+#: Every read of the transitions, in the order of Transition's fields.
+SELECT_TRANSITIONS = "SELECT step, state, action, next_state, reset_to FROM transitions"
 
 
 class RecordError(ValueError):
@@ -77,13 +79,12 @@ class TransitionRecord:
         history costs no memory)."""
         if isinstance(index, slice):
             first, stop, stride = index.indices(self.count)
-            rows = self._db.execute("SELECT step, state, action, next_state, reset_to FROM transitions "
-                                    "WHERE step >= ? AND step < ? ORDER BY step", (first, stop)).fetchall()
+            rows = self._db.execute(f"{SELECT_TRANSITIONS} WHERE step >= ? AND step < ? ORDER BY step",
+                                    (first, stop)).fetchall()
             return [Transition(*map(int, row)) for row in rows][::stride]
         if not 0 <= index < self.count:
             raise IndexError(f"step {index} not executed (steps 0..{self.count - 1})")
-        row = self._db.execute("SELECT step, state, action, next_state, reset_to FROM transitions WHERE step = ?",
-                               (int(index),)).fetchone()
+        row = self._db.execute(f"{SELECT_TRANSITIONS} WHERE step = ?", (int(index),)).fetchone()
         return Transition(*map(int, row))
 
     def close(self) -> None:
@@ -94,7 +95,7 @@ def read_transitions(path: str | Path) -> list[tuple[int, int, int, int, int]]:
     """(step, state, action, next_state, reset_to) rows of a record, read-only (the run may still write)."""
     with sqlite3.connect(f"file:{Path(path)}?mode=ro", uri=True) as db:
         return [tuple(map(int, row)) for row in
-                db.execute("SELECT step, state, action, next_state, reset_to FROM transitions ORDER BY step")]
+                db.execute(f"{SELECT_TRANSITIONS} ORDER BY step")]
 
 
 class TransitionLog:

@@ -259,13 +259,15 @@ def polish_source(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndarr
                 ratios = np.where(shrinking, -p / np.where(shrinking, step, -1.0), np.inf)
                 hit = int(np.argmin(ratios))
                 size, hit = (float(ratios[hit]), hit) if ratios[hit] < 1.0 else (1.0, -1)
-            if hit >= 0 and active[hit] == joining and damping < DAMPING_CAP * np.abs(np.diag(hessian)).max():
+            if hit >= 0 and active[hit] == joining:
                 # Near-dependent rows make Newton's step huge along an almost flat direction, and it would
                 # throw the input that just joined straight out again (the late-run stall: the same join
                 # repeated every round). Damping turns the step towards the gradient, which raises the mass
                 # of an input whose divergence exceeds the capacity (Levenberg-Marquardt).
-                damping = max(10.0 * damping, DAMPING_START * np.abs(np.diag(hessian)).max())
-                continue
+                scale = np.abs(np.diag(hessian)).max()
+                if damping < DAMPING_CAP * scale:
+                    damping = max(10.0 * damping, DAMPING_START * scale)
+                    continue
             damping /= 10.0
             while True:
                 trial = p + size * step
