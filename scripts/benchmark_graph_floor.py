@@ -1,0 +1,136 @@
+#!/usr/bin/env python3
+"""Benchmark: the per-step floor of the graph's design in rclpy, with no science in it.
+
+Four processes in the graph's topology, with its message types, QoS and waiting, doing nothing else:
+an *execute* server that answers with a transition and publishes it (gridworld), a relay that turns each
+transition into a model update (model), a *compute_gains* server that waits, as a coroutine, for the update
+it is told to expect and answers five zero gains (empowerment), and a client that executes a step and then
+asks for gains, spinning until each future completes (explorer). No world, no posterior, no Blahut-Arimoto,
+no record, no progress messages. What a step costs here is what the design costs in rclpy over Fast DDS
+on this machine; scripts/benchmark_graph.py measures the real graph against the core.
+
+Prints the median and mean per step (ms) and each process's CPU time per step. Discovery stays on this
+machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) on a domain of its own (EG_ROS_FLOOR_DOMAIN, default 88).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import bootstrap  # noqa: E402
+
+ROLES = ("gridworld", "model", "empowerment", "explorer")
+
+
+def run_role(role: str, steps: int) -> None:
+    import rclpy
+    from rclpy.callback_groups import ReentrantCallbackGroup
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.node import Node
+
+    from eg_ros.nodes.common import STREAM_QOS, SequenceGate
+    from eg_ros_interfaces.msg import ModelUpdate, Transition
+    from eg_ros_interfaces.srv import ComputeGains, Execute
+
+    rclpy.init()
+    node = Node(f"floor_{role}")
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    if role == "gridworld":
+        publisher = node.create_publisher(Transition, "transition", STREAM_QOS)
+
+        def execute(request, response):
+            response.transition.step, response.transition.action = request.step, request.action
+            publisher.publish(response.transition)
+            response.success = True
+            return response
+        node.create_service(Execute, "execute", execute)
+    elif role == "model":
+        publisher = node.create_publisher(ModelUpdate, "model_update", STREAM_QOS)
+
+        def relay(msg):
+            publisher.publish(ModelUpdate(sequence=msg.step + 1, transition=msg))
+        node.create_subscription(Transition, "transition", relay, STREAM_QOS)
+    elif role == "empowerment":
+        group, mirrored = ReentrantCallbackGroup(), SequenceGate()
+        node.create_subscription(ModelUpdate, "model_update", lambda msg: mirrored.set(int(msg.sequence)),
+                                 STREAM_QOS, callback_group=group)
+
+        async def compute_gains(request, response):
+            response.success = await mirrored.reached(int(request.expected_sequence), 10.0)
+            response.gains = [0.0] * 5
+            return response
+        node.create_service(ComputeGains, "compute_gains", compute_gains, callback_group=group)
+        node.create_timer(0.1, mirrored.expire, callback_group=group)
+    if role != "explorer":
+        try:
+            executor.spin()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        return
+    execute_client = node.create_client(Execute, "execute")
+    gains_client = node.create_client(ComputeGains, "compute_gains")
+    for client in (execute_client, gains_client):
+        if not client.wait_for_service(timeout_sec=20.0):
+            raise SystemExit(f"{client.srv_name} did not come up within 20 s")
+    time.sleep(1.0)                                      # let the topics match too
+    seconds = []
+    for step in range(steps):
+        started = time.perf_counter()
+        future = execute_client.call_async(Execute.Request(step=step, action=step % 5))
+        executor.spin_until_future_complete(future)
+        future = gains_client.call_async(ComputeGains.Request(criterion="eg", state=0, expected_sequence=step + 1))
+        executor.spin_until_future_complete(future)
+        if not future.result().success:
+            raise SystemExit(f"step {step}: the update did not arrive")
+        seconds.append(time.perf_counter() - started)
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    print(f"per step: median {statistics.median(seconds) * 1e3:.3f} ms, mean {statistics.mean(seconds) * 1e3:.3f} ms "
+          f"over {steps} steps; explorer CPU {(usage.ru_utime + usage.ru_stime) / steps * 1e3:.3f} ms/step "
+          "(start-up included)")
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU seconds of a running process (Linux /proc)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--steps", type=int, default=3000)
+    parser.add_argument("--role", choices=ROLES, default=None, help=argparse.SUPPRESS)
+    arguments = parser.parse_args()
+    if arguments.role:                                    # one process of the skeleton
+        run_role(arguments.role, arguments.steps)
+        return 0
+    bootstrap.reexec_in_environment(__file__, sys.argv[1:])
+    env = dict(os.environ)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env["ROS_DOMAIN_ID"] = env.get("EG_ROS_FLOOR_DOMAIN", "88")
+    servers = {role: subprocess.Popen([sys.executable, __file__, "--role", role], env=env) for role in ROLES[:3]}
+    try:
+        before = {role: cpu_seconds(process.pid) for role, process in servers.items()}
+        subprocess.run([sys.executable, __file__, "--role", "explorer", "--steps", str(arguments.steps)], env=env,
+                       check=True)
+        for role, process in servers.items():
+            print(f"  {role}: CPU {(cpu_seconds(process.pid) - before[role]) / arguments.steps * 1e3:.3f} ms/step")
+    finally:
+        for process in servers.values():
+            process.terminate()
+        for process in servers.values():
+            process.wait(timeout=10)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
