@@ -353,6 +353,14 @@ def main(argv: list[str]) -> int:
     except KeyboardInterrupt:
         print("\ninterrupted: every node was stopped", file=sys.stderr)
         return 130
+    except Exception as error:
+        # rclpy turns SIGTERM (a `timeout`, a job scheduler, `kill`) into a shut-down context, so the spin
+        # raises ExternalShutdownException; the graph was stopped on the way out, as for Ctrl-C.
+        from rclpy.executors import ExternalShutdownException
+        if not isinstance(error, ExternalShutdownException):
+            raise
+        print("\nterminated: every node was stopped", file=sys.stderr)
+        return 128 + signal.SIGTERM
 
 
 if __name__ == "__main__":

@@ -172,6 +172,28 @@ def test_every_node_process_stays_on_loopback_and_its_own_domain(graph):
     assert executable("explorer").name == "explorer"
 
 
+@pytest.mark.parametrize("signal_name, code, message", [("SIGINT", 130, "interrupted"), ("SIGTERM", 143, "terminated")])
+def test_a_stopped_orchestrator_stops_every_node_and_says_so(tmp_path, signal_name, code, message):
+    """Ctrl-C or SIGTERM mid-run: the script stops its nodes, says so in one line (no traceback) and exits
+    with 128 + the signal's number."""
+    import signal
+    out = tmp_path / "run"
+    process = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_experiment.py"), "--world", "open_room",
+                                "--criterion", "random", "--steps", "10000000", "--out", str(out), "--quiet"],
+                               cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not (out / "logs" / "explorer.log").exists() and time.monotonic() < deadline:
+        time.sleep(0.2)
+    time.sleep(3)
+    children = subprocess.run(["pgrep", "-P", str(process.pid)], capture_output=True, text=True).stdout.split()
+    assert len(children) == 4
+    process.send_signal(getattr(signal, signal_name))
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == code, stderr
+    assert f"{message}: every node was stopped" in stderr and "Traceback" not in stderr, stderr
+    assert not [pid for pid in children if Path(f"/proc/{pid}").exists()], "nodes left running"
+
+
 def test_nodes_do_not_outlive_a_killed_orchestrator(tmp_path):
     """SIGKILL the orchestration script mid-run: every node it started must exit by itself."""
     import signal
