@@ -72,7 +72,9 @@ class CapacityResult:
 def row_neg_entropy(channels: np.ndarray) -> np.ndarray:
     """(..., X) sum_y P log P of every channel row, with 0 log 0 = 0."""
     if channels.min() > 0:
-        return (channels * np.log(channels)).sum(axis=-1)
+        products = np.log(channels)
+        products *= channels                         # in place: one temporary of the channels' size, not two
+        return products.sum(axis=-1)
     logs = np.log(channels, out=np.zeros_like(channels), where=channels > 0)
     return (channels * logs).sum(axis=-1)
 
@@ -90,7 +92,8 @@ class BlahutArimotoBatch:
         self.upper = np.full(n_channels, np.inf)
         self.previous_lower = np.full(n_channels, np.nan)
         self.iterations = np.zeros(n_channels, dtype=np.int64)
-        self._subset: np.ndarray | None = None
+        self._subset_key: bytes | None = None
+        self._index: slice | np.ndarray = slice(None)
         self._unpolishable: set[int] = set()
         self._subset_channels = channels
         self._subset_neg_entropy = self.neg_entropy
@@ -98,29 +101,38 @@ class BlahutArimotoBatch:
     def iterate(self, which: np.ndarray) -> None:
         """One iteration of the channels ``which`` (sorted indices): bounds at the current source, then
         the source update."""
-        if self._subset is None or not np.array_equal(self._subset, which):
-            # Copy the working channels only when the set changes, not every iteration.
+        key = which.tobytes()
+        if key != self._subset_key:
+            # Copy the working channels only when the set changes, not every iteration; the whole batch is
+            # read and written through a slice (fancy indexing copies: a third of an iteration at T = 3).
             everything = len(which) == len(self.channels)
-            self._subset = which.copy()
+            self._subset_key = key
+            self._index = slice(None) if everything else which.copy()
             self._subset_channels = self.channels if everything else self.channels[which]
             self._subset_neg_entropy = self.neg_entropy if everything else self.neg_entropy[which]
-        channels, source = self._subset_channels, self.source[which]
-        output = np.matmul(source[:, None, :], channels)[:, 0, :]                       # q, (c, Y)
-        positive = output > 0
-        log_output = np.log(output) if positive.all() else np.where(positive, np.log(output, where=positive,
-                                                                                     out=np.zeros_like(output)), 0.0)
+        index, channels = self._index, self._subset_channels
+        source = self.source[index]
+        output = np.matmul(source[:, None, :], channels)                                # q, (c, 1, Y)
+        if output.min() > 0:
+            log_output = np.log(output)
+        else:
+            positive = output > 0
+            log_output = np.where(positive, np.log(output, where=positive, out=np.zeros_like(output)), 0.0)
         # KL(p(.|x) || q) per input; an output with q = 0 has p(y|x) = 0 for every input in use.
-        divergence = self._subset_neg_entropy - np.matmul(channels, log_output[:, :, None])[:, :, 0]
-        information = np.einsum("cx,cx->c", source, divergence)
+        divergence = self._subset_neg_entropy - np.matmul(log_output, channels.transpose(0, 2, 1))[:, 0, :]
+        information = np.matmul(source[:, None, :], divergence[:, :, None])[:, 0, 0]
         upper = divergence.max(axis=1)
-        self.previous_lower[which] = self.lower[which]
+        self.previous_lower[index] = self.lower[index]
         # Every iterate's bounds are valid: keep the tightest seen (BA's lower bound only rises; its upper
         # bound does not fall monotonically).
-        self.lower[which] = information
-        self.upper[which] = np.minimum(self.upper[which], upper)
-        self.iterations[which] += 1
-        weights = source * np.exp(divergence - upper[:, None])
-        self.source[which] = weights / weights.sum(axis=1, keepdims=True)
+        self.lower[index] = information
+        self.upper[index] = np.minimum(self.upper[index], upper)
+        self.iterations[index] += 1
+        divergence -= upper[:, None]
+        weights = np.exp(divergence, out=divergence)
+        weights *= source
+        weights /= weights.sum(axis=1, keepdims=True)
+        self.source[index] = weights
 
     def polish(self, which: np.ndarray) -> None:
         """Refine the sources of channels ``which`` by :func:`polish_source`, keeping a refined source only
@@ -167,7 +179,8 @@ def _without_dependent_rows(channel: np.ndarray, neg_entropy: np.ndarray, active
     if len(active) < 2:
         return active, source
     constraints = np.vstack([channel[active].T, np.ones(len(active))])
-    _, singular, vt = np.linalg.svd(constraints, full_matrices=True)
+    # vt is (n, n) either way while there are at least n constraints; the thin SVD skips the (Y+1, Y+1) U.
+    _, singular, vt = np.linalg.svd(constraints, full_matrices=len(active) > len(constraints))
     rank = int((singular > 1e-12 * singular[0]).sum())
     null = vt[rank:]                                       # (k, n), orthonormal rows
     # Along the null space the output is fixed, so the divergences are too: I is linear there.
@@ -317,17 +330,6 @@ def blahut_arimoto(channels: np.ndarray, tolerance: float = 1e-10, max_iteration
     return batch.result()
 
 
-def _max_of_others(values: np.ndarray) -> np.ndarray:
-    """(C,) the largest of ``values`` without element c, for every c (-inf for a single value)."""
-    if len(values) == 1:
-        return np.array([-np.inf])
-    order = np.argsort(values)
-    best, second = values[order[-1]], values[order[-2]]
-    others = np.full(len(values), best)
-    others[order[-1]] = second
-    return others
-
-
 @dataclass(frozen=True)
 class CertifiedChoice:
     """Capacities of candidate channels iterated until the set of near-best candidates is certain.
@@ -349,26 +351,35 @@ def certify_near_best(batch: BlahutArimotoBatch, candidates: np.ndarray, tie_tol
     starting sources, at a fraction of the iterations that full convergence needs when margins are wide.
     """
     polish_after = max(POLISH_AFTER, POLISH_ITERATIONS_PER_CANDIDATE * len(candidates))
+    # The check runs after every iteration on a handful of candidates, where numpy's per-call cost would
+    # match the iteration's own: plain Python floats, same comparisons.
+    positions = candidates.tolist()
     while True:
-        lower, upper = batch.lower[candidates], batch.upper[candidates]
-        # c is near-best for sure if it beats every *other* candidate's upper bound less the tolerance
-        # (either c is the best, or the best is at most tie_tolerance above it).
-        surely_in = lower >= _max_of_others(upper) - tie_tolerance
-        surely_out = upper < lower.max() - tie_tolerance
-        precise = upper - lower <= tolerance
-        exhausted = batch.iterations[candidates] >= max_iterations
-        undecided = ~(surely_in | surely_out)
-        if not (undecided & ~precise).any():
+        lower, upper = batch.lower[candidates].tolist(), batch.upper[candidates].tolist()
+        iterations = batch.iterations[candidates].tolist()
+        best_lower = max(lower)
+        order = sorted(range(len(upper)), key=upper.__getitem__)
+        top, runner_up = upper[order[-1]], (upper[order[-2]] if len(upper) > 1 else -np.inf)
+        needed, slow, open_question = [], [], False
+        for i, c in enumerate(positions):
+            # c is near-best for sure if it beats every *other* candidate's upper bound less the tolerance
+            # (either c is the best, or the best is at most tie_tolerance above it).
+            surely_in = lower[i] >= (runner_up if i == order[-1] else top) - tie_tolerance
+            surely_out = upper[i] < best_lower - tie_tolerance
+            precise = upper[i] - lower[i] <= tolerance
+            open_question = open_question or not (surely_in or surely_out or precise)
+            if not surely_out and not precise and iterations[i] < max_iterations:
+                needed.append(c)
+                if iterations[i] >= polish_after and (iterations[i] - polish_after) % POLISH_EVERY == 0:
+                    slow.append(c)
+        if not open_question:
             certified = True
             break
-        needed = ~surely_out & ~precise & ~exhausted
-        if not needed.any():
+        if not needed:
             certified = False
             break
-        slow = needed & (batch.iterations[candidates] >= polish_after) & (
-            (batch.iterations[candidates] - polish_after) % POLISH_EVERY == 0)
-        if slow.any():
-            batch.polish(candidates[slow])
-        batch.iterate(candidates[needed])
+        if slow:
+            batch.polish(np.array(slow, dtype=np.int64))
+        batch.iterate(np.array(needed, dtype=np.int64))
     tied = batch.lower[candidates] >= batch.lower[candidates].max() - tie_tolerance
     return CertifiedChoice(batch.result(), tied, certified)
