@@ -20,7 +20,7 @@ from .criteria import GainResult, GainSettings, WarmStarts, choose, compute_gain
 from .dirichlet import SUPPORTS, DirichletModel, check_alpha, support_mask
 from .empowerment import empowerment_landscape
 from .rng import Stream, generator
-from .world import GridWorld, Transition
+from .world import N_ACTIONS, GridWorld, Transition
 
 SEQUENCE_EXECUTIONS = ("whole", "first")
 LANDSCAPE_MAX_ITERATIONS = 1000
@@ -67,7 +67,7 @@ class ExplorerConfig:
 def plan_from_gains(config: ExplorerConfig, gains: np.ndarray, step: int) -> list[int]:
     """The actions to execute next, from the gains of the candidates chosen at ``step``."""
     choice = choose(gains, generator(config.seed, Stream.TIE_BREAK, step), config.tie_tolerance)
-    sequence = config.gain_settings().candidates(5)[choice] if config.objective == "sequence" else [choice]
+    sequence = config.gain_settings().candidates(N_ACTIONS)[choice] if config.objective == "sequence" else [choice]
     if config.objective == "sequence" and config.sequence_execution == "first":
         sequence = sequence[:1]
     return [int(a) for a in sequence]

@@ -22,7 +22,7 @@ from eg_ros.core.criteria import GainSettings, predictive_samples
 from eg_ros.core.dirichlet import DirichletModel
 from eg_ros.core.gridmap import GridMap
 from eg_ros.core.rng import Stream, generator
-from eg_ros.core.world import WORLD_PRESETS, GridWorld, Transition
+from eg_ros.core.world import N_ACTIONS, WORLD_PRESETS, GridWorld, Transition
 from eg_ros_interfaces.msg import ProbeResult, Transition as TransitionMsg
 
 FRAME = "map"
@@ -85,7 +85,7 @@ def request_samples(model: DirichletModel, request, settings: GainSettings) -> n
     """(C, n, L) hypothetical samples of a ComputeGains request: drawn from the posterior (predictive mode,
     seeded by the request's seed and step, as the in-process explorer draws them) or carried in its probe."""
     if settings.gain_mode == "predictive":
-        return predictive_samples(model, int(request.state), settings.candidates(5), settings.samples,
+        return predictive_samples(model, int(request.state), settings.candidates(N_ACTIONS), settings.samples,
                                   generator(int(request.seed), Stream.PREDICTIVE, int(request.step)))
     return probe_from_msg(request.probe)
 

@@ -18,7 +18,7 @@ from rclpy.executors import Executor
 from rclpy.node import Node
 
 from eg_ros.core.explorer import ExplorerConfig, plan_from_gains
-from eg_ros.core.world import Transition
+from eg_ros.core.world import N_ACTIONS, Transition
 from eg_ros.nodes.common import LATCHED_QOS, grid_message, make_world, probe_from_msg, spin, transition_from_msg
 from eg_ros_interfaces.msg import Progress, State
 from eg_ros_interfaces.srv import ComputeGains, Execute, GetTransitions, Probe
@@ -54,7 +54,7 @@ class ExplorerNode(Node):
         self.add_on_set_parameters_callback(self.validate)
         self.add_post_set_parameters_callback(self.announce)
         self.config = self.current_config()
-        self.config.gain_settings().check_fits(5, self.grid.n_states)     # a horizon too large for memory
+        self.config.gain_settings().check_fits(N_ACTIONS, self.grid.n_states)     # a horizon too large for memory
         if self.get_parameter("steps").value < 0:
             raise ValueError(f"steps = {self.get_parameter('steps').value} must be >= 0")
         self.execute_client = self.create_client(Execute, "execute")
@@ -70,7 +70,7 @@ class ExplorerNode(Node):
         self.executor_: Executor | None = None
         n_states = self.grid.n_states
         self.visits = np.zeros(n_states, dtype=np.int64)
-        self.action_counts = np.zeros(5, dtype=np.int64)
+        self.action_counts = np.zeros(N_ACTIONS, dtype=np.int64)
         self.lava_entries = self.resets = 0
 
     # -- parameters -----------------------------------------------------------------------------------
@@ -84,7 +84,7 @@ class ExplorerNode(Node):
         changes = {p.name: p.value for p in parameters if p.name in CONFIG_PARAMETERS}
         try:
             config = self.current_config(changes)
-            config.gain_settings().check_fits(5, self.grid.n_states)
+            config.gain_settings().check_fits(N_ACTIONS, self.grid.n_states)
         except (ValueError, TypeError, MemoryError) as error:
             return SetParametersResult(successful=False, reason=str(error))
         for p in parameters:
@@ -141,7 +141,7 @@ class ExplorerNode(Node):
 
     def gains(self, config: ExplorerConfig, state: int, step: int, probe) -> np.ndarray:
         settings = config.gain_settings()
-        n_candidates = len(settings.candidates(5))
+        n_candidates = len(settings.candidates(N_ACTIONS))
         if config.criterion == "random":
             return np.zeros(n_candidates)
         request = ComputeGains.Request(criterion=config.criterion, state=state, horizon=config.horizon,

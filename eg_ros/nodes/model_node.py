@@ -12,7 +12,7 @@ from rclpy.node import Node
 
 from eg_ros.core.criteria import GainSettings, compute_gains
 from eg_ros.core.dirichlet import DirichletModel, support_mask
-from eg_ros.core.world import Transition
+from eg_ros.core.world import N_ACTIONS, Transition
 from eg_ros.record import TransitionRecord
 from eg_ros.nodes.common import (STREAM_QOS, SequenceGate, make_world, refuse, request_samples, spin,
                                  transition_from_msg, transition_to_msg)
@@ -97,7 +97,7 @@ class ModelNode(Node):
     def _apply_pending(self) -> None:
         while self.applied.value in self._pending:
             transition = self._pending.pop(self.applied.value)
-            if max(transition.state, transition.next_state) >= self.model.n_states or transition.action > 4:
+            if max(transition.state, transition.next_state) >= self.model.n_states or transition.action >= N_ACTIONS:
                 self.get_logger().error(f"transition {transition} does not fit this model of "
                                         f"{self.model.n_states} states; is the model's world the gridworld's?")
             self.model.update(transition.state, transition.action, transition.next_state)
