@@ -342,13 +342,30 @@ class CertifiedChoice:
     certified: bool
 
 
+@dataclass(frozen=True)
+class Companion:
+    """A channel of the batch outside the candidates (the baseline E^T(s) of the gains) that rides along in
+    the candidates' batched iterations until its gap is at most ``tolerance`` or it has run
+    ``max_iterations``; it is polished once, after POLISH_AFTER iterations."""
+
+    channel: int
+    tolerance: float
+    max_iterations: int
+
+    def is_open(self, batch: BlahutArimotoBatch) -> bool:
+        return not (batch.gap[self.channel] <= self.tolerance
+                    or batch.iterations[self.channel] >= self.max_iterations)
+
+
 def certify_near_best(batch: BlahutArimotoBatch, candidates: np.ndarray, tie_tolerance: float,
-                      tolerance: float, max_iterations: int) -> CertifiedChoice:
+                      tolerance: float, max_iterations: int, companion: Companion | None = None) -> CertifiedChoice:
     """Iterate the ``candidates`` channels of ``batch`` until every one is proven within ``tie_tolerance``
     of the best candidate capacity or proven below it, or its own gap is at most ``tolerance``.
 
     The answer is the set the exact capacities give (up to ``tolerance`` at its boundary), whatever the
     starting sources, at a fraction of the iterations that full convergence needs when margins are wide.
+    A ``companion`` channel is iterated in the same batched calls (its own loop cost as much per iteration
+    as the whole batch's: the per-call cost dominates a single channel) and then alone until it is done.
     """
     polish_after = max(POLISH_AFTER, POLISH_ITERATIONS_PER_CANDIDATE * len(candidates))
     # The check runs after every iteration on a handful of candidates, where numpy's per-call cost would
@@ -372,14 +389,21 @@ def certify_near_best(batch: BlahutArimotoBatch, candidates: np.ndarray, tie_tol
                 needed.append(c)
                 if iterations[i] >= polish_after and (iterations[i] - polish_after) % POLISH_EVERY == 0:
                     slow.append(c)
-        if not open_question:
-            certified = True
+        if not open_question or not needed:
+            certified = not open_question
             break
-        if not needed:
-            certified = False
-            break
+        if companion is not None and companion.is_open(batch):
+            if batch.iterations[companion.channel] == POLISH_AFTER:
+                slow.append(companion.channel)
+            needed.append(companion.channel)
         if slow:
             batch.polish(np.array(slow, dtype=np.int64))
         batch.iterate(np.array(needed, dtype=np.int64))
+    while companion is not None and companion.is_open(batch):
+        # The candidates are settled; the companion goes on alone, as it would have from the start.
+        if batch.iterations[companion.channel] == POLISH_AFTER:
+            batch.polish(np.array([companion.channel]))
+        else:
+            batch.iterate(np.array([companion.channel]))
     tied = batch.lower[candidates] >= batch.lower[candidates].max() - tie_tolerance
     return CertifiedChoice(batch.result(), tied, certified)

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .blahut_arimoto import (POLISH_AFTER, BlahutArimotoBatch, blahut_arimoto, certify_near_best,
+from .blahut_arimoto import (BlahutArimotoBatch, Companion, blahut_arimoto, certify_near_best,
                              check_ba_settings)
 from .channel import (DEFAULT_MAX_CHANNEL_BYTES, RowChanges, check_channel_fits, compose_channels,
                       reachable_states)
@@ -228,16 +228,10 @@ def compute_gains(model: DirichletModel, state: int, settings: GainSettings, sam
         batch = BlahutArimotoBatch(channels, init)
         # The baseline shifts every gain equally, so it is needed only to the reporting precision; the
         # decision depends on the candidates alone, which run until the near-best set is proven.
-        baseline = np.array([n_candidates])
-        while True:
-            batch.iterate(baseline)
-            if (batch.gap[-1] <= settings.report_tolerance
-                    or batch.iterations[-1] >= min(settings.max_iterations, BASELINE_MAX_ITERATIONS)):
-                break
-            if batch.iterations[-1] == POLISH_AFTER:
-                batch.polish(baseline)
+        baseline = Companion(n_candidates, settings.report_tolerance,
+                             min(settings.max_iterations, BASELINE_MAX_ITERATIONS))
         choice = certify_near_best(batch, np.arange(n_candidates), settings.tie_tolerance, settings.tolerance,
-                                   settings.max_iterations)
+                                   settings.max_iterations, baseline)
         result, certified = choice.result, choice.certified
         if not certified:
             # The bounds could not prove the near-best set within the budget (BA converges sublinearly on
