@@ -22,27 +22,40 @@ SERVICE_TYPES = {"execute": Execute, "probe": Probe, "model/compute_gains": Comp
 class GraphClient(Node):
     def __init__(self, name: str = "eg_ros_run") -> None:
         super().__init__(name)
-        self.clients_by_name = {name: self.create_client(kind, name) for name, kind in SERVICE_TYPES.items()}
         self.progress: Progress | None = None
         self.create_subscription(Progress, "progress", self._on_progress, LATCHED_QOS)
 
     def _on_progress(self, msg: Progress) -> None:
         self.progress = msg
 
+    # A service client exists only while it is used. Fast DDS delivers every response of a service to
+    # every client of it, each discarding the ones for others: a client held for the whole run took in the
+    # explorer's two answers per step, 17% of a core in this process and a second copy to send for the
+    # gridworld and the empowerment node.
     def wait_ready(self, services: list[str], timeout: float, check_alive: Callable[[], None]) -> None:
         deadline = time.monotonic() + timeout
         for name in services:
-            while not self.clients_by_name[name].wait_for_service(timeout_sec=0.2):
-                check_alive()
-                if time.monotonic() > deadline:
-                    raise TimeoutError(f"service '{name}' did not appear within {timeout} s")
+            client = self.create_client(SERVICE_TYPES[name], name)
+            try:
+                while not client.wait_for_service(timeout_sec=0.2):
+                    check_alive()
+                    if time.monotonic() > deadline:
+                        raise TimeoutError(f"service '{name}' did not appear within {timeout} s")
+            finally:
+                self.destroy_client(client)
 
     def call(self, name: str, request, timeout: float = 60.0):
-        future = self.clients_by_name[name].call_async(request)
-        rclpy.spin_until_future_complete(self, future, timeout_sec=timeout)
-        if future.result() is None:
-            raise TimeoutError(f"service '{name}' did not answer within {timeout} s")
-        return future.result()
+        client = self.create_client(SERVICE_TYPES[name], name)
+        try:
+            if not client.wait_for_service(timeout_sec=min(timeout, 10.0)):
+                raise TimeoutError(f"service '{name}' is not available")
+            future = client.call_async(request)
+            rclpy.spin_until_future_complete(self, future, timeout_sec=timeout)
+            if future.result() is None:
+                raise TimeoutError(f"service '{name}' did not answer within {timeout} s")
+            return future.result()
+        finally:
+            self.destroy_client(client)
 
     def follow(self, steps: int, check_alive: Callable[[], None],
                on_progress: Callable[[Progress], None] | None) -> Progress:
