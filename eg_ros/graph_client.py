@@ -31,7 +31,8 @@ class GraphClient(Node):
     # A service client exists only while it is used. Fast DDS delivers every response of a service to
     # every client of it, each discarding the ones for others: a client held for the whole run took in the
     # explorer's two answers per step, 17% of a core in this process and a second copy to send for the
-    # gridworld and the empowerment node.
+    # gridworld and the empowerment node. (A known property of ROS 2 services: ros2/rmw_fastrtps#559,
+    # ros2/rclcpp#2397.)
     def wait_ready(self, services: list[str], timeout: float, check_alive: Callable[[], None]) -> None:
         deadline = time.monotonic() + timeout
         for name in services:
