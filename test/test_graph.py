@@ -172,11 +172,9 @@ def test_every_node_process_stays_on_loopback_and_its_own_domain(graph):
     assert executable("explorer").name == "explorer"
 
 
-@pytest.mark.parametrize("signal_name, code, message", [("SIGINT", 130, "interrupted"), ("SIGTERM", 143, "terminated")])
-def test_a_stopped_orchestrator_stops_every_node_and_says_so(tmp_path, signal_name, code, message):
-    """Ctrl-C or SIGTERM mid-run: the script stops its nodes, says so in one line (no traceback) and exits
-    with 128 + the signal's number."""
-    import signal
+def start_endless_run(tmp_path: Path) -> tuple[subprocess.Popen, list[str]]:
+    """The orchestration script on a run that will not end by itself, once its four nodes are up; the script's
+    process (text pipes) and the pids of its nodes."""
     out = tmp_path / "run"
     process = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_experiment.py"), "--world", "open_room",
                                 "--criterion", "random", "--steps", "10000000", "--out", str(out), "--quiet"],
@@ -187,6 +185,15 @@ def test_a_stopped_orchestrator_stops_every_node_and_says_so(tmp_path, signal_na
     time.sleep(3)
     children = subprocess.run(["pgrep", "-P", str(process.pid)], capture_output=True, text=True).stdout.split()
     assert len(children) == 4
+    return process, children
+
+
+@pytest.mark.parametrize("signal_name, code, message", [("SIGINT", 130, "interrupted"), ("SIGTERM", 143, "terminated")])
+def test_a_stopped_orchestrator_stops_every_node_and_says_so(tmp_path, signal_name, code, message):
+    """Ctrl-C or SIGTERM mid-run: the script stops its nodes, says so in one line (no traceback) and exits
+    with 128 + the signal's number."""
+    import signal
+    process, children = start_endless_run(tmp_path)
     process.send_signal(getattr(signal, signal_name))
     _, stderr = process.communicate(timeout=60)
     assert process.returncode == code, stderr
@@ -197,16 +204,7 @@ def test_a_stopped_orchestrator_stops_every_node_and_says_so(tmp_path, signal_na
 def test_nodes_do_not_outlive_a_killed_orchestrator(tmp_path):
     """SIGKILL the orchestration script mid-run: every node it started must exit by itself."""
     import signal
-    out = tmp_path / "run"
-    process = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_experiment.py"), "--world", "open_room",
-                                "--criterion", "random", "--steps", "10000000", "--out", str(out), "--quiet"],
-                               cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    deadline = time.monotonic() + 60
-    while not (out / "logs" / "explorer.log").exists() and time.monotonic() < deadline:
-        time.sleep(0.2)
-    time.sleep(3)
-    children = subprocess.run(["pgrep", "-P", str(process.pid)], capture_output=True, text=True).stdout.split()
-    assert len(children) == 4
+    process, children = start_endless_run(tmp_path)
     process.send_signal(signal.SIGKILL)
     process.wait()
     deadline = time.monotonic() + 20
