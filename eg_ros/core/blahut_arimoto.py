@@ -356,6 +356,9 @@ class Companion:
         return not (batch.gap[self.channel] <= self.tolerance
                     or batch.iterations[self.channel] >= self.max_iterations)
 
+    def polish_due(self, batch: BlahutArimotoBatch) -> bool:
+        return bool(batch.iterations[self.channel] == POLISH_AFTER)
+
 
 def certify_near_best(batch: BlahutArimotoBatch, candidates: np.ndarray, tie_tolerance: float,
                       tolerance: float, max_iterations: int, companion: Companion | None = None) -> CertifiedChoice:
@@ -393,7 +396,7 @@ def certify_near_best(batch: BlahutArimotoBatch, candidates: np.ndarray, tie_tol
             certified = not open_question
             break
         if companion is not None and companion.is_open(batch):
-            if batch.iterations[companion.channel] == POLISH_AFTER:
+            if companion.polish_due(batch):
                 slow.append(companion.channel)
             needed.append(companion.channel)
         if slow:
@@ -401,7 +404,7 @@ def certify_near_best(batch: BlahutArimotoBatch, candidates: np.ndarray, tie_tol
         batch.iterate(np.array(needed, dtype=np.int64))
     while companion is not None and companion.is_open(batch):
         # The candidates are settled; the companion goes on alone, as it would have from the start.
-        if batch.iterations[companion.channel] == POLISH_AFTER:
+        if companion.polish_due(batch):
             batch.polish(np.array([companion.channel]))
         else:
             batch.iterate(np.array([companion.channel]))
