@@ -344,6 +344,7 @@ def write_results(folder: Path, arguments, world: GridWorld, transitions: np.nda
 
 def main(argv: list[str]) -> int:
     """The command line of scripts/run_experiment.py (also ``python -m eg_ros.orchestration`` once set up)."""
+    from rclpy.executors import ExternalShutdownException
     try:
         arguments = parse_arguments(argv)
         return run_experiment(arguments)
@@ -353,12 +354,9 @@ def main(argv: list[str]) -> int:
     except KeyboardInterrupt:
         print("\ninterrupted: every node was stopped", file=sys.stderr)
         return 130
-    except Exception as error:
+    except ExternalShutdownException:
         # rclpy turns SIGTERM (a `timeout`, a job scheduler, `kill`) into a shut-down context, so the spin
-        # raises ExternalShutdownException; the graph was stopped on the way out, as for Ctrl-C.
-        from rclpy.executors import ExternalShutdownException
-        if not isinstance(error, ExternalShutdownException):
-            raise
+        # raises this; the graph was stopped on the way out, as for Ctrl-C.
         print("\nterminated: every node was stopped", file=sys.stderr)
         return 128 + signal.SIGTERM
 
