@@ -103,7 +103,7 @@ def test_bad_requests_to_the_gridworld_and_a_stale_sequence_are_answered_and_the
     from eg_ros_interfaces.srv import ComputeGains, Execute, GetTransitions, Probe
     assert set_parameter(client, "empowerment", "wait_timeout", 0.5).successful
     bad = [("execute", Execute.Request(step=10**12, action=1), "is ahead of the world"),
-           ("execute", Execute.Request(step=0, action=9), "action 9 out of range 0..4"),
+           ("execute", Execute.Request(step=0, action=9), "action index 9 out of range; actions are 0..4"),
            ("probe", Probe.Request(step=10**12, samples=10, horizon=1), "but the world is at step"),
            ("gridworld/transitions", GetTransitions.Request(first_step=10**12, count=5), "beyond the"),
            ("empowerment/compute_gains", ComputeGains.Request(criterion="eg", state=3, horizon=1, samples=3,

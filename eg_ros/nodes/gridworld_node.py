@@ -7,7 +7,7 @@ from nav_msgs.msg import OccupancyGrid
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
-from eg_ros.core.world import ACTIONS, N_ACTIONS, Transition
+from eg_ros.core.world import Transition, action_index
 from eg_ros.record import TransitionLog, TransitionRecord
 from eg_ros.nodes.common import (FRAME, LATCHED_QOS, STREAM_QOS, cell_centre, grid_message, make_world, probe_to_msg,
                                  refuse, spin, transition_to_msg, world_names)
@@ -88,8 +88,7 @@ class GridworldNode(Node):
     def execute(self, request: Execute.Request, response: Execute.Response) -> Execute.Response:
         step = int(request.step)
         try:
-            if request.action >= N_ACTIONS:
-                raise ValueError(f"action {request.action} out of range 0..{N_ACTIONS - 1} ({', '.join(ACTIONS)})")
+            action_index(int(request.action))              # ValueError naming the valid actions
             if step < self.world.step_count:
                 # A retried request: answer with what happened, never step twice.
                 transition = self.history[step]
