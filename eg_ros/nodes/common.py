@@ -26,6 +26,8 @@ from eg_ros.core.world import N_ACTIONS, WORLD_PRESETS, GridWorld, Transition
 from eg_ros_interfaces.msg import ProbeResult, Transition as TransitionMsg
 
 FRAME = "map"
+#: Seconds: the longest a node goes without noticing that its context was shut down (see spin).
+SHUTDOWN_CHECK_PERIOD = 0.25
 #: Every transition must arrive: reliable, and nothing dropped from history while a reader is slow.
 STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
 #: Grids for RViz and late subscribers: the latest one is kept for whoever joins.
@@ -135,10 +137,15 @@ def spin(node_factory: Callable[[], Node], args: list[str] | None = None) -> int
     blocks the executor and the node's state needs no locks. A node with a ``drive(executor)`` method (the
     explorer) runs it first: a loop that spins the executor while it waits for its own requests."""
     reuse_freed_memory()              # every request allocates and frees MB-sized arrays: see eg_ros.core.allocator
-    rclpy.init(args=args)
+    context = rclpy.init(args=args).context
     node = None
     try:
         node = node_factory()
+        # rclpy's signal handler wakes the executor first and shuts the context down after; an executor woken
+        # in between finds the context valid and waits again, for ever if nothing else comes (1 SIGTERM in
+        # 30 hung the gridworld on a loaded machine). This timer bounds that wait: spin() looks at the context
+        # at least every SHUTDOWN_CHECK_PERIOD.
+        node.create_timer(SHUTDOWN_CHECK_PERIOD, lambda: None)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         if hasattr(node, "drive"):
@@ -146,7 +153,13 @@ def spin(node_factory: Callable[[], Node], args: list[str] | None = None) -> int
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (ValueError, TypeError, MemoryError, ParameterException) as error:
+    except Exception as error:
+        if not context.ok():
+            # A signal during start-up shut the context down under the node being built (rclpy then raises
+            # "context is invalid" from whatever it was creating): that is a stop, not a failure.
+            return 0
+        if not isinstance(error, (ValueError, TypeError, MemoryError, ParameterException)):
+            raise
         # Bad parameters at start (a value out of range, of the wrong type, a map that cannot be used, a
         # horizon too large for memory): say what is wrong and exit non-zero instead of a traceback.
         name = (node.get_name() if node is not None

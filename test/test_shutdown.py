@@ -1,0 +1,84 @@
+"""A node stops whenever its context is shut down: while it waits for work, or half-way through being built.
+
+rclpy's signal handler (SIGINT, SIGTERM) runs in a thread of its own: it triggers the executors' guard
+conditions, then shuts every context down at the C level, which calls no Python on-shutdown callback and so
+wakes no executor. An executor woken by the trigger before the shutdown waits again with nothing to wake it;
+a node being built when the shutdown lands gets "context is invalid" from whatever it was creating. Each
+test below does what that thread does, at the moment that used to go wrong, to a node run by
+``eg_ros.nodes.common.spin`` in a process of its own."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
+
+from eg_ros.nodes.common import SHUTDOWN_CHECK_PERIOD  # noqa: E402
+from eg_ros.orchestration import claim_domain_id, node_environment  # noqa: E402
+
+# The C-level shutdown that rclpy's signal thread makes: the context's own handle, not Context.shutdown()
+# (which would also run the on-shutdown callbacks and wake the executor, hiding the fault).
+SHUT_DOWN_AS_THE_SIGNAL_THREAD_DOES = "rclpy.get_default_context().handle.shutdown()"
+
+
+@pytest.fixture
+def env():
+    domain, lock = claim_domain_id(None)
+    yield node_environment(domain)
+    lock.close()
+
+
+def run_spin(env, node_factory_source: str) -> tuple[subprocess.CompletedProcess, float]:
+    """Run spin(make_node) in a fresh process; its result and how long spin took after the shutdown (s)."""
+    script = textwrap.dedent("""
+        import threading, time
+        import rclpy
+        from rclpy.node import Node
+        from std_msgs.msg import String
+        from eg_ros.nodes.common import spin
+        shut_down_at = []
+        def shut_down():
+            shut_down_at.append(time.monotonic())
+            {shutdown}
+        {factory}
+        code = spin(make_node)
+        print(f"spin returned {{code}} {{time.monotonic() - shut_down_at[0]:.3f}} s after the shutdown")
+        raise SystemExit(code)
+    """).format(shutdown=SHUT_DOWN_AS_THE_SIGNAL_THREAD_DOES, factory=textwrap.dedent(node_factory_source))
+    result = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=60)
+    last = result.stdout.strip().splitlines()[-1] if result.stdout.strip() else ""
+    after = float(last.split()[3]) if last.startswith("spin returned") else float("nan")
+    return result, after
+
+
+def test_a_node_waiting_for_work_stops_soon_after_its_context_is_shut_down_under_it(env):
+    # A node with nothing to do: its executor waits with no timeout. The shutdown comes from another thread
+    # and wakes nothing; before spin() bounded that wait, the process never ended (the test timed out).
+    result, after = run_spin(env, """
+        def make_node():
+            node = Node("idle")
+            threading.Timer(1.0, shut_down).start()
+            return node
+    """)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert after < SHUTDOWN_CHECK_PERIOD + 1.0, result.stdout
+    assert "Traceback" not in result.stderr, result.stderr
+
+
+def test_a_node_whose_context_is_shut_down_while_it_is_built_stops_without_a_traceback(env):
+    # Half-way through building: the next entity it creates fails with "context is invalid". That is a stop
+    # (exit 0, as for a signal at any other time), not a crash with a traceback and exit 1.
+    result, _ = run_spin(env, """
+        def make_node():
+            node = Node("half_built")
+            shut_down()
+            node.create_publisher(String, "never", 10)
+            return node
+    """)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "spin returned 0" in result.stdout
+    assert "Traceback" not in result.stderr, result.stderr
