@@ -31,6 +31,12 @@ class RecordError(ValueError):
     """A record that does not belong to this run or has a hole."""
 
 
+def check_executed(step: int, count: int) -> None:
+    """IndexError unless ``step`` is one of the ``count`` steps executed so far (0..count - 1)."""
+    if not 0 <= step < count:
+        raise IndexError(f"step {step} not executed (steps 0..{count - 1})")
+
+
 class TransitionRecord:
     """Append-only, crash-safe record of the transitions applied, keyed by step (0, 1, 2, ...)."""
 
@@ -82,8 +88,7 @@ class TransitionRecord:
             rows = self._db.execute(f"{SELECT_TRANSITIONS} WHERE step >= ? AND step < ? ORDER BY step",
                                     (first, stop)).fetchall()
             return [Transition(*map(int, row)) for row in rows][::stride]
-        if not 0 <= index < self.count:
-            raise IndexError(f"step {index} not executed (steps 0..{self.count - 1})")
+        check_executed(index, self.count)
         row = self._db.execute(f"{SELECT_TRANSITIONS} WHERE step = ?", (int(index),)).fetchone()
         return Transition(*map(int, row))
 
@@ -122,6 +127,5 @@ class TransitionLog:
     def __getitem__(self, index):
         if isinstance(index, slice):
             return [self[k] for k in range(*index.indices(self._count))]
-        if not 0 <= index < self._count:
-            raise IndexError(f"step {index} not executed (steps 0..{self._count - 1})")
+        check_executed(index, self._count)
         return Transition(int(index), *map(int, self._rows[index]))
