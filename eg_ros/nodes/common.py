@@ -141,15 +141,11 @@ def spin(node_factory: Callable[[], Node], args: list[str] | None = None) -> int
     node = None
     try:
         node = node_factory()
-        # rclpy's signal handler wakes the executor first and shuts the context down after; an executor woken
-        # in between finds the context valid and waits again, for ever if nothing else comes (1 SIGTERM in
-        # 30 hung the gridworld on a loaded machine). This timer bounds that wait: spin() looks at the context
-        # at least every SHUTDOWN_CHECK_PERIOD.
-        node.create_timer(SHUTDOWN_CHECK_PERIOD, lambda: None)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         if hasattr(node, "drive"):
             node.drive(executor)       # a script-style node (the explorer) runs its loop in this thread first
+        bound_the_wait(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -171,6 +167,18 @@ def spin(node_factory: Callable[[], Node], args: list[str] | None = None) -> int
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def bound_the_wait(node: Node) -> None:
+    """Make sure the executor spinning ``node`` looks at its context at least every SHUTDOWN_CHECK_PERIOD.
+
+    rclpy's signal handler wakes the executor first and shuts the context down after; an executor woken in
+    between finds the context valid and waits again, for ever if nothing else comes (1 SIGTERM in 30 hung the
+    gridworld on a loaded machine). A timer bounds that wait. Nodes with a timer as frequent already (model,
+    empowerment) get none: each timer in the wait set costs about 9 us per spin. The explorer's own loop
+    waits with timeouts, so it needs one only for the spin that follows it."""
+    if not any(timer.timer_period_ns <= SHUTDOWN_CHECK_PERIOD * 1e9 for timer in node.timers):
+        node.create_timer(SHUTDOWN_CHECK_PERIOD, lambda: None)
 
 
 class SequenceGate:
