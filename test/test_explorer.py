@@ -5,7 +5,7 @@ import pytest
 
 import reference_impl
 from eg_ros.core.channel import ChannelTooLargeError
-from eg_ros.core.criteria import GainSettings, compute_gains
+from eg_ros.core.criteria import GainSettings, choose, compute_gains
 from eg_ros.core.dirichlet import DirichletModel
 from eg_ros.core.explorer import Explorer, ExplorerConfig, explore
 from eg_ros.core.gridmap import parse_map
@@ -168,3 +168,15 @@ def test_bad_runs_and_requests_are_refused():
         compute_gains(model, 0, GainSettings(), np.zeros((4, 10, 1), dtype=int))
     with pytest.raises(ValueError, match="samples name states outside"):
         compute_gains(model, 0, GainSettings(), np.full((5, 10, 1), 50))
+
+
+def test_choose_breaks_only_real_ties_and_builds_the_tie_break_generator_only_for_them():
+    built = []
+
+    def tie_break():
+        built.append(True)
+        return np.random.default_rng(0)
+
+    assert choose(np.array([0.1, 0.5, 0.2]), tie_break) == 1 and not built
+    gains = np.array([0.5, 0.1, 0.5 - 1e-10, 0.5])          # three within 1e-8 nats of the best
+    assert {choose(gains, lambda seed=seed: np.random.default_rng(seed)) for seed in range(40)} == {0, 2, 3}

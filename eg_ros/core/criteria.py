@@ -18,6 +18,7 @@ All gains are in nats.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -244,12 +245,15 @@ def compute_gains(model: DirichletModel, state: int, settings: GainSettings, sam
                       float(result.gap[-1]))
 
 
-def choose(gains: np.ndarray, rng: np.random.Generator, tie_tolerance: float = 1e-8) -> int:
-    """Index of the largest gain; gains within ``tie_tolerance`` nats of the largest tie, broken by ``rng``
-    (always one draw, so the random stream does not depend on the number of ties)."""
+def choose(gains: np.ndarray, tie_break: Callable[[], np.random.Generator], tie_tolerance: float = 1e-8) -> int:
+    """Index of the largest gain; gains within ``tie_tolerance`` nats of the largest tie, broken by one draw
+    from the generator ``tie_break()`` makes. It is made only when there is a tie: a seeded generator costs
+    about 17 us to build, and one made for this draw alone is used for nothing else."""
     best = gains.max()
     ties = np.flatnonzero(gains >= best - tie_tolerance)
-    return int(ties[rng.integers(len(ties))])
+    if len(ties) == 1:
+        return int(ties[0])
+    return int(ties[tie_break().integers(len(ties))])
 
 
 class WarmStarts:

@@ -66,7 +66,7 @@ class ExplorerConfig:
 
 def plan_from_gains(config: ExplorerConfig, gains: np.ndarray, step: int) -> list[int]:
     """The actions to execute next, from the gains of the candidates chosen at ``step``."""
-    choice = choose(gains, generator(config.seed, Stream.TIE_BREAK, step), config.tie_tolerance)
+    choice = choose(gains, lambda: generator(config.seed, Stream.TIE_BREAK, step), config.tie_tolerance)
     sequence = config.gain_settings().candidates(N_ACTIONS)[choice] if config.objective == "sequence" else [choice]
     if config.objective == "sequence" and config.sequence_execution == "first":
         sequence = sequence[:1]
