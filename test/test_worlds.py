@@ -77,6 +77,22 @@ def test_walls_leave_the_agent_in_place():
     assert table[corner, ACTIONS.index("stay")] == corner
 
 
+def test_a_noiseless_world_without_lava_steps_and_probes_by_its_table_alone():
+    # Such a world draws nothing (it skips building generators); its moves are the deterministic table's.
+    for seed in (0, 7):
+        world = GridWorld.from_preset("four_rooms", seed=seed)
+        table, actions = world.next_state_table, np.random.default_rng(seed).integers(0, 5, size=300)
+        for action in actions:
+            state = world.state
+            assert (world.probe(3) == table[state][:, None]).all()
+            visited = world.probe_sequences(2, 2)
+            first = table[state][action_sequences(2)[:, 0]]
+            assert (visited[:, :, 0] == first[:, None]).all()
+            assert (visited[:, :, 1] == table[first, action_sequences(2)[:, 1]][:, None]).all()
+            transition = world.step(int(action))
+            assert (transition.next_state, transition.reset_to) == (table[state, action], -1)
+
+
 def test_paper_noise_presets():
     grid = load_map("open_room")
     for preset, p_a in [("action_small", 0.05), ("action_medium", 0.1), ("action_large", 0.2)]:

@@ -134,6 +134,10 @@ class GridWorld:
         self.n_actions = N_ACTIONS
         self.next_state_table = self._deterministic_moves()
         self._resettable = np.flatnonzero(~grid.lava)
+        # A world without noise draws nothing when it samples moves, and one without lava needs no reset
+        # pick either: its steps and probes then skip building a generator (about 17 us each).
+        self._noisy = bool(self.noise.any())
+        self._random_steps = self._noisy or bool(grid.lava.any())
         self.step_count = 0
         self.steps_in_lava = 0
         self.state = self._start_state()
@@ -193,8 +197,11 @@ class GridWorld:
                 np.add.at(matrices[a], (states, self.next_state_table[:, b]), (1.0 - keep) / N_ACTIONS)
         return matrices
 
-    def _sample(self, states: np.ndarray, actions: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """Next states for arrays of states and chosen actions (same shape); draws a fixed amount."""
+    def _sample(self, states: np.ndarray, actions: np.ndarray, rng: np.random.Generator | None) -> np.ndarray:
+        """Next states for arrays of states and chosen actions (same shape); draws a fixed amount (nothing
+        when ``rng`` is None, which only a noiseless world passes)."""
+        if rng is None:
+            return self.next_state_table[states, actions]
         replace = rng.random(states.shape) < self.noise[states, actions]
         drawn = rng.integers(0, N_ACTIONS, size=states.shape)
         executed = np.where(replace, drawn, actions)
@@ -202,7 +209,7 @@ class GridWorld:
 
     def probe(self, n_samples: int) -> np.ndarray:
         """(A, n) next states of trying each action n times from the current cell, without moving."""
-        rng = generator(self.seed, Stream.WORLD_PROBE, self.step_count)
+        rng = generator(self.seed, Stream.WORLD_PROBE, self.step_count) if self._noisy else None
         states = np.full((N_ACTIONS, n_samples), self.state)
         actions = np.repeat(np.arange(N_ACTIONS)[:, None], n_samples, axis=1)
         return self._sample(states, actions, rng)
@@ -210,7 +217,7 @@ class GridWorld:
     def probe_sequences(self, horizon: int, n_samples: int) -> np.ndarray:
         """(A**T, n, T) cells visited by n trajectories of every action sequence of length T from the
         current cell, without moving; sequences in the order of :func:`action_sequences`."""
-        rng = generator(self.seed, Stream.WORLD_PROBE, self.step_count)
+        rng = generator(self.seed, Stream.WORLD_PROBE, self.step_count) if self._noisy else None
         sequences = action_sequences(horizon)
         states = np.full((len(sequences), n_samples), self.state)
         visited = np.empty((len(sequences), n_samples, horizon), dtype=np.int64)
@@ -223,15 +230,17 @@ class GridWorld:
     def step(self, action: int) -> Transition:
         """Execute an action: returns the transition and advances the step counter."""
         action = action_index(action)
-        rng = generator(self.seed, Stream.WORLD_STEP, self.step_count)
-        state = self.state
-        next_state = int(self._sample(np.array([state]), np.array([action]), rng)[0])
-        reset_pick = int(self._resettable[rng.integers(len(self._resettable))])
-        reset_to = -1
-        if self.grid.lava[next_state]:
-            self.steps_in_lava = self.steps_in_lava + 1 if self.grid.lava[state] else 0
-            if self.steps_in_lava >= self.lava_reset_after:
-                reset_to, self.steps_in_lava = reset_pick, 0
+        state, reset_to = self.state, -1
+        if not self._random_steps:                        # noiseless and lava-free: nothing to draw
+            next_state = int(self.next_state_table[state, action])
+        else:
+            rng = generator(self.seed, Stream.WORLD_STEP, self.step_count)
+            next_state = int(self._sample(np.array([state]), np.array([action]), rng)[0])
+            reset_pick = int(self._resettable[rng.integers(len(self._resettable))])
+            if self.grid.lava[next_state]:
+                self.steps_in_lava = self.steps_in_lava + 1 if self.grid.lava[state] else 0
+                if self.steps_in_lava >= self.lava_reset_after:
+                    reset_to, self.steps_in_lava = reset_pick, 0
         transition = Transition(self.step_count, state, action, next_state, reset_to)
         self.state = transition.state_after
         self.step_count += 1
