@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid
 from rcl_interfaces.msg import ParameterDescriptor
@@ -63,8 +64,8 @@ class GridworldNode(Node):
             self.record.close()        # checkpoints the WAL into the one file a user copies
         super().destroy_node()
 
-    def publish_state(self, reset: bool) -> None:
-        stamp = self.get_clock().now().to_msg()
+    def publish_state(self, reset: bool, stamp: Time | None = None) -> None:
+        stamp = self.get_clock().now().to_msg() if stamp is None else stamp
         msg = State()
         msg.header.stamp, msg.header.frame_id = stamp, FRAME
         msg.step, msg.state, msg.reset = self.world.step_count, self.world.state, reset
@@ -95,6 +96,7 @@ class GridworldNode(Node):
                 if transition.action != request.action:
                     raise ValueError(f"step {step} was already executed with action {transition.action}, "
                                      f"not {request.action}")
+                response.transition = transition_to_msg(transition, self.get_clock().now().to_msg())
                 response.message = f"step {step} was already executed; returning its transition"
             elif step > self.world.step_count:
                 raise ValueError(f"step {step} is ahead of the world, which has executed {self.world.step_count} "
@@ -102,9 +104,10 @@ class GridworldNode(Node):
             else:
                 transition = self.world.step(int(request.action))
                 self.history.append(transition)         # durable (with a record) before the step is announced
-                self.transition_pub.publish(transition_to_msg(transition, self.get_clock().now().to_msg()))
-                self.publish_state(reset=transition.reset_to >= 0)
-            response.transition = transition_to_msg(transition, self.get_clock().now().to_msg())
+                # One message and one stamp for the stream, the answer and the state.
+                response.transition = transition_to_msg(transition, self.get_clock().now().to_msg())
+                self.transition_pub.publish(response.transition)
+                self.publish_state(reset=transition.reset_to >= 0, stamp=response.transition.header.stamp)
             if request.probe_samples > 0 and step + 1 == self.world.step_count:
                 response.probe = self._probe(int(request.probe_samples), max(1, int(request.probe_horizon)))
             response.success = True
