@@ -173,8 +173,8 @@ def bound_the_wait(node: Node) -> None:
     """Make sure the executor spinning ``node`` looks at its context at least every SHUTDOWN_CHECK_PERIOD.
 
     rclpy's signal handler wakes the executor first and shuts the context down after; an executor woken in
-    between finds the context valid and waits again, for ever if nothing else comes (1 SIGTERM in 30 hung the
-    gridworld on a loaded machine). A timer bounds that wait. Nodes with a timer as frequent already (model,
+    between finds the context valid and waits again, for ever if nothing else comes (3 SIGTERMs in 390 hung
+    the gridworld on a loaded machine). A timer bounds that wait. Nodes with a timer as frequent already (model,
     empowerment) get none: each timer in the wait set costs about 9 us per spin. The explorer's own loop
     waits with timeouts, so it needs one only for the spin that follows it."""
     if not any(timer.timer_period_ns <= SHUTDOWN_CHECK_PERIOD * 1e9 for timer in node.timers):
