@@ -27,7 +27,8 @@ VENV = ROOT / ".venv"
 INSTALL = ROOT / "install"
 VENV_PYTHON = VENV / "bin" / "python"
 REQUIREMENTS = ROOT / "requirements.lock"
-PYTHON_ONLY = ["numpy==2.4.6", "scipy==1.17.1", "matplotlib==3.11.2", "pytest==9.2.0", "rosbags==0.11.9"]
+PYTHON_ONLY = ["numpy==2.4.6", "scipy==1.17.1", "numba==0.68.1", "matplotlib==3.11.2", "pytest==9.2.0",
+               "rosbags==0.11.9"]
 BUILD_INPUTS = ["package.xml", "setup.py", "setup.cfg", "resource", "msg_defs", "eg_ros", "rviz"]
 #: Where the wheels were built: their export files name this interpreter's include dirs.
 BAKED_PYTHON = re.compile(r"/opt/python/cp3\d+-cp3\d+/include/python3\.\d+")
@@ -136,7 +137,19 @@ def ensure_build(ros_setup: Path | None) -> None:
     run([str(VENV / "bin" / "colcon"), "build", "--paths", ".", "msg_defs", "--event-handlers", "console_cohesion+",
          "--cmake-args", f"-DPython3_EXECUTABLE={VENV_PYTHON}", "-DBUILD_TESTING=OFF"], env=env,
         what="build eg_ros and eg_ros_interfaces with colcon")
+    compile_kernels()
     stamp.write_text(inputs)
+
+
+def compile_kernels() -> None:
+    """Compile the installed core's numba functions once, into numba's cache beside them, so that no node,
+    test or worker process started later spends its first request compiling (about 20 s here)."""
+    site = sorted(INSTALL.glob("eg_ros/lib/python*/site-packages"))
+    if not site:
+        raise SetupError(f"the build left no eg_ros package under {INSTALL}/eg_ros/lib; run colcon build again")
+    run([str(VENV_PYTHON), "-c", f"import sys; sys.path.insert(0, {str(site[-1])!r}); "
+         "from eg_ros.core.blahut_arimoto import compile_kernels; compile_kernels()"],
+        what="compile the core's numba kernels")
 
 
 def run_environment() -> dict[str, str]:

@@ -16,20 +16,21 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
+
+from .newton_polish import information, polish_source
 
 NATS_PER_BIT = float(np.log(2.0))
 UNITS = ("nats", "bits")
 STOPPING_RULES = ("gap", "change")
 #: Iterations after which an uncertified channel's source is refined by Newton's method (polish_source),
-#: and the iterations between refinements. A polish costs about as much as a hundred iterations of a small
-#: batch, so with many candidates (the sequence objective's 25) the first one waits for
-#: POLISH_ITERATIONS_PER_CANDIDATE iterations per candidate: 30 for the action objective, 100 for 25
-#: sequences. Measured: the state-noise room's sequence objective (T = 2) ran 13.8 -> 6.7 ms a step with
-#: the same decisions, while the open and lava rooms' action objective ran slower with 100 than with 30.
+#: and the iterations between refinements. With many candidates (the sequence objective's 25) the first one
+#: waits for POLISH_ITERATIONS_PER_CANDIDATE iterations per candidate: 30 for the action objective, 100 for
+#: 25 sequences. Measured with numpy's polish (about a hundred iterations of a small batch): the state-noise
+#: room's sequence objective (T = 2) ran 13.8 -> 6.7 ms a step with the same decisions, while the open and
+#: lava rooms' action objective ran slower with 100 than with 30. The compiled polish costs 0.2-0.3 ms, yet
+#: polishing sooner (10/100/1, 15/100/2, 20/200/2) was no faster than these values, within the noise.
 POLISH_AFTER, POLISH_EVERY, POLISH_ITERATIONS_PER_CANDIDATE = 30, 200, 4
-#: Levenberg-Marquardt damping of the polish's Newton step, relative to the Hessian's largest diagonal entry:
-#: where it starts, and where it gives up (the step is then the gradient's, scaled by 1/damping).
-DAMPING_START, DAMPING_CAP = 1e-8, 1e4
 #: The paper's stopping rule and budget (Appendix A).
 PAPER_STOPPING = {"stopping": "change", "tolerance": 1e-6, "max_iterations": 1000}
 
@@ -83,56 +84,23 @@ class BlahutArimotoBatch:
     """The iteration state of a (C, X, Y) batch of channels; iterate any subset, read the bounds."""
 
     def __init__(self, channels: np.ndarray, initial_source: np.ndarray | None = None):
-        self.channels = channels
+        # One compiled kernel serves every batch: numba compiles anew for each array layout and dtype.
+        self.channels = channels = np.ascontiguousarray(channels, dtype=np.float64)
         n_channels, n_inputs, _ = channels.shape
         self.neg_entropy = row_neg_entropy(channels)
         self.source = (np.full((n_channels, n_inputs), 1.0 / n_inputs) if initial_source is None
-                       else np.array(initial_source, dtype=float))
+                       else np.array(initial_source, dtype=np.float64, order="C"))
         self.lower = np.full(n_channels, -np.inf)
         self.upper = np.full(n_channels, np.inf)
         self.previous_lower = np.full(n_channels, np.nan)
         self.iterations = np.zeros(n_channels, dtype=np.int64)
-        self._subset_key: bytes | None = None
-        self._index: slice | np.ndarray = slice(None)
         self._unpolishable: set[int] = set()
-        self._subset_channels = channels
-        self._subset_neg_entropy = self.neg_entropy
 
     def iterate(self, which: np.ndarray) -> None:
         """One iteration of the channels ``which`` (sorted indices): bounds at the current source, then
         the source update."""
-        key = which.tobytes()
-        if key != self._subset_key:
-            # Copy the working channels only when the set changes, not every iteration; the whole batch is
-            # read and written through a slice (fancy indexing copies: a third of an iteration at T = 3).
-            everything = len(which) == len(self.channels)
-            self._subset_key = key
-            self._index = slice(None) if everything else which.copy()
-            self._subset_channels = self.channels if everything else self.channels[which]
-            self._subset_neg_entropy = self.neg_entropy if everything else self.neg_entropy[which]
-        index, channels = self._index, self._subset_channels
-        source = self.source[index]
-        output = np.matmul(source[:, None, :], channels)                                # q, (c, 1, Y)
-        if output.min() > 0:
-            log_output = np.log(output)
-        else:
-            positive = output > 0
-            log_output = np.where(positive, np.log(output, where=positive, out=np.zeros_like(output)), 0.0)
-        # KL(p(.|x) || q) per input; an output with q = 0 has p(y|x) = 0 for every input in use.
-        divergence = self._subset_neg_entropy - np.matmul(log_output, channels.transpose(0, 2, 1))[:, 0, :]
-        information = np.matmul(source[:, None, :], divergence[:, :, None])[:, 0, 0]
-        upper = divergence.max(axis=1)
-        self.previous_lower[index] = self.lower[index]
-        # Every iterate's bounds are valid: keep the tightest seen (BA's lower bound only rises; its upper
-        # bound does not fall monotonically).
-        self.lower[index] = information
-        self.upper[index] = np.minimum(self.upper[index], upper)
-        self.iterations[index] += 1
-        divergence -= upper[:, None]
-        weights = np.exp(divergence, out=divergence)
-        weights *= source
-        weights /= weights.sum(axis=1, keepdims=True)
-        self.source[index] = weights
+        _iterate(self.channels, self.neg_entropy, self.source, self.lower, self.upper, self.previous_lower,
+                 self.iterations, np.asarray(which, dtype=np.int64))
 
     def polish(self, which: np.ndarray) -> None:
         """Refine the sources of channels ``which`` by :func:`polish_source`, keeping a refined source only
@@ -140,7 +108,7 @@ class BlahutArimotoBatch:
         which = np.asarray([c for c in which if c not in self._unpolishable], dtype=np.int64)
         for c in which:
             refined = polish_source(self.channels[c], self.neg_entropy[c], self.source[c])
-            lower, divergence = _information(self.channels[c], self.neg_entropy[c], refined)
+            lower, divergence = information(self.channels[c], self.neg_entropy[c], refined)
             if divergence.max() - lower < self.upper[c] - self.lower[c] and lower >= self.lower[c] - 1e-15:
                 self.source[c] = refined
             else:
@@ -162,155 +130,30 @@ class BlahutArimotoBatch:
         return CapacityResult(self.lower.copy(), self.gap, self.iterations.copy(), self.source.copy())
 
 
-def _information(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray) -> tuple[float, np.ndarray]:
-    """I(source) and the (X,) divergences KL(p(.|x) || q) of one (X, Y) channel."""
-    output = source @ channel
-    divergence = neg_entropy - channel @ np.log(np.where(output > 0, output, 1.0))
-    return float(source @ divergence), divergence
-
-
-def _without_dependent_rows(channel: np.ndarray, neg_entropy: np.ndarray, active: np.ndarray,
-                            source: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """While the active rows are affinely dependent, move the source along a direction that keeps the output
-    (hence every divergence) fixed and does not lower I, until an input's mass reaches 0, and drop it.
-
-    One SVD finds the null space {n : n W_A = 0, sum n = 0}; each drop then removes one dimension from it by
-    elimination, so k dependent rows cost one SVD and k small updates."""
-    if len(active) < 2:
-        return active, source
-    constraints = np.vstack([channel[active].T, np.ones(len(active))])
-    # vt is (n, n) either way while there are at least n constraints; the thin SVD skips the (Y+1, Y+1) U.
-    _, singular, vt = np.linalg.svd(constraints, full_matrices=len(active) > len(constraints))
-    rank = int((singular > 1e-12 * singular[0]).sum())
-    null = vt[rank:]                                       # (k, n), orthonormal rows
-    # Along the null space the output is fixed, so the divergences are too: I is linear there.
-    _, divergence = _information(channel[active], neg_entropy[active], source)
-    while len(null):
-        direction = null.T @ (null @ divergence)
-        if np.abs(direction).max() < 1e-14:
-            direction = null[0]                            # I is flat here: any dependent input may go
-        if not (direction < 0).any():
-            direction = -direction
-        shrinking = direction < 0
-        ratios = np.where(shrinking, -source / np.where(shrinking, direction, -1.0), np.inf)
-        hit = int(np.argmin(ratios))
-        source = np.maximum(source + ratios[hit] * direction, 0.0)
-        source[hit] = 0.0
-        # The null space of the remaining inputs: combinations of the rows with no weight on ``hit``.
-        column = null[:, hit]
-        pivot = int(np.argmax(np.abs(column)))
-        if abs(column[pivot]) > 1e-14:
-            null = np.delete(null - np.outer(column / column[pivot], null[pivot]), pivot, axis=0)
-        null = np.delete(null, hit, axis=1)
-        keep = np.ones(len(active), dtype=bool)
-        keep[hit] = False
-        active, source, divergence = active[keep], source[keep], divergence[keep]
-        if len(null):
-            null = np.linalg.qr(null.T)[0].T               # orthonormal again
-    return active, source / source.sum()
-
-
-_PROJECTIONS: dict[int, np.ndarray] = {}
-
-
-def _identical_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(first index of each distinct row, (n,) group of every row), groups numbered in order of first
-    appearance. Rows are keyed by a random projection, and the grouping is checked exactly."""
-    width = rows.shape[1]
-    if width not in _PROJECTIONS:
-        _PROJECTIONS[width] = np.random.default_rng(width).random(width)
-    key = rows @ _PROJECTIONS[width]
-    _, first, group = np.unique(key, return_index=True, return_inverse=True)
-    if not (rows == rows[first[group]]).all():           # a collision of keys: group exactly instead
-        _, first, group = np.unique(rows, axis=0, return_index=True, return_inverse=True)
-    return first, group.ravel()
-
-
-def polish_source(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray, mass_share: float = 0.01,
-                  rounds: int = 8, newton_steps: int = 50) -> np.ndarray:
-    """A capacity-achieving source of one (X, Y) channel, refined from a Blahut-Arimoto iterate (X,).
-
-    BA converges linearly at a rate set by how close the best unused input comes to the capacity, which on
-    the near-degenerate channels of a learnt model means thousands of iterations. Here the inputs holding
-    at least ``mass_share`` of the largest mass form an active set; Newton's method solves the capacity
-    problem on it (after removing affinely dependent rows, along which I is linear), and inputs whose
-    divergence exceeds the capacity join the set until the KKT conditions hold. The caller keeps whichever
-    source has the better bounds, so the answer stays certified either way.
-    """
-    active = np.flatnonzero(source >= mass_share * source.max())
-    # Identical rows are one input: keep the first of each, holding their mass.
-    first, group = _identical_rows(channel[active])
-    p = np.bincount(group, weights=source[active], minlength=len(first))
-    active, p = active[first], p / p.sum()
-    polished = source
-    joining = -1                                  # the input that joined this round (a state index)
-    for _ in range(rounds):
-        # Independent rows stay independent as inputs leave; only a joining input can make them dependent.
-        active, p = _without_dependent_rows(channel, neg_entropy, active, p)
-        damping = 0.0
-        # The rows, I and divergences of the current iterate, carried from one Newton step to the next (an
-        # input whose mass reaches 0 leaves the output, hence every other divergence, unchanged).
-        rows, negative = channel[active], neg_entropy[active]
-        value, divergence = _information(rows, negative, p)
-        for _ in range(newton_steps):
-            output = p @ rows
-            used = output > 0
-            hessian = -(rows[:, used] / output[used]) @ rows[:, used].T
-            n = len(active)
-            system = np.zeros((n + 1, n + 1))
-            system[:n, :n], system[:n, n], system[n, :n] = hessian, -1.0, 1.0
-            if damping:
-                system[:n, :n] -= damping * np.eye(n)
-            try:
-                step = np.linalg.solve(system, np.concatenate([-divergence, [0.0]]))[:n]
-            except np.linalg.LinAlgError:
-                return polished
-            # The longest step (at most Newton's) that keeps every mass >= 0; then halve while I falls.
-            size, hit = 1.0, -1
-            shrinking = step < 0
-            if shrinking.any():
-                ratios = np.where(shrinking, -p / np.where(shrinking, step, -1.0), np.inf)
-                hit = int(np.argmin(ratios))
-                size, hit = (float(ratios[hit]), hit) if ratios[hit] < 1.0 else (1.0, -1)
-            if hit >= 0 and active[hit] == joining:
-                # Near-dependent rows make Newton's step huge along an almost flat direction, and it would
-                # throw the input that just joined straight out again (the late-run stall: the same join
-                # repeated every round). Damping turns the step towards the gradient, which raises the mass
-                # of an input whose divergence exceeds the capacity (Levenberg-Marquardt).
-                scale = np.abs(np.diag(hessian)).max()
-                if damping < DAMPING_CAP * scale:
-                    damping = max(10.0 * damping, DAMPING_START * scale)
-                    continue
-            damping /= 10.0
-            while True:
-                trial = p + size * step
-                if hit >= 0:
-                    trial[hit] = 0.0
-                trial = np.maximum(trial, 0.0)
-                trial /= trial.sum()
-                trial_value, trial_divergence = _information(rows, negative, trial)
-                if trial_value >= value - 1e-15 or size < 1e-12:
-                    break
-                size, hit = size / 2, -1
-            keep = trial > 0
-            if keep.all():
-                p, value, divergence = trial, trial_value, trial_divergence
-            else:
-                active, rows, negative = active[keep], rows[keep], negative[keep]
-                p, value, divergence = trial[keep], trial_value, trial_divergence[keep]
-            if hit < 0 and np.abs(size * step).max() < 1e-14:
-                break
-        polished = np.zeros(len(source))
-        polished[active] = p
-        capacity, divergence = _information(channel, neg_entropy, polished)
-        beating = divergence > capacity + 1e-14
-        beating[active] = False
-        violators = np.flatnonzero(beating)
-        if not len(violators):
-            break
-        joining = int(violators[np.argmax(divergence[violators])])
-        active, p = np.append(active, joining), np.append(p * (1 - 1e-3), 1e-3)
-    return polished
+@njit(cache=True)
+def _iterate(channels: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray, lower: np.ndarray,
+             upper: np.ndarray, previous_lower: np.ndarray, iterations: np.ndarray, which: np.ndarray) -> None:
+    """One BA iteration of the channels ``which`` of a (C, X, Y) batch, in place: the bounds at the current
+    source, then the source update. Compiled: on the handful of (125, 81) channels of a gains request the
+    numpy version's dozen calls per iteration cost more than its arithmetic (33 us an iteration at T = 3)."""
+    log_output = np.empty(channels.shape[2])
+    for c in which:
+        rows, p = channels[c], source[c]
+        output = p @ rows                                  # q, BLAS as numpy's products
+        for y in range(len(output)):
+            # An output with q = 0 has p(y|x) = 0 for every input in use.
+            log_output[y] = np.log(output[y]) if output[y] > 0.0 else 0.0
+        divergence = neg_entropy[c] - rows @ log_output    # KL(p(.|x) || q) per input
+        information = p @ divergence
+        top = divergence.max()
+        # Every iterate's bounds are valid: keep the tightest seen (BA's lower bound only rises; its upper
+        # bound does not fall monotonically).
+        previous_lower[c] = lower[c]
+        lower[c] = information
+        upper[c] = min(upper[c], top)
+        iterations[c] += 1
+        weights = np.exp(divergence - top) * p
+        source[c] = weights / weights.sum()
 
 
 def blahut_arimoto(channels: np.ndarray, tolerance: float = 1e-10, max_iterations: int = 10_000,
@@ -410,3 +253,13 @@ def certify_near_best(batch: BlahutArimotoBatch, candidates: np.ndarray, tie_tol
             batch.iterate(np.array([companion.channel]))
     tied = batch.lower[candidates] >= batch.lower[candidates].max() - tie_tolerance
     return CertifiedChoice(batch.result(), tied, certified)
+
+
+def compile_kernels() -> None:
+    """Compile (or load from numba's cache beside the sources) the BA iteration and the Newton polish, so
+    that no later request pays for it (about 20 s to compile here, under a second to load): set-up and the
+    empowerment node call this before they serve."""
+    channel = np.array([[[1.0, 0.0], [0.0, 1.0], [1.0, 0.0], [0.5, 0.5]]])
+    batch = BlahutArimotoBatch(channel)
+    batch.iterate(np.array([0]))
+    batch.polish(np.array([0]))

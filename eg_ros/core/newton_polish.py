@@ -1,0 +1,278 @@
+"""Newton's method on an active set: a capacity-achieving source refined from a Blahut-Arimoto iterate.
+
+BA converges linearly at a rate set by how close the best unused input comes to the capacity, which on
+the near-degenerate channels of a learnt model means thousands of iterations. The polish here takes the
+inputs holding at least ``mass_share`` of the largest mass as an active set, removes affinely dependent
+rows (along which I is linear), solves the capacity problem on the set by Newton's method, and lets inputs
+whose divergence exceeds the capacity join until the KKT conditions hold. The caller keeps whichever source
+has the better bounds, so an answer stays certified either way.
+
+Compiled with numba: the channels are small (up to 5^T x S) and a polish runs dozens of Newton steps of
+a few small-matrix operations each, so in numpy the per-call cost, not the arithmetic, set its price (a
+polish took 1-2 ms, the largest share of the lava and state-noise runs' time). The first call in a fresh
+checkout compiles the functions (a few seconds) and caches the machine code beside this file.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+#: Levenberg-Marquardt damping of the Newton step, relative to the Hessian's largest diagonal entry: where
+#: it starts, and where it gives up (the step is then the gradient's, scaled by 1/damping).
+DAMPING_START, DAMPING_CAP = 1e-8, 1e4
+#: Newton stops once the active inputs' divergences agree to this many nats (KKT on the active set: each
+#: equals the capacity there). Rounding keeps the steps near 1e-13 for ever on some channels, so waiting
+#: for a 1e-14 step alone ran all 50 steps on most of them.
+KKT_SPREAD = 1e-13
+
+
+@njit(cache=True)
+def _information(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray) -> tuple[float, np.ndarray]:
+    """I(source) in nats and the (X,) divergences KL(p(.|x) || q) of one (X, Y) channel; ``neg_entropy`` (X,)
+    holds sum_y p log p of each row. An output with q = 0 contributes nothing (no used input reaches it)."""
+    # BLAS products, as numpy's: a plain loop's sums round differently, and the line search below compares
+    # values of I to 1e-15.
+    output = source @ channel
+    log_output = np.zeros(len(output))
+    for y in range(len(output)):
+        if output[y] > 0.0:
+            log_output[y] = np.log(output[y])
+    divergence = neg_entropy - channel @ log_output
+    value = source @ divergence
+    return value, divergence
+
+
+@njit(cache=True)
+def _distinct_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(first index of each distinct row, (n,) group of every row) of an (n, Y) array, groups numbered in
+    order of first appearance. Rows are compared by a fixed projection first, then exactly."""
+    n_rows, width = rows.shape
+    projection = np.empty(width)
+    for y in range(width):
+        projection[y] = 0.5 + ((y + 1) * 0.6180339887498949) % 1.0
+    keys = rows @ projection
+    first = np.empty(n_rows, dtype=np.int64)
+    group = np.empty(n_rows, dtype=np.int64)
+    n_groups = 0
+    for i in range(n_rows):
+        found = -1
+        for g in range(n_groups):
+            r = first[g]
+            if keys[r] == keys[i]:
+                same = True
+                for y in range(width):
+                    if rows[r, y] != rows[i, y]:
+                        same = False
+                        break
+                if same:
+                    found = g
+                    break
+        if found < 0:
+            first[n_groups] = i
+            group[i] = n_groups
+            n_groups += 1
+        else:
+            group[i] = found
+    return first[:n_groups], group
+
+
+@njit(cache=True)
+def _drop_column(matrix: np.ndarray, column: int) -> np.ndarray:
+    kept = np.empty((matrix.shape[0], matrix.shape[1] - 1))
+    kept[:, :column] = matrix[:, :column]
+    kept[:, column:] = matrix[:, column + 1:]
+    return kept
+
+
+@njit(cache=True)
+def _drop_row(matrix: np.ndarray, row: int) -> np.ndarray:
+    kept = np.empty((matrix.shape[0] - 1, matrix.shape[1]))
+    kept[:row] = matrix[:row]
+    kept[row:] = matrix[row + 1:]
+    return kept
+
+
+@njit(cache=True)
+def _drop(values, index: int):
+    kept = np.empty(len(values) - 1, dtype=values.dtype)
+    kept[:index] = values[:index]
+    kept[index:] = values[index + 1:]
+    return kept
+
+
+@njit(cache=True)
+def _without_dependent_rows(channel: np.ndarray, neg_entropy: np.ndarray, active: np.ndarray,
+                           source: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """While the active rows are affinely dependent, move the source along a direction that keeps the output
+    (hence every divergence) fixed and does not lower I, until an input's mass reaches 0, and drop it.
+
+    One SVD finds the null space {n : n W_A = 0, sum n = 0}; each drop then removes one dimension from it by
+    elimination, so k dependent rows cost one SVD and k small updates. Returns (active, source)."""
+    n = len(active)
+    if n < 2:
+        return active, source
+    rows = channel[active]
+    n_outputs = rows.shape[1]
+    constraints = np.ones((n_outputs + 1, n))
+    constraints[:n_outputs] = rows.T
+    # vt is (n, n) either way while there are at least n constraints; the thin SVD skips the (Y+1, Y+1) U.
+    _, singular, vt = np.linalg.svd(constraints, n > n_outputs + 1)
+    rank = 0
+    for value in singular:
+        if value > 1e-12 * singular[0]:
+            rank += 1
+    null = np.ascontiguousarray(vt[rank:])                 # (k, n), orthonormal rows
+    # Along the null space the output is fixed, so the divergences are too: I is linear there.
+    _, divergence = _information(rows, neg_entropy[active], source)
+    source = source.copy()
+    while null.shape[0] > 0:
+        direction = null.T @ (null @ divergence)
+        if np.abs(direction).max() < 1e-14:
+            direction = null[0].copy()                     # I is flat here: any dependent input may go
+        if not (direction < 0).any():
+            direction = -direction
+        hit, ratio = -1, np.inf
+        for i in range(len(direction)):
+            if direction[i] < 0 and -source[i] / direction[i] < ratio:
+                hit, ratio = i, -source[i] / direction[i]
+        source = np.maximum(source + ratio * direction, 0.0)
+        source[hit] = 0.0
+        # The null space of the remaining inputs: combinations of the rows with no weight on ``hit``.
+        column = null[:, hit].copy()
+        pivot = int(np.argmax(np.abs(column)))
+        if abs(column[pivot]) > 1e-14:
+            null = _drop_row(null - np.outer(column / column[pivot], null[pivot]), pivot)
+        null = _drop_column(null, hit)
+        active, source, divergence = _drop(active, hit), _drop(source, hit), _drop(divergence, hit)
+        if null.shape[0] > 0:
+            q, _ = np.linalg.qr(np.ascontiguousarray(null.T))
+            null = np.ascontiguousarray(q.T)               # orthonormal again
+    return active, source / source.sum()
+
+
+@njit(cache=True)
+def _polish_source(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray, mass_share: float = 0.01,
+                  rounds: int = 8, newton_steps: int = 50) -> np.ndarray:
+    """A capacity-achieving source (X,) of one (X, Y) channel, refined from a Blahut-Arimoto iterate (X,)
+    (see the module docstring); ``neg_entropy`` (X,) holds sum_y p log p of each row."""
+    peak = source.max()
+    active = np.flatnonzero(source >= mass_share * peak)
+    # Identical rows are one input: keep the first of each, holding their mass.
+    first, group = _distinct_rows(channel[active])
+    p = np.zeros(len(first))
+    for i in range(len(group)):
+        p[group[i]] += source[active[i]]
+    active, p = active[first], p / p.sum()
+    polished = source.copy()
+    joining = -1                                  # the input that joined this round (a state index)
+    for _ in range(rounds):
+        # Independent rows stay independent as inputs leave; only a joining input can make them dependent.
+        active, p = _without_dependent_rows(channel, neg_entropy, active, p)
+        damping = 0.0
+        # The rows, I and divergences of the current iterate, carried from one Newton step to the next (an
+        # input whose mass reaches 0 leaves the output, hence every other divergence, unchanged).
+        rows, negative = channel[active], neg_entropy[active]
+        value, divergence = _information(rows, negative, p)
+        for _ in range(newton_steps):
+            n, n_outputs = rows.shape
+            output = p @ rows
+            scaled = np.zeros((n, n_outputs))
+            for x in range(n):
+                for y in range(n_outputs):
+                    if output[y] > 0.0:
+                        scaled[x, y] = rows[x, y] / output[y]
+            hessian = -(scaled @ rows.T)
+            system = np.zeros((n + 1, n + 1))
+            system[:n, :n] = hessian
+            system[:n, n] = -1.0
+            system[n, :n] = 1.0
+            if damping != 0.0:
+                for i in range(n):
+                    system[i, i] -= damping
+            right = np.zeros(n + 1)
+            right[:n] = -divergence
+            try:
+                step = np.linalg.solve(system, right)[:n]
+            except Exception:  # a singular system (numba raises LinAlgError): keep what we have
+                return polished
+            if not np.isfinite(step).all():
+                return polished
+            # The longest step (at most Newton's) that keeps every mass >= 0; then halve while I falls.
+            size, hit = 1.0, -1
+            ratio = np.inf
+            for i in range(n):
+                if step[i] < 0 and -p[i] / step[i] < ratio:
+                    hit, ratio = i, -p[i] / step[i]
+            if hit >= 0 and ratio >= 1.0:
+                hit = -1
+            elif hit >= 0:
+                size = ratio
+            if hit >= 0 and active[hit] == joining:
+                # Near-dependent rows make Newton's step huge along an almost flat direction, and it would
+                # throw the input that just joined straight out again (the late-run stall: the same join
+                # repeated every round). Damping turns the step towards the gradient, which raises the mass
+                # of an input whose divergence exceeds the capacity (Levenberg-Marquardt).
+                scale = np.abs(np.diag(hessian)).max()
+                if damping < DAMPING_CAP * scale:
+                    damping = max(10.0 * damping, DAMPING_START * scale)
+                    continue
+            damping /= 10.0
+            while True:
+                trial = p + size * step
+                if hit >= 0:
+                    trial[hit] = 0.0
+                trial = np.maximum(trial, 0.0)
+                trial /= trial.sum()
+                trial_value, trial_divergence = _information(rows, negative, trial)
+                if trial_value >= value - 1e-15 or size < 1e-12:
+                    break
+                size, hit = size / 2, -1
+            keep = trial > 0
+            if keep.all():
+                p, value, divergence = trial, trial_value, trial_divergence
+            else:
+                active, rows, negative = active[keep], rows[keep], negative[keep]
+                p, value, divergence = trial[keep], trial_value, trial_divergence[keep]
+            if hit < 0 and (np.abs(size * step).max() < 1e-14
+                            or divergence.max() - divergence.min() <= KKT_SPREAD):
+                break
+        polished = np.zeros(len(source))
+        polished[active] = p
+        capacity, divergence = _information(channel, neg_entropy, polished)
+        joining, worst = -1, -np.inf
+        in_set = np.zeros(len(source), dtype=np.bool_)
+        in_set[active] = True
+        for x in range(len(source)):
+            if not in_set[x] and divergence[x] > capacity + 1e-14 and divergence[x] > worst:
+                joining, worst = x, divergence[x]
+        if joining < 0:
+            break
+        grown = np.empty(len(active) + 1, dtype=np.int64)
+        grown[:-1], grown[-1] = active, joining
+        weights = np.empty(len(p) + 1)
+        weights[:-1], weights[-1] = p * (1 - 1e-3), 1e-3
+        active, p = grown, weights
+    return polished
+
+
+def _float_array(values: np.ndarray) -> np.ndarray:
+    # One compiled version serves every call: numba compiles anew (seconds) for each array layout and dtype.
+    return np.ascontiguousarray(values, dtype=np.float64)
+
+
+def information(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray) -> tuple[float, np.ndarray]:
+    """I(source) in nats and the (X,) divergences KL(p(.|x) || q) of one (X, Y) channel; ``neg_entropy`` (X,)
+    holds sum_y p log p of each row."""
+    value, divergence = _information(_float_array(channel), _float_array(neg_entropy), _float_array(source))
+    return float(value), divergence
+
+
+def polish_source(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray, mass_share: float = 0.01,
+                  rounds: int = 8, newton_steps: int = 50) -> np.ndarray:
+    """A capacity-achieving source (X,) of one (X, Y) channel, refined from a Blahut-Arimoto iterate ``source``
+    (X,) by Newton's method on an active set (see the module docstring); ``neg_entropy`` (X,) holds
+    sum_y p log p of each row. ``rounds`` bounds the inputs that may join, ``newton_steps`` the steps per round."""
+    return _polish_source(_float_array(channel), _float_array(neg_entropy), _float_array(source), float(mass_share),
+                          int(rounds), int(newton_steps))
+

@@ -1,0 +1,66 @@
+"""The compiled Newton polish: its building blocks against closed forms, and its answer against plain BA."""
+
+import numpy as np
+import pytest
+
+from eg_ros.core.blahut_arimoto import blahut_arimoto
+from eg_ros.core.newton_polish import _distinct_rows, _without_dependent_rows, information, polish_source
+
+
+def neg_entropy(channel: np.ndarray) -> np.ndarray:
+    logs = np.log(channel, out=np.zeros_like(channel), where=channel > 0)
+    return (channel * logs).sum(axis=1)
+
+
+@pytest.mark.parametrize("p", [0.0, 0.1, 0.3])
+def test_information_of_the_binary_symmetric_channel_with_a_uniform_source(p):
+    channel = np.array([[1 - p, p], [p, 1 - p]])
+    value, divergence = information(channel, neg_entropy(channel), np.array([0.5, 0.5]))
+    entropy = 0.0 if p == 0 else -p * np.log(p) - (1 - p) * np.log(1 - p)
+    assert value == pytest.approx(np.log(2) - entropy, abs=1e-15)
+    # Uniform is capacity-achieving here: every input's divergence equals the capacity.
+    assert divergence == pytest.approx([np.log(2) - entropy] * 2, abs=1e-15)
+
+
+def test_an_output_no_used_input_reaches_contributes_nothing():
+    channel = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    value, divergence = information(channel, neg_entropy(channel), np.array([0.5, 0.5, 0.0]))
+    assert value == pytest.approx(np.log(2), abs=1e-15)
+    assert divergence[:2] == pytest.approx([np.log(2)] * 2, abs=1e-15)
+    assert divergence[2] == 0.0                        # log q is taken as 0 where q = 0, as numpy's version did
+
+
+def test_distinct_rows_groups_exactly_equal_rows_in_order_of_first_appearance():
+    # Row 3 differs from row 0 in the last bit only: equal rows share a group, nearly equal ones do not.
+    rows = np.array([[0.5, 0.5], [1.0, 0.0], [0.5, 0.5], [0.5, 0.5 + 2.0**-53], [1.0, 0.0]])
+    first, group = _distinct_rows(rows)
+    assert first.tolist() == [0, 1, 3]
+    assert group.tolist() == [0, 1, 0, 2, 1]
+
+
+def test_dependent_rows_are_dropped_keeping_the_output_and_information():
+    rng = np.random.default_rng(3)
+    base = rng.dirichlet(np.ones(6), size=3)
+    channel = np.vstack([base, rng.dirichlet(np.ones(3), size=4) @ base])    # 7 inputs of rank 3
+    source = rng.dirichlet(np.ones(7))
+    active, kept = _without_dependent_rows(channel, neg_entropy(channel), np.arange(7), source)
+    assert len(active) == 3                             # 3 rows on the simplex of 6 outputs: independent
+    moved = np.zeros(7)
+    moved[active] = kept
+    assert moved @ channel == pytest.approx(source @ channel, abs=1e-12)
+    before, _ = information(channel, neg_entropy(channel), source)
+    after, _ = information(channel, neg_entropy(channel), moved)
+    assert after >= before - 1e-15
+
+
+def test_polish_accepts_any_array_layout_and_certifies_like_long_ba():
+    rng = np.random.default_rng(11)
+    channel = rng.dirichlet(np.full(9, 0.4), size=20)
+    source = blahut_arimoto(channel[None], 1e-3, 50).source[0]
+    contiguous = polish_source(channel, neg_entropy(channel), source)
+    strided = polish_source(np.asfortranarray(channel), neg_entropy(channel)[::-1][::-1], source.astype(np.float32))
+    long_run = blahut_arimoto(channel[None], 1e-12, 100_000)
+    for polished in (contiguous, strided):
+        value, divergence = information(channel, neg_entropy(channel), polished)
+        assert divergence.max() - value <= 1e-12
+        assert long_run.capacity[0] - 1e-12 <= value <= long_run.capacity[0] + long_run.gap[0] + 1e-12
