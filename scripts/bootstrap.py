@@ -143,12 +143,12 @@ def ensure_build(ros_setup: Path | None) -> None:
 
 def compile_kernels() -> None:
     """Compile the installed core's numba functions once, into numba's cache beside them, so that no node,
-    test or worker process started later spends its first request compiling (about 20 s here)."""
+    test or worker process started later spends its first request compiling (about 25 s here)."""
     site = sorted(INSTALL.glob("eg_ros/lib/python*/site-packages"))
     if not site:
         raise SetupError(f"the build left no eg_ros package under {INSTALL}/eg_ros/lib; run colcon build again")
     run([str(VENV_PYTHON), "-c", f"import sys; sys.path.insert(0, {str(site[-1])!r}); "
-         "from eg_ros.core.blahut_arimoto import compile_kernels; compile_kernels()"],
+         "from eg_ros.core.criteria import compile_kernels; compile_kernels()"],
         what="compile the core's numba kernels")
 
 

@@ -256,9 +256,8 @@ def certify_near_best(batch: BlahutArimotoBatch, candidates: np.ndarray, tie_tol
 
 
 def compile_kernels() -> None:
-    """Compile (or load from numba's cache beside the sources) the BA iteration and the Newton polish, so
-    that no later request pays for it (about 20 s to compile here, under a second to load): set-up and the
-    empowerment node call this before they serve."""
+    """Compile (or load from numba's cache beside the sources) the BA iteration and the Newton polish (see
+    :func:`eg_ros.core.criteria.compile_kernels`)."""
     channel = np.array([[[1.0, 0.0], [0.0, 1.0], [1.0, 0.0], [0.5, 0.5]]])
     batch = BlahutArimotoBatch(channel)
     batch.iterate(np.array([0]))

@@ -4,8 +4,8 @@ Row k of a channel is the distribution of the state after executing action seque
 :func:`eg_ros.core.world.action_sequences` from the start state, i.e. ``e_s M[a_1] M[a_2] ... M[a_T]``.
 
 Several channels that share one model except for a few rows (the hypothetical updates of the
-candidate actions) are composed together: one batched matrix product per level for all of them, plus a
-rank-one correction ``v[s] * delta`` for every changed row (s, a).
+candidate actions) are composed together: one pass per level for all of them, plus a rank-one correction
+``v[s] * delta`` for every changed row (s, a). Compiled with numba (see :func:`_compose`).
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 #: Default ceiling for the memory of the channels of one gains request.
 DEFAULT_MAX_CHANNEL_BYTES = 2 * 1024**3
@@ -84,24 +85,77 @@ def compose_channels(mean: np.ndarray, start: int | np.ndarray, horizon: int, n_
         n_candidates: C; a candidate without entries in ``changes`` uses ``mean`` unchanged.
         changes: per-candidate row replacements (see RowChanges); None for none.
     """
-    n_actions, n_states, _ = mean.shape
+    n_states = mean.shape[1]
     changes = RowChanges.none(n_states) if changes is None else changes
-    # Layout (C, prefixes, S): appending an action makes it the most significant index, so every level is
-    # one batched product into (C, A, prefixes, S) and a reshape without copying. (A (prefixes, C, S) layout
-    # with one GEMM per action needed a transposed copy of the whole channel at the end, and composed 6
-    # channels at T = 3 in 0.77 ms against 0.30 ms.)
+    starts = np.broadcast_to(np.asarray(start, dtype=np.int64), (n_candidates,)).copy()
+    as_index = lambda values: np.ascontiguousarray(values, dtype=np.int64)  # noqa: E731
+    return _compose(np.ascontiguousarray(mean, dtype=np.float64), starts, int(horizon), as_index(changes.candidate),
+                    as_index(changes.state), as_index(changes.action),
+                    np.ascontiguousarray(changes.delta, dtype=np.float64).reshape(len(changes.candidate), n_states))
+
+
+@njit(cache=True)
+def _level_rows(mean: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Every row (a, s) of an (A, S, S) model as its smallest entry plus a sparse rest: (offsets (S, A),
+    counts (A, S), next states (A, S, S) and values (A, S, S), the first counts[a, s] of each row in use).
+    A learnt row is alpha's share on every state plus mass on the few states seen, so the rest is short."""
+    n_actions, n_states, _ = mean.shape
+    offsets = np.empty((n_states, n_actions))
+    counts = np.zeros((n_actions, n_states), dtype=np.int64)
+    targets = np.empty((n_actions, n_states, n_states), dtype=np.int64)
+    values = np.empty((n_actions, n_states, n_states))
+    for a in range(n_actions):
+        for s in range(n_states):
+            row = mean[a, s]
+            low = row.min()
+            offsets[s, a] = low
+            k = 0
+            for t in range(n_states):
+                if row[t] != low:
+                    targets[a, s, k] = t
+                    values[a, s, k] = row[t] - low
+                    k += 1
+            counts[a, s] = k
+    return offsets, counts, targets, values
+
+
+@njit(cache=True)
+def _compose(mean: np.ndarray, starts: np.ndarray, horizon: int, candidate: np.ndarray, state: np.ndarray,
+             action: np.ndarray, delta: np.ndarray) -> np.ndarray:
+    """compose_channels, compiled. Each level extends every prefix row p by every action a as
+    p M_a = (p . offsets_a) + sum_s p_s rest_a(s): about 3 S operations a row instead of BLAS's S^2, which
+    composed the 6 channels at T = 3 in 0.45 ms against 0.27 here (1.6 ms against 2.6 at T = 4); then the
+    rank-one correction prefix_s * delta of every changed row (s, a) of a candidate."""
+    n_actions, n_states, _ = mean.shape
+    n_candidates = len(starts)
+    offsets, counts, targets, values = _level_rows(mean)
     prefixes = np.zeros((n_candidates, 1, n_states))
-    prefixes[np.arange(n_candidates), 0, start] = 1.0
-    unique_pairs = len(np.unique(changes.action * n_candidates + changes.candidate)) == len(changes.candidate)
+    for c in range(n_candidates):
+        prefixes[c, 0, starts[c]] = 1.0
+    base = np.empty(n_actions)
     for _ in range(horizon):
-        count = prefixes.shape[1]
-        extended = np.matmul(prefixes[:, None], mean[None])                         # (C, A, k, S)
-        if len(changes.candidate):
-            weights = prefixes[changes.candidate, :, changes.state]                   # (J, k): mass at the row
-            correction = weights[:, :, None] * changes.delta[:, None, :]              # (J, k, S)
-            if unique_pairs:
-                extended[changes.candidate, changes.action] += correction
-            else:
-                np.add.at(extended, (changes.candidate, changes.action), correction)
-        prefixes = extended.reshape(n_candidates, n_actions * count, n_states)
+        n_prefixes = prefixes.shape[1]
+        # (C, A, k, S): appending an action makes it the most significant index of the reshaped rows.
+        extended = np.empty((n_candidates, n_actions, n_prefixes, n_states))
+        for c in range(n_candidates):
+            for i in range(n_prefixes):
+                p = prefixes[c, i]
+                base[:] = 0.0
+                for s in range(n_states):
+                    for a in range(n_actions):
+                        base[a] += p[s] * offsets[s, a]
+                for a in range(n_actions):
+                    row = extended[c, a, i]
+                    row[:] = base[a]
+                    for s in range(n_states):
+                        if p[s] != 0.0:
+                            for j in range(counts[a, s]):
+                                row[targets[a, s, j]] += p[s] * values[a, s, j]
+        for j in range(len(candidate)):
+            c, s, a = candidate[j], state[j], action[j]
+            for i in range(n_prefixes):
+                weight = prefixes[c, i, s]               # the prefix's mass at the changed row
+                if weight != 0.0:
+                    extended[c, a, i] += weight * delta[j]
+        prefixes = extended.reshape(n_candidates, n_actions * n_prefixes, n_states)
     return prefixes

@@ -24,6 +24,7 @@ import numpy as np
 
 from .blahut_arimoto import (BlahutArimotoBatch, Companion, blahut_arimoto, certify_near_best,
                              check_ba_settings)
+from .blahut_arimoto import compile_kernels as compile_ba_kernels
 from .channel import (DEFAULT_MAX_CHANNEL_BYTES, RowChanges, check_channel_fits, compose_channels,
                       reachable_states)
 from .dirichlet import DirichletModel, dirichlet_kl
@@ -153,6 +154,13 @@ def _hypothetical_rows(model: DirichletModel, state: int, sequences: np.ndarray,
 
     Returns (candidate, s, a) arrays of the J touched rows and the (J, S) counts added to each."""
     n_candidates, n_samples, length = samples.shape
+    if length == 1 and (sequences[:, 0] == np.arange(n_candidates)).all():
+        # Single actions (the action objective, every step of a run): candidate c touches row (state, c)
+        # only, so the rows come in the order np.unique gives below, and one bincount fills them.
+        rows = np.arange(n_candidates)
+        offsets = (rows * model.n_states)[:, None]
+        added = np.bincount((samples[:, :, 0] + offsets).ravel(), minlength=n_candidates * model.n_states)
+        return rows, np.full(n_candidates, state), rows, added.reshape(n_candidates, model.n_states).astype(float)
     sources = np.concatenate([np.full((n_candidates, n_samples, 1), state), samples[:, :, :-1]], axis=2)
     actions = np.broadcast_to(sequences[:, None, :], samples.shape)
     candidate = np.broadcast_to(np.arange(n_candidates)[:, None, None], samples.shape)
@@ -272,3 +280,12 @@ class WarmStarts:
 
     def clear(self) -> None:
         self._sources.clear()
+
+
+def compile_kernels() -> None:
+    """Compile (or load from numba's cache beside the sources) every numba kernel a gains request uses, so
+    that no request pays for it: about 25 s to compile here, under a second to load. Set-up runs this once
+    after the build, and the empowerment node before it serves."""
+    compile_ba_kernels()
+    compose_channels(np.full((5, 2, 2), 0.5), 0, 1, 2, RowChanges(np.array([0]), np.array([0]), np.array([0]),
+                                                                  np.array([[0.1, -0.1]])))

@@ -11,8 +11,8 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
-from eg_ros.core.blahut_arimoto import STOPPING_RULES, UNITS, check_ba_settings, compile_kernels, to_units
-from eg_ros.core.criteria import GainSettings, WarmStarts, compute_gains
+from eg_ros.core.blahut_arimoto import STOPPING_RULES, UNITS, check_ba_settings, to_units
+from eg_ros.core.criteria import GainSettings, WarmStarts, compile_kernels, compute_gains
 from eg_ros.core.dirichlet import DirichletModel, support_mask
 from eg_ros.core.empowerment import empowerment_landscape
 from eg_ros.nodes.common import (LATCHED_QOS, STREAM_QOS, SequenceGate, grid_message, make_world, refuse,
@@ -37,12 +37,12 @@ class EmpowermentNode(Node):
         self.add_on_set_parameters_callback(self.validate_parameters)
         self.validate_parameters([], raise_errors=True)
         self.grid = make_world(self.get_parameter("world").value, "", 1, 0).grid
-        # Before serving: the first gains request would otherwise compile numba's kernels (about 20 s without
-        # numba's cache, which set-up fills; about 0.5 s to load it).
+        # Before serving: the first gains request would otherwise compile numba's kernels (about 25 s without
+        # numba's cache, which set-up fills; under a second to load it).
         started = time.monotonic()
         compile_kernels()
         if time.monotonic() - started > 2.0:
-            self.get_logger().info(f"compiled the Blahut-Arimoto kernels in {time.monotonic() - started:.1f} s")
+            self.get_logger().info(f"compiled the numba kernels in {time.monotonic() - started:.1f} s")
         self.model: DirichletModel | None = None
         self.mirrored = SequenceGate()
         self.warm_starts = WarmStarts()
