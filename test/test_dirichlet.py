@@ -5,6 +5,7 @@ import pytest
 from scipy import stats
 
 from eg_ros.core.channel import reachable_states
+from eg_ros.core.criteria import predictive_samples
 from eg_ros.core.dirichlet import DirichletModel, dirichlet_kl, support_mask
 from eg_ros.core.gridmap import parse_map
 
@@ -52,6 +53,41 @@ def test_predictive_samples_follow_the_posterior():
     rng = np.random.default_rng(2)
     draws = np.concatenate([model.sample_predictive(0, 0, 1, rng) for _ in range(4000)])
     assert np.mean(draws == 1) == pytest.approx(51 / 53, abs=0.02)
+
+
+def test_hypothetical_predictive_trajectories_have_the_posterior_predictive_marginal():
+    model = DirichletModel(4, 1, alpha=1.0)
+    for next_state in (0, 0, 0, 2):
+        model.update(1, 0, next_state)
+    rng = np.random.default_rng(4)
+    draws = np.concatenate([predictive_samples(model, 1, np.array([[0]]), 1, rng).ravel() for _ in range(8000)])
+    expected = (model.counts[0, 1] + 1.0) / (4 + 4.0)                  # the Dirichlet-multinomial marginal
+    observed = np.bincount(draws, minlength=4)
+    assert stats.chisquare(observed, expected * len(draws)).pvalue > 0.001
+
+
+def test_predictive_trajectories_share_one_theta_per_candidate_and_row():
+    # Dir(0.01, 0.01) puts almost all of a theta's mass on one of the two states: trajectories that share
+    # a theta agree, trajectories with thetas of their own agree about half the time.
+    model = DirichletModel(2, 1, alpha=0.01)
+    rng = np.random.default_rng(6)
+    calls = [predictive_samples(model, 0, np.array([[0, 0], [0, 0]]), 10, rng) for _ in range(400)]
+    same_candidate = np.mean([(c[0, :, 0] == c[0, 0, 0]).all() for c in calls])
+    across_candidates = np.mean([c[0, 0, 0] == c[1, 0, 0] for c in calls])
+    assert same_candidate > 0.95
+    assert 0.35 < across_candidates < 0.65
+    # A trajectory that stays in state 0 meets row (0, 0) again at its second step: the same theta.
+    stayed = [c[0, j] for c in calls for j in range(10) if c[0, j, 0] == 0]
+    assert len(stayed) > 100 and np.mean([t[1] == 0 for t in stayed]) > 0.95
+
+
+def test_predictive_trajectories_stay_inside_the_support():
+    grid = parse_map("#####\n#S..#\n#...#\n#####", "small")
+    model = DirichletModel(grid.n_states, 5, alpha=0.01, support=support_mask(grid, "neighbours"))
+    rng = np.random.default_rng(8)
+    samples = predictive_samples(model, 0, np.array([[a, b] for a in range(5) for b in range(5)]), 20, rng)
+    starts = np.concatenate([np.zeros(samples.shape[:2] + (1,), dtype=int), samples[:, :, :-1]], axis=2)
+    assert model.support[starts, samples].all()
 
 
 @pytest.mark.parametrize("alpha", [0, -1, float("nan"), float("inf")])

@@ -118,22 +118,47 @@ class GainResult:
 def predictive_samples(model: DirichletModel, state: int, sequences: np.ndarray, n_samples: int,
                        rng: np.random.Generator) -> np.ndarray:
     """(C, n, L) hypothetical trajectories drawn from the model: per candidate, theta ~ Dir(posterior) once
-    for each (s, a) its trajectories meet, then next states ~ Categorical(theta)."""
+    for each (s, a) its trajectories meet, then next states ~ Categorical(theta).
+
+    Drawn a step at a time for all candidates together: the thetas a step needs first, as normalised gamma
+    variates in the order of their (candidate, s, a) keys, then one uniform per trajectory, inverted through
+    its theta's cumulative sums. (Candidate by candidate, with a generator call per theta and per group of
+    trajectories, this took 1.2 ms of the state-noise room's 3.4 ms steps.)"""
     n_candidates, length = sequences.shape
+    n_states, n_actions = model.n_states, model.n_actions
     visited = np.empty((n_candidates, n_samples, length), dtype=np.int64)
-    for c in range(n_candidates):
-        thetas: dict[tuple[int, int], np.ndarray] = {}
-        current = np.full(n_samples, state)
-        for k in range(length):
-            action = int(sequences[c, k])
-            for s in np.unique(current):
-                key = (int(s), action)
-                if key not in thetas:
-                    thetas[key] = model.draw_row(int(s), action, rng)
-                here = np.flatnonzero(current == s)
-                current[here] = rng.choice(model.n_states, size=len(here), p=thetas[key])
-            visited[c, :, k] = current
+    current = np.full((n_candidates, n_samples), int(state), dtype=np.int64)
+    candidate = np.arange(n_candidates)[:, None]
+    keys_drawn = np.zeros(0, dtype=np.int64)           # sorted (candidate, s, a) keys with a theta
+    cumulative = np.zeros((0, n_states))                # their thetas' cumulative sums, in key order
+    for k in range(length):
+        keys = (candidate * n_states + current) * n_actions + sequences[:, k:k + 1]
+        needed = np.unique(keys)
+        new = needed[~np.isin(needed, keys_drawn)]
+        if len(new):
+            rows_state, rows_action = (new // n_actions) % n_states, new % n_actions
+            thetas = _dirichlet_rows(model.posterior(rows_state, rows_action), rng)
+            keys_drawn = np.concatenate([keys_drawn, new])
+            cumulative = np.concatenate([cumulative, np.cumsum(thetas, axis=1)])
+            order = np.argsort(keys_drawn, kind="stable")
+            keys_drawn, cumulative = keys_drawn[order], cumulative[order]
+        rows = cumulative[np.searchsorted(keys_drawn, keys)]                # (C, n, S)
+        # u in (0, total]: it falls in the interval of a state with mass, never in an empty one.
+        u = (1.0 - rng.random(keys.shape)) * rows[:, :, -1]
+        current = (rows < u[:, :, None]).sum(axis=2)
+        visited[:, :, k] = current
     return visited
+
+
+def _dirichlet_rows(parameters: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """(K, S) theta ~ Dir(parameters) per row; a parameter 0 (outside the support) gives theta 0 there."""
+    gammas = rng.standard_gamma(parameters)
+    totals = gammas.sum(axis=1, keepdims=True)
+    for row in np.flatnonzero(totals[:, 0] == 0):
+        # Every variate underflowed (all parameters tiny): numpy's dirichlet draws such rows stably.
+        positive = parameters[row] > 0
+        gammas[row, positive], totals[row] = rng.dirichlet(parameters[row, positive]), 1.0
+    return gammas / totals
 
 
 def check_samples(samples: np.ndarray, n_candidates: int, length: int, n_states: int) -> np.ndarray:
