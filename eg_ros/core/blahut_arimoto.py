@@ -196,11 +196,56 @@ class Companion:
     max_iterations: int
 
     def is_open(self, batch: BlahutArimotoBatch) -> bool:
-        return not (batch.gap[self.channel] <= self.tolerance
+        return not (batch.upper[self.channel] - batch.lower[self.channel] <= self.tolerance
                     or batch.iterations[self.channel] >= self.max_iterations)
 
     def polish_due(self, batch: BlahutArimotoBatch) -> bool:
         return bool(batch.iterations[self.channel] == POLISH_AFTER)
+
+
+@njit(cache=True)
+def _triage(lower: np.ndarray, upper: np.ndarray, iterations: np.ndarray, candidates: np.ndarray,
+            tie_tolerance: float, tolerance: float, max_iterations: int, polish_after: int, polish_every: int,
+            companion: int, companion_tolerance: float, companion_max_iterations: int,
+            companion_polish_after: int) -> tuple[np.ndarray, np.ndarray, bool]:
+    """What certify_near_best does next: (channels to iterate, channels to polish first, whether the near-best
+    set is still open). Compiled: it runs after every iteration, over up to 125 candidates."""
+    n = len(candidates)
+    best_lower, top, runner_up, top_position = -np.inf, -np.inf, -np.inf, -1
+    for i in range(n):
+        c = candidates[i]
+        best_lower = max(best_lower, lower[c])
+        if upper[c] >= top:                      # >=: of equal upper bounds the last counts as the top
+            runner_up, top, top_position = top, upper[c], i
+        elif upper[c] > runner_up:
+            runner_up = upper[c]
+    needed = np.empty(n + 1, dtype=np.int64)
+    slow = np.empty(n + 1, dtype=np.int64)
+    n_needed = n_slow = 0
+    open_question = False
+    for i in range(n):
+        c = candidates[i]
+        # c is near-best for sure if it beats every *other* candidate's upper bound less the tolerance
+        # (either c is the best, or the best is at most tie_tolerance above it).
+        surely_in = lower[c] >= (runner_up if i == top_position else top) - tie_tolerance
+        surely_out = upper[c] < best_lower - tie_tolerance
+        precise = upper[c] - lower[c] <= tolerance
+        open_question = open_question or not (surely_in or surely_out or precise)
+        if not surely_out and not precise and iterations[c] < max_iterations:
+            needed[n_needed] = c
+            n_needed += 1
+            if iterations[c] >= polish_after and (iterations[c] - polish_after) % polish_every == 0:
+                slow[n_slow] = c
+                n_slow += 1
+    if open_question and n_needed and companion >= 0:
+        if not (upper[companion] - lower[companion] <= companion_tolerance
+                or iterations[companion] >= companion_max_iterations):
+            if iterations[companion] == companion_polish_after:
+                slow[n_slow] = companion
+                n_slow += 1
+            needed[n_needed] = companion
+            n_needed += 1
+    return needed[:n_needed], slow[:n_slow], open_question
 
 
 def certify_near_best(batch: BlahutArimotoBatch, candidates: np.ndarray, tie_tolerance: float,
@@ -214,37 +259,19 @@ def certify_near_best(batch: BlahutArimotoBatch, candidates: np.ndarray, tie_tol
     as the whole batch's: the per-call cost dominates a single channel) and then alone until it is done.
     """
     polish_after = max(POLISH_AFTER, POLISH_ITERATIONS_PER_CANDIDATE * len(candidates))
-    # The check runs after every iteration on a handful of candidates, where numpy's per-call cost would
-    # match the iteration's own: plain Python floats, same comparisons.
-    positions = candidates.tolist()
+    candidates = np.asarray(candidates, dtype=np.int64)
+    # -1: no companion; otherwise it joins every batched iteration while it is open.
+    ride = (-1, 0.0, 0) if companion is None else (companion.channel, companion.tolerance, companion.max_iterations)
     while True:
-        lower, upper = batch.lower[candidates].tolist(), batch.upper[candidates].tolist()
-        iterations = batch.iterations[candidates].tolist()
-        best_lower = max(lower)
-        order = sorted(range(len(upper)), key=upper.__getitem__)
-        top, runner_up = upper[order[-1]], (upper[order[-2]] if len(upper) > 1 else -np.inf)
-        needed, slow, open_question = [], [], False
-        for i, c in enumerate(positions):
-            # c is near-best for sure if it beats every *other* candidate's upper bound less the tolerance
-            # (either c is the best, or the best is at most tie_tolerance above it).
-            surely_in = lower[i] >= (runner_up if i == order[-1] else top) - tie_tolerance
-            surely_out = upper[i] < best_lower - tie_tolerance
-            precise = upper[i] - lower[i] <= tolerance
-            open_question = open_question or not (surely_in or surely_out or precise)
-            if not surely_out and not precise and iterations[i] < max_iterations:
-                needed.append(c)
-                if iterations[i] >= polish_after and (iterations[i] - polish_after) % POLISH_EVERY == 0:
-                    slow.append(c)
-        if not open_question or not needed:
+        needed, slow, open_question = _triage(batch.lower, batch.upper, batch.iterations, candidates,
+                                              tie_tolerance, tolerance, max_iterations, polish_after,
+                                              POLISH_EVERY, *ride, POLISH_AFTER)
+        if not open_question or not len(needed):
             certified = not open_question
             break
-        if companion is not None and companion.is_open(batch):
-            if companion.polish_due(batch):
-                slow.append(companion.channel)
-            needed.append(companion.channel)
-        if slow:
-            batch.polish(np.array(slow, dtype=np.int64))
-        batch.iterate(np.array(needed, dtype=np.int64))
+        if len(slow):
+            batch.polish(slow)
+        batch.iterate(needed)
     while companion is not None and companion.is_open(batch):
         # The candidates are settled; the companion goes on alone, as it would have from the start.
         if companion.polish_due(batch):
@@ -256,9 +283,8 @@ def certify_near_best(batch: BlahutArimotoBatch, candidates: np.ndarray, tie_tol
 
 
 def compile_kernels() -> None:
-    """Compile (or load from numba's cache beside the sources) the BA iteration and the Newton polish (see
-    :func:`eg_ros.core.criteria.compile_kernels`)."""
-    channel = np.array([[[1.0, 0.0], [0.0, 1.0], [1.0, 0.0], [0.5, 0.5]]])
-    batch = BlahutArimotoBatch(channel)
-    batch.iterate(np.array([0]))
-    batch.polish(np.array([0]))
+    """Compile (or load from numba's cache beside the sources) the BA iteration, its triage and the Newton
+    polish (see :func:`eg_ros.core.criteria.compile_kernels`)."""
+    channels = np.array([[[1.0, 0.0], [0.0, 1.0], [1.0, 0.0], [0.5, 0.5]]] * 2)
+    certify_near_best(BlahutArimotoBatch(channels), np.array([0]), 1e-8, 1e-10, 40, Companion(1, 1e-6, 40))
+    BlahutArimotoBatch(channels).polish(np.array([0]))
