@@ -97,8 +97,8 @@ class BlahutArimotoBatch:
         self._unpolishable: set[int] = set()
 
     def iterate(self, which: np.ndarray) -> None:
-        """One iteration of the channels ``which`` (sorted indices): bounds at the current source, then
-        the source update."""
+        """One iteration of the channels ``which`` (indices): bounds at the current source, then the source
+        update."""
         _iterate(self.channels, self.neg_entropy, self.source, self.lower, self.upper, self.previous_lower,
                  self.iterations, np.asarray(which, dtype=np.int64))
 

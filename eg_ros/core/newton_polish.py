@@ -10,7 +10,8 @@ has the better bounds, so an answer stays certified either way.
 Compiled with numba: the channels are small (up to 5^T x S) and a polish runs dozens of Newton steps of
 a few small-matrix operations each, so in numpy the per-call cost, not the arithmetic, set its price (a
 polish took 1-2 ms, the largest share of the lava and state-noise runs' time). The first call in a fresh
-checkout compiles the functions (a few seconds) and caches the machine code beside this file.
+checkout compiles the functions and caches the machine code beside this file; set-up does that once, with
+the core's other kernels (:func:`eg_ros.core.criteria.compile_kernels`, about 25 s).
 """
 
 from __future__ import annotations
