@@ -206,10 +206,11 @@ class Companion:
 @njit(cache=True)
 def _triage(lower: np.ndarray, upper: np.ndarray, iterations: np.ndarray, candidates: np.ndarray,
             tie_tolerance: float, tolerance: float, max_iterations: int, polish_after: int, polish_every: int,
-            companion: int, companion_tolerance: float, companion_max_iterations: int,
-            companion_polish_after: int) -> tuple[np.ndarray, np.ndarray, bool]:
+            companion: int, companion_polish: bool) -> tuple[np.ndarray, np.ndarray, bool]:
     """What certify_near_best does next: (channels to iterate, channels to polish first, whether the near-best
-    set is still open). Compiled: it runs after every iteration, over up to 125 candidates."""
+    set is still open). ``companion``: an open companion's channel, which rides along (and is polished first
+    if ``companion_polish``) while the set is open, or -1. Compiled: it runs after every iteration, over up
+    to 125 candidates."""
     n = len(candidates)
     best_lower, top, runner_up, top_position = -np.inf, -np.inf, -np.inf, -1
     for i in range(n):
@@ -238,13 +239,11 @@ def _triage(lower: np.ndarray, upper: np.ndarray, iterations: np.ndarray, candid
                 slow[n_slow] = c
                 n_slow += 1
     if open_question and n_needed and companion >= 0:
-        if not (upper[companion] - lower[companion] <= companion_tolerance
-                or iterations[companion] >= companion_max_iterations):
-            if iterations[companion] == companion_polish_after:
-                slow[n_slow] = companion
-                n_slow += 1
-            needed[n_needed] = companion
-            n_needed += 1
+        if companion_polish:
+            slow[n_slow] = companion
+            n_slow += 1
+        needed[n_needed] = companion
+        n_needed += 1
     return needed[:n_needed], slow[:n_slow], open_question
 
 
@@ -260,12 +259,12 @@ def certify_near_best(batch: BlahutArimotoBatch, candidates: np.ndarray, tie_tol
     """
     polish_after = max(POLISH_AFTER, POLISH_ITERATIONS_PER_CANDIDATE * len(candidates))
     candidates = np.asarray(candidates, dtype=np.int64)
-    # -1: no companion; otherwise it joins every batched iteration while it is open.
-    ride = (-1, 0.0, 0) if companion is None else (companion.channel, companion.tolerance, companion.max_iterations)
     while True:
+        riding = companion is not None and companion.is_open(batch)
         needed, slow, open_question = _triage(batch.lower, batch.upper, batch.iterations, candidates,
                                               tie_tolerance, tolerance, max_iterations, polish_after,
-                                              POLISH_EVERY, *ride, POLISH_AFTER)
+                                              POLISH_EVERY, companion.channel if riding else -1,
+                                              riding and companion.polish_due(batch))
         if not open_question or not len(needed):
             certified = not open_question
             break
