@@ -137,7 +137,7 @@ def predictive_samples(model: DirichletModel, state: int, sequences: np.ndarray,
         new = needed[~np.isin(needed, keys_drawn)]
         if len(new):
             rows_state, rows_action = (new // n_actions) % n_states, new % n_actions
-            thetas = _dirichlet_rows(model.posterior(rows_state, rows_action), rng)
+            thetas = model.draw_rows(rows_state, rows_action, rng)
             keys_drawn = np.concatenate([keys_drawn, new])
             cumulative = np.concatenate([cumulative, np.cumsum(thetas, axis=1)])
             order = np.argsort(keys_drawn, kind="stable")
@@ -148,17 +148,6 @@ def predictive_samples(model: DirichletModel, state: int, sequences: np.ndarray,
         current = (rows < u[:, :, None]).sum(axis=2)
         visited[:, :, k] = current
     return visited
-
-
-def _dirichlet_rows(parameters: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """(K, S) theta ~ Dir(parameters) per row; a parameter 0 (outside the support) gives theta 0 there."""
-    gammas = rng.standard_gamma(parameters)
-    totals = gammas.sum(axis=1, keepdims=True)
-    for row in np.flatnonzero(totals[:, 0] == 0):
-        # Every variate underflowed (all parameters tiny): numpy's dirichlet draws such rows stably.
-        positive = parameters[row] > 0
-        gammas[row, positive], totals[row] = rng.dirichlet(parameters[row, positive]), 1.0
-    return gammas / totals
 
 
 def check_samples(samples: np.ndarray, n_candidates: int, length: int, n_states: int) -> np.ndarray:

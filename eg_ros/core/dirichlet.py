@@ -143,13 +143,19 @@ class DirichletModel:
 
     def draw_row(self, state: int, action: int, rng: np.random.Generator) -> np.ndarray:
         """(S,) theta ~ Dir(posterior of (state, action)), 0 outside the support."""
-        parameters = self.posterior(state, action)
-        if self.full_support:
-            return rng.dirichlet(parameters)
-        theta = np.zeros(self.n_states)
-        possible = self.support[state]
-        theta[possible] = rng.dirichlet(parameters[possible])
-        return theta
+        return self.draw_rows(np.array([state]), np.array([action]), rng)[0]
+
+    def draw_rows(self, states: np.ndarray, actions: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """(K, S) theta ~ Dir(posterior of (states[k], actions[k])) per row, 0 outside the support: normalised
+        gamma variates, one generator call for all rows."""
+        parameters = self.posterior(states, actions)
+        gammas = rng.standard_gamma(parameters)
+        totals = gammas.sum(axis=1, keepdims=True)
+        for row in np.flatnonzero(totals[:, 0] == 0):
+            # Every variate underflowed (all parameters tiny): numpy's dirichlet draws such rows stably.
+            positive = parameters[row] > 0
+            gammas[row, positive], totals[row] = rng.dirichlet(parameters[row, positive]), 1.0
+        return gammas / totals
 
     def surprise(self, state: int, action: int, next_states: np.ndarray) -> np.ndarray:
         """-log p(next_state | state, action) under the posterior predictive (= posterior mean), nats."""
