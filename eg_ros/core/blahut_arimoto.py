@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from .newton_polish import information, polish_source
+from .newton_polish import _information, _polish_source
 
 NATS_PER_BIT = float(np.log(2.0))
 UNITS = ("nats", "bits")
@@ -94,27 +94,23 @@ class BlahutArimotoBatch:
         self.upper = np.full(n_channels, np.inf)
         self.previous_lower = np.full(n_channels, np.nan)
         self.iterations = np.zeros(n_channels, dtype=np.int64)
-        self._unpolishable: set[int] = set()
+        #: Channels whose polish once failed: it would fail again from the same start, so BA goes on alone.
+        self.unpolishable = np.zeros(n_channels, dtype=np.bool_)
+
+    def _state(self) -> tuple:
+        """The arrays the compiled kernels update in place, in their argument order."""
+        return (self.channels, self.neg_entropy, self.source, self.lower, self.upper, self.previous_lower,
+                self.iterations)
 
     def iterate(self, which: np.ndarray) -> None:
         """One iteration of the channels ``which`` (indices): bounds at the current source, then the source
         update."""
-        _iterate(self.channels, self.neg_entropy, self.source, self.lower, self.upper, self.previous_lower,
-                 self.iterations, np.asarray(which, dtype=np.int64))
+        _iterate(*self._state(), np.asarray(which, dtype=np.int64))
 
     def polish(self, which: np.ndarray) -> None:
         """Refine the sources of channels ``which`` by :func:`polish_source`, keeping a refined source only
         where its bounds are tighter, then evaluate the bounds there (one iteration)."""
-        which = np.asarray([c for c in which if c not in self._unpolishable], dtype=np.int64)
-        for c in which:
-            refined = polish_source(self.channels[c], self.neg_entropy[c], self.source[c])
-            lower, divergence = information(self.channels[c], self.neg_entropy[c], refined)
-            if divergence.max() - lower < self.upper[c] - self.lower[c] and lower >= self.lower[c] - 1e-15:
-                self.source[c] = refined
-            else:
-                self._unpolishable.add(int(c))     # it would fail again from the same start: BA goes on alone
-        if len(which):
-            self.iterate(which)
+        _polish(*self._state(), self.unpolishable, np.asarray(which, dtype=np.int64))
 
     @property
     def gap(self) -> np.ndarray:
@@ -154,6 +150,28 @@ def _iterate(channels: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray, 
         iterations[c] += 1
         weights = np.exp(divergence - top) * p
         source[c] = weights / weights.sum()
+
+
+@njit(cache=True)
+def _polish(channels: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray, lower: np.ndarray,
+            upper: np.ndarray, previous_lower: np.ndarray, iterations: np.ndarray, unpolishable: np.ndarray,
+            which: np.ndarray) -> None:
+    """BlahutArimotoBatch.polish, compiled so that certify_near_best's loop can call it."""
+    polished = np.empty(len(which), dtype=np.int64)
+    n_polished = 0
+    for c in which:
+        if unpolishable[c]:
+            continue
+        refined = _polish_source(channels[c], neg_entropy[c], source[c], 0.01, 8, 50)
+        value, divergence = _information(channels[c], neg_entropy[c], refined)
+        if divergence.max() - value < upper[c] - lower[c] and value >= lower[c] - 1e-15:
+            source[c] = refined
+        else:
+            unpolishable[c] = True
+        polished[n_polished] = c
+        n_polished += 1
+    if n_polished:
+        _iterate(channels, neg_entropy, source, lower, upper, previous_lower, iterations, polished[:n_polished])
 
 
 def blahut_arimoto(channels: np.ndarray, tolerance: float = 1e-10, max_iterations: int = 10_000,
@@ -196,11 +214,23 @@ class Companion:
     max_iterations: int
 
     def is_open(self, batch: BlahutArimotoBatch) -> bool:
-        return not (batch.upper[self.channel] - batch.lower[self.channel] <= self.tolerance
-                    or batch.iterations[self.channel] >= self.max_iterations)
+        return bool(_companion_open(batch.lower, batch.upper, batch.iterations, self.channel, self.tolerance,
+                                    self.max_iterations))
 
     def polish_due(self, batch: BlahutArimotoBatch) -> bool:
-        return bool(batch.iterations[self.channel] == POLISH_AFTER)
+        return bool(_companion_polish_due(batch.iterations, self.channel))
+
+
+@njit(cache=True)
+def _companion_open(lower: np.ndarray, upper: np.ndarray, iterations: np.ndarray, channel: int, tolerance: float,
+                    max_iterations: int) -> bool:
+    """Companion.is_open (the one place the rule is written), for the compiled loop as well."""
+    return not (upper[channel] - lower[channel] <= tolerance or iterations[channel] >= max_iterations)
+
+
+@njit(cache=True)
+def _companion_polish_due(iterations: np.ndarray, channel: int) -> bool:
+    return iterations[channel] == POLISH_AFTER
 
 
 @njit(cache=True)
@@ -259,26 +289,44 @@ def certify_near_best(batch: BlahutArimotoBatch, candidates: np.ndarray, tie_tol
     """
     polish_after = max(POLISH_AFTER, POLISH_ITERATIONS_PER_CANDIDATE * len(candidates))
     candidates = np.asarray(candidates, dtype=np.int64)
-    while True:
-        riding = companion is not None and companion.is_open(batch)
-        needed, slow, open_question = _triage(batch.lower, batch.upper, batch.iterations, candidates,
-                                              tie_tolerance, tolerance, max_iterations, polish_after,
-                                              POLISH_EVERY, companion.channel if riding else -1,
-                                              riding and companion.polish_due(batch))
-        if not open_question or not len(needed):
-            certified = not open_question
-            break
-        if len(slow):
-            batch.polish(slow)
-        batch.iterate(needed)
-    while companion is not None and companion.is_open(batch):
-        # The candidates are settled; the companion goes on alone, as it would have from the start.
-        if companion.polish_due(batch):
-            batch.polish(np.array([companion.channel]))
-        else:
-            batch.iterate(np.array([companion.channel]))
+    # Plain int and float arguments: numba compiles anew for every argument type.
+    rider = (-1, 0.0, 0) if companion is None else (int(companion.channel), float(companion.tolerance),
+                                                     int(companion.max_iterations))
+    certified = _certify(*batch._state(), batch.unpolishable, candidates, float(tie_tolerance), float(tolerance),
+                         int(max_iterations), polish_after, POLISH_EVERY, *rider)
     tied = batch.lower[candidates] >= batch.lower[candidates].max() - tie_tolerance
     return CertifiedChoice(batch.result(), tied, certified)
+
+
+@njit(cache=True)
+def _certify(channels: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray, lower: np.ndarray,
+             upper: np.ndarray, previous_lower: np.ndarray, iterations: np.ndarray, unpolishable: np.ndarray,
+             candidates: np.ndarray, tie_tolerance: float, tolerance: float, max_iterations: int, polish_after: int,
+             polish_every: int, companion: int, companion_tolerance: float, companion_max_iterations: int) -> bool:
+    """certify_near_best's loop, compiled: at T = 1 its dozen iterations a request cost more in Python's
+    calls than in arithmetic. ``companion`` is the companion's channel or -1. Returns whether certified."""
+    state = (channels, neg_entropy, source, lower, upper, previous_lower, iterations)
+    while True:
+        riding = companion >= 0 and _companion_open(lower, upper, iterations, companion, companion_tolerance,
+                                                    companion_max_iterations)
+        needed, slow, open_question = _triage(lower, upper, iterations, candidates, tie_tolerance, tolerance,
+                                              max_iterations, polish_after, polish_every,
+                                              companion if riding else -1,
+                                              riding and _companion_polish_due(iterations, companion))
+        if not open_question or len(needed) == 0:
+            break
+        if len(slow):
+            _polish(*state, unpolishable, slow)
+        _iterate(*state, needed)
+    if companion >= 0:
+        alone = np.array([companion], dtype=np.int64)
+        while _companion_open(lower, upper, iterations, companion, companion_tolerance, companion_max_iterations):
+            # The candidates are settled; the companion goes on alone, as it would have from the start.
+            if _companion_polish_due(iterations, companion):
+                _polish(*state, unpolishable, alone)
+            else:
+                _iterate(*state, alone)
+    return not open_question
 
 
 def compile_kernels() -> None:
