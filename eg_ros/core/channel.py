@@ -95,28 +95,21 @@ def compose_channels(mean: np.ndarray, start: int | np.ndarray, horizon: int, n_
 
 
 @njit(cache=True)
-def _level_rows(mean: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Every row (a, s) of an (A, S, S) model as its smallest entry plus a sparse rest: (offsets (S, A),
-    counts (A, S), next states (A, S, S) and values (A, S, S), the first counts[a, s] of each row in use).
-    A learnt row is alpha's share on every state plus mass on the few states seen, so the rest is short."""
-    n_actions, n_states, _ = mean.shape
-    offsets = np.empty((n_states, n_actions))
-    counts = np.zeros((n_actions, n_states), dtype=np.int64)
-    targets = np.empty((n_actions, n_states, n_states), dtype=np.int64)
-    values = np.empty((n_actions, n_states, n_states))
-    for a in range(n_actions):
-        for s in range(n_states):
-            row = mean[a, s]
-            low = row.min()
-            offsets[s, a] = low
-            k = 0
-            for t in range(n_states):
-                if row[t] != low:
-                    targets[a, s, k] = t
-                    values[a, s, k] = row[t] - low
-                    k += 1
-            counts[a, s] = k
-    return offsets, counts, targets, values
+def _level_row(mean: np.ndarray, a: int, s: int, offsets: np.ndarray, counts: np.ndarray, targets: np.ndarray,
+               values: np.ndarray) -> None:
+    """Row (a, s) of an (A, S, S) model as its smallest entry plus a sparse rest, into offsets[s, a] and the
+    first counts[a, s] entries of targets[a, s] (next states) and values[a, s]. A learnt row is alpha's share
+    on every state plus mass on the few states seen, so the rest is short."""
+    row = mean[a, s]
+    low = row.min()
+    offsets[s, a] = low
+    k = 0
+    for t in range(len(row)):
+        if row[t] != low:
+            targets[a, s, k] = t
+            values[a, s, k] = row[t] - low
+            k += 1
+    counts[a, s] = k
 
 
 @njit(cache=True)
@@ -128,13 +121,26 @@ def _compose(mean: np.ndarray, starts: np.ndarray, horizon: int, candidate: np.n
     rank-one correction prefix_s * delta of every changed row (s, a) of a candidate."""
     n_actions, n_states, _ = mean.shape
     n_candidates = len(starts)
-    offsets, counts, targets, values = _level_rows(mean)
+    # Rows are split (see _level_row) only where a prefix has mass: at T = 1 the start's rows alone. An
+    # unsplit row's offset stays 0 and meets only prefixes of mass 0, adding nothing.
+    offsets = np.zeros((n_states, n_actions))
+    counts = np.zeros((n_actions, n_states), dtype=np.int64)
+    targets = np.empty((n_actions, n_states, n_states), dtype=np.int64)
+    values = np.empty((n_actions, n_states, n_states))
+    split = np.zeros(n_states, dtype=np.bool_)
     prefixes = np.zeros((n_candidates, 1, n_states))
     for c in range(n_candidates):
         prefixes[c, 0, starts[c]] = 1.0
     base = np.empty(n_actions)
     for _ in range(horizon):
         n_prefixes = prefixes.shape[1]
+        for c in range(n_candidates):
+            for i in range(n_prefixes):
+                for s in range(n_states):
+                    if prefixes[c, i, s] != 0.0 and not split[s]:
+                        split[s] = True
+                        for a in range(n_actions):
+                            _level_row(mean, a, s, offsets, counts, targets, values)
         # (C, A, k, S): appending an action makes it the most significant index of the reshaped rows.
         extended = np.empty((n_candidates, n_actions, n_prefixes, n_states))
         for c in range(n_candidates):
