@@ -131,6 +131,14 @@ def predictive_samples(model: DirichletModel, state: int, sequences: np.ndarray,
     candidate = np.arange(n_candidates)[:, None]
     keys_drawn = np.zeros(0, dtype=np.int64)           # sorted (candidate, s, a) keys with a theta
     cumulative = np.zeros((0, n_states))                # their thetas' cumulative sums, in key order
+    if length == 1:
+        # Single actions: one theta per candidate, in candidate (= key) order, and no bookkeeping (which
+        # took half the time of a step at T = 1). The same draws, in the same order, as below.
+        thetas = model.draw_rows(np.full(n_candidates, int(state)), sequences[:, 0], rng)
+        rows = np.cumsum(thetas, axis=1)[:, None, :]
+        u = (1.0 - rng.random((n_candidates, n_samples))) * rows[:, :, -1]
+        visited[:, :, 0] = (rows < u[:, :, None]).sum(axis=2)
+        return visited
     for k in range(length):
         keys = (candidate * n_states + current) * n_actions + sequences[:, k:k + 1]
         needed = np.unique(keys)
