@@ -81,6 +81,19 @@ def test_predictive_trajectories_share_one_theta_per_candidate_and_row():
     assert len(stayed) > 100 and np.mean([t[1] == 0 for t in stayed]) > 0.95
 
 
+def test_single_action_draws_are_the_first_step_of_trajectories():
+    # Single actions take a shortcut past the key bookkeeping of trajectories; from the same generator it
+    # must draw exactly what a trajectory's first step draws.
+    model = DirichletModel(6, 5, alpha=0.3)
+    for s, a, s_next in [(2, 0, 1), (2, 0, 1), (2, 3, 5), (2, 4, 2), (1, 0, 0)]:
+        model.update(s, a, s_next)
+    single = predictive_samples(model, 2, np.arange(5)[:, None], 7, np.random.default_rng(11))
+    trajectories = predictive_samples(model, 2, np.array([[a, 1] for a in range(5)]), 7, np.random.default_rng(11))
+    assert single.shape == (5, 7, 1)
+    assert np.array_equal(single[:, :, 0], trajectories[:, :, 0])
+    assert len(np.unique(single)) > 1                                # not a degenerate posterior
+
+
 def test_predictive_trajectories_stay_inside_the_support():
     grid = parse_map("#####\n#S..#\n#...#\n#####", "small")
     model = DirichletModel(grid.n_states, 5, alpha=0.01, support=support_mask(grid, "neighbours"))
