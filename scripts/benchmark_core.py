@@ -17,6 +17,12 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "scripts"))
+import bootstrap  # noqa: E402
+
+if __name__ == "__main__":
+    # numpy, scipy and numba live in the set-up environment (.venv), not in the system Python.
+    bootstrap.reexec_in_environment(__file__, sys.argv[1:])
 sys.path[:0] = [str(ROOT), str(ROOT / "test")]
 
 import numpy as np  # noqa: E402
