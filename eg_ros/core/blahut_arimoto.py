@@ -108,8 +108,9 @@ class BlahutArimotoBatch:
         _iterate(*self._state(), np.asarray(which, dtype=np.int64))
 
     def polish(self, which: np.ndarray) -> None:
-        """Refine the sources of channels ``which`` by :func:`polish_source`, keeping a refined source only
-        where its bounds are tighter, then evaluate the bounds there (one iteration)."""
+        """Refine the sources of channels ``which`` by Newton's method (:func:`.newton_polish.polish_source`),
+        keeping a refined source only where its bounds are tighter, then evaluate the bounds there (one
+        iteration)."""
         _polish(*self._state(), self.unpolishable, np.asarray(which, dtype=np.int64))
 
     @property
