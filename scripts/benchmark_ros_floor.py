@@ -3,9 +3,12 @@
 
 A floor for the graph's overhead per step (scripts/benchmark_graph.py): each step of the graph needs at least
 two round trips (execute, compute_gains) and two topic hops (transition, model_update). A server process with
-one minimal node answers `get_parameters`; the client calls it N times, waiting the two ways an rclpy client
-can: spinning its executor until the future completes in the calling thread (what the explorer does), and
-waiting on an event in a second thread while the executor spins in the main one. Prints medians (ms).
+one minimal node answers `get_parameters`; the client calls it N times, waiting in one of these ways:
+`spin` spins its executor until the future completes in the calling thread, `spin_timeout` does so in slices
+of 0.25 s (what the explorer does, so that it notices a server that is gone), `spin_once` loops over
+`spin_once()` with a 0.25 s timer in the node instead of a timeout, and `thread` waits on an event in a second
+thread while the executor spins in the main one. Prints the median and mean round trip (ms) and the client's
+CPU per call.
 Discovery stays on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) on a domain of its own.
 """
 
@@ -37,7 +40,12 @@ except (KeyboardInterrupt, ExternalShutdownException):
 """
 
 
-def time_calls(calls: int, style: str) -> list[float]:
+STYLES = ("spin", "spin_timeout", "spin_once", "thread")
+
+
+def time_calls(calls: int, style: str) -> tuple[list[float], float]:
+    """Round-trip times (s) of ``calls`` calls waited for in ``style``, and the client's CPU seconds per call
+    (the thread style's includes its spinning thread)."""
     import rclpy
     from rcl_interfaces.srv import GetParameters
     from rclpy.executors import SingleThreadedExecutor
@@ -52,7 +60,10 @@ def time_calls(calls: int, style: str) -> list[float]:
         raise SystemExit("the server did not come up within 20 s")
     if style == "thread":
         threading.Thread(target=executor.spin, daemon=True).start()
+    if style == "spin_once":
+        node.create_timer(0.25, lambda: None)        # bounds each wait, as a timeout would
     seconds = []
+    cpu_started = time.process_time()
     for _ in range(calls):
         started = time.perf_counter()
         future = client.call_async(GetParameters.Request(names=["use_sim_time"]))
@@ -60,24 +71,33 @@ def time_calls(calls: int, style: str) -> list[float]:
             answered = threading.Event()
             future.add_done_callback(lambda _: answered.set())
             answered.wait()
+        elif style == "spin_timeout":
+            while not future.done():
+                executor.spin_until_future_complete(future, timeout_sec=0.25)
+        elif style == "spin_once":
+            while not future.done():
+                executor.spin_once()
         else:
             executor.spin_until_future_complete(future)
         seconds.append(time.perf_counter() - started)
+    cpu_per_call = (time.process_time() - cpu_started) / calls
     executor.shutdown(timeout_sec=0.1)
     node.destroy_node()
     rclpy.try_shutdown()
-    return seconds
+    return seconds, cpu_per_call
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--calls", type=int, default=2000)
-    parser.add_argument("--style", choices=("spin", "thread"), default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--repeats", type=int, default=1, help="rounds over every style, alternating")
+    parser.add_argument("--style", choices=STYLES, default=None, help=argparse.SUPPRESS)
     arguments = parser.parse_args()
     if arguments.style:                                   # the client, inside the set-up environment
-        seconds = time_calls(arguments.calls, arguments.style)
+        seconds, cpu_per_call = time_calls(arguments.calls, arguments.style)
         print(f"{arguments.style}: median {statistics.median(seconds) * 1e3:.3f} ms, "
-              f"mean {statistics.mean(seconds) * 1e3:.3f} ms over {len(seconds)} round trips")
+              f"mean {statistics.mean(seconds) * 1e3:.3f} ms over {len(seconds)} round trips; "
+              f"client CPU {cpu_per_call * 1e3:.3f} ms a call")
         return 0
     bootstrap.reexec_in_environment(__file__, sys.argv[1:])
     env = dict(os.environ)
@@ -85,9 +105,10 @@ def main() -> int:
     env["ROS_DOMAIN_ID"] = env.get("EG_ROS_FLOOR_DOMAIN", "87")
     server = subprocess.Popen([sys.executable, "-c", SERVER], env=env)
     try:
-        for style in ("spin", "thread"):
-            subprocess.run([sys.executable, __file__, "--calls", str(arguments.calls), "--style", style], env=env,
-                           check=True)
+        for _ in range(arguments.repeats):
+            for style in STYLES:
+                subprocess.run([sys.executable, __file__, "--calls", str(arguments.calls), "--style", style],
+                               env=env, check=True)
     finally:
         server.terminate()
         server.wait(timeout=10)

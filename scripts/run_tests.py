@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """Run the test suite: sets eg_ros up if needed (scripts/bootstrap.py), then pytest on test/.
 
-Extra arguments go to pytest. DDS discovery stays on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-unless set); every graph the tests start gets its own ROS_DOMAIN_ID.
+Extra arguments go to pytest; test files or folders named among them run instead of all of test/. DDS
+discovery stays on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST unless set); every graph the tests
+start gets its own ROS_DOMAIN_ID.
 """
 
 from __future__ import annotations
@@ -19,6 +20,9 @@ if __name__ == "__main__":
     bootstrap.reexec_in_environment(__file__, sys.argv[1:])
     import pytest
     os.chdir(ROOT)
-    code = pytest.main(["-q", "-p", "no:cacheprovider", "test", *sys.argv[1:]])
+    arguments = sys.argv[1:]
+    # Test files or folders named on the command line replace the whole suite (test/).
+    named = any(Path(argument.split("::")[0]).exists() for argument in arguments if not argument.startswith("-"))
+    code = pytest.main(["-q", "-p", "no:cacheprovider", *([] if named else ["test"]), *arguments])
     # pytest's "no tests collected" (5) is a failure here: a green run must have tested something.
     raise SystemExit(1 if code == 5 else int(code))
