@@ -10,6 +10,7 @@ figures into --out. Sets itself up on first use (scripts/bootstrap.py).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
 import time
@@ -42,6 +43,8 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="parallel runs (default: cores)")
     parser.add_argument("--only", nargs="+", metavar="EXPERIMENT", help="run only these experiments")
     parser.add_argument("--support", default="all", help=f"model support: {', '.join(SUPPORTS)}")
+    parser.add_argument("--paper-only", action="store_true",
+                        help="only the paper's explorers: no predictive EG column, no novelty or random baseline")
     parser.add_argument("--ros", action="store_true", help="run every experiment through the ROS 2 node graph")
     parser.add_argument("--out", type=Path, default=None, help="report folder (default reports/paper[_quick])")
     parser.add_argument("--cache", type=Path, default=ROOT / "results" / "cache",
@@ -61,6 +64,9 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
         arguments.experiments = select(paper_experiments(), arguments.only)
     except ValueError as error:
         parser.error(str(error))
+    if arguments.paper_only:
+        arguments.experiments = [dataclasses.replace(e, variants=tuple(v for v in e.variants if not v.extra))
+                                 for e in arguments.experiments]
     arguments.runs, arguments.steps = runs, steps
     if arguments.out is None:
         arguments.out = ROOT / "reports" / ("paper_quick" if arguments.quick else "paper")
@@ -95,6 +101,7 @@ def main(argv: list[str]) -> int:
         return 130
     setup = {"runs": arguments.runs, "steps": arguments.steps, "engine": "ros" if arguments.ros else "core",
              "support": arguments.support, "core_version": core_version(), "quick": arguments.quick,
+             "paper_only": arguments.paper_only,
              "workers": arguments.workers, "runs_total": len(specs), "wall_seconds": time.monotonic() - started}
     claims = write_report(arguments.out, arguments.experiments, records, setup)
     holding = sum(c.verdict == "holds" for c in claims)

@@ -92,6 +92,17 @@ def test_a_second_run_resumes_from_the_cache(quick):
     assert first == second
 
 
+def test_paper_only_runs_the_papers_explorers_alone(tmp_path):
+    finished = reproduce("--quick", "--paper-only", "--only", "lava_room", "--out", tmp_path / "report",
+                         "--cache", tmp_path / "cache")
+    assert finished.returncode == 0, finished.stderr[-3000:]
+    labels = {json.loads(str(np.load(path)["spec"]))["label"] for path in (tmp_path / "cache").glob("*.npz")}
+    assert labels == {"IG", "EG T=1", "EG T=2", "EG T=3", "EG T=4"}
+    report = (tmp_path / "report" / "REPORT.md").read_text()
+    assert "**Paper only**" in report and "*extra* |" not in report          # no row of an extra explorer
+    assert "| EG T=4 | 2 |" in report
+
+
 @pytest.mark.parametrize("arguments, message", [
     (["--runs", "0"], "--runs 0 must be at least 1"),
     (["--steps", "-3"], "--steps -3 must be at least 1"),

@@ -238,6 +238,9 @@ def markdown(experiments, runs: Runs, measures, claims: list[Claim], pictures: l
     if setup.get("quick"):
         lines += ["**Quick mode**: far fewer steps and runs than the paper; the verdicts say nothing about the "
                   "paper, only that the pipeline works.", ""]
+    if setup.get("paper_only"):
+        lines += ["**Paper only** (`--paper-only`): the explorers beyond the paper (predictive EG, novelty, "
+                  "random) did not run.", ""]
     lines += ["## The paper's claims", "", "| Fig. | claim | measured quantity | value | verdict |",
               "|---|---|---|---|---|"]
     lines += [f"| {c.figure} | {c.claim} | {c.quantity} | {c.value} | **{c.verdict}** |" for c in claims]
