@@ -127,18 +127,17 @@ def predictive_samples(model: DirichletModel, state: int, sequences: np.ndarray,
     n_candidates, length = sequences.shape
     n_states, n_actions = model.n_states, model.n_actions
     visited = np.empty((n_candidates, n_samples, length), dtype=np.int64)
-    current = np.full((n_candidates, n_samples), int(state), dtype=np.int64)
-    candidate = np.arange(n_candidates)[:, None]
-    keys_drawn = np.zeros(0, dtype=np.int64)           # sorted (candidate, s, a) keys with a theta
-    cumulative = np.zeros((0, n_states))                # their thetas' cumulative sums, in key order
     if length == 1:
         # Single actions: one theta per candidate, in candidate (= key) order, and no bookkeeping (which
         # took half the time of a step at T = 1). The same draws, in the same order, as below.
         thetas = model.draw_rows(np.full(n_candidates, int(state)), sequences[:, 0], rng)
-        rows = np.cumsum(thetas, axis=1)[:, None, :]
-        u = (1.0 - rng.random((n_candidates, n_samples))) * rows[:, :, -1]
-        visited[:, :, 0] = (rows < u[:, :, None]).sum(axis=2)
+        rows = np.broadcast_to(np.cumsum(thetas, axis=1)[:, None, :], (n_candidates, n_samples, n_states))
+        visited[:, :, 0] = _next_states(rows, rng)
         return visited
+    current = np.full((n_candidates, n_samples), int(state), dtype=np.int64)
+    candidate = np.arange(n_candidates)[:, None]
+    keys_drawn = np.zeros(0, dtype=np.int64)           # sorted (candidate, s, a) keys with a theta
+    cumulative = np.zeros((0, n_states))                # their thetas' cumulative sums, in key order
     for k in range(length):
         keys = (candidate * n_states + current) * n_actions + sequences[:, k:k + 1]
         needed = np.unique(keys)
@@ -150,12 +149,16 @@ def predictive_samples(model: DirichletModel, state: int, sequences: np.ndarray,
             cumulative = np.concatenate([cumulative, np.cumsum(thetas, axis=1)])
             order = np.argsort(keys_drawn, kind="stable")
             keys_drawn, cumulative = keys_drawn[order], cumulative[order]
-        rows = cumulative[np.searchsorted(keys_drawn, keys)]                # (C, n, S)
-        # u in (0, total]: it falls in the interval of a state with mass, never in an empty one.
-        u = (1.0 - rng.random(keys.shape)) * rows[:, :, -1]
-        current = (rows < u[:, :, None]).sum(axis=2)
+        current = _next_states(cumulative[np.searchsorted(keys_drawn, keys)], rng)
         visited[:, :, k] = current
     return visited
+
+
+def _next_states(cumulative: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """(C, n) next states, one uniform draw per trajectory inverted through its theta's (C, n, S) cumulative
+    sums. u lies in (0, total]: it falls in the interval of a state with mass, never in an empty one."""
+    u = (1.0 - rng.random(cumulative.shape[:2])) * cumulative[:, :, -1]
+    return (cumulative < u[:, :, None]).sum(axis=2)
 
 
 def check_samples(samples: np.ndarray, n_candidates: int, length: int, n_states: int) -> np.ndarray:
