@@ -134,18 +134,16 @@ def _compose(mean: np.ndarray, starts: np.ndarray, horizon: int, candidate: np.n
     base = np.empty(n_actions)
     for _ in range(horizon):
         n_prefixes = prefixes.shape[1]
-        for c in range(n_candidates):
-            for i in range(n_prefixes):
-                for s in range(n_states):
-                    if prefixes[c, i, s] != 0.0 and not split[s]:
-                        split[s] = True
-                        for a in range(n_actions):
-                            _level_row(mean, a, s, offsets, counts, targets, values)
         # (C, A, k, S): appending an action makes it the most significant index of the reshaped rows.
         extended = np.empty((n_candidates, n_actions, n_prefixes, n_states))
         for c in range(n_candidates):
             for i in range(n_prefixes):
                 p = prefixes[c, i]
+                for s in range(n_states):
+                    if p[s] != 0.0 and not split[s]:
+                        split[s] = True
+                        for a in range(n_actions):
+                            _level_row(mean, a, s, offsets, counts, targets, values)
                 base[:] = 0.0
                 for s in range(n_states):
                     for a in range(n_actions):
