@@ -163,7 +163,7 @@ def _polish(channels: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray, l
     for c in which:
         if unpolishable[c]:
             continue
-        refined = _polish_source(channels[c], neg_entropy[c], source[c], 0.01, 8, 50)
+        refined = _polish_source(channels[c], neg_entropy[c], source[c])
         value, divergence = _information(channels[c], neg_entropy[c], refined)
         if divergence.max() - value < upper[c] - lower[c] and value >= lower[c] - 1e-15:
             source[c] = refined
