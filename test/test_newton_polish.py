@@ -22,12 +22,24 @@ def test_information_of_the_binary_symmetric_channel_with_a_uniform_source(p):
     assert divergence == pytest.approx([np.log(2) - entropy] * 2, abs=1e-15)
 
 
-def test_an_output_no_used_input_reaches_contributes_nothing():
+def test_an_unused_input_reaching_an_output_nobody_uses_diverges():
+    # I counts only the used inputs; the third input's KL(p(.|x) || q) is infinite (q = 0 where it has
+    # mass), and so must be the upper bound max_x KL, or ln 2 would be "certified" for a capacity of ln 3.
     channel = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
     value, divergence = information(channel, neg_entropy(channel), np.array([0.5, 0.5, 0.0]))
     assert value == pytest.approx(np.log(2), abs=1e-15)
     assert divergence[:2] == pytest.approx([np.log(2)] * 2, abs=1e-15)
-    assert divergence[2] == 0.0                        # log q is taken as 0 where q = 0, as numpy's version did
+    assert divergence[2] == np.inf
+
+
+def test_a_source_with_zeros_still_gives_a_valid_upper_bound_and_converges():
+    channel = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    start = np.array([[0.5, 0.5, 0.0], [0.5, 0.25, 0.25]])
+    result = blahut_arimoto(np.stack([channel, channel]), 1e-12, 1000, start)
+    # From the first source BA cannot revive the third input: its I stays ln 2, but it is not certified.
+    assert result.capacity[0] == pytest.approx(np.log(2), abs=1e-15)
+    assert result.gap[0] == np.inf and result.iterations[0] == 1000
+    assert result.capacity[1] == pytest.approx(np.log(3), abs=1e-12) and result.gap[1] <= 1e-12
 
 
 def test_distinct_rows_groups_exactly_equal_rows_in_order_of_first_appearance():

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from .newton_polish import _information, _polish_source
+from .newton_polish import _information, _polish_source, _unreached_outputs_diverge
 
 NATS_PER_BIT = float(np.log(2.0))
 UNITS = ("nats", "bits")
@@ -138,10 +138,12 @@ def _iterate(channels: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray, 
         rows, p = channels[c], source[c]
         output = p @ rows                                  # q, BLAS as numpy's products
         for y in range(len(output)):
-            # An output with q = 0 has p(y|x) = 0 for every input in use.
+            # An output with q = 0 has p(y|x) = 0 for every input in use; the unused inputs that reach it
+            # are marked below.
             log_output[y] = np.log(output[y]) if output[y] > 0.0 else 0.0
         divergence = neg_entropy[c] - rows @ log_output    # KL(p(.|x) || q) per input
         information = p @ divergence
+        _unreached_outputs_diverge(rows, output, divergence)
         top = divergence.max()
         # Every iterate's bounds are valid: keep the tightest seen (BA's lower bound only rises; its upper
         # bound does not fall monotonically).
@@ -149,7 +151,13 @@ def _iterate(channels: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray, 
         lower[c] = information
         upper[c] = min(upper[c], top)
         iterations[c] += 1
-        weights = np.exp(divergence - top) * p
+        if top == np.inf:
+            # Only an unused input diverges, and mass 0 stays 0 under the multiplicative update: scale by
+            # the largest divergence of the used inputs instead.
+            used = p > 0.0
+            weights = np.where(used, np.exp(divergence - divergence[used].max()) * p, 0.0)
+        else:
+            weights = np.exp(divergence - top) * p
         source[c] = weights / weights.sum()
 
 

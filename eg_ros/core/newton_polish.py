@@ -31,7 +31,8 @@ KKT_SPREAD = 1e-13
 @njit(cache=True)
 def _information(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray) -> tuple[float, np.ndarray]:
     """I(source) in nats and the (X,) divergences KL(p(.|x) || q) of one (X, Y) channel; ``neg_entropy`` (X,)
-    holds sum_y p log p of each row. An output with q = 0 contributes nothing (no used input reaches it)."""
+    holds sum_y p log p of each row. The divergence of an unused input that reaches an output with q = 0 is
+    infinite (see :func:`_unreached_outputs_diverge`)."""
     # BLAS products, as numpy's: a plain loop's sums round differently, and the line search below compares
     # values of I to 1e-15.
     output = source @ channel
@@ -41,7 +42,23 @@ def _information(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndarra
             log_output[y] = np.log(output[y])
     divergence = neg_entropy - channel @ log_output
     value = source @ divergence
+    _unreached_outputs_diverge(channel, output, divergence)
     return value, divergence
+
+
+@njit(cache=True)
+def _unreached_outputs_diverge(channel: np.ndarray, output: np.ndarray, divergence: np.ndarray) -> None:
+    """Set to +inf, in place, the divergence of every input that reaches an output y with q(y) = 0.
+
+    Such an input is unused (a used one would give q(y) > 0), so I, which the caller has computed with 0 for
+    these outputs, is right; but max_x KL is an upper bound of the capacity only with these terms. Without
+    them a source with exact zeros (a polish's, on a channel with zeros) was certified below the capacity:
+    ln 2 for two perfect symbols and an input (0.45, 0.45, 0.1), whose capacity is 0.693185."""
+    for y in range(len(output)):
+        if output[y] == 0.0:
+            for x in range(len(divergence)):
+                if channel[x, y] > 0.0:
+                    divergence[x] = np.inf
 
 
 @njit(cache=True)
