@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from eg_ros.core.blahut_arimoto import blahut_arimoto
-from eg_ros.core.newton_polish import _distinct_rows, _without_dependent_rows, information, polish_source
+from eg_ros.core.newton_polish import (RANK_TOLERANCE, _distinct_rows, _surely_independent, _without_dependent_rows,
+                                      information, polish_source)
 
 
 def neg_entropy(channel: np.ndarray) -> np.ndarray:
@@ -63,6 +64,35 @@ def test_dependent_rows_are_dropped_keeping_the_output_and_information():
     before, _ = information(channel, neg_entropy(channel), source)
     after, _ = information(channel, neg_entropy(channel), moved)
     assert after >= before - 1e-15
+
+
+def test_independence_is_proven_only_where_the_svd_finds_full_rank():
+    rng = np.random.default_rng(8)
+    proven = 0
+    for trial in range(300):
+        matrix = rng.random((30, 12))
+        if trial % 3 == 1:                                  # exactly dependent: a column mixing two others
+            matrix[:, 4] = 0.3 * matrix[:, 1] + 0.7 * matrix[:, 2]
+        if trial % 3 == 2:                                  # nearly dependent, at every scale down to 1e-14
+            matrix[:, 4] = matrix[:, 1] + 10.0 ** -rng.uniform(1, 14) * rng.random(30)
+        singular = np.linalg.svd(matrix, compute_uv=False)
+        if _surely_independent(matrix):
+            proven += 1
+            assert singular[-1] > RANK_TOLERANCE * singular[0]
+        if trial % 3 == 1:
+            assert not _surely_independent(matrix)
+    assert proven >= 100                                    # the well-conditioned third at least
+
+
+def test_dependent_rows_found_with_or_without_the_svd_are_the_same():
+    # Well-conditioned rows skip the SVD; the result must be what the SVD path gives: every row kept, the
+    # source only normalised.
+    rng = np.random.default_rng(4)
+    channel = rng.dirichlet(np.ones(8), size=5)
+    source = rng.dirichlet(np.ones(5)) * 3.0
+    active, kept = _without_dependent_rows(channel, neg_entropy(channel), np.arange(5), source)
+    assert active.tolist() == [0, 1, 2, 3, 4]
+    assert kept == pytest.approx(source / source.sum(), abs=1e-15)
 
 
 def test_polish_accepts_any_array_layout_and_certifies_like_long_ba():

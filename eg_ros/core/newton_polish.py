@@ -26,6 +26,10 @@ DAMPING_START, DAMPING_CAP = 1e-8, 1e4
 #: equals the capacity there). Rounding keeps the steps near 1e-13 for ever on some channels, so waiting
 #: for a 1e-14 step alone ran all 50 steps on most of them.
 KKT_SPREAD = 1e-13
+#: The rows are taken as affinely dependent where a singular value is below RANK_TOLERANCE times the largest.
+#: FULL_RANK_MARGIN: the ratio a cheap bound must prove before that SVD is skipped (far above the tolerance
+#: and above the Gram matrix's rounding, so the SVD could only have agreed).
+RANK_TOLERANCE, FULL_RANK_MARGIN = 1e-12, 1e-5
 
 
 @njit(cache=True)
@@ -120,6 +124,41 @@ def _drop(values, index: int):
 
 
 @njit(cache=True)
+def _surely_independent(matrix: np.ndarray) -> bool:
+    """Whether the n columns of an (m, n) matrix, m >= n, are proven independent with a wide margin: its
+    smallest singular value above FULL_RANK_MARGIN times its largest. The proof: sigma_min^2 = lambda_min(G) >=
+    1 / ||L^-1||_F^2 for the Cholesky factor L of G = M^T M, and sigma_max^2 <= trace G. False means "not
+    proven", not "dependent". About n^3 / 3 operations on the (n, n) Gram matrix, with no LAPACK call."""
+    gram = matrix.T @ matrix
+    n = len(gram)
+    floor = FULL_RANK_MARGIN**2 * np.trace(gram)
+    factor = np.zeros((n, n))
+    for j in range(n):
+        pivot = gram[j, j]
+        for k in range(j):
+            pivot -= factor[j, k] ** 2
+        if not pivot > floor:                    # a pivot bounds lambda_min from above: not provable
+            return False
+        factor[j, j] = np.sqrt(pivot)
+        for i in range(j + 1, n):
+            value = gram[i, j]
+            for k in range(j):
+                value -= factor[i, k] * factor[j, k]
+            factor[i, j] = value / factor[j, j]
+    # ||L^-1||_F^2, column by column of the inverse (forward substitution).
+    inverse_norm = 0.0
+    column = np.empty(n)
+    for c in range(n):
+        for i in range(c, n):
+            value = 1.0 if i == c else 0.0
+            for k in range(c, i):
+                value -= factor[i, k] * column[k]
+            column[i] = value / factor[i, i]
+            inverse_norm += column[i] ** 2
+    return 1.0 / inverse_norm > floor
+
+
+@njit(cache=True)
 def _without_dependent_rows(channel: np.ndarray, neg_entropy: np.ndarray, active: np.ndarray,
                            source: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """While the active rows are affinely dependent, move the source along a direction that keeps the output
@@ -134,11 +173,15 @@ def _without_dependent_rows(channel: np.ndarray, neg_entropy: np.ndarray, active
     n_outputs = rows.shape[1]
     constraints = np.ones((n_outputs + 1, n))
     constraints[:n_outputs] = rows.T
+    if n <= n_outputs + 1 and _surely_independent(constraints):
+        # The usual case (every polish of the lava room at T = 4 sampled, condition numbers near 10): the
+        # SVD below would find no null space, and costs 130-150 us on (74, 25) against a few here.
+        return active, source / source.sum()
     # vt is (n, n) either way while there are at least n constraints; the thin SVD skips the (Y+1, Y+1) U.
     _, singular, vt = np.linalg.svd(constraints, n > n_outputs + 1)
     rank = 0
     for value in singular:
-        if value > 1e-12 * singular[0]:
+        if value > RANK_TOLERANCE * singular[0]:
             rank += 1
     null = np.ascontiguousarray(vt[rank:])                 # (k, n), orthonormal rows
     # Along the null space the output is fixed, so the divergences are too: I is linear there.
