@@ -7,7 +7,8 @@ import pytest
 from scipy.optimize import minimize
 
 import reference_impl
-from eg_ros.core.blahut_arimoto import blahut_arimoto, certify_near_best, BlahutArimotoBatch, to_units
+from eg_ros.core.blahut_arimoto import (POLISH_AFTER, BlahutArimotoBatch, blahut_arimoto, certify_near_best,
+                                       to_units)
 from eg_ros.core.channel import compose_channels
 from eg_ros.core.criteria import GainSettings, compute_gains
 from eg_ros.core.dirichlet import DirichletModel
@@ -111,6 +112,21 @@ def test_certified_near_best_set_equals_the_exact_one():
     choice = certify_near_best(BlahutArimotoBatch(channels), np.arange(4), 1e-8, 1e-12, 500000)
     assert choice.certified
     assert list(choice.tied) == list(expected)
+
+
+def test_tied_candidates_on_a_slow_channel_are_polished_early():
+    # Two perfect symbols and an input near the middle: plain BA needs about 140 iterations to a gap of 1e-10.
+    # Two identical candidates can only be settled by that precision; BA's stalling rate is seen after a few
+    # iterations and the polish comes then, not after POLISH_AFTER.
+    channel = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.45, 0.45, 0.1]])
+    plain = blahut_arimoto(channel[None], tolerance=1e-10, max_iterations=10_000)
+    assert plain.iterations[0] > POLISH_AFTER
+    batch = BlahutArimotoBatch(np.stack([channel, channel]))
+    choice = certify_near_best(batch, np.arange(2), 1e-8, 1e-10, 10_000)
+    assert choice.certified and list(choice.tied) == [True, True]
+    assert batch.iterations.max() < POLISH_AFTER
+    assert np.all(batch.gap <= 1e-10)
+    assert batch.lower == pytest.approx(plain.capacity[0], abs=1e-10)
 
 
 def test_units_convert_nats_to_bits():

@@ -31,6 +31,14 @@ STOPPING_RULES = ("gap", "change")
 #: lava rooms' action objective ran slower with 100 than with 30. The compiled polish costs 0.2-0.3 ms, yet
 #: polishing sooner (10/100/1, 15/100/2, 20/200/2) was no faster than these values, within the noise.
 POLISH_AFTER, POLISH_EVERY, POLISH_ITERATIONS_PER_CANDIDATE = 30, 200, 4
+#: Besides that schedule, a channel still open after EARLY_LOOK (then 2, 4, ... times EARLY_LOOK) iterations is
+#: polished at once if BA's own rate (the last ratio of its gaps) predicts more than POLISH_COST_ITERATIONS
+#: further iterations before its gap is small enough to decide it. Near-tied candidates stall at a ratio near 1
+#: after a few iterations and used to wait for POLISH_AFTER: 32 iterations per candidate late in the lava room
+#: at T = 4, about 100 for the state-noise room's 25 sequences. A polish costs about 10-50 iterations of its
+#: channel; side by side, 20 was faster than 8 and no slower than 40, and looking after 2 iterations (the
+#: rate is not yet BA's asymptotic one) was slower than after 4.
+EARLY_LOOK, POLISH_COST_ITERATIONS = 4, 20
 #: The paper's stopping rule and budget (Appendix A).
 PAPER_STOPPING = {"stopping": "change", "tolerance": 1e-6, "max_iterations": 1000}
 
@@ -93,6 +101,8 @@ class BlahutArimotoBatch:
         self.lower = np.full(n_channels, -np.inf)
         self.upper = np.full(n_channels, np.inf)
         self.previous_lower = np.full(n_channels, np.nan)
+        #: upper - lower before the last iteration: with the gap after it, BA's rate of convergence.
+        self.previous_gap = np.full(n_channels, np.inf)
         self.iterations = np.zeros(n_channels, dtype=np.int64)
         #: Channels whose polish once failed: it would fail again from the same start, so BA goes on alone.
         self.unpolishable = np.zeros(n_channels, dtype=np.bool_)
@@ -100,7 +110,7 @@ class BlahutArimotoBatch:
     def _state(self) -> tuple:
         """The arrays the compiled kernels update in place, in their argument order."""
         return (self.channels, self.neg_entropy, self.source, self.lower, self.upper, self.previous_lower,
-                self.iterations)
+                self.previous_gap, self.iterations)
 
     def iterate(self, which: np.ndarray) -> None:
         """One iteration of the channels ``which`` (indices): bounds at the current source, then the source
@@ -129,7 +139,8 @@ class BlahutArimotoBatch:
 
 @njit(cache=True)
 def _iterate(channels: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray, lower: np.ndarray,
-             upper: np.ndarray, previous_lower: np.ndarray, iterations: np.ndarray, which: np.ndarray) -> None:
+             upper: np.ndarray, previous_lower: np.ndarray, previous_gap: np.ndarray, iterations: np.ndarray,
+             which: np.ndarray) -> None:
     """One BA iteration of the channels ``which`` of a (C, X, Y) batch, in place: the bounds at the current
     source, then the source update. Compiled: on the handful of (125, 81) channels of a gains request the
     numpy version's dozen calls per iteration cost more than its arithmetic (33 us an iteration at T = 3)."""
@@ -148,6 +159,7 @@ def _iterate(channels: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray, 
         # Every iterate's bounds are valid: keep the tightest seen (BA's lower bound only rises; its upper
         # bound does not fall monotonically).
         previous_lower[c] = lower[c]
+        previous_gap[c] = upper[c] - lower[c]
         lower[c] = information
         upper[c] = min(upper[c], top)
         iterations[c] += 1
@@ -163,8 +175,8 @@ def _iterate(channels: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray, 
 
 @njit(cache=True)
 def _polish(channels: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray, lower: np.ndarray,
-            upper: np.ndarray, previous_lower: np.ndarray, iterations: np.ndarray, unpolishable: np.ndarray,
-            which: np.ndarray) -> None:
+            upper: np.ndarray, previous_lower: np.ndarray, previous_gap: np.ndarray, iterations: np.ndarray,
+            unpolishable: np.ndarray, which: np.ndarray) -> None:
     """BlahutArimotoBatch.polish, compiled so that certify_near_best's loop can call it."""
     polished = np.empty(len(which), dtype=np.int64)
     n_polished = 0
@@ -180,7 +192,8 @@ def _polish(channels: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray, l
         polished[n_polished] = c
         n_polished += 1
     if n_polished:
-        _iterate(channels, neg_entropy, source, lower, upper, previous_lower, iterations, polished[:n_polished])
+        _iterate(channels, neg_entropy, source, lower, upper, previous_lower, previous_gap, iterations,
+                 polished[:n_polished])
 
 
 def blahut_arimoto(channels: np.ndarray, tolerance: float = 1e-10, max_iterations: int = 10_000,
@@ -243,7 +256,29 @@ def _companion_polish_due(iterations: np.ndarray, channel: int) -> bool:
 
 
 @njit(cache=True)
-def _triage(lower: np.ndarray, upper: np.ndarray, iterations: np.ndarray, candidates: np.ndarray,
+def _is_early_look(iterations: int, polish_after: int) -> bool:
+    """Whether a channel's rate is looked at after this many iterations: EARLY_LOOK times a power of 2, below
+    polish_after. Doubling bounds the looks (and the polishes they may call) to a handful per request."""
+    if iterations < EARLY_LOOK or iterations >= polish_after or iterations % EARLY_LOOK:
+        return False
+    multiple = iterations // EARLY_LOOK
+    return multiple & (multiple - 1) == 0
+
+
+@njit(cache=True)
+def _iterations_to(gap: float, previous_gap: float, target: float) -> float:
+    """BA iterations until ``gap`` falls to ``target`` if it keeps shrinking by gap / previous_gap per
+    iteration (BA converges linearly); infinite if it did not shrink."""
+    if gap <= target:
+        return 0.0
+    if not gap < previous_gap:
+        return np.inf
+    return np.log(target / gap) / np.log(gap / previous_gap)
+
+
+@njit(cache=True)
+def _triage(lower: np.ndarray, upper: np.ndarray, previous_gap: np.ndarray, iterations: np.ndarray,
+            candidates: np.ndarray,
             tie_tolerance: float, tolerance: float, max_iterations: int, polish_after: int, polish_every: int,
             companion: int, companion_polish: bool) -> tuple[np.ndarray, np.ndarray, bool]:
     """What certify_near_best does next: (channels to iterate, channels to polish first, whether the near-best
@@ -274,7 +309,11 @@ def _triage(lower: np.ndarray, upper: np.ndarray, iterations: np.ndarray, candid
         if not surely_out and not precise and iterations[c] < max_iterations:
             needed[n_needed] = c
             n_needed += 1
-            if iterations[c] >= polish_after and (iterations[c] - polish_after) % polish_every == 0:
+            scheduled = iterations[c] >= polish_after and (iterations[c] - polish_after) % polish_every == 0
+            early = (_is_early_look(iterations[c], polish_after) and not surely_in
+                     and _iterations_to(upper[c] - lower[c], previous_gap[c],
+                                        max(tolerance, best_lower - tie_tolerance - lower[c])) > POLISH_COST_ITERATIONS)
+            if scheduled or early:
                 slow[n_slow] = c
                 n_slow += 1
     if open_question and n_needed and companion >= 0:
@@ -309,16 +348,18 @@ def certify_near_best(batch: BlahutArimotoBatch, candidates: np.ndarray, tie_tol
 
 @njit(cache=True)
 def _certify(channels: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray, lower: np.ndarray,
-             upper: np.ndarray, previous_lower: np.ndarray, iterations: np.ndarray, unpolishable: np.ndarray,
+             upper: np.ndarray, previous_lower: np.ndarray, previous_gap: np.ndarray, iterations: np.ndarray,
+             unpolishable: np.ndarray,
              candidates: np.ndarray, tie_tolerance: float, tolerance: float, max_iterations: int, polish_after: int,
              polish_every: int, companion: int, companion_tolerance: float, companion_max_iterations: int) -> bool:
     """certify_near_best's loop, compiled: at T = 1 its dozen iterations a request cost more in Python's
     calls than in arithmetic. ``companion`` is the companion's channel or -1. Returns whether certified."""
-    state = (channels, neg_entropy, source, lower, upper, previous_lower, iterations)
+    state = (channels, neg_entropy, source, lower, upper, previous_lower, previous_gap, iterations)
     while True:
         riding = companion >= 0 and _companion_open(lower, upper, iterations, companion, companion_tolerance,
                                                     companion_max_iterations)
-        needed, slow, open_question = _triage(lower, upper, iterations, candidates, tie_tolerance, tolerance,
+        needed, slow, open_question = _triage(lower, upper, previous_gap, iterations, candidates, tie_tolerance,
+                                              tolerance,
                                               max_iterations, polish_after, polish_every,
                                               companion if riding else -1,
                                               riding and _companion_polish_due(iterations, companion))
