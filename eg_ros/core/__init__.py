@@ -5,6 +5,13 @@ Worlds (:mod:`.gridmap`, :mod:`.world`), the Dirichlet forward model (:mod:`.dir
 criteria (:mod:`.criteria`) and the exploration loop of Algorithm 1 (:mod:`.explorer`). Values in nats.
 """
 
+from pathlib import Path as _Path
+
+from .kernel_cache import clear_stale_kernels as _clear_stale_kernels
+
+# Before any kernel is loaded: numba's cache would otherwise keep a kernel whose callee's file changed.
+_clear_stale_kernels(_Path(__file__).parent)
+
 from .blahut_arimoto import CapacityResult, blahut_arimoto, to_units
 from .channel import ChannelTooLargeError, compose_channels
 from .criteria import CRITERIA, GAIN_MODES, OBJECTIVES, GainResult, GainSettings, choose, compute_gains
