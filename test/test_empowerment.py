@@ -66,3 +66,14 @@ def test_a_horizon_too_large_for_memory_is_refused_with_the_size():
     assert channel_bytes(5, 81, 3) == 3 * 8 * 125 * 81
     with pytest.raises(ValueError, match="horizon = 0"):
         check_channel_fits(5, 81, 0)
+
+
+def test_candidates_with_their_own_start_states_equal_composing_each_alone():
+    rng = np.random.default_rng(2)
+    counts = rng.integers(0, 4, size=(5, 7, 7)).astype(float) * (rng.random((5, 7, 7)) < 0.3)
+    mean = (counts + 0.01) / (counts.sum(axis=2, keepdims=True) + 0.07)
+    starts = np.array([0, 3, 3, 6])
+    for horizon in (1, 2, 4):
+        together = compose_channels(mean, starts, horizon, len(starts))
+        for c, start in enumerate(starts):
+            assert np.array_equal(together[c], compose_channels(mean, int(start), horizon, 1)[0])

@@ -116,9 +116,13 @@ def _level_row(mean: np.ndarray, a: int, s: int, offsets: np.ndarray, counts: np
 def _compose(mean: np.ndarray, starts: np.ndarray, horizon: int, candidate: np.ndarray, state: np.ndarray,
              action: np.ndarray, delta: np.ndarray) -> np.ndarray:
     """compose_channels, compiled. Each level extends every prefix row p by every action a as
-    p M_a = (p . offsets_a) + sum_s p_s rest_a(s): about 3 S operations a row instead of BLAS's S^2, which
-    composed the 6 channels at T = 3 in 0.45 ms against 0.27 here (1.6 ms against 2.6 at T = 4); then the
-    rank-one correction prefix_s * delta of every changed row (s, a) of a candidate."""
+    p M_a = (p . offsets_a) + sum_s p_s rest_a(s): about 3 S operations a row instead of BLAS's S^2; then the
+    rank-one correction prefix_s * delta of every changed row (s, a) of a candidate.
+
+    The prefixes are held transposed, (C, S, k): the masses of all k prefixes at one state are contiguous,
+    so each sparse entry of the model updates them in one vector operation. Every output element still
+    receives the same products in the same order as a row-by-row pass (states ascending, then entries), so
+    the channels are the same to the bit; the 6 channels of the lava room at T = 4 took 0.9 ms row by row."""
     n_actions, n_states, _ = mean.shape
     n_candidates = len(starts)
     # Rows are split (see _level_row) only where a prefix has mass: at T = 1 the start's rows alone. An
@@ -128,38 +132,58 @@ def _compose(mean: np.ndarray, starts: np.ndarray, horizon: int, candidate: np.n
     targets = np.empty((n_actions, n_states, n_states), dtype=np.int64)
     values = np.empty((n_actions, n_states, n_states))
     split = np.zeros(n_states, dtype=np.bool_)
-    prefixes = np.zeros((n_candidates, 1, n_states))
+    reached = np.zeros(n_states, dtype=np.bool_)
+    prefixes = np.zeros((n_candidates, n_states, 1))
     for c in range(n_candidates):
-        prefixes[c, 0, starts[c]] = 1.0
-    base = np.empty(n_actions)
+        prefixes[c, starts[c], 0] = 1.0
     for _ in range(horizon):
-        n_prefixes = prefixes.shape[1]
-        # (C, A, k, S): appending an action makes it the most significant index of the reshaped rows.
-        extended = np.empty((n_candidates, n_actions, n_prefixes, n_states))
+        n_prefixes = prefixes.shape[2]
+        # (C, S, A, k): appending an action makes it the most significant index of the next level's prefixes.
+        extended = np.empty((n_candidates, n_states, n_actions, n_prefixes))
+        base = np.empty((n_actions, n_prefixes))
         for c in range(n_candidates):
-            for i in range(n_prefixes):
-                p = prefixes[c, i]
-                for s in range(n_states):
-                    if p[s] != 0.0 and not split[s]:
-                        split[s] = True
-                        for a in range(n_actions):
-                            _level_row(mean, a, s, offsets, counts, targets, values)
-                base[:] = 0.0
-                for s in range(n_states):
+            masses = prefixes[c]
+            for s in range(n_states):
+                reached[s] = False
+                for i in range(n_prefixes):
+                    if masses[s, i] != 0.0:
+                        reached[s] = True
+                        break
+                if reached[s] and not split[s]:
+                    split[s] = True
                     for a in range(n_actions):
-                        base[a] += p[s] * offsets[s, a]
-                for a in range(n_actions):
-                    row = extended[c, a, i]
-                    row[:] = base[a]
-                    for s in range(n_states):
-                        if p[s] != 0.0:
-                            for j in range(counts[a, s]):
-                                row[targets[a, s, j]] += p[s] * values[a, s, j]
+                        _level_row(mean, a, s, offsets, counts, targets, values)
+            # Terms of prefixes without mass at s are exact zeros; leaving them out changes no bit.
+            base[:] = 0.0
+            for s in range(n_states):
+                if reached[s]:
+                    for a in range(n_actions):
+                        offset = offsets[s, a]
+                        for i in range(n_prefixes):
+                            base[a, i] += masses[s, i] * offset
+            for t in range(n_states):
+                extended[c, t] = base
+            for s in range(n_states):
+                if reached[s]:
+                    for a in range(n_actions):
+                        for j in range(counts[a, s]):
+                            row, value = extended[c, targets[a, s, j], a], values[a, s, j]
+                            for i in range(n_prefixes):
+                                row[i] += masses[s, i] * value
         for j in range(len(candidate)):
             c, s, a = candidate[j], state[j], action[j]
-            for i in range(n_prefixes):
-                weight = prefixes[c, i, s]               # the prefix's mass at the changed row
-                if weight != 0.0:
-                    extended[c, a, i] += weight * delta[j]
-        prefixes = extended.reshape(n_candidates, n_actions * n_prefixes, n_states)
-    return prefixes
+            weights = prefixes[c, s]                        # the prefixes' masses at the changed row
+            for t in range(n_states):
+                row, change = extended[c, t, a], delta[j, t]
+                for i in range(n_prefixes):
+                    row[i] += weights[i] * change           # a weight of 0 adds an exact zero
+        prefixes = extended.reshape(n_candidates, n_states, n_actions * n_prefixes)
+    # Back to rows of sequences. Reading down a column touches one cache line per state, and the next 7 rows
+    # reuse them (numba's generic strided copy of the transpose took 2 ms at T = 4).
+    n_rows = prefixes.shape[2]
+    channels = np.empty((n_candidates, n_rows, n_states))
+    for c in range(n_candidates):
+        for r in range(n_rows):
+            for t in range(n_states):
+                channels[c, r, t] = prefixes[c, t, r]
+    return channels
