@@ -278,9 +278,8 @@ def _iterations_to(gap: float, previous_gap: float, target: float) -> float:
 
 @njit(cache=True)
 def _triage(lower: np.ndarray, upper: np.ndarray, previous_gap: np.ndarray, iterations: np.ndarray,
-            candidates: np.ndarray,
-            tie_tolerance: float, tolerance: float, max_iterations: int, polish_after: int, polish_every: int,
-            companion: int, companion_polish: bool) -> tuple[np.ndarray, np.ndarray, bool]:
+            candidates: np.ndarray, tie_tolerance: float, tolerance: float, max_iterations: int, polish_after: int,
+            polish_every: int, companion: int, companion_polish: bool) -> tuple[np.ndarray, np.ndarray, bool]:
     """What certify_near_best does next: (channels to iterate, channels to polish first, whether the near-best
     set is still open). ``companion``: an open companion's channel, which rides along (and is polished first
     if ``companion_polish``) while the set is open, or -1. Compiled: it runs after every iteration, over up
@@ -310,9 +309,10 @@ def _triage(lower: np.ndarray, upper: np.ndarray, previous_gap: np.ndarray, iter
             needed[n_needed] = c
             n_needed += 1
             scheduled = iterations[c] >= polish_after and (iterations[c] - polish_after) % polish_every == 0
+            # The gap that would decide c: below the distance to the near-best threshold, or the tolerance.
+            deciding_gap = max(tolerance, best_lower - tie_tolerance - lower[c])
             early = (_is_early_look(iterations[c], polish_after) and not surely_in
-                     and _iterations_to(upper[c] - lower[c], previous_gap[c],
-                                        max(tolerance, best_lower - tie_tolerance - lower[c])) > POLISH_COST_ITERATIONS)
+                     and _iterations_to(upper[c] - lower[c], previous_gap[c], deciding_gap) > POLISH_COST_ITERATIONS)
             if scheduled or early:
                 slow[n_slow] = c
                 n_slow += 1
