@@ -9,6 +9,10 @@ asks for gains, spinning until each future completes (explorer). No world, no po
 no record, no progress messages. What a step costs here is what the design costs in rclpy over Fast DDS
 on this machine; scripts/benchmark_graph.py measures the real graph against the core.
 
+``--design direct`` measures one alternative that the issue's topology does not allow: the empowerment
+process mirrors the ``transition`` stream itself instead of waiting for the model's ``model_update`` (the
+model still relays, as it would still serve IG, PE and novelty). It takes one topic hop off a step's path.
+
 Prints the median and mean per step (ms) and each process's CPU time per step. Discovery stays on this
 machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) on a domain of its own (EG_ROS_FLOOR_DOMAIN, default 88).
 """
@@ -31,7 +35,7 @@ import bootstrap  # noqa: E402
 ROLES = ("gridworld", "model", "empowerment", "explorer")
 
 
-def run_role(role: str, steps: int) -> None:
+def run_role(role: str, steps: int, design: str = "graph") -> None:
     import rclpy
     from rclpy.callback_groups import ReentrantCallbackGroup
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -62,8 +66,12 @@ def run_role(role: str, steps: int) -> None:
         node.create_subscription(Transition, "transition", relay, STREAM_QOS)
     elif role == "empowerment":
         group, mirrored = ReentrantCallbackGroup(), SequenceGate()
-        node.create_subscription(ModelUpdate, "model_update", lambda msg: mirrored.set(int(msg.sequence)),
-                                 STREAM_QOS, callback_group=group)
+        if design == "direct":
+            node.create_subscription(Transition, "transition", lambda msg: mirrored.set(int(msg.step) + 1),
+                                     STREAM_QOS, callback_group=group)
+        else:
+            node.create_subscription(ModelUpdate, "model_update", lambda msg: mirrored.set(int(msg.sequence)),
+                                     STREAM_QOS, callback_group=group)
 
         async def compute_gains(request, response):
             response.success = await mirrored.reached(int(request.expected_sequence), 10.0)
@@ -108,16 +116,19 @@ def cpu_seconds(pid: int) -> float:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=3000)
+    parser.add_argument("--design", choices=("graph", "direct"), default="graph",
+                        help="graph: the graph's topology; direct: the empowerment process mirrors transitions")
     parser.add_argument("--role", choices=ROLES, default=None, help=argparse.SUPPRESS)
     arguments = parser.parse_args()
     if arguments.role:                                    # one process of the skeleton
-        run_role(arguments.role, arguments.steps)
+        run_role(arguments.role, arguments.steps, arguments.design)
         return 0
     bootstrap.reexec_in_environment(__file__, sys.argv[1:])
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env["ROS_DOMAIN_ID"] = env.get("EG_ROS_FLOOR_DOMAIN", "88")
-    servers = {role: subprocess.Popen([sys.executable, __file__, "--role", role], env=env) for role in ROLES[:3]}
+    servers = {role: subprocess.Popen([sys.executable, __file__, "--role", role, "--design", arguments.design], env=env)
+               for role in ROLES[:3]}
     try:
         before = {role: cpu_seconds(process.pid) for role, process in servers.items()}
         subprocess.run([sys.executable, __file__, "--role", "explorer", "--steps", str(arguments.steps)], env=env,
