@@ -349,9 +349,9 @@ def certify_near_best(batch: BlahutArimotoBatch, candidates: np.ndarray, tie_tol
 @njit(cache=True)
 def _certify(channels: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray, lower: np.ndarray,
              upper: np.ndarray, previous_lower: np.ndarray, previous_gap: np.ndarray, iterations: np.ndarray,
-             unpolishable: np.ndarray,
-             candidates: np.ndarray, tie_tolerance: float, tolerance: float, max_iterations: int, polish_after: int,
-             polish_every: int, companion: int, companion_tolerance: float, companion_max_iterations: int) -> bool:
+             unpolishable: np.ndarray, candidates: np.ndarray, tie_tolerance: float, tolerance: float,
+             max_iterations: int, polish_after: int, polish_every: int, companion: int, companion_tolerance: float,
+             companion_max_iterations: int) -> bool:
     """certify_near_best's loop, compiled: at T = 1 its dozen iterations a request cost more in Python's
     calls than in arithmetic. ``companion`` is the companion's channel or -1. Returns whether certified."""
     state = (channels, neg_entropy, source, lower, upper, previous_lower, previous_gap, iterations)
@@ -359,8 +359,7 @@ def _certify(channels: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray, 
         riding = companion >= 0 and _companion_open(lower, upper, iterations, companion, companion_tolerance,
                                                     companion_max_iterations)
         needed, slow, open_question = _triage(lower, upper, previous_gap, iterations, candidates, tie_tolerance,
-                                              tolerance,
-                                              max_iterations, polish_after, polish_every,
+                                              tolerance, max_iterations, polish_after, polish_every,
                                               companion if riding else -1,
                                               riding and _companion_polish_due(iterations, companion))
         if not open_question or len(needed) == 0:
