@@ -35,10 +35,11 @@ import bootstrap  # noqa: E402
 ROLES = ("gridworld", "model", "empowerment", "explorer")
 
 
-def run_role(role: str, steps: int, design: str = "graph") -> None:
+def run_role(role: str, steps: int, design: str = "graph", executor_kind: str = "events") -> None:
     import rclpy
     from rclpy.callback_groups import ReentrantCallbackGroup
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
 
     from eg_ros.nodes.common import STREAM_QOS, SequenceGate
@@ -47,7 +48,7 @@ def run_role(role: str, steps: int, design: str = "graph") -> None:
 
     rclpy.init()
     node = Node(f"floor_{role}")
-    executor = SingleThreadedExecutor()
+    executor = EventsExecutor() if executor_kind == "events" else SingleThreadedExecutor()
     executor.add_node(node)
     if role == "gridworld":
         publisher = node.create_publisher(Transition, "transition", STREAM_QOS)
@@ -81,7 +82,8 @@ def run_role(role: str, steps: int, design: str = "graph") -> None:
         node.create_timer(0.1, mirrored.expire, callback_group=group)
     if role != "explorer":
         try:
-            executor.spin()
+            while rclpy.ok():
+                executor.spin_once(timeout_sec=0.25)     # EventsExecutor.spin() never serves: see common.spin
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         return
@@ -91,13 +93,17 @@ def run_role(role: str, steps: int, design: str = "graph") -> None:
         if not client.wait_for_service(timeout_sec=20.0):
             raise SystemExit(f"{client.srv_name} did not come up within 20 s")
     time.sleep(1.0)                                      # let the topics match too
+
+    def wait(future) -> None:
+        while not future.done():          # in slices, as the explorer waits (and EventsExecutor needs a timeout)
+            executor.spin_until_future_complete(future, timeout_sec=0.25)
     seconds = []
     for step in range(steps):
         started = time.perf_counter()
         future = execute_client.call_async(Execute.Request(step=step, action=step % 5))
-        executor.spin_until_future_complete(future)
+        wait(future)
         future = gains_client.call_async(ComputeGains.Request(criterion="eg", state=0, expected_sequence=step + 1))
-        executor.spin_until_future_complete(future)
+        wait(future)
         if not future.result().success:
             raise SystemExit(f"step {step}: the update did not arrive")
         seconds.append(time.perf_counter() - started)
@@ -118,20 +124,24 @@ def main() -> int:
     parser.add_argument("--steps", type=int, default=3000)
     parser.add_argument("--design", choices=("graph", "direct"), default="graph",
                         help="graph: the graph's topology; direct: the empowerment process mirrors transitions")
+    parser.add_argument("--executor", choices=("events", "single"), default="events",
+                        help="events: rclpy's EventsExecutor, as the nodes use; single: SingleThreadedExecutor")
     parser.add_argument("--role", choices=ROLES, default=None, help=argparse.SUPPRESS)
     arguments = parser.parse_args()
     if arguments.role:                                    # one process of the skeleton
-        run_role(arguments.role, arguments.steps, arguments.design)
+        run_role(arguments.role, arguments.steps, arguments.design, arguments.executor)
         return 0
     bootstrap.reexec_in_environment(__file__, sys.argv[1:])
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env["ROS_DOMAIN_ID"] = env.get("EG_ROS_FLOOR_DOMAIN", "88")
-    servers = {role: subprocess.Popen([sys.executable, __file__, "--role", role, "--design", arguments.design], env=env)
+    servers = {role: subprocess.Popen([sys.executable, __file__, "--role", role, "--design", arguments.design,
+                                         "--executor", arguments.executor], env=env)
                for role in ROLES[:3]}
     try:
         before = {role: cpu_seconds(process.pid) for role, process in servers.items()}
-        subprocess.run([sys.executable, __file__, "--role", "explorer", "--steps", str(arguments.steps)], env=env,
+        subprocess.run([sys.executable, __file__, "--role", "explorer", "--steps", str(arguments.steps),
+                        "--executor", arguments.executor], env=env,
                        check=True)
         for role, process in servers.items():
             print(f"  {role}: CPU {(cpu_seconds(process.pid) - before[role]) / arguments.steps * 1e3:.3f} ms/step")

@@ -17,7 +17,7 @@ import pytest
 
 pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
 
-from eg_ros.nodes.common import SHUTDOWN_CHECK_PERIOD  # noqa: E402
+from eg_ros.nodes.common import EXECUTOR_VARIABLE, SHUTDOWN_CHECK_PERIOD, make_executor  # noqa: E402
 from eg_ros.orchestration import claim_domain_id, node_environment  # noqa: E402
 
 # The C-level shutdown that rclpy's signal thread makes: the context's own handle, not Context.shutdown()
@@ -25,8 +25,10 @@ from eg_ros.orchestration import claim_domain_id, node_environment  # noqa: E402
 SHUT_DOWN_AS_THE_SIGNAL_THREAD_DOES = "rclpy.get_default_context().handle.shutdown()"
 
 
-@pytest.fixture
-def env():
+@pytest.fixture(params=["events", "single"])
+def env(request, monkeypatch):
+    """Each test runs under both executors make_executor() can choose."""
+    monkeypatch.setenv(EXECUTOR_VARIABLE, request.param)
     domain, lock = claim_domain_id(None)
     yield node_environment(domain)
     lock.close()
@@ -82,3 +84,22 @@ def test_a_node_whose_context_is_shut_down_while_it_is_built_stops_without_a_tra
     assert result.returncode == 0, result.stdout + result.stderr
     assert "spin returned 0" in result.stdout
     assert "Traceback" not in result.stderr, result.stderr
+
+
+def test_the_executor_is_chosen_by_the_environment_and_a_bad_choice_is_named(monkeypatch):
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.experimental import EventsExecutor
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=0)
+    try:
+        monkeypatch.delenv(EXECUTOR_VARIABLE, raising=False)
+        assert type(make_executor(context)).__name__ == type(EventsExecutor(context=context)).__name__
+        monkeypatch.setenv(EXECUTOR_VARIABLE, "single")
+        assert isinstance(make_executor(context), SingleThreadedExecutor)
+        monkeypatch.setenv(EXECUTOR_VARIABLE, "multi")
+        with pytest.raises(ValueError, match="EG_ROS_EXECUTOR='multi': use 'events' or 'single'"):
+            make_executor(context)
+    finally:
+        rclpy.shutdown(context=context)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import time
 import traceback
 from typing import Callable
@@ -12,7 +13,8 @@ import rclpy
 from rclpy.exceptions import ParameterException
 from builtin_interfaces.msg import Time
 from nav_msgs.msg import OccupancyGrid
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.context import Context
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.task import Future
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -135,18 +137,19 @@ def spin(node_factory: Callable[[], Node], args: list[str] | None = None) -> int
 
     One thread: callbacks that must wait are coroutines awaiting futures (see SequenceGate), so nothing
     blocks the executor and the node's state needs no locks. A node with a ``drive(executor)`` method (the
-    explorer) runs it first: a loop that spins the executor while it waits for its own requests."""
+    explorer) runs it first: a loop that spins the executor while it waits for its own requests.
+
+    The executor comes from make_executor()."""
     reuse_freed_memory()              # every request allocates and frees MB-sized arrays: see eg_ros.core.allocator
     context = rclpy.init(args=args).context
     node = None
     try:
         node = node_factory()
-        executor = SingleThreadedExecutor()
+        executor = make_executor(context)
         executor.add_node(node)
         if hasattr(node, "drive"):
             node.drive(executor)       # a script-style node (the explorer) runs its loop in this thread first
-        bound_the_wait(node)
-        executor.spin()
+        serve(executor, context)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as error:
@@ -169,16 +172,40 @@ def spin(node_factory: Callable[[], Node], args: list[str] | None = None) -> int
     return 0
 
 
-def bound_the_wait(node: Node) -> None:
-    """Make sure the executor spinning ``node`` looks at its context at least every SHUTDOWN_CHECK_PERIOD.
+#: Environment variable choosing the nodes' executor: "events" (the default where rclpy has it) or "single".
+EXECUTOR_VARIABLE = "EG_ROS_EXECUTOR"
 
-    rclpy's signal handler wakes the executor first and shuts the context down after; an executor woken in
-    between finds the context valid and waits again, for ever if nothing else comes (3 SIGTERMs in 390 hung
-    the gridworld on a loaded machine). A timer bounds that wait. Nodes with a timer as frequent already (model,
-    empowerment) get none: each timer in the wait set costs about 9 us per spin. The explorer's own loop
-    waits with timeouts, so it needs one only for the spin that follows it."""
-    if not any(timer.timer_period_ns <= SHUTDOWN_CHECK_PERIOD * 1e9 for timer in node.timers):
-        node.create_timer(SHUTDOWN_CHECK_PERIOD, lambda: None)
+
+def make_executor(context: Context) -> Executor:
+    """rclpy's EventsExecutor where it exists, else (or with EG_ROS_EXECUTOR=single) the SingleThreadedExecutor.
+
+    The SingleThreadedExecutor rebuilds its wait set in Python for every callback: in the graph's skeleton
+    that was a third of each process's CPU, and the step took 1.4-1.9 ms against 1.0-1.2 ms
+    (scripts/benchmark_graph_floor.py --executor single / events). EventsExecutor is experimental in rclpy
+    (9.1.2 here; ROS 2 distributions before Kilted may lack it), hence the switch. Every wait on it must have
+    a timeout: see serve()."""
+    choice = os.environ.get(EXECUTOR_VARIABLE, "events").strip().lower()
+    if choice not in ("events", "single"):
+        raise ValueError(f"{EXECUTOR_VARIABLE}={choice!r}: use 'events' or 'single'")
+    if choice == "events":
+        try:
+            from rclpy.experimental import EventsExecutor
+        except ImportError:
+            pass
+        else:
+            return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
+
+
+def serve(executor: Executor, context: Context) -> None:
+    """Run callbacks until ``context`` is shut down, looking at it at least every SHUTDOWN_CHECK_PERIOD.
+
+    Two reasons for the slices. EventsExecutor.spin() (rclpy 9.1.2) never serves: it takes a whole core
+    inside clock_gettime and answers no request, while spin_once() with a timeout works. And rclpy's signal
+    handler shuts contexts down at the C level, which wakes no executor: an executor waiting without a
+    timeout would wait for ever after SIGTERM (3 SIGTERMs in 390 hung the gridworld on a loaded machine)."""
+    while context.ok():
+        executor.spin_once(timeout_sec=SHUTDOWN_CHECK_PERIOD)
 
 
 class SequenceGate:
