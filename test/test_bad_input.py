@@ -95,6 +95,10 @@ def test_every_node_refuses_bad_values_at_run_time_and_keeps_its_own(graph):  # 
         result = set_parameter(client, node, name, value)
         assert not result.successful and reason in result.reason, (node, name, result.reason)
     assert set_parameter(client, "empowerment", "units", "bits").successful
+    from eg_ros_interfaces.srv import ComputeGains
+    answer = client.call("empowerment/compute_gains", ComputeGains.Request(criterion="eg", state=3, horizon=1,
+                                                                           samples=3, gain_mode="predictive"))
+    assert answer.success and answer.units == "bits", answer.message        # an accepted value takes effect
     running.check_alive()
 
 

@@ -159,6 +159,35 @@ def test_services_refuse_bad_requests_and_keep_serving(graph):
     running.check_alive()
 
 
+def test_every_executed_step_is_published_as_a_transition_and_then_as_the_state_it_led_to(graph):
+    # The gridworld announces each state just after answering execute: none may be lost or reordered.
+    running, client = graph
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from eg_ros_interfaces.msg import State, Transition
+    every = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+    states, transitions = [], []
+    subscriptions = [client.create_subscription(State, "state", states.append, every),
+                     client.create_subscription(Transition, "transition", transitions.append, every)]
+    deadline = time.monotonic() + 30
+    while len(transitions) < 300 and time.monotonic() < deadline:
+        rclpy.spin_once(client, timeout_sec=0.1)
+    for subscription in subscriptions:
+        client.destroy_subscription(subscription)
+    assert len(transitions) >= 300, len(transitions)
+    state_at = {int(msg.step): msg for msg in states}
+    steps = sorted(state_at)
+    assert steps == list(range(steps[0], steps[0] + len(steps))) and len(states) == len(steps)
+    first = int(transitions[0].step)
+    assert [int(t.step) for t in transitions] == list(range(first, first + len(transitions)))
+    compared = [t for t in transitions if int(t.step) + 1 in state_at]
+    assert len(compared) >= 250, len(compared)
+    for transition in compared:
+        state = state_at[int(transition.step) + 1]
+        assert state.state == transition.next_state and not state.reset, (transition, state)
+        assert state.header.stamp == transition.header.stamp and state.header.frame_id == "map"
+    running.check_alive()
+
+
 def test_every_node_process_stays_on_loopback_and_its_own_domain(graph):
     running, _ = graph
     domains = set()

@@ -36,6 +36,8 @@ class EmpowermentNode(Node):
         self.declare_parameter("wait_timeout", 10.0)
         self.add_on_set_parameters_callback(self.validate_parameters)
         self.validate_parameters([], raise_errors=True)
+        self.add_post_set_parameters_callback(lambda _: self.refresh())
+        self.refresh()
         self.grid = make_world(self.get_parameter("world").value, "", 1, 0).grid
         # Before serving: the first gains request would otherwise compile numba's kernels (about 25 s without
         # numba's cache, which set-up fills; under a second to load it).
@@ -82,6 +84,30 @@ class EmpowermentNode(Node):
             return SetParametersResult(successful=False, reason=str(error))
         return SetParametersResult(successful=True)
 
+    def refresh(self) -> None:
+        """Read the parameters into ``self.values`` and forget the settings built from them: at start and after
+        every accepted change, not per request (seven look-ups and a validated GainSettings were 30 us of each
+        gains request)."""
+        names = ("tolerance", "max_iterations", "stopping", "tie_tolerance", "units", "landscape_horizon",
+                 "landscape_every", "wait_timeout")
+        self.values = {name: self.get_parameter(name).value for name in names}
+        self._settings: dict[tuple, GainSettings] = {}
+
+    def settings_for(self, request: ComputeGains.Request) -> GainSettings:
+        """The GainSettings of a gains request (ValueError naming a bad field), reused across requests."""
+        key = (int(request.horizon), request.objective or "action", max(1, request.samples),
+               request.gain_mode or "oracle")
+        if key not in self._settings:
+            if len(self._settings) >= 64:
+                self._settings.clear()                   # a bound for a client that keeps changing its requests
+            horizon, objective, samples, gain_mode = key
+            get = self.values.get
+            self._settings[key] = GainSettings(
+                criterion="eg", horizon=horizon, objective=objective, samples=samples, gain_mode=gain_mode,
+                tolerance=get("tolerance"), max_iterations=get("max_iterations"), stopping=get("stopping"),
+                tie_tolerance=get("tie_tolerance"))
+        return self._settings[key]
+
     # -- mirroring ------------------------------------------------------------------------------------
     def resync(self, why: str) -> None:
         """Ask for the model's whole posterior (sent by housekeeping once the model serves); updates that
@@ -124,32 +150,27 @@ class EmpowermentNode(Node):
         self.model.update(int(t.state), int(t.action), int(t.next_state))
         self.mirrored.set(sequence)
         self._since_landscape += 1
-        every = self.get_parameter("landscape_every").value
+        every = self.values["landscape_every"]
         if every and self._since_landscape >= every:
             self._since_landscape = 0
-            self.publish_landscape(self.get_parameter("landscape_horizon").value)
+            self.publish_landscape(self.values["landscape_horizon"])
 
     # -- services -------------------------------------------------------------------------------------
     async def _wait_for(self, expected: int) -> None:
-        timeout = self.get_parameter("wait_timeout").value
+        timeout = self.values["wait_timeout"]
         if not await self.mirrored.reached(expected, timeout) or self.model is None:
             raise ValueError(f"the mirror has {self.mirrored.value} transitions, the request expects {expected}; "
                              f"still waiting after {timeout} s, retry")
 
     async def compute_gains(self, request: ComputeGains.Request,
                             response: ComputeGains.Response) -> ComputeGains.Response:
-        units = self.get_parameter("units").value
+        units = self.values["units"]
         response.units = units
         try:
             if request.criterion != "eg":
                 raise ValueError(f"criterion '{request.criterion}' is not served here; the empowerment node serves "
                                  "eg (ig, pe, novelty: model/compute_gains)")
-            get = lambda name: self.get_parameter(name).value  # noqa: E731
-            settings = GainSettings(criterion="eg", horizon=int(request.horizon),
-                                    objective=request.objective or "action", samples=max(1, request.samples),
-                                    gain_mode=request.gain_mode or "oracle", tolerance=get("tolerance"),
-                                    max_iterations=get("max_iterations"), stopping=get("stopping"),
-                                    tie_tolerance=get("tie_tolerance"))
+            settings = self.settings_for(request)
             await self._wait_for(int(request.expected_sequence))
             self.model.check_state(request.state)
             settings.check_fits(self.model.n_actions, self.model.n_states)

@@ -53,7 +53,7 @@ class ExplorerNode(Node):
         self.grid = make_world(self.get_parameter("world").value, "", 1, 0).grid
         self.add_on_set_parameters_callback(self.validate)
         self.add_post_set_parameters_callback(self.announce)
-        self.config = self.current_config()
+        self.refresh()
         self.config.gain_settings().check_fits(N_ACTIONS, self.grid.n_states)     # a horizon too large for memory
         if self.get_parameter("steps").value < 0:
             raise ValueError(f"steps = {self.get_parameter('steps').value} must be >= 0")
@@ -92,7 +92,16 @@ class ExplorerNode(Node):
                 return SetParametersResult(successful=False, reason=f"{p.name} must be >= 1")
         return SetParametersResult(successful=True)
 
+    def refresh(self) -> None:
+        """Read the parameters the loop uses into attributes: at start and after every accepted change, not
+        at every step (a dozen parameter look-ups and a validated configuration were 5% of the explorer)."""
+        self.config = self.current_config()
+        get = self.get_parameter
+        self.progress_every, self.max_attempts = get("progress_every").value, get("max_attempts").value
+        self.service_timeout, self.max_backoff = get("service_timeout").value, get("max_backoff").value
+
     def announce(self, parameters) -> None:
+        self.refresh()
         changed = [f"{p.name}={p.value}" for p in parameters if p.name in LIVE]
         if changed:
             self.get_logger().info(f"now {', '.join(changed)}: takes effect at the next decision")
@@ -100,7 +109,7 @@ class ExplorerNode(Node):
     # -- calls with bounded retries ---------------------------------------------------------------------
     def call(self, client, request, what: str):
         backoff = 0.1
-        for attempt in range(1, self.get_parameter("max_attempts").value + 1):
+        for attempt in range(1, self.max_attempts + 1):
             if client.wait_for_service(timeout_sec=backoff if attempt > 1 else 1.0):
                 future = client.call_async(request)
                 if self._await(client, future) and future.result() is not None:
@@ -115,13 +124,13 @@ class ExplorerNode(Node):
                 reason = f"service {client.srv_name} unavailable"
             self.get_logger().warning(f"{what}: {reason}; retrying in {backoff:.1f} s (attempt {attempt})")
             self._spin_for(backoff)
-            backoff = min(backoff * 2, self.get_parameter("max_backoff").value)
-        raise ServiceUnavailable(f"{what}: no answer after {self.get_parameter('max_attempts').value} attempts")
+            backoff = min(backoff * 2, self.max_backoff)
+        raise ServiceUnavailable(f"{what}: no answer after {self.max_attempts} attempts")
 
     def _await(self, client, future) -> bool:
         """Spin until the answer comes, up to service_timeout, but give up as soon as the server is gone (a
         crashed node never answers; its respawned successor gets the request again)."""
-        deadline = time.monotonic() + self.get_parameter("service_timeout").value
+        deadline = time.monotonic() + self.service_timeout
         while not future.done():
             self.executor_.spin_until_future_complete(future, timeout_sec=0.25)
             if not future.done() and (time.monotonic() >= deadline or not client.service_is_ready()):
@@ -218,7 +227,7 @@ class ExplorerNode(Node):
             self.recount(step)
         started, plan, probe, first = time.monotonic(), [], None, step
         while step < total:
-            config = self.config = self.current_config()
+            config = self.config
             if not plan:
                 plan = plan_from_gains(config, self.gains(config, state, step, probe), step)
             action = plan.pop(0)
@@ -235,7 +244,7 @@ class ExplorerNode(Node):
             probe = response.probe if probe_next else None
             if transition.reset_to >= 0 and plan:
                 plan, probe = [], None            # a lava reset cuts a sequence short; probe the new cell
-            if step % self.get_parameter("progress_every").value == 0 or step == total:
+            if step % self.progress_every == 0 or step == total:
                 self.publish_progress(step, total, (step - first) / max(time.monotonic() - started, 1e-9))
         self.publish_progress(step, total, (step - first) / max(time.monotonic() - started, 1e-9))
         self.get_logger().info(f"done: {step} steps")

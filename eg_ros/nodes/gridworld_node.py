@@ -71,6 +71,8 @@ class GridworldNode(Node):
         msg.step, msg.state, msg.reset = self.world.step_count, self.world.state, reset
         msg.x, msg.y = (int(v) for v in self.grid.cells[self.world.state])
         self.state_pub.publish(msg)
+        if self.pose_pub.get_subscription_count() == 0:
+            return                     # a volatile topic: a pose nobody receives is lost anyway, so skip the work
         pose = PoseStamped()
         pose.header = msg.header
         pose.pose.position.x, pose.pose.position.y = cell_centre(self.grid, self.world.state)
