@@ -13,6 +13,9 @@ on this machine; scripts/benchmark_graph.py measures the real graph against the 
 process mirrors the ``transition`` stream itself instead of waiting for the model's ``model_update`` (the
 model still relays, as it would still serve IG, PE and novelty). It takes one topic hop off a step's path.
 
+``--executor single`` runs every process on rclpy's SingleThreadedExecutor instead of the EventsExecutor the
+nodes use (eg_ros.nodes.common.make_executor), to compare the two side by side.
+
 Prints the median and mean per step (ms) and each process's CPU time per step. Discovery stays on this
 machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) on a domain of its own (EG_ROS_FLOOR_DOMAIN, default 88).
 """
