@@ -12,6 +12,10 @@ on this machine; scripts/benchmark_graph.py measures the real graph against the 
 ``--design direct`` measures one alternative that the issue's topology does not allow: the empowerment
 process mirrors the ``transition`` stream itself instead of waiting for the model's ``model_update`` (the
 model still relays, as it would still serve IG, PE and novelty). It takes one topic hop off a step's path.
+Two more leave the issue's service contract: ``--design topic_pairs`` keeps the topology but replaces each
+service by a request topic and an answer topic, and ``--design topics`` makes a step three one-way hops
+(explorer -> gridworld ``action``, gridworld -> empowerment ``transition``, empowerment -> explorer ``gains``),
+the empowerment process mirroring transitions itself.
 
 ``--executor single`` runs every process on rclpy's SingleThreadedExecutor instead of the EventsExecutor the
 nodes use (eg_ros.nodes.common.make_executor), to compare the two side by side.
@@ -62,6 +66,14 @@ def run_role(role: str, steps: int, design: str = "graph", executor_kind: str = 
             response.success = True
             return response
         node.create_service(Execute, "execute", execute)
+        if design in ("topics", "topic_pairs"):
+            executed = node.create_publisher(Transition, "executed", STREAM_QOS)
+
+            def act(msg):
+                publisher.publish(Transition(step=msg.step, action=msg.action))
+                if design == "topic_pairs":
+                    executed.publish(Transition(step=msg.step, action=msg.action))
+            node.create_subscription(Transition, "action", act, STREAM_QOS)
     elif role == "model":
         publisher = node.create_publisher(ModelUpdate, "model_update", STREAM_QOS)
 
@@ -73,6 +85,19 @@ def run_role(role: str, steps: int, design: str = "graph", executor_kind: str = 
         if design == "direct":
             node.create_subscription(Transition, "transition", lambda msg: mirrored.set(int(msg.step) + 1),
                                      STREAM_QOS, callback_group=group)
+        elif design == "topics":
+            gains = node.create_publisher(ModelUpdate, "gains", STREAM_QOS)
+            node.create_subscription(Transition, "transition",
+                                     lambda msg: gains.publish(ModelUpdate(sequence=msg.step + 1)), STREAM_QOS)
+        if design == "topic_pairs":
+            gains = node.create_publisher(ModelUpdate, "gains", STREAM_QOS)
+            node.create_subscription(ModelUpdate, "model_update", lambda msg: mirrored.set(int(msg.sequence)),
+                                     STREAM_QOS, callback_group=group)
+
+            async def answer(msg):
+                await mirrored.reached(int(msg.sequence), 10.0)
+                gains.publish(ModelUpdate(sequence=msg.sequence))
+            node.create_subscription(ModelUpdate, "gains_request", answer, STREAM_QOS, callback_group=group)
         else:
             node.create_subscription(ModelUpdate, "model_update", lambda msg: mirrored.set(int(msg.sequence)),
                                      STREAM_QOS, callback_group=group)
@@ -101,7 +126,39 @@ def run_role(role: str, steps: int, design: str = "graph", executor_kind: str = 
         while not future.done():          # in slices, as the explorer waits (and EventsExecutor needs a timeout)
             executor.spin_until_future_complete(future, timeout_sec=0.25)
     seconds = []
-    for step in range(steps):
+    if design == "topics":
+        from rclpy.task import Future
+        actions = node.create_publisher(Transition, "action", STREAM_QOS)
+        answered: list[Future] = []
+        node.create_subscription(ModelUpdate, "gains", lambda msg: answered[-1].set_result(msg.sequence),
+                                 STREAM_QOS)
+        time.sleep(1.0)
+        for step in range(steps):
+            started = time.perf_counter()
+            answered.append(Future())
+            actions.publish(Transition(step=step, action=step % 5))
+            wait(answered[-1])
+            if answered[-1].result() != step + 1:
+                raise SystemExit(f"step {step}: gains for {answered[-1].result()} arrived")
+            seconds.append(time.perf_counter() - started)
+    if design == "topic_pairs":
+        from rclpy.task import Future
+        actions = node.create_publisher(Transition, "action", STREAM_QOS)
+        requests = node.create_publisher(ModelUpdate, "gains_request", STREAM_QOS)
+        pending: list[Future] = []
+        node.create_subscription(Transition, "executed", lambda msg: pending[-1].set_result(msg.step), STREAM_QOS)
+        node.create_subscription(ModelUpdate, "gains", lambda msg: pending[-1].set_result(msg.sequence), STREAM_QOS)
+        time.sleep(1.0)
+        for step in range(steps):
+            started = time.perf_counter()
+            pending.append(Future())
+            actions.publish(Transition(step=step, action=step % 5))
+            wait(pending[-1])
+            pending.append(Future())
+            requests.publish(ModelUpdate(sequence=step + 1))
+            wait(pending[-1])
+            seconds.append(time.perf_counter() - started)
+    for step in range(steps if design not in ("topics", "topic_pairs") else 0):
         started = time.perf_counter()
         future = execute_client.call_async(Execute.Request(step=step, action=step % 5))
         wait(future)
@@ -125,8 +182,10 @@ def cpu_seconds(pid: int) -> float:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=3000)
-    parser.add_argument("--design", choices=("graph", "direct"), default="graph",
-                        help="graph: the graph's topology; direct: the empowerment process mirrors transitions")
+    parser.add_argument("--design", choices=("graph", "direct", "topic_pairs", "topics"), default="graph",
+                        help="graph: the graph's topology; direct: the empowerment process mirrors transitions; "
+                        "topic_pairs: the graph's, each service a pair of topics; topics: three one-way hops a "
+                        "step, no service")
     parser.add_argument("--executor", choices=("events", "single"), default="events",
                         help="events: rclpy's EventsExecutor, as the nodes use; single: SingleThreadedExecutor")
     parser.add_argument("--role", choices=ROLES, default=None, help=argparse.SUPPRESS)
@@ -144,7 +203,7 @@ def main() -> int:
     try:
         before = {role: cpu_seconds(process.pid) for role, process in servers.items()}
         subprocess.run([sys.executable, __file__, "--role", "explorer", "--steps", str(arguments.steps),
-                        "--executor", arguments.executor], env=env,
+                        "--executor", arguments.executor, "--design", arguments.design], env=env,
                        check=True)
         for role, process in servers.items():
             print(f"  {role}: CPU {(cpu_seconds(process.pid) - before[role]) / arguments.steps * 1e3:.3f} ms/step")
