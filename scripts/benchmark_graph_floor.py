@@ -49,7 +49,7 @@ def run_role(role: str, steps: int, design: str = "graph", executor_kind: str = 
     from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
 
-    from eg_ros.nodes.common import STREAM_QOS, SequenceGate
+    from eg_ros.nodes.common import STREAM_QOS, SequenceGate, serve
     from eg_ros_interfaces.msg import ModelUpdate, Transition
     from eg_ros_interfaces.srv import ComputeGains, Execute
 
@@ -70,9 +70,10 @@ def run_role(role: str, steps: int, design: str = "graph", executor_kind: str = 
             executed = node.create_publisher(Transition, "executed", STREAM_QOS)
 
             def act(msg):
-                publisher.publish(Transition(step=msg.step, action=msg.action))
+                transition = Transition(step=msg.step, action=msg.action)
+                publisher.publish(transition)
                 if design == "topic_pairs":
-                    executed.publish(Transition(step=msg.step, action=msg.action))
+                    executed.publish(transition)
             node.create_subscription(Transition, "action", act, STREAM_QOS)
     elif role == "model":
         publisher = node.create_publisher(ModelUpdate, "model_update", STREAM_QOS)
@@ -89,18 +90,16 @@ def run_role(role: str, steps: int, design: str = "graph", executor_kind: str = 
             gains = node.create_publisher(ModelUpdate, "gains", STREAM_QOS)
             node.create_subscription(Transition, "transition",
                                      lambda msg: gains.publish(ModelUpdate(sequence=msg.step + 1)), STREAM_QOS)
-        if design == "topic_pairs":
-            gains = node.create_publisher(ModelUpdate, "gains", STREAM_QOS)
+        else:
             node.create_subscription(ModelUpdate, "model_update", lambda msg: mirrored.set(int(msg.sequence)),
                                      STREAM_QOS, callback_group=group)
+        if design == "topic_pairs":
+            gains = node.create_publisher(ModelUpdate, "gains", STREAM_QOS)
 
             async def answer(msg):
                 await mirrored.reached(int(msg.sequence), 10.0)
                 gains.publish(ModelUpdate(sequence=msg.sequence))
             node.create_subscription(ModelUpdate, "gains_request", answer, STREAM_QOS, callback_group=group)
-        else:
-            node.create_subscription(ModelUpdate, "model_update", lambda msg: mirrored.set(int(msg.sequence)),
-                                     STREAM_QOS, callback_group=group)
 
         async def compute_gains(request, response):
             response.success = await mirrored.reached(int(request.expected_sequence), 10.0)
@@ -110,8 +109,7 @@ def run_role(role: str, steps: int, design: str = "graph", executor_kind: str = 
         node.create_timer(0.1, mirrored.expire, callback_group=group)
     if role != "explorer":
         try:
-            while rclpy.ok():
-                executor.spin_once(timeout_sec=0.25)     # EventsExecutor.spin() never serves: see common.spin
+            serve(executor, node.context)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         return
@@ -126,39 +124,35 @@ def run_role(role: str, steps: int, design: str = "graph", executor_kind: str = 
         while not future.done():          # in slices, as the explorer waits (and EventsExecutor needs a timeout)
             executor.spin_until_future_complete(future, timeout_sec=0.25)
     seconds = []
-    if design == "topics":
-        from rclpy.task import Future
-        actions = node.create_publisher(Transition, "action", STREAM_QOS)
-        answered: list[Future] = []
-        node.create_subscription(ModelUpdate, "gains", lambda msg: answered[-1].set_result(msg.sequence),
-                                 STREAM_QOS)
-        time.sleep(1.0)
-        for step in range(steps):
-            started = time.perf_counter()
-            answered.append(Future())
-            actions.publish(Transition(step=step, action=step % 5))
-            wait(answered[-1])
-            if answered[-1].result() != step + 1:
-                raise SystemExit(f"step {step}: gains for {answered[-1].result()} arrived")
-            seconds.append(time.perf_counter() - started)
-    if design == "topic_pairs":
+    if design in ("topics", "topic_pairs"):
         from rclpy.task import Future
         actions = node.create_publisher(Transition, "action", STREAM_QOS)
         requests = node.create_publisher(ModelUpdate, "gains_request", STREAM_QOS)
         pending: list[Future] = []
-        node.create_subscription(Transition, "executed", lambda msg: pending[-1].set_result(msg.step), STREAM_QOS)
-        node.create_subscription(ModelUpdate, "gains", lambda msg: pending[-1].set_result(msg.sequence), STREAM_QOS)
-        time.sleep(1.0)
+
+        def answered(msg) -> None:
+            pending[-1].set_result(msg)
+        node.create_subscription(ModelUpdate, "gains", answered, STREAM_QOS)
+        node.create_subscription(Transition, "executed", answered, STREAM_QOS)
+        time.sleep(1.0)                                  # let the new topics match
+
+        def exchange(publisher, msg):
+            pending.append(Future())
+            publisher.publish(msg)
+            wait(pending[-1])
+            return pending[-1].result()
         for step in range(steps):
             started = time.perf_counter()
-            pending.append(Future())
-            actions.publish(Transition(step=step, action=step % 5))
-            wait(pending[-1])
-            pending.append(Future())
-            requests.publish(ModelUpdate(sequence=step + 1))
-            wait(pending[-1])
+            action = Transition(step=step, action=step % 5)
+            if design == "topic_pairs":                  # execute, then ask for gains
+                exchange(actions, action)
+                gains = exchange(requests, ModelUpdate(sequence=step + 1))
+            else:                                        # the action brings the gains back
+                gains = exchange(actions, action)
+            if gains.sequence != step + 1:
+                raise SystemExit(f"step {step}: gains for {gains.sequence} arrived")
             seconds.append(time.perf_counter() - started)
-    for step in range(steps if design not in ("topics", "topic_pairs") else 0):
+    for step in range(steps if design in ("graph", "direct") else 0):
         started = time.perf_counter()
         future = execute_client.call_async(Execute.Request(step=step, action=step % 5))
         wait(future)
