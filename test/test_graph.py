@@ -160,7 +160,7 @@ def test_services_refuse_bad_requests_and_keep_serving(graph):
 
 
 def test_every_executed_step_is_published_as_a_transition_and_then_as_the_state_it_led_to(graph):
-    # The gridworld announces each state just after answering execute: none may be lost or reordered.
+    # The gridworld publishes each executed step's transition and then its state: none lost or reordered.
     running, client = graph
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from eg_ros_interfaces.msg import State, Transition
