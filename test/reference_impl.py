@@ -14,6 +14,7 @@ import time
 import numpy as np
 from scipy.special import digamma, gammaln
 
+from eg_ros import reading
 from eg_ros.core.criteria import predictive_samples
 from eg_ros.core.rng import Stream, generator
 from eg_ros.core.world import GridWorld, action_sequences
@@ -121,9 +122,10 @@ def gains(counts: np.ndarray, prior: np.ndarray, state: int, criterion: str, hor
 
 
 def explore(world: GridWorld, criterion: str, steps: int, horizon: int = 1, objective: str = "action",
-            samples: int = 10, gain_mode: str = "oracle", sequence_execution: str = "whole", alpha: float = 0.01, support: str = "all",
+            samples: int = 10, gain_mode: str = "oracle", sequence_execution: str = "whole", alpha: float = 0.01,
+            support: str = reading.SUPPORT,
             tolerance: float = 1e-10, max_iterations: int = 10_000, stopping: str = "gap",
-            tie_tolerance: float = 1e-8, seed: int = 0) -> dict:
+            tie_tolerance: float = 1e-8, seed: int = 0, update: str = reading.UPDATE) -> dict:
     """Algorithm 1 written plainly: returns the visits per state, the executed actions, the counts and the
     seconds each step took."""
     n_states, n_actions = world.n_states, world.n_actions
@@ -158,8 +160,15 @@ def explore(world: GridWorld, criterion: str, steps: int, horizon: int = 1, obje
             if objective == "sequence" and sequence_execution == "first":
                 plan = plan[:1]
         action = plan.pop(0)
+        # update "try_outs": the model learns the executed action's try-outs from this state, not its one step.
+        learns_try_outs = update == "try_outs" and gain_mode == "oracle" and criterion != "random"
+        try_outs = world.probe(samples)[action] if learns_try_outs else None
         transition = world.step(action)
-        counts[transition.action, transition.state, transition.next_state] += 1
+        if try_outs is None:
+            counts[transition.action, transition.state, transition.next_state] += 1
+        else:
+            for next_state in try_outs:
+                counts[transition.action, transition.state, next_state] += 1
         visits[transition.state] += 1
         actions.append(transition.action)
         if transition.reset_to >= 0:

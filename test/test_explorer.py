@@ -45,6 +45,13 @@ CASES = [
     dict(criterion="eg", horizon=2, gain_mode="predictive", support="neighbours"),
     dict(criterion="ig", horizon=1, gain_mode="predictive", support="neighbours", noise={"left": 0.3}),
     dict(criterion="pe", horizon=1, support="neighbours", noise={"left": 0.3}),
+    dict(criterion="eg", horizon=2, update="try_outs", noise={"up": 0.2, "left": 0.4}),
+    dict(criterion="eg", horizon=2, update="transition", support="all", noise={"up": 0.2, "left": 0.4}),
+    dict(criterion="eg", horizon=3, update="transition", support="all"),
+    dict(criterion="eg", horizon=2, objective="sequence", update="transition", support="all"),
+    dict(criterion="ig", horizon=1, update="transition", support="all", noise={"up": 0.2}),
+    dict(criterion="eg", horizon=2, objective="sequence", update="try_outs", noise={"up": 0.2}),
+    dict(criterion="ig", horizon=1, update="try_outs", support="neighbours", noise={"left": 0.3}),
 ]
 
 
@@ -111,11 +118,12 @@ def test_only_executed_transitions_reach_the_model_and_resets_are_unseen():
 def test_eg_at_the_start_is_equal_for_every_action():
     # Under the uniform prior it does not matter which state a sharpened row points to: all gains tie,
     # and the tie-break spreads the first choices.
-    world = GridWorld.from_preset("open_room", seed=0)
-    explorer = Explorer(world, ExplorerConfig(criterion="eg", horizon=1, seed=0))
-    explorer.step()
-    gains = explorer.last_gains.gains
-    assert gains.min() > 0.5 and np.allclose(gains, gains[0], atol=1e-9)
+    for support, least in (("all", 0.5), ("neighbours", 0.1)):   # every row of the start: the same support
+        world = GridWorld.from_preset("open_room", seed=0)
+        explorer = Explorer(world, ExplorerConfig(criterion="eg", horizon=1, support=support, seed=0))
+        explorer.step()
+        gains = explorer.last_gains.gains
+        assert gains.min() > least and np.allclose(gains, gains[0], atol=1e-9), (support, gains)
 
 
 def test_eg_prefers_the_reliable_action_once_noise_is_known():
@@ -180,3 +188,43 @@ def test_choose_breaks_only_real_ties_and_builds_the_tie_break_generator_only_fo
     assert choose(np.array([0.1, 0.5, 0.2]), tie_break) == 1 and not built
     gains = np.array([0.5, 0.1, 0.5 - 1e-10, 0.5])          # three within 1e-8 nats of the best
     assert {choose(gains, lambda seed=seed: np.random.default_rng(seed)) for seed in range(40)} == {0, 2, 3}
+
+
+def test_try_outs_update_makes_the_model_m_prime_of_the_chosen_action():
+    """update='try_outs': the model after a step is the hypothetical model its chosen action's gain was
+    computed on (Algorithm 1's m' of line 9), so it holds `samples` observations per executed step."""
+    world = small_world(2, noise={"up": 0.5, "left": 0.5})
+    explorer = Explorer(world, ExplorerConfig(criterion="eg", horizon=1, update="try_outs", samples=7, seed=2))
+    for _ in range(6):
+        state = world.state
+        probe = world.probe(7)
+        transition = explorer.step()
+        expected = np.bincount(probe[transition.action], minlength=world.n_states)
+        assert (explorer.model.counts[transition.action, state] >= expected).all()
+    assert explorer.model.counts.sum() == 6 * 7
+    transitions_only = Explorer(small_world(2), ExplorerConfig(criterion="eg", horizon=1, update="transition",
+                                                               seed=2))
+    transitions_only.run(6)
+    assert transitions_only.model.counts.sum() == 6
+
+
+def test_try_outs_are_learnt_only_where_the_explorer_tried_out_its_actions():
+    assert ExplorerConfig(update="try_outs").learns_try_outs
+    for without in (dict(gain_mode="predictive"), dict(criterion="random"), dict(update="transition")):
+        config = ExplorerConfig(**{"update": "try_outs", **without})
+        assert not config.learns_try_outs
+        assert explore(small_world(1), config, 5).state_action_counts.sum() == 5
+    with pytest.raises(ValueError, match="unknown update 'all'"):
+        ExplorerConfig(update="all")
+
+
+def test_the_chosen_candidates_decomposition_is_recorded_per_step():
+    eg = explore(small_world(1), ExplorerConfig(criterion="eg", horizon=2, seed=1), 30)
+    assert len(eg.novelty) == len(eg.progress) == 30
+    assert np.isfinite(eg.novelty).all() and np.isfinite(eg.progress).all()
+    assert (np.asarray(eg.progress) >= -1e-12).all()          # a source-weighted KL is never negative
+    sequence = explore(small_world(1), ExplorerConfig(criterion="eg", horizon=2, objective="sequence", seed=1), 30)
+    decided = np.isfinite(sequence.novelty)
+    assert 0 < decided.sum() < 30                            # one decision per executed sequence
+    ig = explore(small_world(1), ExplorerConfig(criterion="ig", seed=1), 10)
+    assert np.isnan(ig.novelty).all()

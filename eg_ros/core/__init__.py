@@ -15,6 +15,7 @@ _clear_stale_kernels(_Path(__file__).parent)
 from .blahut_arimoto import CapacityResult, blahut_arimoto, to_units
 from .channel import ChannelTooLargeError, compose_channels
 from .criteria import CRITERIA, GAIN_MODES, OBJECTIVES, GainResult, GainSettings, choose, compute_gains
+from .decomposition import GainDecomposition, decompose_gain
 from .dirichlet import DirichletModel, dirichlet_kl
 from .empowerment import empowerment, empowerment_landscape
 from .explorer import ExplorationResult, Explorer, ExplorerConfig, explore
@@ -23,8 +24,9 @@ from .world import ACTIONS, NOISE_PRESETS, WORLD_PRESETS, GridWorld, Transition,
 
 __all__ = [
     "ACTIONS", "CRITERIA", "GAIN_MODES", "NOISE_PRESETS", "OBJECTIVES", "WORLD_PRESETS", "CapacityResult",
-    "ChannelTooLargeError", "DirichletModel", "ExplorationResult", "Explorer", "ExplorerConfig", "GainResult",
+    "ChannelTooLargeError", "DirichletModel", "ExplorationResult", "Explorer", "ExplorerConfig", "GainDecomposition",
+    "GainResult",
     "GainSettings", "GridMap", "GridWorld", "MapError", "Transition", "action_sequences", "blahut_arimoto",
-    "builtin_map_names", "choose", "compose_channels", "compute_gains", "dirichlet_kl", "empowerment",
+    "builtin_map_names", "choose", "compose_channels", "compute_gains", "decompose_gain", "dirichlet_kl", "empowerment",
     "empowerment_landscape", "explore", "load_map", "parse_map", "to_units",
 ]

@@ -118,6 +118,14 @@ class DirichletModel:
         self._mean[a, s] = self.mean_row(s, a, None)
         self.n_updates += 1
 
+    def update_many(self, state: int, action: int, next_states: np.ndarray) -> None:
+        """Add one observation of state --action--> s' for every s' of ``next_states`` (n,)."""
+        next_states = np.asarray(next_states, dtype=np.int64)
+        if next_states.ndim != 1 or not len(next_states):
+            raise ValueError(f"next_states must be a non-empty 1-D array of states, got shape {next_states.shape}")
+        for s_next in np.unique(next_states):
+            self.update(state, action, int(s_next), float((next_states == s_next).sum()))
+
     def mean(self) -> np.ndarray:
         """(A, S, S) posterior mean transition matrices (a view kept up to date; do not modify)."""
         return self._mean

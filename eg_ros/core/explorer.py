@@ -15,6 +15,8 @@ from typing import Callable
 
 import numpy as np
 
+from eg_ros import reading
+
 from .allocator import reuse_freed_memory
 from .criteria import GainResult, GainSettings, WarmStarts, choose, compute_gains, predictive_samples
 from .dirichlet import SUPPORTS, DirichletModel, check_alpha, support_mask
@@ -23,6 +25,10 @@ from .rng import Stream, generator
 from .world import N_ACTIONS, GridWorld, Transition
 
 SEQUENCE_EXECUTIONS = ("whole", "first")
+#: What an executed step teaches the model: its one transition, or the ``samples`` try-outs of its action
+#: from its state (the data Algorithm 1 collects in line 8, so the model becomes m' of the chosen action;
+#: without try-outs, in the predictive mode or for ``random``, it learns the transition).
+UPDATES = ("transition", "try_outs")
 LANDSCAPE_MAX_ITERATIONS = 1000
 
 
@@ -37,7 +43,8 @@ class ExplorerConfig:
     gain_mode: str = "oracle"
     sequence_execution: str = "whole"
     alpha: float = 0.01
-    support: str = "all"
+    support: str = reading.SUPPORT
+    update: str = reading.UPDATE
     tolerance: float = 1e-10
     max_iterations: int = 10_000
     stopping: str = "gap"
@@ -50,6 +57,8 @@ class ExplorerConfig:
         check_alpha(self.alpha)
         if self.support not in SUPPORTS:
             raise ValueError(f"unknown support '{self.support}'; use one of {', '.join(SUPPORTS)}")
+        if self.update not in UPDATES:
+            raise ValueError(f"unknown update '{self.update}'; use one of {', '.join(UPDATES)}")
         if self.sequence_execution not in SEQUENCE_EXECUTIONS:
             raise ValueError(f"unknown sequence_execution '{self.sequence_execution}'; use one of "
                              f"{', '.join(SEQUENCE_EXECUTIONS)}")
@@ -63,10 +72,25 @@ class ExplorerConfig:
     def to_dict(self) -> dict:
         return asdict(self)
 
+    @property
+    def learns_try_outs(self) -> bool:
+        """Whether executed steps teach the model their try-outs: only where the explorer tried its actions
+        out in the world (the oracle mode of a criterion with samples); otherwise it learns the transition."""
+        return self.update == "try_outs" and self.gain_mode == "oracle" and self.criterion != "random"
+
 
 def plan_from_gains(config: ExplorerConfig, gains: np.ndarray, step: int) -> list[int]:
     """The actions to execute next, from the gains of the candidates chosen at ``step``."""
-    choice = choose(gains, lambda: generator(config.seed, Stream.TIE_BREAK, step), config.tie_tolerance)
+    return plan_of_choice(config, choice_at(config, gains, step))
+
+
+def choice_at(config: ExplorerConfig, gains: np.ndarray, step: int) -> int:
+    """The candidate chosen at ``step``: the best gain, ties broken by the step's seeded draw."""
+    return choose(gains, lambda: generator(config.seed, Stream.TIE_BREAK, step), config.tie_tolerance)
+
+
+def plan_of_choice(config: ExplorerConfig, choice: int) -> list[int]:
+    """The actions to execute for candidate ``choice``."""
     sequence = config.gain_settings().candidates(N_ACTIONS)[choice] if config.objective == "sequence" else [choice]
     if config.objective == "sequence" and config.sequence_execution == "first":
         sequence = sequence[:1]
@@ -76,7 +100,9 @@ def plan_from_gains(config: ExplorerConfig, gains: np.ndarray, step: int) -> lis
 @dataclass
 class ExplorationResult:
     """What a run records. Arrays: visits (S,) steps started in each state; action_counts (A,);
-    state_action_counts (S, A); states and actions (steps,) per step; landscape (S,) nats or None."""
+    state_action_counts (S, A); states and actions (steps,) per step; novelty and progress (steps,) the
+    eq. (11) and (12) terms of the chosen candidate's EG at each decision (NaN where no EG decision was
+    made), nats; landscape (S,) nats or None."""
 
     config: dict
     world: str
@@ -87,6 +113,8 @@ class ExplorationResult:
     state_action_counts: np.ndarray = field(default=None)
     states: list = field(default_factory=list)
     actions: list = field(default_factory=list)
+    novelty: list = field(default_factory=list)
+    progress: list = field(default_factory=list)
     lava_entries: int = 0
     resets: int = 0
     seconds: float = 0.0
@@ -104,6 +132,7 @@ class Explorer:
         self.model = DirichletModel(world.n_states, world.n_actions, config.alpha,
                                     support_mask(world.grid, config.support))
         self.plan: list[int] = []
+        self.last_choice = -1
         self.last_gains: GainResult | None = None
         self.warm_starts = WarmStarts()
         self.result = ExplorationResult(config.to_dict(), world.grid.name, world.n_states,
@@ -128,22 +157,36 @@ class Explorer:
         """Choose (if no plan is pending), execute and learn from one action."""
         world, step = self.world, self.world.step_count
         state = world.state
-        if not self.plan:
+        decided = not self.plan
+        if decided:
             samples = self.hypothetical_samples(step)
             warm = self.warm_starts.get(state, self.settings.horizon) if self.config.warm_start else None
             self.last_gains = compute_gains(self.model, state, self.settings, samples, warm)
             self.warm_starts.put(state, self.settings.horizon, self.last_gains)
-            self.plan = plan_from_gains(self.config, self.last_gains.gains, step)
+            self.last_choice = choice_at(self.config, self.last_gains.gains, step)
+            self.plan = plan_of_choice(self.config, self.last_choice)
         action = self.plan.pop(0)
+        try_outs = None
+        if self.config.learns_try_outs:
+            # The step's probe is the same draw whenever it is taken: reuse the one the decision used.
+            reuse = decided and self.config.objective == "action"
+            try_outs = samples[action, :, 0] if reuse else self.world.probe(self.settings.samples)[action]
         transition = world.step(action)
-        self.model.update(transition.state, transition.action, transition.next_state)
-        self._record(transition)
+        learn(self.model, transition, try_outs)
+        self._record(transition, self.last_gains if decided else None)
         if transition.reset_to >= 0:
             self.plan.clear()
         return transition
 
-    def _record(self, transition: Transition) -> None:
+    def _record(self, transition: Transition, gains: GainResult | None) -> None:
         result = self.result
+        decomposition = gains.decomposition if gains is not None else None
+        if decomposition is not None:
+            result.novelty.append(float(decomposition.novelty[self.last_choice]))
+            result.progress.append(float(decomposition.progress[self.last_choice]))
+        else:
+            result.novelty.append(float("nan"))
+            result.progress.append(float("nan"))
         result.steps += 1
         result.visits[transition.state] += 1
         result.action_counts[transition.action] += 1
@@ -172,6 +215,14 @@ class Explorer:
                 min(self.config.max_iterations, LANDSCAPE_MAX_ITERATIONS), stopping=self.config.stopping).capacity
         self.result.seconds += time.perf_counter() - started
         return self.result
+
+
+def learn(model: DirichletModel, transition: Transition, try_outs: np.ndarray | None = None) -> None:
+    """Teach ``model`` one executed step: its transition, or the (n,) next states of its try-outs."""
+    if try_outs is None:
+        model.update(transition.state, transition.action, transition.next_state)
+    else:
+        model.update_many(transition.state, transition.action, try_outs)
 
 
 def explore(world: GridWorld, config: ExplorerConfig, steps: int = 50_000, landscape: bool = False,
