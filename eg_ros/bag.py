@@ -42,9 +42,11 @@ def typestore(msg_dir: Path | None = None):
     return store
 
 
-def write_bag(path: Path, transitions: np.ndarray, grid: GridMap, start_state: int) -> None:
-    """Write (N, 4) [state, action, next_state, reset_to] steps as /transition and /state messages: the
-    state at start, then the state after every step (the lava reset target when there was one)."""
+def write_bag(path: Path, transitions: np.ndarray, grid: GridMap, start_state: int,
+              try_outs: list[tuple[int, ...]] | None = None) -> None:
+    """Write (N, 4) [state, action, next_state, reset_to] steps (with the try-outs the model learnt at each,
+    if given) as /transition and /state messages: the state at start, then the state after every step (the
+    lava reset target when there was one)."""
     store = typestore()
     Transition, State = store.types[TRANSITION], store.types[STATE]
     Header, Time = store.types["std_msgs/msg/Header"], store.types["builtin_interfaces/msg/Time"]
@@ -64,8 +66,10 @@ def write_bag(path: Path, transitions: np.ndarray, grid: GridMap, start_state: i
         writer.write(state_topic, 0, store.serialize_cdr(state_message(0, start_state, False), STATE))
         for step, (state, action, next_state, reset_to) in enumerate(transitions.tolist()):
             stamp = (step + 1) * STEP_NANOSECONDS
+            learnt = np.array(try_outs[step] if try_outs else (), dtype=np.uint32)
             message = Transition(header=header(step + 1), step=np.uint64(step), state=np.uint32(state),
-                                 action=np.uint8(action), next_state=np.uint32(next_state), reset_to=np.int32(reset_to))
+                                 action=np.uint8(action), next_state=np.uint32(next_state), reset_to=np.int32(reset_to),
+                                 try_outs=learnt)
             writer.write(transition_topic, stamp, store.serialize_cdr(message, TRANSITION))
             after = reset_to if reset_to >= 0 else next_state
             writer.write(state_topic, stamp, store.serialize_cdr(state_message(step + 1, after, reset_to >= 0),

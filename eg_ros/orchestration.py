@@ -17,10 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
+from eg_ros import reading
 from eg_ros.core.explorer import ExplorerConfig, explore
 from eg_ros.core.world import ACTIONS, WORLD_PRESETS, GridWorld
 from eg_ros.bag import write_bag
-from eg_ros.record import read_transitions
+from eg_ros.record import read_transitions, read_try_outs
 from eg_ros.results import write_heat_map
 
 NODES = ("gridworld", "model", "empowerment", "explorer")
@@ -55,8 +56,12 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--steps", type=int, default=50_000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--alpha", type=float, default=0.01)
-    parser.add_argument("--support", default="all",
-                        help="model support: all (every state) or neighbours (the cell and the cells next to it)")
+    parser.add_argument("--support", default=reading.SUPPORT,
+                        help="model support: all (every state) or neighbours (the cell and the cells next to it); "
+                             f"default {reading.SUPPORT}")
+    parser.add_argument("--update", default=reading.UPDATE,
+                        help="what each executed step teaches the model: transition, or try_outs (the action's "
+                             f"--samples try-outs from its state, in the oracle mode); default {reading.UPDATE}")
     parser.add_argument("--lava-reset-after", type=int, default=1)
     parser.add_argument("--out", type=Path, default=None, help="results folder (default results/<name>); must not exist")
     parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a free one)")
@@ -79,7 +84,8 @@ def check_arguments(arguments: argparse.Namespace) -> None:
         arguments.config = ExplorerConfig(criterion=arguments.criterion, horizon=arguments.horizon,
                                           objective=arguments.objective, samples=arguments.samples,
                                           gain_mode=arguments.gain_mode, alpha=arguments.alpha,
-                                          support=arguments.support, seed=arguments.seed)
+                                          support=arguments.support, update=arguments.update,
+                                          seed=arguments.seed)
         world = make_core_world(arguments)
         arguments.config.gain_settings().check_fits(world.n_actions, world.n_states)
     except (ValueError, MemoryError) as error:
@@ -218,7 +224,8 @@ def node_parameters(arguments: argparse.Namespace) -> dict[str, dict]:
         "empowerment": {**world},
         "explorer": {**world, "criterion": arguments.criterion, "horizon": arguments.horizon,
                      "objective": arguments.objective, "samples": arguments.samples,
-                     "gain_mode": arguments.gain_mode, "steps": arguments.steps, "seed": arguments.seed},
+                     "gain_mode": arguments.gain_mode, "update": arguments.update, "steps": arguments.steps,
+                     "seed": arguments.seed},
     }
 
 
@@ -317,7 +324,7 @@ def write_results(folder: Path, arguments, world: GridWorld, transitions: np.nda
     if landscape is not None:
         np.save(folder / "empowerment_landscape.npy", landscape)
     start = int(transitions[0, 0]) if len(transitions) else world.state
-    write_bag(folder / BAG_NAME, transitions, world.grid, start)
+    write_bag(folder / BAG_NAME, transitions, world.grid, start, read_try_outs(folder / RECORD_NAME))
     write_heat_map(world.grid, visits, folder / "visitation.png",
                    f"{arguments.criterion} T={arguments.horizon}, {world.grid.name}, {len(states)} steps")
     summary = {
@@ -325,8 +332,8 @@ def write_results(folder: Path, arguments, world: GridWorld, transitions: np.nda
         "horizon": arguments.horizon, "objective": arguments.objective, "seed": arguments.seed,
         "lava_entries": int(np.sum(world.grid.lava[next_states] & ~world.grid.lava[states])),
         "resets": int(np.sum(resets >= 0)), "states_visited": int(np.count_nonzero(visits)),
-        "n_states": world.n_states, "model_transitions": int(snapshot["total"]),
-        "model_sequence": int(snapshot["sequence"]), **timing,
+        "n_states": world.n_states, "model_transitions": int(snapshot["sequence"]),
+        "model_observations": int(snapshot["total"]), **timing,
     }
     recorded = np.array([row[1:] for row in read_transitions(folder / RECORD_NAME)], dtype=np.int64).reshape(-1, 4)
     if not np.array_equal(recorded, transitions):
@@ -337,6 +344,10 @@ def write_results(folder: Path, arguments, world: GridWorld, transitions: np.nda
     if summary["model_transitions"] != summary["steps"]:
         raise ExperimentError(f"the model holds {summary['model_transitions']} transitions for {summary['steps']} "
                               "executed steps")
+    per_step = arguments.samples if arguments.config.learns_try_outs else 1
+    if summary["model_observations"] != per_step * summary["steps"]:
+        raise ExperimentError(f"the model learnt {summary['model_observations']} observations from "
+                              f"{summary['steps']} steps; {per_step} per step were due")
     (folder / "summary.json").write_text(json.dumps(summary, indent=2))
     summary["_actions"], summary["_visits"] = [int(a) for a in actions], visits
     return summary

@@ -15,16 +15,41 @@ from pathlib import Path
 
 import numpy as np
 
+from dataclasses import dataclass
+
 from eg_ros.core.world import Transition
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
 CREATE TABLE IF NOT EXISTS transitions (
     step INTEGER PRIMARY KEY, state INTEGER NOT NULL, action INTEGER NOT NULL, next_state INTEGER NOT NULL,
-    reset_to INTEGER NOT NULL);
+    reset_to INTEGER NOT NULL, try_outs TEXT NOT NULL DEFAULT '');
 """
-#: Every read of the transitions, in the order of Transition's fields.
-SELECT_TRANSITIONS = "SELECT step, state, action, next_state, reset_to FROM transitions"
+#: Every read of the transitions, in the order of Step's fields.
+SELECT_TRANSITIONS = "SELECT step, state, action, next_state, reset_to, try_outs FROM transitions"
+
+
+@dataclass(frozen=True)
+class Step(Transition):
+    """An executed step as the graph carries it: the transition, and the next states of the executed action's
+    try-outs from its state when the model learns those (update 'try_outs'; empty: it learns the transition)."""
+
+    try_outs: tuple[int, ...] = ()
+
+    @classmethod
+    def of(cls, transition: Transition, try_outs=()) -> "Step":
+        return cls(transition.step, transition.state, transition.action, transition.next_state,
+                   transition.reset_to, tuple(int(s) for s in try_outs))
+
+    @property
+    def learnt(self) -> tuple[int, ...] | None:
+        """What the model learns besides the transition: the try-outs, or None (the transition itself)."""
+        return self.try_outs or None
+
+
+def _step_of(row) -> Step:
+    *fields, try_outs = row
+    return Step(*map(int, fields), tuple(int(s) for s in try_outs.split()))
 
 
 class RecordError(ValueError):
@@ -49,6 +74,9 @@ class TransitionRecord:
         self._db.execute("PRAGMA journal_mode=WAL")
         self._db.execute("PRAGMA synchronous=NORMAL")
         self._db.executescript(SCHEMA)
+        columns = [row[1] for row in self._db.execute("PRAGMA table_info(transitions)")]
+        if "try_outs" not in columns:          # a record written before try-outs were recorded
+            self._db.execute("ALTER TABLE transitions ADD COLUMN try_outs TEXT NOT NULL DEFAULT ''")
         stored = self._db.execute("SELECT value FROM meta WHERE key = 'identity'").fetchone()
         if stored is None:
             self._db.execute("INSERT INTO meta VALUES ('identity', ?)", (json.dumps(identity, sort_keys=True),))
@@ -65,32 +93,34 @@ class TransitionRecord:
         return int(count)
 
     def append(self, transition: Transition) -> None:
-        """Commit one transition; its step must be the next one (the record never holds a step twice)."""
+        """Commit one transition (with its try-outs, for a Step); its step must be the next one (the record
+        never holds a step twice)."""
         if transition.step != self.count:
             raise RecordError(f"record {self.path} holds steps 0..{self.count - 1}; cannot append step "
                               f"{transition.step}")
-        self._db.execute("INSERT INTO transitions VALUES (?, ?, ?, ?, ?)",
+        try_outs = " ".join(map(str, getattr(transition, "try_outs", ())))
+        self._db.execute("INSERT INTO transitions VALUES (?, ?, ?, ?, ?, ?)",
                          (transition.step, transition.state, transition.action, transition.next_state,
-                          transition.reset_to))
+                          transition.reset_to, try_outs))
         self.count += 1
 
-    def transitions(self) -> list[Transition]:
+    def transitions(self) -> list[Step]:
         return self[0:self.count]
 
     def __len__(self) -> int:
         return self.count
 
     def __getitem__(self, index):
-        """Step ``index`` as a Transition, or a list of them for a slice, read from the file (so a long run's
+        """Step ``index`` as a Step, or a list of them for a slice, read from the file (so a long run's
         history costs no memory)."""
         if isinstance(index, slice):
             first, stop, stride = index.indices(self.count)
             rows = self._db.execute(f"{SELECT_TRANSITIONS} WHERE step >= ? AND step < ? ORDER BY step",
                                     (first, stop)).fetchall()
-            return [Transition(*map(int, row)) for row in rows][::stride]
+            return [_step_of(row) for row in rows][::stride]
         check_executed(index, self.count)
         row = self._db.execute(f"{SELECT_TRANSITIONS} WHERE step = ?", (int(index),)).fetchone()
-        return Transition(*map(int, row))
+        return _step_of(row)
 
     def close(self) -> None:
         self._db.close()
@@ -100,15 +130,24 @@ def read_transitions(path: str | Path) -> list[tuple[int, int, int, int, int]]:
     """(step, state, action, next_state, reset_to) rows of a record, read-only (the run may still write)."""
     with sqlite3.connect(f"file:{Path(path)}?mode=ro", uri=True) as db:
         return [tuple(map(int, row)) for row in
-                db.execute(f"{SELECT_TRANSITIONS} ORDER BY step")]
+                db.execute("SELECT step, state, action, next_state, reset_to FROM transitions ORDER BY step")]
+
+
+def read_try_outs(path: str | Path) -> list[tuple[int, ...]]:
+    """The try-outs the model learnt at every step of a record, in step order (empty where it learnt the
+    transition), read-only."""
+    with sqlite3.connect(f"file:{Path(path)}?mode=ro", uri=True) as db:
+        return [tuple(int(s) for s in row[0].split())
+                for row in db.execute("SELECT try_outs FROM transitions ORDER BY step")]
 
 
 class TransitionLog:
     """The executed steps in memory, 32 bytes each (not a Python object per step): a 50,000-step run holds
-    1.6 MiB. Indexing returns a Transition, slicing a list of them."""
+    1.6 MiB, plus the try-outs of the steps that have them. Indexing returns a Step, slicing a list of them."""
 
     def __init__(self, transitions: list[Transition] = ()) -> None:
         self._rows = np.zeros((max(1024, 2 * len(transitions)), 4), dtype=np.int64)
+        self._try_outs: dict[int, tuple[int, ...]] = {}
         self._count = 0
         for transition in transitions:
             self.append(transition)
@@ -122,10 +161,12 @@ class TransitionLog:
         if self._count == len(self._rows):
             self._rows = np.concatenate([self._rows, np.zeros_like(self._rows)])
         self._rows[self._count] = (transition.state, transition.action, transition.next_state, transition.reset_to)
+        if getattr(transition, "try_outs", ()):
+            self._try_outs[self._count] = tuple(transition.try_outs)
         self._count += 1
 
     def __getitem__(self, index):
         if isinstance(index, slice):
             return [self[k] for k in range(*index.indices(self._count))]
         check_executed(index, self._count)
-        return Transition(int(index), *map(int, self._rows[index]))
+        return Step(int(index), *map(int, self._rows[index]), self._try_outs.get(int(index), ()))

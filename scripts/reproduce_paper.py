@@ -25,7 +25,9 @@ import bootstrap  # noqa: E402
 if __name__ == "__main__":
     bootstrap.reexec_in_environment(__file__, sys.argv[1:])
 
+from eg_ros import reading  # noqa: E402
 from eg_ros.core.dirichlet import SUPPORTS  # noqa: E402
+from eg_ros.core.explorer import UPDATES  # noqa: E402
 from eg_ros.reproduction.experiments import paper_experiments, select  # noqa: E402
 from eg_ros.reproduction.report import write_report  # noqa: E402
 from eg_ros.reproduction.runner import RunSpec, core_version, run_all  # noqa: E402
@@ -42,7 +44,10 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
                         help=f"{QUICK_RUNS} runs of {QUICK_STEPS} steps: checks the pipeline, not the paper")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="parallel runs (default: cores)")
     parser.add_argument("--only", nargs="+", metavar="EXPERIMENT", help="run only these experiments")
-    parser.add_argument("--support", default="all", help=f"model support: {', '.join(SUPPORTS)}")
+    parser.add_argument("--support", default=reading.SUPPORT,
+                        help=f"model support: {', '.join(SUPPORTS)} (default {reading.SUPPORT})")
+    parser.add_argument("--update", default=reading.UPDATE,
+                        help=f"what an executed step teaches the model: {', '.join(UPDATES)} (default {reading.UPDATE})")
     parser.add_argument("--paper-only", action="store_true",
                         help="only the paper's explorers: no predictive EG column, no novelty or random baseline")
     parser.add_argument("--ros", action="store_true", help="run every experiment through the ROS 2 node graph")
@@ -60,6 +65,8 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
         parser.error(f"--workers {arguments.workers} must be at least 1")
     if arguments.support not in SUPPORTS:
         parser.error(f"--support '{arguments.support}' is unknown; use one of {', '.join(SUPPORTS)}")
+    if arguments.update not in UPDATES:
+        parser.error(f"--update '{arguments.update}' is unknown; use one of {', '.join(UPDATES)}")
     try:
         arguments.experiments = select(paper_experiments(), arguments.only)
     except ValueError as error:
@@ -75,7 +82,7 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
 
 def specifications(arguments: argparse.Namespace) -> list[RunSpec]:
     engine = "ros" if arguments.ros else "core"
-    return [RunSpec(e.name, e.world, v.label, {**v.settings, "support": arguments.support}, seed, arguments.steps,
+    return [RunSpec(e.name, e.world, v.label, {**v.settings, "support": arguments.support, "update": arguments.update}, seed, arguments.steps,
                     engine)
             for e in arguments.experiments for v in e.variants for seed in range(arguments.runs)]
 
@@ -100,7 +107,7 @@ def main(argv: list[str]) -> int:
         print("\ninterrupted: finished runs are cached; run the same command again to resume", file=sys.stderr)
         return 130
     setup = {"runs": arguments.runs, "steps": arguments.steps, "engine": "ros" if arguments.ros else "core",
-             "support": arguments.support, "core_version": core_version(), "quick": arguments.quick,
+             "support": arguments.support, "update": arguments.update, "core_version": core_version(), "quick": arguments.quick,
              "paper_only": arguments.paper_only,
              "workers": arguments.workers, "runs_total": len(specs), "wall_seconds": time.monotonic() - started}
     claims = write_report(arguments.out, arguments.experiments, records, setup)

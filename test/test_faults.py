@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
 
 from eg_ros.bag import read_bag_transitions  # noqa: E402
-from eg_ros.record import RecordError, TransitionRecord, read_transitions  # noqa: E402
+from eg_ros.record import RecordError, Step, TransitionRecord, read_transitions, read_try_outs  # noqa: E402
 from eg_ros.core.world import Transition  # noqa: E402
 
 STEPS = 400
@@ -91,26 +91,44 @@ def test_record_refuses_another_run_a_repeated_step_and_a_hole(tmp_path):
     record.append(Transition(1, 4, 4, 4))
     with pytest.raises(RecordError, match="holds steps 0..1; cannot append step 1"):
         record.append(Transition(1, 4, 4, 4))
-    assert len(record) == 2 and record[1] == Transition(1, 4, 4, 4) and record[0:5] == record.transitions()
-    with pytest.raises(IndexError, match="step 2 not executed"):
-        record[2]
+    assert len(record) == 2 and record[1] == Step(1, 4, 4, 4) and record[0:5] == record.transitions()
+    record.append(Step(2, 4, 2, 4, -1, (4, 5, 4)))             # a step whose model learnt its try-outs
+    assert record[2].try_outs == (4, 5, 4) and record[2].learnt == (4, 5, 4) and record[1].learnt is None
+    assert read_try_outs(path) == [(), (), (4, 5, 4)]
+    with pytest.raises(IndexError, match="step 3 not executed"):
+        record[3]
     record.close()
-    assert TransitionRecord(path, {"world": "open_room", "alpha": 0.01}).count == 2
+    assert TransitionRecord(path, {"world": "open_room", "alpha": 0.01}).count == 3
     with pytest.raises(RecordError, match="belongs to another run"):
         TransitionRecord(path, {"world": "lava_room", "alpha": 0.01})
     import sqlite3
     with sqlite3.connect(path) as db:
-        db.execute("INSERT INTO transitions VALUES (5, 1, 1, 1, -1)")
+        db.execute("INSERT INTO transitions VALUES (5, 1, 1, 1, -1, '')")
     with pytest.raises(RecordError, match="steps are missing"):
         TransitionRecord(path, {"world": "open_room", "alpha": 0.01})
+
+
+def test_a_record_written_before_try_outs_opens_and_grows(tmp_path):
+    import sqlite3
+    path = tmp_path / "old.sqlite"
+    with sqlite3.connect(path) as db:
+        db.executescript("CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);"
+                         "CREATE TABLE transitions (step INTEGER PRIMARY KEY, state INTEGER NOT NULL, action INTEGER "
+                         "NOT NULL, next_state INTEGER NOT NULL, reset_to INTEGER NOT NULL);"
+                         "INSERT INTO meta VALUES ('identity', '{\"world\": \"open_room\"}');"
+                         "INSERT INTO transitions VALUES (0, 3, 1, 4, -1);")
+    record = TransitionRecord(path, {"world": "open_room"})
+    record.append(Step(1, 4, 4, 4, -1, (4, 4)))
+    assert record.transitions() == [Step(0, 3, 1, 4), Step(1, 4, 4, 4, -1, (4, 4))]
+    record.close()
 
 
 def test_the_in_memory_log_of_steps_returns_what_was_appended():
     from eg_ros.core.world import GridWorld
     from eg_ros.record import TransitionLog
     world = GridWorld.from_preset("lava_room", seed=2)
-    steps = [world.step(k % 5) for k in range(3000)]            # grows past its first allocation twice
-    log = TransitionLog(steps[:10])
+    steps = [Step.of(world.step(k % 5), (k % 3,) * (k % 2)) for k in range(3000)]   # grows past its first
+    log = TransitionLog(steps[:10])                                                # allocation twice
     for transition in steps[10:]:
         log.append(transition)
     assert len(log) == 3000 and log[:] == steps and log[2999] == steps[2999] and log[100:105] == steps[100:105]

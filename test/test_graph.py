@@ -39,6 +39,9 @@ def test_install_layout_is_what_ros2_run_looks_up():
 @pytest.mark.parametrize("criterion, horizon, extra", [
     ("eg", 2, []), ("eg", 1, ["--gain-mode", "predictive"]), ("eg", 2, ["--objective", "sequence"]),
     ("ig", 1, []), ("pe", 1, ["--noise", '{"up": 0.3}']), ("novelty", 1, []), ("random", 1, []),
+    ("eg", 2, ["--update", "try_outs", "--noise", '{"up": 0.3, "left": 0.2}', "--support", "neighbours"]),
+    ("eg", 2, ["--update", "try_outs", "--objective", "sequence", "--noise", '{"up": 0.3}']),
+    ("eg", 1, ["--update", "transition", "--support", "all"]),
 ])
 def test_graph_run_equals_core_run(tmp_path, criterion, horizon, extra):
     out = tmp_path / "run"
@@ -156,6 +159,8 @@ def test_services_refuse_bad_requests_and_keep_serving(graph):
     good = client.call("empowerment/compute_gains", ComputeGains.Request(criterion="eg", state=5, horizon=1,
                                                                          gain_mode="predictive", samples=3))
     assert good.success and len(good.gains) == 5 and good.units == "nats"
+    # The EG decomposition of eqs. (11)-(12) per candidate: novelty, and a source-weighted KL (never < 0).
+    assert len(good.novelty) == len(good.progress) == 5 and min(good.progress) >= -1e-12
     running.check_alive()
 
 

@@ -25,6 +25,7 @@ from eg_ros.core.dirichlet import DirichletModel
 from eg_ros.core.gridmap import GridMap
 from eg_ros.core.rng import Stream, generator
 from eg_ros.core.world import N_ACTIONS, WORLD_PRESETS, GridWorld, Transition
+from eg_ros.record import Step
 from eg_ros_interfaces.msg import ProbeResult, Transition as TransitionMsg
 
 FRAME = "map"
@@ -60,11 +61,13 @@ def transition_to_msg(transition: Transition, stamp: Time) -> TransitionMsg:
     msg.header.stamp, msg.header.frame_id = stamp, FRAME
     msg.step, msg.state, msg.action = transition.step, transition.state, transition.action
     msg.next_state, msg.reset_to = transition.next_state, transition.reset_to
+    msg.try_outs = list(getattr(transition, "try_outs", ()))
     return msg
 
 
-def transition_from_msg(msg: TransitionMsg) -> Transition:
-    return Transition(int(msg.step), int(msg.state), int(msg.action), int(msg.next_state), int(msg.reset_to))
+def transition_from_msg(msg: TransitionMsg) -> Step:
+    return Step(int(msg.step), int(msg.state), int(msg.action), int(msg.next_state), int(msg.reset_to),
+                tuple(int(s) for s in msg.try_outs))
 
 
 def probe_to_msg(samples: np.ndarray, step: int, state: int) -> ProbeResult:

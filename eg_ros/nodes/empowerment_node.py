@@ -14,9 +14,10 @@ from rclpy.node import Node
 from eg_ros.core.blahut_arimoto import STOPPING_RULES, UNITS, check_ba_settings, to_units
 from eg_ros.core.criteria import GainSettings, WarmStarts, compile_kernels, compute_gains
 from eg_ros.core.dirichlet import DirichletModel, support_mask
+from eg_ros.core.explorer import learn
 from eg_ros.core.empowerment import empowerment_landscape
 from eg_ros.nodes.common import (LATCHED_QOS, STREAM_QOS, SequenceGate, grid_message, make_world, refuse,
-                                 request_samples, spin)
+                                 request_samples, spin, transition_from_msg)
 from eg_ros_interfaces.msg import ModelUpdate
 from eg_ros_interfaces.srv import ComputeGains, GetLandscape, GetSnapshot
 
@@ -146,8 +147,8 @@ class EmpowermentNode(Node):
             self.get_logger().error(f"gap in the model updates: mirror at {self.mirrored.value}, received {sequence}")
             self.resync("gap")
             return
-        t = msg.transition
-        self.model.update(int(t.state), int(t.action), int(t.next_state))
+        step = transition_from_msg(msg.transition)
+        learn(self.model, step, step.learnt)
         self.mirrored.set(sequence)
         self._since_landscape += 1
         every = self.values["landscape_every"]
@@ -184,6 +185,9 @@ class EmpowermentNode(Node):
             response.empowerment = float(to_units(result.empowerment, units))
             response.empowerment_gap = float(to_units(result.empowerment_gap, units))
             response.iterations, response.certified = result.iterations, result.certified
+            if result.decomposition is not None:
+                response.novelty = np.asarray(to_units(result.decomposition.novelty, units)).tolist()
+                response.progress = np.asarray(to_units(result.decomposition.progress, units)).tolist()
             response.success = True
         except Exception as error:  # noqa: BLE001 - every request is answered, and the node keeps serving
             return refuse(self, response, error, "compute_gains")

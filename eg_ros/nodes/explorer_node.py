@@ -17,6 +17,7 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.executors import Executor
 from rclpy.node import Node
 
+from eg_ros import reading
 from eg_ros.core.explorer import ExplorerConfig, plan_from_gains
 from eg_ros.core.world import N_ACTIONS, Transition
 from eg_ros.nodes.common import LATCHED_QOS, grid_message, make_world, probe_from_msg, spin, transition_from_msg
@@ -25,7 +26,7 @@ from eg_ros_interfaces.srv import ComputeGains, Execute, GetTransitions, Probe
 
 LIVE = ("criterion", "horizon", "objective")
 CONFIG_PARAMETERS = ("criterion", "horizon", "objective", "samples", "gain_mode", "sequence_execution", "seed",
-                     "tie_tolerance")
+                     "tie_tolerance", "update")
 
 
 class ServiceUnavailable(RuntimeError):
@@ -43,6 +44,9 @@ class ExplorerNode(Node):
         self.declare_parameter("gain_mode", "oracle")
         self.declare_parameter("sequence_execution", "whole")
         self.declare_parameter("tie_tolerance", 1e-8)
+        self.declare_parameter("update", reading.UPDATE, ParameterDescriptor(
+            description="what each executed step teaches the model: transition, or try_outs (the action's "
+                        "samples try-outs from its state, in the oracle mode)"))
         self.declare_parameter("steps", 50_000, ParameterDescriptor(read_only=True))
         self.declare_parameter("seed", 0, ParameterDescriptor(read_only=True))
         self.declare_parameter("progress_every", 100)
@@ -235,7 +239,7 @@ class ExplorerNode(Node):
             length = config.horizon if config.objective == "sequence" else 1
             response = self.call(self.execute_client, Execute.Request(
                 step=step, action=action, probe_samples=config.samples if probe_next else 0,
-                probe_horizon=length), "execute")
+                probe_horizon=length, try_outs=config.samples if config.learns_try_outs else 0), "execute")
             if not response.success:
                 raise RuntimeError(f"execute refused: {response.message}")
             transition = transition_from_msg(response.transition)

@@ -9,7 +9,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from eg_ros.core.world import Transition, action_index
-from eg_ros.record import TransitionLog, TransitionRecord
+from eg_ros.record import Step, TransitionLog, TransitionRecord
 from eg_ros.nodes.common import (FRAME, LATCHED_QOS, STREAM_QOS, cell_centre, grid_message, make_world, probe_to_msg,
                                  refuse, spin, transition_to_msg, world_names)
 from eg_ros_interfaces.msg import State, Transition as TransitionMsg
@@ -79,9 +79,13 @@ class GridworldNode(Node):
         pose.pose.orientation.w = 1.0
         self.pose_pub.publish(pose)
 
-    def _probe(self, samples: int, horizon: int):
+    @staticmethod
+    def _check_samples(samples: int) -> None:
         if not 1 <= samples <= MAX_PROBE_SAMPLES:
             raise ValueError(f"samples = {samples} must be from 1 to {MAX_PROBE_SAMPLES}")
+
+    def _probe(self, samples: int, horizon: int):
+        self._check_samples(samples)
         if not 1 <= horizon <= MAX_PROBE_HORIZON:
             raise ValueError(f"horizon = {horizon} must be from 1 to {MAX_PROBE_HORIZON}")
         data = (self.world.probe(samples)[:, :, None] if horizon == 1
@@ -104,7 +108,11 @@ class GridworldNode(Node):
                 raise ValueError(f"step {step} is ahead of the world, which has executed {self.world.step_count} "
                                  "steps; execute steps in order")
             else:
-                transition = self.world.step(int(request.action))
+                try_outs = ()
+                if request.try_outs > 0:
+                    self._check_samples(int(request.try_outs))
+                    try_outs = self.world.probe(int(request.try_outs))[int(request.action)]
+                transition = Step.of(self.world.step(int(request.action)), try_outs)
                 self.history.append(transition)         # durable (with a record) before the step is announced
                 # One message and one stamp for the stream, the answer and the state.
                 response.transition = transition_to_msg(transition, self.get_clock().now().to_msg())

@@ -10,8 +10,10 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
+from eg_ros import reading
 from eg_ros.core.criteria import GainSettings, compute_gains
 from eg_ros.core.dirichlet import DirichletModel, support_mask
+from eg_ros.core.explorer import learn
 from eg_ros.core.world import N_ACTIONS, Transition
 from eg_ros.record import TransitionRecord
 from eg_ros.nodes.common import (STREAM_QOS, SequenceGate, make_world, refuse, request_samples, spin,
@@ -33,7 +35,7 @@ class ModelNode(Node):
         fixed = ParameterDescriptor(read_only=True)
         self.declare_parameter("world", "open_room", fixed)
         self.declare_parameter("alpha", 0.01, ParameterDescriptor(read_only=True, description="Dirichlet prior"))
-        self.declare_parameter("support", "all", ParameterDescriptor(
+        self.declare_parameter("support", reading.SUPPORT, ParameterDescriptor(
             read_only=True, description="next states each row may reach: all, or neighbours (s and adjacent cells)"))
         self.declare_parameter("record", "", ParameterDescriptor(
             read_only=True, description="SQLite file recording every applied transition ('' = none); on start the "
@@ -53,8 +55,8 @@ class ModelNode(Node):
         if self.get_parameter("record").value:
             self.record = TransitionRecord(self.get_parameter("record").value, {
                 "world": self.get_parameter("world").value, "alpha": self.model.alpha, "support": support})
-            for transition in self.record.transitions():
-                self.model.update(transition.state, transition.action, transition.next_state)
+            for step in self.record.transitions():
+                learn(self.model, step, step.learnt)
             self.applied.set(self.record.count)
         # Reentrant: a gains request awaiting a transition must not block the subscription that brings it.
         group = ReentrantCallbackGroup()
@@ -100,7 +102,7 @@ class ModelNode(Node):
             if max(transition.state, transition.next_state) >= self.model.n_states or transition.action >= N_ACTIONS:
                 self.get_logger().error(f"transition {transition} does not fit this model of "
                                         f"{self.model.n_states} states; is the model's world the gridworld's?")
-            self.model.update(transition.state, transition.action, transition.next_state)
+            learn(self.model, transition, transition.learnt)
             if self.record is not None:
                 self.record.append(transition)          # durable before anyone is told
             update = ModelUpdate()
