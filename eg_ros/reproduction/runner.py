@@ -7,6 +7,7 @@ resumes where it stopped and a changed core never serves stale results.
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import json
 import os
@@ -27,10 +28,26 @@ from eg_ros.core.world import GridWorld
 ENGINES = ("core", "ros")
 
 
+def _code_of(source: str) -> str:
+    """The syntax tree of a module without its docstrings (comments never reach it): what runs."""
+    tree = ast.parse(source)
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if (isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and body
+                and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant)
+                and isinstance(body[0].value.value, str)):
+            node.body = body[1:] or [ast.Pass()]
+    return ast.dump(tree)
+
+
 def core_version() -> str:
-    """Hash of the science core's source: part of every cache key."""
+    """Hash of the science core's code and built-in maps: part of every cache key. Docstrings and comments
+    are left out, so documenting the core keeps its cached runs."""
+    core = Path(__file__).resolve().parents[1] / "core"
     digest = hashlib.sha256()
-    for path in sorted((Path(__file__).resolve().parents[1] / "core").glob("*.py")):
+    for path in sorted(core.glob("*.py")):
+        digest.update(path.name.encode() + _code_of(path.read_text()).encode())
+    for path in sorted((core / "maps").glob("*.txt")):
         digest.update(path.name.encode() + path.read_bytes())
     return digest.hexdigest()[:16]
 
@@ -58,7 +75,9 @@ class RunSpec:
 
 @dataclass
 class RunRecord:
-    """What the report needs of a run: visits (S,), action_counts (A,), counts of events, seconds."""
+    """What the reports need of a run: visits (S,), action_counts (A,), counts of events, seconds; for core
+    runs also the states and actions of every step (steps,) and the chosen candidate's EG decomposition
+    (steps,) novelty and progress in nats (NaN without an EG decision), for time-resolved measures."""
 
     spec: RunSpec
     visits: np.ndarray
@@ -67,6 +86,10 @@ class RunRecord:
     resets: int
     seconds: float
     cached: bool = False
+    states: np.ndarray | None = None
+    actions: np.ndarray | None = None
+    novelty: np.ndarray | None = None
+    progress: np.ndarray | None = None
 
 
 def _run_core(spec: RunSpec) -> dict:
@@ -74,7 +97,10 @@ def _run_core(spec: RunSpec) -> dict:
     started = time.perf_counter()
     result = explore(world, spec.config(), spec.steps)
     return {"visits": result.visits, "action_counts": result.action_counts, "lava_entries": result.lava_entries,
-            "resets": result.resets, "seconds": time.perf_counter() - started}
+            "resets": result.resets, "seconds": time.perf_counter() - started,
+            "states": np.asarray(result.states, dtype=np.int32), "actions": np.asarray(result.actions, dtype=np.int8),
+            "novelty": np.asarray(result.novelty, dtype=np.float32),
+            "progress": np.asarray(result.progress, dtype=np.float32)}
 
 
 def _run_graph(spec: RunSpec) -> dict:
@@ -85,7 +111,7 @@ def _run_graph(spec: RunSpec) -> dict:
         command = [sys.executable, "-m", "eg_ros.orchestration", "--world", spec.world,
                    "--criterion", config.criterion, "--horizon", str(config.horizon), "--objective", config.objective,
                    "--samples", str(config.samples), "--gain-mode", config.gain_mode, "--alpha", str(config.alpha),
-                   "--support", config.support, "--steps", str(spec.steps), "--seed", str(spec.seed),
+                   "--support", config.support, "--update", config.update, "--steps", str(spec.steps), "--seed", str(spec.seed),
                    "--out", str(out), "--quiet"]
         env = dict(os.environ)
         env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -116,8 +142,9 @@ def execute(spec: RunSpec, cache: Path, version: str) -> RunRecord:
 
 def load(spec: RunSpec, path: Path, cached: bool = True) -> RunRecord:
     with np.load(path) as data:
+        steps = {name: data[name] for name in ("states", "actions", "novelty", "progress") if name in data}
         return RunRecord(spec, data["visits"], data["action_counts"], int(data["lava_entries"]),
-                         int(data["resets"]), float(data["seconds"]), cached)
+                         int(data["resets"]), float(data["seconds"]), cached, **steps)
 
 
 def run_all(specs: list[RunSpec], cache: Path, workers: int,
