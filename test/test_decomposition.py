@@ -60,8 +60,10 @@ def test_learning_a_deterministic_move_from_the_uniform_prior_is_all_novelty_min
     model = DirichletModel(3, 2, alpha=0.01)
     samples = np.array([[[1]] * 10, [[2]] * 10])           # action 0 -> state 1, action 1 -> state 2
     result = compute_gains(model, 0, GainSettings("eg", 1), samples)
-    parts = result.decomposition
+    parts = result.decomposition()
     np.testing.assert_allclose(parts.gain, result.gains, atol=1e-9)
+    chosen = result.decomposition([1])                       # one candidate, as the explorer asks
+    assert chosen.novelty[0] == pytest.approx(parts.novelty[1]) and chosen.progress[0] == pytest.approx(parts.progress[1])
     assert (parts.progress > 0).all()                      # the model moved: KL > 0 where the source acts
     assert (parts.gain > 0).all()
 

@@ -27,7 +27,7 @@ from .blahut_arimoto import (BlahutArimotoBatch, Companion, blahut_arimoto, cert
 from .blahut_arimoto import compile_kernels as compile_ba_kernels
 from .channel import (DEFAULT_MAX_CHANNEL_BYTES, RowChanges, check_channel_fits, compose_channels,
                       reachable_states)
-from .decomposition import GainDecomposition, decompose_gain
+from .decomposition import Decomposer, GainDecomposition
 from .dirichlet import DirichletModel, dirichlet_kl
 from .world import action_sequences
 
@@ -104,8 +104,8 @@ class GainResult:
 
     ``eg`` gains are as precise as the decision needs: the true gain of candidate c lies within
     ``candidate_gaps[c] + gap_of_empowerment`` of ``gains[c]`` (a clearly losing candidate may stay coarse).
-    ``decomposition`` splits each ``eg`` gain into novelty, learning progress and residual (eqs. 10-12), at
-    the sources Blahut-Arimoto reports.
+    ``decomposition()`` splits ``eg`` gains into novelty, learning progress and residual (eqs. 10-12), at the
+    sources Blahut-Arimoto reports.
     """
 
     gains: np.ndarray
@@ -116,7 +116,11 @@ class GainResult:
     certified: bool = True
     candidate_gaps: np.ndarray | None = None
     empowerment_gap: float = 0.0
-    decomposition: GainDecomposition | None = None
+    decomposer: Decomposer | None = None
+
+    def decomposition(self, candidates: np.ndarray | None = None) -> GainDecomposition | None:
+        """The eqs. (10)-(12) terms of ``candidates`` (default all), in nats; None for criteria other than eg."""
+        return None if self.decomposer is None else self.decomposer(candidates)
 
 
 def predictive_samples(model: DirichletModel, state: int, sequences: np.ndarray, n_samples: int,
@@ -279,7 +283,7 @@ def compute_gains(model: DirichletModel, state: int, settings: GainSettings, sam
     empowerment_now = result.capacity[-1]
     return GainResult(result.capacity[:-1] - empowerment_now, float(empowerment_now), int(result.iterations.max()),
                       float(result.gap.max()), result.source[-1], certified, result.gap[:-1],
-                      float(result.gap[-1]), decompose_gain(channels, result.source))
+                      float(result.gap[-1]), Decomposer(channels, result.source))
 
 
 def choose(gains: np.ndarray, tie_break: Callable[[], np.random.Generator], tie_tolerance: float = 1e-8) -> int:

@@ -42,23 +42,47 @@ def mutual_information(channels: np.ndarray, sources: np.ndarray) -> np.ndarray:
     return _entropy(marginals) - np.einsum("cx,cx->c", sources, _entropy(channels))
 
 
-def decompose_gain(channels: np.ndarray, sources: np.ndarray) -> GainDecomposition:
-    """Decompose the gains of candidates 0..C-1 against the baseline, the last of (C+1, X, Y) ``channels``
-    with their (C+1, X) ``sources`` (the capacity-achieving sources Blahut-Arimoto found)."""
+def decompose_gain(channels: np.ndarray, sources: np.ndarray, candidates: np.ndarray | None = None
+                   ) -> GainDecomposition:
+    """Decompose the gains of ``candidates`` (default: all of 0..C-1) against the baseline, the last of
+    (C+1, X, Y) ``channels`` with their (C+1, X) ``sources`` (the capacity-achieving sources Blahut-Arimoto
+    found); the arrays returned follow the order of ``candidates``."""
     channels = np.asarray(channels, dtype=float)
     sources = np.asarray(sources, dtype=float)
+    if candidates is not None:
+        keep = np.append(np.asarray(candidates, dtype=np.int64), len(channels) - 1)
+        channels, sources = channels[keep], sources[keep]
     baseline, base_source = channels[-1], sources[-1]
     updated, updated_sources = channels[:-1], sources[:-1]
-    information = mutual_information(channels, sources)
-    gain = information[:-1] - information[-1]
-    base_marginal = base_source @ baseline
-    marginals = np.einsum("cx,cxy->cy", updated_sources, updated)
-    novelty = _entropy(marginals) - _entropy(base_marginal)
-    # KL(P'_x || P_x) per candidate and input; P' puts mass only where P does (the update adds counts
-    # inside the model's support, where the prior already gives P mass).
-    present = updated > 0
-    ratio = np.divide(updated, np.broadcast_to(baseline, updated.shape), out=np.ones_like(updated),
-                      where=present)
-    kl = (updated * np.log(ratio, out=np.zeros_like(updated), where=present)).sum(axis=-1)
+    base_rows = _entropy(baseline)                                   # (X,)
+    base_marginal = _entropy(base_source @ baseline)
+    marginals = _entropy(np.einsum("cx,cxy->cy", updated_sources, updated))
+    # A candidate changes only the rows of the sequences that pass its updated (s, a); every other row's
+    # entropy is the baseline's and its KL is 0, so logs are taken of the changed rows alone.
+    candidate, sequence = np.nonzero((updated != baseline).any(axis=2))
+    rows, before = updated[candidate, sequence], baseline[sequence]
+    row_entropy = np.broadcast_to(base_rows, updated.shape[:2]).copy()
+    row_entropy[candidate, sequence] = _entropy(rows)
+    # P' puts mass only where P does (an update adds counts inside the model's support, where the prior
+    # already gives P mass), so the ratio is finite wherever P' > 0.
+    present = rows > 0
+    ratio = np.divide(rows, before, out=np.ones_like(rows), where=present)
+    kl = np.zeros(updated.shape[:2])
+    kl[candidate, sequence] = (rows * np.log(ratio, out=np.zeros_like(rows), where=present)).sum(axis=-1)
+    information = marginals - np.einsum("cx,cx->c", updated_sources, row_entropy)
+    gain = information - (base_marginal - base_source @ base_rows)
+    novelty = marginals - base_marginal
     progress = np.einsum("cx,cx->c", updated_sources, kl)
     return GainDecomposition(gain, novelty, progress, gain - novelty - progress)
+
+
+@dataclass(frozen=True)
+class Decomposer:
+    """The channels and sources of one gains request, decomposed on demand: an explorer needs only its
+    chosen candidate, a gains service every candidate."""
+
+    channels: np.ndarray
+    sources: np.ndarray
+
+    def __call__(self, candidates: np.ndarray | None = None) -> GainDecomposition:
+        return decompose_gain(self.channels, self.sources, candidates)

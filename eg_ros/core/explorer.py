@@ -180,10 +180,10 @@ class Explorer:
 
     def _record(self, transition: Transition, gains: GainResult | None) -> None:
         result = self.result
-        decomposition = gains.decomposition if gains is not None else None
-        if decomposition is not None:
-            result.novelty.append(float(decomposition.novelty[self.last_choice]))
-            result.progress.append(float(decomposition.progress[self.last_choice]))
+        parts = gains.decomposition([self.last_choice]) if gains is not None else None
+        if parts is not None:
+            result.novelty.append(float(parts.novelty[0]))
+            result.progress.append(float(parts.progress[0]))
         else:
             result.novelty.append(float("nan"))
             result.progress.append(float("nan"))

@@ -185,9 +185,10 @@ class EmpowermentNode(Node):
             response.empowerment = float(to_units(result.empowerment, units))
             response.empowerment_gap = float(to_units(result.empowerment_gap, units))
             response.iterations, response.certified = result.iterations, result.certified
-            if result.decomposition is not None:
-                response.novelty = np.asarray(to_units(result.decomposition.novelty, units)).tolist()
-                response.progress = np.asarray(to_units(result.decomposition.progress, units)).tolist()
+            parts = result.decomposition()
+            if parts is not None:
+                response.novelty = np.asarray(to_units(parts.novelty, units)).tolist()
+                response.progress = np.asarray(to_units(parts.progress, units)).tolist()
             response.success = True
         except Exception as error:  # noqa: BLE001 - every request is answered, and the node keeps serving
             return refuse(self, response, error, "compute_gains")

@@ -235,7 +235,7 @@ def candidate_decomposition(reading: str, settings: dict, world_name: str, horiz
             visited[state] = True
             explorer.step()
             split = groups(world, state, visited)
-            parts = explorer.last_gains.decomposition
+            parts = explorer.last_gains.decomposition()
             if step < after or split is None or parts is None:
                 continue
             terms = np.stack([parts.gain, parts.novelty, parts.progress, parts.residual], axis=1)
