@@ -19,6 +19,12 @@ from eg_ros.reproduction.report import mean_frequency  # noqa: E402
 from eg_ros.reproduction.runner import RunRecord  # noqa: E402
 
 
+def _save(fig, path: Path) -> None:
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
 def _legend(ax, size: int) -> None:
     if ax.get_legend_handles_labels()[0]:                # a panel with nothing drawn gets no empty legend
         ax.legend(fontsize=size)
@@ -55,9 +61,7 @@ def coverage_figure(records: list[RunRecord], readings: list[str], steps: int, p
             if i == len(HORIZONS) - 1:
                 ax.set_xlabel("steps")
     _legend(axes[0][-1], 7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def _per_window(records: list[RunRecord], steps: int, measure) -> np.ndarray:
@@ -84,9 +88,7 @@ def shares_figure(records: list[RunRecord], readings: list[str], steps: int, pat
         ax.set_xlabel("steps (window centre)")
     axes[0][0].set_ylabel("reliable minus noisy share")
     _legend(axes[0][-1], 6)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def decomposition_figure(records: list[RunRecord], readings: list[str], steps: int, path: Path) -> None:
@@ -110,9 +112,7 @@ def decomposition_figure(records: list[RunRecord], readings: list[str], steps: i
         ax.set_xlabel("steps (window centre)")
     axes[0][0].set_ylabel("nats (chosen candidate)")
     _legend(axes[0][-1], 6)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def heat_maps(records: list[RunRecord], readings: list[str], path: Path) -> None:
