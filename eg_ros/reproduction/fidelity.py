@@ -83,11 +83,19 @@ def window(record: RunRecord, start: int, stop: int) -> RunRecord:
                      states, actions)
 
 
+NEVER = np.iinfo(np.int64).max
+
+
+def first_visits(record: RunRecord) -> np.ndarray:
+    """(S,) the 0-based step at which each state was first visited, NEVER for states never visited."""
+    first = np.full(GridWorld.from_preset(record.spec.world).n_states, NEVER)
+    np.minimum.at(first, record.states, np.arange(len(record.states)))
+    return first
+
+
 def coverage_curve(record: RunRecord, points: np.ndarray) -> np.ndarray:
     """(len(points),) share of states visited after each number of steps in ``points``."""
-    world = GridWorld.from_preset(record.spec.world)
-    first = np.full(world.n_states, np.iinfo(np.int64).max)
-    np.minimum.at(first, record.states, np.arange(len(record.states)))
+    first = first_visits(record)
     return np.array([(first < p).mean() for p in points])
 
 
@@ -271,15 +279,8 @@ def long_coverage(records: list[RunRecord], points: tuple[int, ...]) -> list[dic
             if not runs:
                 continue
             curves = np.array([coverage_curve(r, np.array(points)) for r in runs])
-            complete = []
-            for r in runs:
-                world = GridWorld.from_preset(r.spec.world)
-                first = np.full(world.n_states, -1)
-                seen = np.zeros(world.n_states, dtype=bool)
-                for k, s in enumerate(r.states):
-                    if not seen[s]:
-                        seen[s], first[s] = True, k + 1
-                complete.append(int(first.max()) if seen.all() else None)
+            last_first = [int(first_visits(r).max()) for r in runs]
+            complete = [None if k == NEVER else k + 1 for k in last_first]
             rows.append({"size": n, "horizon": t, "runs": len(runs), "least": curves.min(0).tolist(),
                          "mean": curves.mean(0).tolist(),
                          "all_covered_by": None if None in complete else max(complete)})
