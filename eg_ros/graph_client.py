@@ -8,35 +8,43 @@ from typing import Callable
 
 import numpy as np
 import rclpy
+from rclpy.client import Client
 from rclpy.node import Node
 
-from eg_ros.nodes.common import LATCHED_QOS
+from eg_ros.nodes.common import LATCHED_QOS, SERVICE_QOS, CallTimes, call_until_answered
 from eg_ros_interfaces.msg import Progress
+from rcl_interfaces.srv import SetParameters
 from eg_ros_interfaces.srv import ComputeGains, Execute, GetLandscape, GetSnapshot, GetTransitions, Probe
 
 SERVICE_TYPES = {"execute": Execute, "probe": Probe, "model/compute_gains": ComputeGains,
                  "empowerment/compute_gains": ComputeGains, "model/snapshot": GetSnapshot,
-                 "gridworld/transitions": GetTransitions, "empowerment/landscape": GetLandscape}
+                 "gridworld/transitions": GetTransitions, "empowerment/landscape": GetLandscape,
+                 "explorer/set_parameters": SetParameters, "empowerment/set_parameters": SetParameters}
+
+#: Seconds without an answer before a request is sent again: far above a healthy round trip (milliseconds),
+#: so a resend means a lost answer, and short enough that a lost answer costs a pause, not a hang.
+RESEND_AFTER = 1.0
 
 
 class GraphClient(Node):
     def __init__(self, name: str = "eg_ros_run") -> None:
         super().__init__(name)
         self.progress: Progress | None = None
+        self.call_times = CallTimes()
+        self._kept_clients: dict[str, Client] = {}
         self.create_subscription(Progress, "progress", self._on_progress, LATCHED_QOS)
 
     def _on_progress(self, msg: Progress) -> None:
         self.progress = msg
 
-    # A service client exists only while it is used. Fast DDS delivers every response of a service to
-    # every client of it, each discarding the ones for others: a client held for the whole run took in the
-    # explorer's two answers per step, 17% of a core in this process and a second copy to send for the
-    # gridworld and the empowerment node. (A known property of ROS 2 services: ros2/rmw_fastrtps#559,
-    # ros2/rclcpp#2397.)
+    # Fast DDS delivers every response of a service to every client of it, each discarding the ones for
+    # others (ros2/rmw_fastrtps#559). So wait_ready's clients live only while they wait: held through a run
+    # they would take in the explorer's answers at every step. call() keeps its clients: a new client per
+    # call made every call wait for discovery, and the server for the new reader (up to 100 ms each).
     def wait_ready(self, services: list[str], timeout: float, check_alive: Callable[[], None]) -> None:
         deadline = time.monotonic() + timeout
         for name in services:
-            client = self.create_client(SERVICE_TYPES[name], name)
+            client = self.create_client(SERVICE_TYPES[name], name, qos_profile=SERVICE_QOS)
             try:
                 while not client.wait_for_service(timeout_sec=0.2):
                     check_alive()
@@ -45,18 +53,23 @@ class GraphClient(Node):
             finally:
                 self.destroy_client(client)
 
-    def call(self, name: str, request, timeout: float = 60.0):
-        client = self.create_client(SERVICE_TYPES[name], name)
-        try:
-            if not client.wait_for_service(timeout_sec=min(timeout, 10.0)):
-                raise TimeoutError(f"service '{name}' is not available")
-            future = client.call_async(request)
-            rclpy.spin_until_future_complete(self, future, timeout_sec=timeout)
-            if future.result() is None:
-                raise TimeoutError(f"service '{name}' did not answer within {timeout} s")
-            return future.result()
-        finally:
-            self.destroy_client(client)
+    def call(self, name: str, request, timeout: float = 60.0, resend_after: float = RESEND_AFTER):
+        """The answer of service ``name`` to ``request``, sent again after ``resend_after`` s (doubling) while
+        none comes; TimeoutError after ``timeout`` s. Every service of the graph is idempotent."""
+        started = time.monotonic()
+        if name not in self._kept_clients:
+            self._kept_clients[name] = self.create_client(SERVICE_TYPES[name], name, qos_profile=SERVICE_QOS)
+        client = self._kept_clients[name]
+        if not client.wait_for_service(timeout_sec=min(timeout, 10.0)):
+            raise TimeoutError(f"service '{name}' is not available")
+        response, sends = call_until_answered(
+            client, request,
+            lambda future, seconds: rclpy.spin_until_future_complete(self, future, timeout_sec=seconds),
+            resend_after, started + timeout)
+        if response is None:
+            raise TimeoutError(f"service '{name}' did not answer within {timeout} s ({sends} sends)")
+        self.call_times.add(name, time.monotonic() - started, sends)
+        return response
 
     def follow(self, steps: int, check_alive: Callable[[], None],
                on_progress: Callable[[Progress], None] | None) -> Progress:
@@ -91,7 +104,9 @@ class GraphClient(Node):
         return {"sequence": response.sequence, "total": float(np.sum(response.counts)), "alpha": response.alpha}
 
     def landscape(self, horizon: int) -> np.ndarray:
-        response = self.call("empowerment/landscape", GetLandscape.Request(horizon=horizon), timeout=600.0)
+        # Computing a landscape takes long: a resend would only queue the same work again.
+        response = self.call("empowerment/landscape", GetLandscape.Request(horizon=horizon), timeout=600.0,
+                             resend_after=600.0)
         if not response.success:
             raise RuntimeError(f"empowerment/landscape: {response.message}")
         return np.asarray(response.empowerment)

@@ -128,7 +128,8 @@ def test_explorer_rejects_bad_parameters_and_swaps_criterion_live(graph):
     first = wait_for_progress(client, lambda p: p.steps_done >= 100)
     for name, value, reason in [("criterion", "telepathy", "unknown criterion 'telepathy'"),
                                 ("horizon", 0, "horizon = 0"), ("horizon", 14, "horizon 14 needs"),
-                                ("objective", "plan", "unknown objective 'plan'")]:
+                                ("objective", "plan", "unknown objective 'plan'"),
+                                ("resend_after", 0.0, "resend_after must be > 0 s")]:
         result = set_parameter(client, "explorer", name, value)
         assert not result.successful and reason in result.reason
     assert wait_for_progress(client, lambda p: p.steps_done > first.steps_done + 100).criterion == "eg"

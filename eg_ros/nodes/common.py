@@ -13,6 +13,7 @@ import rclpy
 from rclpy.exceptions import ParameterException
 from builtin_interfaces.msg import Time
 from nav_msgs.msg import OccupancyGrid
+from rclpy.client import Client
 from rclpy.context import Context
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.task import Future
@@ -36,6 +37,14 @@ STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityP
 #: Grids for RViz and late subscribers: the latest one is kept for whoever joins.
 LATCHED_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: Every service and service client of the graph. Fast DDS sends each response of a service to every client
+#: of it, and each client discards the others' (ros2/rmw_fastrtps#559). With the services default history
+#: (KEEP_LAST 10), a client whose process is not scheduled while another client of the same service gets ten
+#: answers finds its own answer pushed out of its reader's history: lost, with no error on either side
+#: (bench/service_loss.py shows it in two processes). A sample leaves the history once it is taken (reader)
+#: or acknowledged (writer), so the depth costs memory only while a reader lags.
+SERVICE_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
 
 
 def make_world(world: str, noise: str, lava_reset_after: int, seed: int) -> GridWorld:
@@ -211,14 +220,75 @@ def serve(executor: Executor, context: Context) -> None:
         executor.spin_once(timeout_sec=SHUTDOWN_CHECK_PERIOD)
 
 
+class CallTimes:
+    """The latency of every service call a client made: (service, seconds, sends) rows."""
+
+    def __init__(self) -> None:
+        self.rows: list[tuple[str, float, int]] = []
+
+    def add(self, service: str, seconds: float, sends: int) -> None:
+        self.rows.append((service, seconds, sends))
+
+    def summary(self) -> str:
+        """One line: calls, resent calls, and the 50th, 99th and 100th percentiles of the latency in ms."""
+        if not self.rows:
+            return "no service calls"
+        seconds = np.array([row[1] for row in self.rows])
+        p50, p99, worst = np.percentile(seconds, [50, 99, 100]) * 1e3
+        resent = sum(row[2] > 1 for row in self.rows)
+        return (f"{len(self.rows)} service calls, {resent} resent; latency p50 {p50:.1f} ms, p99 {p99:.1f} ms, "
+                f"max {worst:.1f} ms")
+
+    def write(self, path: str) -> None:
+        """The rows as CSV (service, seconds, sends), in one rename: a reader never sees half a file."""
+        partial = f"{path}.partial"
+        with open(partial, "w") as handle:
+            handle.write("service,seconds,sends\n")
+            handle.writelines(f"{name},{seconds:.6f},{sends}\n" for name, seconds, sends in self.rows)
+        os.replace(partial, path)
+
+
+def call_until_answered(client: Client, request, spin: Callable[[Future, float], None], resend_after: float,
+                        deadline: float, alive: Callable[[], bool] = lambda: True):
+    """Send ``request`` and spin until any copy of it is answered; (response or None, sends).
+
+    The request is sent again each time ``resend_after`` seconds (doubling per send) pass without an answer,
+    until the monotonic ``deadline`` or until ``alive()`` turns false. Only for idempotent requests: every
+    request of this graph is (a step is executed once; gains and probes are functions of step and sequence).
+    Earlier copies stay pending, so a slow answer is still taken; a lost one costs ``resend_after``."""
+    answered = Future()
+    futures: list[Future] = []
+
+    def settle(future: Future) -> None:
+        if not answered.done() and future.result() is not None:
+            answered.set_result(future.result())
+
+    wait = resend_after
+    try:
+        while True:
+            future = client.call_async(request)
+            future.add_done_callback(settle)
+            futures.append(future)
+            resend_at = min(time.monotonic() + wait, deadline)
+            while not answered.done() and (left := resend_at - time.monotonic()) > 0 and alive():
+                spin(answered, min(left, SHUTDOWN_CHECK_PERIOD))
+            if answered.done() or time.monotonic() >= deadline or not alive():
+                return answered.result() if answered.done() else None, len(futures)
+            wait *= 2
+    finally:
+        for future in futures:
+            if not future.done():
+                client.remove_pending_request(future)
+
+
 class SequenceGate:
     """How many transitions a node has applied, and futures for callers waiting to see a given number.
 
     Waits expire through ``expire()``, which the node calls from one periodic timer: creating and destroying
     timers per request (or inside their own callbacks) left rclpy's executor unable to dispatch services."""
 
-    def __init__(self) -> None:
-        self.value = 0
+    def __init__(self, value: int = 0) -> None:
+        self.value = value
         self._waiting: list[tuple[int, float, Future]] = []
 
     def set(self, value: int) -> None:

@@ -10,16 +10,22 @@ from nav_msgs.msg import OccupancyGrid
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
+from rclpy.task import Future
 
 from eg_ros.core.blahut_arimoto import STOPPING_RULES, UNITS, check_ba_settings, to_units
 from eg_ros.core.criteria import GainSettings, WarmStarts, compile_kernels, compute_gains
 from eg_ros.core.dirichlet import DirichletModel, support_mask
 from eg_ros.core.explorer import learn
 from eg_ros.core.empowerment import empowerment_landscape
-from eg_ros.nodes.common import (LATCHED_QOS, STREAM_QOS, SequenceGate, grid_message, make_world, refuse,
-                                 request_samples, spin, transition_from_msg)
+from eg_ros.nodes.common import (LATCHED_QOS, SERVICE_QOS, STREAM_QOS, SequenceGate, grid_message, make_world,
+                                 refuse, request_samples, spin, transition_from_msg)
 from eg_ros_interfaces.msg import ModelUpdate
 from eg_ros_interfaces.srv import ComputeGains, GetLandscape, GetSnapshot
+
+#: Seconds without an answer from model/snapshot before it is asked again.
+SNAPSHOT_RESEND_AFTER = 2.0
+#: The mirror's sequence before its first snapshot: below every sequence a request can expect.
+NO_SNAPSHOT = -1
 
 
 class EmpowermentNode(Node):
@@ -47,7 +53,7 @@ class EmpowermentNode(Node):
         if time.monotonic() - started > 2.0:
             self.get_logger().info(f"compiled the numba kernels in {time.monotonic() - started:.1f} s")
         self.model: DirichletModel | None = None
-        self.mirrored = SequenceGate()
+        self.mirrored = SequenceGate(NO_SNAPSHOT)      # every request waits for the first snapshot
         self.warm_starts = WarmStarts()
         self._resyncing = False
         self._since_landscape = 0
@@ -55,11 +61,15 @@ class EmpowermentNode(Node):
         # Reentrant: a gains request awaiting the update stream must not hold the node's (mutually exclusive)
         # default group, or the subscription that would wake it could never run. One thread runs them all.
         group = ReentrantCallbackGroup()
-        self.snapshot_client = self.create_client(GetSnapshot, "model/snapshot", callback_group=group)
+        self.snapshot_client = self.create_client(GetSnapshot, "model/snapshot", qos_profile=SERVICE_QOS,
+                                                  callback_group=group)
         self.create_subscription(ModelUpdate, "model_update", self.on_update, STREAM_QOS, callback_group=group)
-        self.create_service(ComputeGains, "~/compute_gains", self.compute_gains, callback_group=group)
-        self.create_service(GetLandscape, "~/landscape", self.landscape, callback_group=group)
-        self._snapshot_requested = False
+        self.create_service(ComputeGains, "~/compute_gains", self.compute_gains, qos_profile=SERVICE_QOS,
+                            callback_group=group)
+        self.create_service(GetLandscape, "~/landscape", self.landscape, qos_profile=SERVICE_QOS,
+                            callback_group=group)
+        self._snapshot_request: Future | None = None
+        self._snapshot_sent = 0.0
         self.create_timer(0.1, self.housekeeping, callback_group=group)
         self.resync("start")
 
@@ -114,20 +124,27 @@ class EmpowermentNode(Node):
         """Ask for the model's whole posterior (sent by housekeeping once the model serves); updates that
         arrive meanwhile are covered by the snapshot or re-applied after it."""
         if not self._resyncing:
-            self._resyncing, self._snapshot_requested = True, False
+            self._resyncing, self._snapshot_request = True, None
             self.get_logger().info(f"resynchronising from the model's snapshot ({why})")
 
     def housekeeping(self) -> None:
         self.mirrored.expire()
-        if self._resyncing and not self._snapshot_requested and self.snapshot_client.service_is_ready():
-            self._snapshot_requested = True
-            self.snapshot_client.call_async(GetSnapshot.Request()).add_done_callback(self._on_snapshot)
+        if not self._resyncing or not self.snapshot_client.service_is_ready():
+            return
+        if self._snapshot_request is not None and time.monotonic() - self._snapshot_sent > SNAPSHOT_RESEND_AFTER:
+            # A lost answer must not leave the mirror waiting for ever: ask again.
+            self.snapshot_client.remove_pending_request(self._snapshot_request)
+            self._snapshot_request = None
+        if self._snapshot_request is None:
+            self._snapshot_sent = time.monotonic()
+            self._snapshot_request = self.snapshot_client.call_async(GetSnapshot.Request())
+            self._snapshot_request.add_done_callback(self._on_snapshot)
 
     def _on_snapshot(self, future) -> None:
+        self._snapshot_request = None
         response = future.result()
         if response is None:
-            self._snapshot_requested = False                 # ask again at the next housekeeping
-            return
+            return                                       # asked again at the next housekeeping
         counts = np.zeros(response.n_actions * response.n_states * response.n_states)
         counts[np.asarray(response.indices, dtype=np.int64)] = response.counts
         model = DirichletModel.from_counts(counts.reshape(response.n_actions, response.n_states, response.n_states),
@@ -159,7 +176,9 @@ class EmpowermentNode(Node):
     # -- services -------------------------------------------------------------------------------------
     async def _wait_for(self, expected: int) -> None:
         timeout = self.values["wait_timeout"]
-        if not await self.mirrored.reached(expected, timeout) or self.model is None:
+        if not await self.mirrored.reached(expected, timeout):
+            if self.model is None:
+                raise ValueError(f"no snapshot of the model after {timeout} s (is model/snapshot served?); retry")
             raise ValueError(f"the mirror has {self.mirrored.value} transitions, the request expects {expected}; "
                              f"still waiting after {timeout} s, retry")
 

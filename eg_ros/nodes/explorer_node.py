@@ -20,7 +20,8 @@ from rclpy.node import Node
 from eg_ros import reading
 from eg_ros.core.explorer import ExplorerConfig, plan_from_gains
 from eg_ros.core.world import N_ACTIONS, Transition
-from eg_ros.nodes.common import LATCHED_QOS, grid_message, make_world, probe_from_msg, spin, transition_from_msg
+from eg_ros.nodes.common import (LATCHED_QOS, SERVICE_QOS, CallTimes, call_until_answered, grid_message,
+                                 make_world, probe_from_msg, spin, transition_from_msg)
 from eg_ros_interfaces.msg import Progress, State
 from eg_ros_interfaces.srv import ComputeGains, Execute, GetTransitions, Probe
 
@@ -51,7 +52,12 @@ class ExplorerNode(Node):
         self.declare_parameter("seed", 0, ParameterDescriptor(read_only=True))
         self.declare_parameter("progress_every", 100)
         self.declare_parameter("service_timeout", 30.0, ParameterDescriptor(
-            description="seconds one request may take before it is retried"))
+            description="seconds one attempt waits for an answer, resending the request meanwhile"))
+        self.declare_parameter("resend_after", 1.0, ParameterDescriptor(
+            description="seconds without an answer before the same request is sent again (doubling per send)"))
+        self.declare_parameter("call_log", "", ParameterDescriptor(
+            read_only=True, description="CSV file for the latency of every service call ('' = none), written "
+                                        "when the run ends"))
         self.declare_parameter("max_backoff", 5.0)
         self.declare_parameter("max_attempts", 20)
         self.grid = make_world(self.get_parameter("world").value, "", 1, 0).grid
@@ -61,11 +67,13 @@ class ExplorerNode(Node):
         self.config.gain_settings().check_fits(N_ACTIONS, self.grid.n_states)     # a horizon too large for memory
         if self.get_parameter("steps").value < 0:
             raise ValueError(f"steps = {self.get_parameter('steps').value} must be >= 0")
-        self.execute_client = self.create_client(Execute, "execute")
-        self.probe_client = self.create_client(Probe, "probe")
-        self.history_client = self.create_client(GetTransitions, "gridworld/transitions")
-        self.gain_clients = {"model": self.create_client(ComputeGains, "model/compute_gains"),
-                             "empowerment": self.create_client(ComputeGains, "empowerment/compute_gains")}
+        self.call_times = CallTimes()
+        self.execute_client = self.create_client(Execute, "execute", qos_profile=SERVICE_QOS)
+        self.probe_client = self.create_client(Probe, "probe", qos_profile=SERVICE_QOS)
+        self.history_client = self.create_client(GetTransitions, "gridworld/transitions", qos_profile=SERVICE_QOS)
+        self.gain_clients = {name: self.create_client(ComputeGains, f"{name}/compute_gains",
+                                                      qos_profile=SERVICE_QOS)
+                             for name in ("model", "empowerment")}
         self.progress_pub = self.create_publisher(Progress, "progress", LATCHED_QOS)
         self.visitation_pub = self.create_publisher(OccupancyGrid, "visitation", LATCHED_QOS)
         self._first_state: State | None = None
@@ -94,6 +102,8 @@ class ExplorerNode(Node):
         for p in parameters:
             if p.name in ("progress_every", "max_attempts") and p.value < 1:
                 return SetParametersResult(successful=False, reason=f"{p.name} must be >= 1")
+            if p.name in ("service_timeout", "resend_after", "max_backoff") and not p.value > 0:
+                return SetParametersResult(successful=False, reason=f"{p.name} must be > 0 s")
         return SetParametersResult(successful=True)
 
     def refresh(self) -> None:
@@ -103,6 +113,7 @@ class ExplorerNode(Node):
         get = self.get_parameter
         self.progress_every, self.max_attempts = get("progress_every").value, get("max_attempts").value
         self.service_timeout, self.max_backoff = get("service_timeout").value, get("max_backoff").value
+        self.resend_after = get("resend_after").value
 
     def announce(self, parameters) -> None:
         self.refresh()
@@ -112,34 +123,26 @@ class ExplorerNode(Node):
 
     # -- calls with bounded retries ---------------------------------------------------------------------
     def call(self, client, request, what: str):
-        backoff = 0.1
+        """The answer to ``request``: a lost answer is made up for by sending the request again after
+        ``resend_after`` s, a server's "retry" or absence by waiting ``max_backoff``-bounded backoffs."""
+        backoff, started, sends = 0.1, time.monotonic(), 0
         for attempt in range(1, self.max_attempts + 1):
             if client.wait_for_service(timeout_sec=backoff if attempt > 1 else 1.0):
-                future = client.call_async(request)
-                if self._await(client, future) and future.result() is not None:
-                    response = future.result()
-                    if response.success or "retry" not in response.message:
-                        return response
-                    reason = response.message
-                else:
-                    client.remove_pending_request(future)
-                    reason = "no answer in time"
+                response, sent = call_until_answered(
+                    client, request, self.executor_.spin_until_future_complete, self.resend_after,
+                    time.monotonic() + self.service_timeout, client.service_is_ready)
+                sends += sent
+                if response is not None and (response.success or "retry" not in response.message):
+                    self.call_times.add(client.srv_name, time.monotonic() - started, sends)
+                    return response
+                # No answer: the server is gone (its respawned successor gets the request again) or stuck.
+                reason = response.message if response is not None else f"no answer in {sent} sends"
             else:
                 reason = f"service {client.srv_name} unavailable"
             self.get_logger().warning(f"{what}: {reason}; retrying in {backoff:.1f} s (attempt {attempt})")
             self._spin_for(backoff)
             backoff = min(backoff * 2, self.max_backoff)
         raise ServiceUnavailable(f"{what}: no answer after {self.max_attempts} attempts")
-
-    def _await(self, client, future) -> bool:
-        """Spin until the answer comes, up to service_timeout, but give up as soon as the server is gone (a
-        crashed node never answers; its respawned successor gets the request again)."""
-        deadline = time.monotonic() + self.service_timeout
-        while not future.done():
-            self.executor_.spin_until_future_complete(future, timeout_sec=0.25)
-            if not future.done() and (time.monotonic() >= deadline or not client.service_is_ready()):
-                return False
-        return True
 
     def _spin_for(self, seconds: float) -> None:
         """Serve callbacks (parameter requests, ...) for ``seconds`` instead of sleeping."""
@@ -219,6 +222,10 @@ class ExplorerNode(Node):
         except (ServiceUnavailable, RuntimeError) as error:
             self.get_logger().error(f"exploration stopped: {error}")
             raise SystemExit(1) from None
+        finally:
+            self.get_logger().info(self.call_times.summary())
+            if self.get_parameter("call_log").value:
+                self.call_times.write(self.get_parameter("call_log").value)
 
     def _run(self) -> None:
         while self._first_state is None:

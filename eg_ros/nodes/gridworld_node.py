@@ -10,8 +10,8 @@ from rclpy.node import Node
 
 from eg_ros.core.world import Transition, action_index
 from eg_ros.record import Step, TransitionLog, TransitionRecord
-from eg_ros.nodes.common import (FRAME, LATCHED_QOS, STREAM_QOS, cell_centre, grid_message, make_world, probe_to_msg,
-                                 refuse, spin, transition_to_msg, world_names)
+from eg_ros.nodes.common import (FRAME, LATCHED_QOS, SERVICE_QOS, STREAM_QOS, cell_centre, grid_message, make_world,
+                                 probe_to_msg, refuse, spin, transition_to_msg, world_names)
 from eg_ros_interfaces.msg import State, Transition as TransitionMsg
 from eg_ros_interfaces.srv import Execute, GetTransitions, Probe
 
@@ -49,9 +49,9 @@ class GridworldNode(Node):
         self.transition_pub = self.create_publisher(TransitionMsg, "transition", STREAM_QOS)
         self.pose_pub = self.create_publisher(PoseStamped, "agent_pose", 10)
         self.map_pub = self.create_publisher(OccupancyGrid, "map", LATCHED_QOS)
-        self.create_service(Execute, "execute", self.execute)
-        self.create_service(Probe, "probe", self.probe)
-        self.create_service(GetTransitions, "~/transitions", self.transitions)
+        self.create_service(Execute, "execute", self.execute, qos_profile=SERVICE_QOS)
+        self.create_service(Probe, "probe", self.probe, qos_profile=SERVICE_QOS)
+        self.create_service(GetTransitions, "~/transitions", self.transitions, qos_profile=SERVICE_QOS)
         self.map_pub.publish(grid_message(self.grid, None, self.get_clock().now().to_msg()))
         self.publish_state(reset=False)
         self.get_logger().info(f"world '{get('world').value}' with {self.world.n_states} states, agent at state "

@@ -16,8 +16,8 @@ from eg_ros.core.dirichlet import DirichletModel, support_mask
 from eg_ros.core.explorer import learn
 from eg_ros.core.world import N_ACTIONS, Transition
 from eg_ros.record import TransitionRecord
-from eg_ros.nodes.common import (STREAM_QOS, SequenceGate, make_world, refuse, request_samples, spin,
-                                 transition_from_msg, transition_to_msg)
+from eg_ros.nodes.common import (SERVICE_QOS, STREAM_QOS, SequenceGate, make_world, refuse, request_samples,
+                                 spin, transition_from_msg, transition_to_msg)
 from eg_ros_interfaces.msg import ModelUpdate, Transition as TransitionMsg
 from eg_ros_interfaces.srv import ComputeGains, GetSnapshot, GetTransitions
 
@@ -62,9 +62,12 @@ class ModelNode(Node):
         group = ReentrantCallbackGroup()
         self.update_pub = self.create_publisher(ModelUpdate, "model_update", STREAM_QOS)
         self.create_subscription(TransitionMsg, "transition", self.on_transition, STREAM_QOS, callback_group=group)
-        self.history_client = self.create_client(GetTransitions, "gridworld/transitions", callback_group=group)
-        self.create_service(GetSnapshot, "~/snapshot", self.snapshot, callback_group=group)
-        self.create_service(ComputeGains, "~/compute_gains", self.compute_gains, callback_group=group)
+        self.history_client = self.create_client(GetTransitions, "gridworld/transitions", qos_profile=SERVICE_QOS,
+                                                 callback_group=group)
+        self.create_service(GetSnapshot, "~/snapshot", self.snapshot, qos_profile=SERVICE_QOS,
+                            callback_group=group)
+        self.create_service(ComputeGains, "~/compute_gains", self.compute_gains, qos_profile=SERVICE_QOS,
+                            callback_group=group)
         self.create_timer(0.1, self.applied.expire, callback_group=group)
         self.get_logger().info(f"Dirichlet model over {world.n_states} states, alpha {self.model.alpha}, "
                                f"support {support}")

@@ -1,0 +1,144 @@
+"""Service calls that cannot hang: the answer a busy service's other clients crowd out, the resend that makes up
+for a lost answer, and the bounded wait. In one process, on a private rclpy Context and a domain of its own."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import pytest
+
+rclpy = pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
+
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.qos import qos_profile_services_default  # noqa: E402
+from rcl_interfaces.srv import GetParameterTypes  # noqa: E402
+
+from eg_ros.nodes.common import SERVICE_QOS, call_until_answered  # noqa: E402
+from eg_ros.orchestration import claim_domain_id  # noqa: E402
+
+FLOOD = 50      # answers to the other client while ours waits: five times the default history's depth
+
+
+@pytest.fixture
+def busy_service():
+    """A service that answers with a running count, and a second client flooding it from its own thread;
+    yields (context, answers to the flooding client so far as a one-element list, the event that keeps the
+    flood going)."""
+    domain, lock = claim_domain_id(None)
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain)
+    server = rclpy.create_node("server", context=context)
+    served = [0]
+
+    def answer(request, response):
+        served[0] += 1
+        response.types = [served[0] % 256]
+        return response
+
+    server.create_service(GetParameterTypes, "busy", answer, qos_profile=SERVICE_QOS)
+    flooder = rclpy.create_node("flooder", context=context)
+    flood_client = flooder.create_client(GetParameterTypes, "busy", qos_profile=SERVICE_QOS)
+    flooded, running, flooding = [0], [True], threading.Event()
+    flooding.set()
+
+    def serve_and_flood():
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(server)
+        executor.add_node(flooder)
+        assert flood_client.wait_for_service(timeout_sec=10)
+        while running[0] and context.ok():
+            if not flooding.is_set():
+                executor.spin_once(timeout_sec=0.01)       # still serving, no longer flooding
+                continue
+            future = flood_client.call_async(GetParameterTypes.Request())
+            executor.spin_until_future_complete(future, timeout_sec=1.0)
+            flooded[0] += future.done()
+
+    thread = threading.Thread(target=serve_and_flood, daemon=True)
+    thread.start()
+    yield context, flooded, flooding
+    running[0] = False
+    thread.join(timeout=5)
+    rclpy.shutdown(context=context)
+    lock.close()
+
+
+def not_scheduled_until(flooded: list[int], more: int, timeout: float = 20.0) -> None:
+    """Stand for a process the scheduler does not run: take nothing until the other client had ``more``
+    answers."""
+    target, deadline = flooded[0] + more, time.monotonic() + timeout
+    while flooded[0] < target:
+        assert time.monotonic() < deadline, f"the flooding client got {flooded[0]} answers, {target} due"
+        time.sleep(0.01)
+
+
+def victim(context, qos):
+    node = rclpy.create_node("victim", context=context)
+    client = node.create_client(GetParameterTypes, "busy", qos_profile=qos)
+    assert client.wait_for_service(timeout_sec=10)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    time.sleep(0.5)                        # discovery settled both ways: only the history can lose the answer
+    return node, client, executor
+
+
+def test_an_answer_survives_other_clients_answers_only_with_the_graphs_service_history(busy_service):
+    context, flooded, _ = busy_service
+    outcomes = {}
+    for name, qos in (("services default", qos_profile_services_default), ("SERVICE_QOS", SERVICE_QOS)):
+        node, client, executor = victim(context, qos)
+        future = client.call_async(GetParameterTypes.Request())
+        not_scheduled_until(flooded, FLOOD)
+        executor.spin_until_future_complete(future, timeout_sec=3.0)
+        outcomes[name] = future.done()
+        executor.shutdown()
+        node.destroy_node()
+    # The default history (KEEP_LAST 10) lets the flood push our answer out; the graph's depth keeps it.
+    assert outcomes == {"services default": False, "SERVICE_QOS": True}, outcomes
+
+
+def test_a_lost_answer_is_made_up_for_by_sending_the_request_again(busy_service):
+    context, flooded, flooding = busy_service
+    node, client, executor = victim(context, qos_profile_services_default)
+    spins = []
+
+    def spin(future, seconds):
+        if not spins:
+            not_scheduled_until(flooded, FLOOD)        # the first answer is crowded out, as above
+            flooding.clear()                           # (in one process the flood would crowd out every copy)
+        spins.append(seconds)
+        executor.spin_until_future_complete(future, timeout_sec=seconds)
+
+    started = time.monotonic()
+    response, sends = call_until_answered(client, GetParameterTypes.Request(), spin, resend_after=0.5,
+                                          deadline=started + 10)
+    assert response is not None and sends == 2
+    assert 0.5 <= time.monotonic() - started < 10
+    executor.shutdown()
+    node.destroy_node()
+
+
+def test_a_call_nobody_answers_ends_at_its_deadline_or_when_the_server_is_gone():
+    domain, lock = claim_domain_id(None)
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain)
+    try:
+        node = rclpy.create_node("lonely", context=context)
+        client = node.create_client(GetParameterTypes, "nobody", qos_profile=SERVICE_QOS)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        started = time.monotonic()
+        response, sends = call_until_answered(client, GetParameterTypes.Request(),
+                                              executor.spin_until_future_complete, 0.2, started + 1.0)
+        assert response is None and sends == 3            # sent at 0, 0.2 and 0.6 s; the deadline at 1 s
+        assert 1.0 <= time.monotonic() - started < 3.0
+        started = time.monotonic()
+        response, sends = call_until_answered(client, GetParameterTypes.Request(),
+                                              executor.spin_until_future_complete, 0.2, started + 30,
+                                              alive=client.service_is_ready)
+        assert response is None and sends == 1 and time.monotonic() - started < 1.0
+        assert client._pending_requests == {}              # nothing left waiting for an answer
+    finally:
+        rclpy.shutdown(context=context)
+        lock.close()
