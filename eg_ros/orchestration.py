@@ -70,6 +70,9 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
                         help="also run the in-process core with the same settings and check the graph matched it")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--start-timeout", type=float, default=60.0, help="seconds to wait for the nodes to serve")
+    parser.add_argument("--remote", nargs="+", default=[], metavar="NODE",
+                        help="nodes this script does not start because they run on another host (e.g. "
+                             "empowerment): it waits for their services instead")
     parser.add_argument("--no-respawn", dest="respawn", action="store_false",
                         help=f"end the run when a node dies instead of restarting it (at most {MAX_RESPAWNS} times "
                              "each)")
@@ -90,6 +93,10 @@ def check_arguments(arguments: argparse.Namespace) -> None:
         arguments.config.gain_settings().check_fits(world.n_actions, world.n_states)
     except (ValueError, MemoryError) as error:
         raise ExperimentError(str(error)) from None
+    unknown = sorted(set(arguments.remote) - set(RESPAWNABLE))
+    if unknown:
+        raise ExperimentError(f"--remote {' '.join(unknown)}: not a node of the graph; use some of "
+                              f"{', '.join(RESPAWNABLE)}")
     if arguments.steps < 0:
         raise ExperimentError(f"--steps {arguments.steps} must be >= 0")
     if arguments.domain_id is not None and arguments.domain_id not in DOMAIN_IDS:
@@ -127,7 +134,10 @@ def node_environment(domain: int) -> dict[str, str]:
     env = dict(os.environ)
     env["ROS_DOMAIN_ID"] = str(domain)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    # Logs a user can follow with tail -f while the node runs: Python's output and rcutils' log lines go
+    # to the log file line by line, not when a buffer fills or the process exits.
     env["PYTHONUNBUFFERED"] = "1"
+    env["RCUTILS_LOGGING_BUFFERED_STREAM"] = "1"
     # One BLAS thread per node: four nodes on a small machine would otherwise oversubscribe its cores (a
     # multithreaded SVD ran ten times slower than a single-threaded one here).
     for variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -250,11 +260,13 @@ def run_experiment(arguments: argparse.Namespace) -> int:
     client = None
     try:
         for node in ("gridworld", "model", "empowerment"):
-            graph.start(node, parameters[node])
+            if node not in arguments.remote:
+                graph.start(node, parameters[node])
         client = GraphClient()
         client.wait_ready(["execute", "probe", "model/compute_gains", "model/snapshot", "empowerment/compute_gains"],
                           arguments.start_timeout, graph.check_alive)
-        graph.start("explorer", parameters["explorer"])
+        if "explorer" not in arguments.remote:
+            graph.start("explorer", parameters["explorer"])
         ready = time.monotonic()
         progress = client.follow(arguments.steps, graph.check_alive,
                                  None if arguments.quiet else lambda p: print(progress_bar(

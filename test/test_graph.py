@@ -66,7 +66,8 @@ def test_orchestration_refuses_bad_arguments_and_existing_folders(tmp_path):
     cases = [(["--out", str(existing)], "already exists"), (["--criterion", "telepathy"], "unknown criterion"),
              (["--horizon", "0"], "horizon = 0"), (["--steps", "-3"], "--steps -3"),
              (["--world", "nowhere"], "no built-in map or file named 'nowhere'"),
-             (["--horizon", "14"], "horizon 14 needs"), (["--domain-id", "500"], "--domain-id 500")]
+             (["--horizon", "14"], "horizon 14 needs"), (["--domain-id", "500"], "--domain-id 500"),
+             (["--remote", "navigator"], "--remote navigator: not a node of the graph")]
     for arguments, message in cases:
         result = run_experiment(tmp_path, *arguments)
         assert result.returncode == 2 and message in result.stderr, (arguments, result.stderr)
