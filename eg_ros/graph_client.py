@@ -18,8 +18,12 @@ from eg_ros_interfaces.srv import ComputeGains, Execute, GetLandscape, GetSnapsh
 
 SERVICE_TYPES = {"execute": Execute, "probe": Probe, "model/compute_gains": ComputeGains,
                  "empowerment/compute_gains": ComputeGains, "model/snapshot": GetSnapshot,
-                 "gridworld/transitions": GetTransitions, "empowerment/landscape": GetLandscape,
-                 "explorer/set_parameters": SetParameters, "empowerment/set_parameters": SetParameters}
+                 "gridworld/transitions": GetTransitions, "empowerment/landscape": GetLandscape}
+
+
+def service_type(name: str):
+    """The type of one of the graph's services, or of a node's ``<node>/set_parameters``."""
+    return SetParameters if name.endswith("/set_parameters") else SERVICE_TYPES[name]
 
 #: Seconds without an answer before a request is sent again: far above a healthy round trip (milliseconds),
 #: so a resend means a lost answer, and short enough that a lost answer costs a pause, not a hang.
@@ -44,7 +48,7 @@ class GraphClient(Node):
     def wait_ready(self, services: list[str], timeout: float, check_alive: Callable[[], None]) -> None:
         deadline = time.monotonic() + timeout
         for name in services:
-            client = self.create_client(SERVICE_TYPES[name], name, qos_profile=SERVICE_QOS)
+            client = self.create_client(service_type(name), name, qos_profile=SERVICE_QOS)
             try:
                 while not client.wait_for_service(timeout_sec=0.2):
                     check_alive()
@@ -58,7 +62,7 @@ class GraphClient(Node):
         none comes; TimeoutError after ``timeout`` s. Every service of the graph is idempotent."""
         started = time.monotonic()
         if name not in self._kept_clients:
-            self._kept_clients[name] = self.create_client(SERVICE_TYPES[name], name, qos_profile=SERVICE_QOS)
+            self._kept_clients[name] = self.create_client(service_type(name), name, qos_profile=SERVICE_QOS)
         client = self._kept_clients[name]
         if not client.wait_for_service(timeout_sec=min(timeout, 10.0)):
             raise TimeoutError(f"service '{name}' is not available")

@@ -16,7 +16,7 @@ rclpy = pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, w
 
 from eg_ros.core.gridmap import MAX_FREE_CELLS  # noqa: E402
 from eg_ros.orchestration import claim_domain_id, executable, node_environment  # noqa: E402
-from test_graph import graph, set_parameter  # noqa: E402,F401  (the running graph fixture)
+from test_graph import graph, set_parameter, wait_for_progress  # noqa: E402,F401  (the running graph fixture)
 
 
 @pytest.fixture(scope="module")
@@ -116,6 +116,7 @@ def test_bad_requests_to_the_gridworld_and_a_stale_sequence_are_answered_and_the
     for service, request, message in bad:
         response = client.call(service, request)
         assert not response.success and message in response.message, (service, response.message)
+    wait_for_progress(client, lambda p: p.steps_done >= 100, timeout=120)    # the explorer may start late
     good = client.call("gridworld/transitions", GetTransitions.Request(first_step=0, count=3))
     assert good.success and [t.step for t in good.transitions] == [0, 1, 2]
     running.check_alive()

@@ -108,11 +108,10 @@ def set_parameter(client, node: str, name: str, value):
              float: (ParameterType.PARAMETER_DOUBLE, "double_value")}
     kind, field = kinds[type(value)]
     parameter_value = ParameterValue(type=kind, **{field: value})
-    service = client.create_client(SetParameters, f"{node}/set_parameters")
-    assert service.wait_for_service(10)
-    future = service.call_async(SetParameters.Request(parameters=[Parameter(name=name, value=parameter_value)]))
-    rclpy.spin_until_future_complete(client, future, timeout_sec=10)
-    return future.result().results[0]
+    # Through GraphClient.call: a fresh client's first answer can be lost under load (the server's writer
+    # may not know the new reader yet), and call() sends the request again.
+    request = SetParameters.Request(parameters=[Parameter(name=name, value=parameter_value)])
+    return client.call(f"{node}/set_parameters", request, timeout=30.0).results[0]
 
 
 def wait_for_progress(client, predicate, timeout=30.0):

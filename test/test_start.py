@@ -45,6 +45,8 @@ def test_a_gains_request_before_the_first_snapshot_waits_for_it_and_says_so_trut
         graph.start("empowerment", {"world": "open_room", "wait_timeout": 1.0})
         client = GraphClient("start_client")
         client.wait_ready(["empowerment/compute_gains"], 60, graph.check_alive)
+        # Made now and used after the next call (over a second): discovery has settled both ways by then.
+        gains_client = client.create_client(ComputeGains, "empowerment/compute_gains")
         # No model anywhere: the request waits its wait_timeout for a snapshot, then says that none came.
         started = time.monotonic()
         refused = client.call("empowerment/compute_gains", request)
@@ -53,7 +55,6 @@ def test_a_gains_request_before_the_first_snapshot_waits_for_it_and_says_so_trut
         # A request sent before the model exists waits for the first snapshot instead of being refused.
         assert client.call("empowerment/set_parameters",
                            parameter_request("wait_timeout", 60.0)).results[0].successful
-        gains_client = client.create_client(ComputeGains, "empowerment/compute_gains")
         assert gains_client.wait_for_service(timeout_sec=10)
         future = gains_client.call_async(request)
         rclpy.spin_until_future_complete(client, future, timeout_sec=1.0)
