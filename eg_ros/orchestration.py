@@ -24,7 +24,6 @@ from eg_ros.bag import write_bag
 from eg_ros.record import read_transitions, read_try_outs
 from eg_ros.results import write_heat_map
 
-NODES = ("gridworld", "model", "empowerment", "explorer")
 DOMAIN_IDS = range(1, 102)          # valid ROS 2 domain ids on Linux with the default port mapping
 
 

@@ -7,6 +7,7 @@ with success = false and the node keeps serving. Real node processes, a ROS_DOMA
 from __future__ import annotations
 
 import json
+import time
 import subprocess
 from pathlib import Path
 
@@ -136,3 +137,37 @@ def test_an_explorer_that_cannot_go_on_exits_non_zero_and_says_why(start_env):
     output = result.stdout + result.stderr
     assert result.returncode == 1, output
     assert "exploration stopped: model/compute_gains: no answer after 2 attempts" in output
+
+
+def test_a_transition_that_does_not_fit_the_model_is_not_applied_and_the_model_keeps_serving(start_env, tmp_path):
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from eg_ros.nodes.common import SERVICE_QOS, STREAM_QOS, call_until_answered
+    from eg_ros_interfaces.msg import Transition
+    from eg_ros_interfaces.srv import GetSnapshot
+    log = tmp_path / "model.log"
+    model = subprocess.Popen([str(executable("model")), "--ros-args", "-p", 'world:="open_room"'], env=start_env,
+                             stdout=open(log, "w"), stderr=subprocess.STDOUT)
+    context = rclpy.Context()         # this module's graph fixture holds the default one
+    rclpy.init(context=context, domain_id=int(start_env["ROS_DOMAIN_ID"]))
+    try:
+        node = rclpy.create_node("unfit_client", context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        snapshot = node.create_client(GetSnapshot, "model/snapshot", qos_profile=SERVICE_QOS)
+        assert snapshot.wait_for_service(timeout_sec=60)
+        publisher = node.create_publisher(Transition, "transition", STREAM_QOS)
+        unfit = Transition(step=0, state=0, action=1, next_state=500, reset_to=-1)   # the room has 81 states
+        deadline = time.monotonic() + 30
+        while "does not fit this model of 81 states" not in log.read_text():
+            publisher.publish(unfit)
+            executor.spin_once(timeout_sec=0.2)
+            assert time.monotonic() < deadline and model.poll() is None, log.read_text()
+        response, _ = call_until_answered(snapshot, GetSnapshot.Request(), executor.spin_until_future_complete,
+                                          1.0, time.monotonic() + 30)
+        assert response is not None and response.sequence == 0 and model.poll() is None   # not applied; serving
+        assert log.read_text().count("does not fit") == 1 and "Traceback" not in log.read_text()
+    finally:
+        rclpy.shutdown(context=context)
+        model.terminate()
+        model.wait(timeout=10)

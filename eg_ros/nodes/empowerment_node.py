@@ -15,7 +15,7 @@ from rclpy.task import Future
 from eg_ros.core.blahut_arimoto import STOPPING_RULES, UNITS, check_ba_settings, to_units
 from eg_ros.core.criteria import GainSettings, WarmStarts, compile_kernels, compute_gains
 from eg_ros.core.dirichlet import DirichletModel, support_mask
-from eg_ros.core.explorer import learn
+from eg_ros.core.explorer import LANDSCAPE_MAX_ITERATIONS, learn
 from eg_ros.core.empowerment import empowerment_landscape
 from eg_ros.nodes.common import (LATCHED_QOS, SERVICE_QOS, STREAM_QOS, SequenceGate, grid_message, make_world,
                                  refuse, request_samples, spin, transition_from_msg)
@@ -218,8 +218,8 @@ class EmpowermentNode(Node):
             raise ValueError("no posterior mirrored yet; the model node is not reachable")
         mean, sequence = self.model.mean(), self.mirrored.value
         get = lambda name: self.get_parameter(name).value  # noqa: E731
-        result = empowerment_landscape(mean, horizon, get("tolerance"), min(get("max_iterations"), 1000),
-                                       stopping=get("stopping"))
+        result = empowerment_landscape(mean, horizon, get("tolerance"),
+                                       min(get("max_iterations"), LANDSCAPE_MAX_ITERATIONS), stopping=get("stopping"))
         return result, sequence
 
     def publish_landscape(self, horizon: int) -> None:

@@ -138,10 +138,10 @@ class GridworldNode(Node):
     def transitions(self, request: GetTransitions.Request,
                     response: GetTransitions.Response) -> GetTransitions.Response:
         first, count = int(request.first_step), min(int(request.count), MAX_TRANSITIONS_PER_REQUEST)
-        chosen = self.history[first:first + count]
         if first > len(self.history):
             response.success, response.message = False, f"first_step {first} beyond the {len(self.history)} executed"
             return response
+        chosen = self.history[first:first + count]
         stamp = self.get_clock().now().to_msg()
         response.transitions = [transition_to_msg(t, stamp) for t in chosen]
         response.success = True

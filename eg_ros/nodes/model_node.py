@@ -15,7 +15,7 @@ from eg_ros.core.criteria import GainSettings, compute_gains
 from eg_ros.core.dirichlet import DirichletModel, support_mask
 from eg_ros.core.explorer import learn
 from eg_ros.core.world import N_ACTIONS, Transition
-from eg_ros.record import TransitionRecord
+from eg_ros.record import Step, TransitionRecord
 from eg_ros.nodes.common import (SERVICE_QOS, STREAM_QOS, SequenceGate, make_world, refuse, request_samples,
                                  spin, transition_from_msg, transition_to_msg)
 from eg_ros_interfaces.msg import ModelUpdate, Transition as TransitionMsg
@@ -49,6 +49,7 @@ class ModelNode(Node):
         self.support = support
         self.applied = SequenceGate()
         self._pending: dict[int, Transition] = {}
+        self._unfit_step = -1
         self._repairing = False
         self._repair_sent = 0.0
         self.record = None
@@ -89,6 +90,8 @@ class ModelNode(Node):
     def receive(self, transition: Transition) -> None:
         if transition.step < self.applied.value:
             return                                       # a duplicate: already applied
+        if not self.fits(transition):
+            return
         self._pending[transition.step] = transition
         self._apply_pending()
         if self._pending and not self._repairing:
@@ -99,12 +102,23 @@ class ModelNode(Node):
             self._repairing = True
             self._request_repair(missing, min(self._pending) - missing)
 
+    def fits(self, transition: Step) -> bool:
+        """Whether this model can learn ``transition``; if not, say so once for its step.
+
+        A transition that does not fit is neither applied nor queued: the gridworld keeps the step, and gains
+        requests expecting it are refused with "retry" until the explorer gives up and names the reason."""
+        states = (transition.state, transition.next_state, *transition.try_outs)
+        if max(states) < self.model.n_states and 0 <= transition.action < N_ACTIONS:
+            return True
+        if transition.step != self._unfit_step:
+            self._unfit_step = transition.step
+            self.get_logger().error(f"transition {transition} does not fit this model of {self.model.n_states} "
+                                    "states; is the model's world the gridworld's? It is not applied")
+        return False
+
     def _apply_pending(self) -> None:
         while self.applied.value in self._pending:
             transition = self._pending.pop(self.applied.value)
-            if max(transition.state, transition.next_state) >= self.model.n_states or transition.action >= N_ACTIONS:
-                self.get_logger().error(f"transition {transition} does not fit this model of "
-                                        f"{self.model.n_states} states; is the model's world the gridworld's?")
             learn(self.model, transition, transition.learnt)
             if self.record is not None:
                 self.record.append(transition)          # durable before anyone is told
@@ -138,8 +152,9 @@ class ModelNode(Node):
             return
         before = self.applied.value
         for msg in response.transitions:
-            if int(msg.step) >= before:
-                self._pending.setdefault(int(msg.step), transition_from_msg(msg))
+            transition = transition_from_msg(msg)
+            if transition.step >= before and self.fits(transition):
+                self._pending.setdefault(transition.step, transition)
         self._apply_pending()
         if self.applied.value > before:
             self.get_logger().info(f"caught up from the gridworld: model at sequence {self.applied.value}")
