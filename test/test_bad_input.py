@@ -146,11 +146,12 @@ def test_a_transition_that_does_not_fit_the_model_is_not_applied_and_the_model_k
     from eg_ros_interfaces.msg import Transition
     from eg_ros_interfaces.srv import GetSnapshot
     log = tmp_path / "model.log"
-    model = subprocess.Popen([str(executable("model")), "--ros-args", "-p", 'world:="open_room"'], env=start_env,
-                             stdout=open(log, "w"), stderr=subprocess.STDOUT)
     context = rclpy.Context()         # this module's graph fixture holds the default one
     rclpy.init(context=context, domain_id=int(start_env["ROS_DOMAIN_ID"]))
+    model = None
     try:
+        model = subprocess.Popen([str(executable("model")), "--ros-args", "-p", 'world:="open_room"'],
+                                 env=start_env, stdout=open(log, "w"), stderr=subprocess.STDOUT)
         node = rclpy.create_node("unfit_client", context=context)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
@@ -169,5 +170,6 @@ def test_a_transition_that_does_not_fit_the_model_is_not_applied_and_the_model_k
         assert log.read_text().count("does not fit") == 1 and "Traceback" not in log.read_text()
     finally:
         rclpy.shutdown(context=context)
-        model.terminate()
-        model.wait(timeout=10)
+        if model is not None:
+            model.terminate()
+            model.wait(timeout=10)
