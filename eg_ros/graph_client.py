@@ -75,6 +75,17 @@ class GraphClient(Node):
         self.call_times.add(name, time.monotonic() - started, sends)
         return response
 
+    def set_parameter(self, node: str, name: str, value: str | int | float):
+        """Set one parameter of ``node`` (through call(), so a lost answer is resent); its SetParametersResult."""
+        from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+        kinds = {str: (ParameterType.PARAMETER_STRING, "string_value"),
+                 int: (ParameterType.PARAMETER_INTEGER, "integer_value"),
+                 float: (ParameterType.PARAMETER_DOUBLE, "double_value")}
+        kind, field = kinds[type(value)]
+        parameter = Parameter(name=name, value=ParameterValue(type=kind, **{field: value}))
+        return self.call(f"{node}/set_parameters", SetParameters.Request(parameters=[parameter]),
+                         timeout=30.0).results[0]
+
     def follow(self, steps: int, check_alive: Callable[[], None],
                on_progress: Callable[[Progress], None] | None) -> Progress:
         """Spin until the explorer reports ``steps`` steps done; the last progress message."""

@@ -77,8 +77,6 @@ def stress(folder: Path, busy: int, steps: int, world: str = "open_room", swap_e
     from eg_ros.graph_client import GraphClient
     from eg_ros.orchestration import Graph, claim_domain_id, node_environment
     from eg_ros_interfaces.srv import ComputeGains, GetTransitions
-    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-    from rcl_interfaces.srv import SetParameters
 
     (folder / "logs").mkdir(parents=True, exist_ok=True)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")     # this process's client, too
@@ -117,9 +115,7 @@ def stress(folder: Path, busy: int, steps: int, world: str = "open_room", swap_e
                 graph.check_alive()
                 if time.monotonic() - swapped > swap_every:
                     criterion, swapped = ("ig" if criterion == "eg" else "eg"), time.monotonic()
-                    value = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=criterion)
-                    client.call("explorer/set_parameters",
-                                SetParameters.Request(parameters=[Parameter(name="criterion", value=value)]))
+                    client.set_parameter("explorer", "criterion", criterion)
             seconds = time.monotonic() - started
             while not call_log.exists():
                 rclpy.spin_once(client, timeout_sec=0.1)

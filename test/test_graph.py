@@ -101,17 +101,7 @@ def graph(tmp_path_factory):
 
 
 def set_parameter(client, node: str, name: str, value):
-    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-    from rcl_interfaces.srv import SetParameters
-    kinds = {str: (ParameterType.PARAMETER_STRING, "string_value"),
-             int: (ParameterType.PARAMETER_INTEGER, "integer_value"),
-             float: (ParameterType.PARAMETER_DOUBLE, "double_value")}
-    kind, field = kinds[type(value)]
-    parameter_value = ParameterValue(type=kind, **{field: value})
-    # Through GraphClient.call: a fresh client's first answer can be lost under load (the server's writer
-    # may not know the new reader yet), and call() sends the request again.
-    request = SetParameters.Request(parameters=[Parameter(name=name, value=parameter_value)])
-    return client.call(f"{node}/set_parameters", request, timeout=30.0).results[0]
+    return client.set_parameter(node, name, value)
 
 
 def wait_for_progress(client, predicate, timeout=30.0):

@@ -53,8 +53,7 @@ def test_a_gains_request_before_the_first_snapshot_waits_for_it_and_says_so_trut
         assert not refused.success and "no snapshot of the model after 1.0 s" in refused.message, refused.message
         assert 1.0 <= time.monotonic() - started < 5.0
         # A request sent before the model exists waits for the first snapshot instead of being refused.
-        assert client.call("empowerment/set_parameters",
-                           parameter_request("wait_timeout", 60.0)).results[0].successful
+        assert client.set_parameter("empowerment", "wait_timeout", 60.0).successful
         assert gains_client.wait_for_service(timeout_sec=10)
         future = gains_client.call_async(request)
         rclpy.spin_until_future_complete(client, future, timeout_sec=1.0)
@@ -72,9 +71,3 @@ def test_a_gains_request_before_the_first_snapshot_waits_for_it_and_says_so_trut
         graph.stop()
         lock.close()
 
-
-def parameter_request(name: str, value: float):
-    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-    from rcl_interfaces.srv import SetParameters
-    return SetParameters.Request(parameters=[Parameter(name=name, value=ParameterValue(
-        type=ParameterType.PARAMETER_DOUBLE, double_value=value))])
