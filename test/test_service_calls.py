@@ -73,21 +73,29 @@ def not_scheduled_until(flooded: list[int], more: int, timeout: float = 20.0) ->
         time.sleep(0.01)
 
 
-def victim(context, qos):
+def victim(context, qos, flooding: threading.Event):
+    """A client of the busy service whose answers are known to reach it; returns (node, client, executor)."""
     node = rclpy.create_node("victim", context=context)
     client = node.create_client(GetParameterTypes, "busy", qos_profile=qos)
     assert client.wait_for_service(timeout_sec=10)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    time.sleep(0.5)                        # discovery settled both ways: only the history can lose the answer
+    # wait_for_service sees only our side of discovery; an answered call proves the server's answers reach us
+    # too, so from here on only the history can lose an answer (a fixed sleep was not enough on a busy host).
+    # The flood pauses meanwhile: in one process it could crowd out even an answer we are waiting for.
+    flooding.clear()
+    response, _ = call_until_answered(client, GetParameterTypes.Request(), executor.spin_until_future_complete,
+                                      resend_after=0.5, deadline=time.monotonic() + 20)
+    flooding.set()
+    assert response is not None, "the server never answered the victim while nothing else called it"
     return node, client, executor
 
 
 def test_an_answer_survives_other_clients_answers_only_with_the_graphs_service_history(busy_service):
-    context, flooded, _ = busy_service
+    context, flooded, flooding = busy_service
     outcomes = {}
     for name, qos in (("services default", qos_profile_services_default), ("SERVICE_QOS", SERVICE_QOS)):
-        node, client, executor = victim(context, qos)
+        node, client, executor = victim(context, qos, flooding)
         future = client.call_async(GetParameterTypes.Request())
         not_scheduled_until(flooded, FLOOD)
         executor.spin_until_future_complete(future, timeout_sec=3.0)
@@ -100,7 +108,7 @@ def test_an_answer_survives_other_clients_answers_only_with_the_graphs_service_h
 
 def test_a_lost_answer_is_made_up_for_by_sending_the_request_again(busy_service):
     context, flooded, flooding = busy_service
-    node, client, executor = victim(context, qos_profile_services_default)
+    node, client, executor = victim(context, qos_profile_services_default, flooding)
     spins = []
 
     def spin(future, seconds):
