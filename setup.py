@@ -1,5 +1,7 @@
 """ament_python package eg_ros: one console script per node, installed into lib/eg_ros for `ros2 run`."""
 
+from glob import glob
+
 from setuptools import find_packages, setup
 
 PACKAGE = "eg_ros"
@@ -14,6 +16,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/rviz", ["rviz/eg_ros.rviz"]),
+        (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

@@ -1,6 +1,6 @@
 """A run's record as a rosbag2 bag (sqlite3 storage), for `ros2 bag info` / `ros2 bag play` on a ROS machine.
 
-The live record is the model's SQLite file (eg_ros.record): committed per transition, crash-safe. A bag
+The live record is the model's SQLite file (eg_ros.transition_record): committed per transition, crash-safe. A bag
 written by the `rosbags` library commits only when it is closed, so it is the export at the end of a run,
 not the live record. Written without ROS: the message definitions come from msg_defs/ (eg_ros_interfaces).
 """

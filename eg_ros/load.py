@@ -19,7 +19,7 @@ import numpy as np
 
 #: Seconds: the longest a service call may take under load. A healthy round trip takes milliseconds; a lost
 #: answer costs the resend delay (1 s), two in a row 3 s; the rest is room for a process the scheduler did
-#: not run. It is well under the minute a lost answer used to cost.
+#: not run.
 CALL_BOUND = 5.0
 
 

@@ -17,12 +17,14 @@ from pathlib import Path
 
 import numpy as np
 
-from eg_ros import reading
 from eg_ros.core.explorer import ExplorerConfig, explore
 from eg_ros.core.world import ACTIONS, WORLD_PRESETS, GridWorld
 from eg_ros.bag import write_bag
-from eg_ros.record import read_transitions, read_try_outs
+from eg_ros.params_files import ParamsFileError, params_file_text, read_params_file
+from eg_ros.progress import Progress
 from eg_ros.results import write_heat_map
+from eg_ros.settings import NODE_SETTINGS, RUN_FILES, SETTINGS, check, nodes_of
+from eg_ros.transition_record import read_transitions, read_try_outs
 
 DOMAIN_IDS = range(1, 102)          # valid ROS 2 domain ids on Linux with the default port mapping
 
@@ -32,7 +34,7 @@ DOMAIN_IDS = range(1, 102)          # valid ROS 2 domain ids on Linux with the d
 RESPAWNABLE = ("gridworld", "model", "empowerment", "explorer")
 MAX_RESPAWNS = 3
 #: The model's durable record of every applied transition, in the results folder.
-RECORD_NAME = "record.sqlite"
+MODEL_RECORD_NAME = "model_record.sqlite"
 #: The gridworld's record of every executed step, so that a restarted gridworld resumes the same world.
 WORLD_RECORD_NAME = "world_record.sqlite"
 #: The executed steps and states as a rosbag2 bag (sqlite3), written at the end of a run.
@@ -43,31 +45,36 @@ class ExperimentError(RuntimeError):
     """Bad arguments, a missing build, a node that died: the message says which and what to do."""
 
 
+#: The node parameters run_experiment.py takes as options: all of them but the files it places in the
+#: results folder itself.
+OPTIONS = tuple(name for name in SETTINGS if nodes_of(name) and name not in RUN_FILES)
+#: The parameter file a run writes into its results folder: its effective parameters.
+PARAMETERS_NAME = "parameters.yaml"
+
+
+def option_help(name: str) -> str:
+    setting = SETTINGS[name]
+    unit = f", {setting.unit}" if setting.unit else ""
+    nodes = ", ".join(nodes_of(name))
+    return f"{setting.description} ({setting.rule()}{unit}; {nodes}); default {setting.default!r}"
+
+
 def parse_arguments(argv: list[str]) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog="run_experiment.py", description=__doc__)
-    parser.add_argument("--world", default="open_room", help=f"built-in world ({', '.join(WORLD_PRESETS)}) or a map file")
-    parser.add_argument("--noise", default="", help="noise preset or JSON per-action probabilities ('' = world's)")
-    parser.add_argument("--criterion", default="eg", help="eg, ig, pe, novelty or random")
-    parser.add_argument("--horizon", type=int, default=3)
-    parser.add_argument("--objective", default="action", help="action or sequence")
-    parser.add_argument("--samples", type=int, default=10, help="hypothetical samples per candidate")
-    parser.add_argument("--gain-mode", default="oracle", help="oracle (probe the world) or predictive")
-    parser.add_argument("--steps", type=int, default=50_000)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--alpha", type=float, default=0.01)
-    parser.add_argument("--support", default=reading.SUPPORT,
-                        help="model support: all (every state) or neighbours (the cell and the cells next to it); "
-                             f"default {reading.SUPPORT}")
-    parser.add_argument("--update", default=reading.UPDATE,
-                        help="what each executed step teaches the model: transition, or try_outs (the action's "
-                             f"--samples try-outs from its state, in the oracle mode); default {reading.UPDATE}")
-    parser.add_argument("--lava-reset-after", type=int, default=1)
+    parser = argparse.ArgumentParser(prog="run_experiment.py", description=__doc__,
+                                     epilog=f"built-in worlds: {', '.join(WORLD_PRESETS)}")
+    parser.add_argument("--params-file", type=Path, default=None,
+                        help="a ROS 2 parameter file of the graph (config/*.yaml, or a results folder's "
+                             f"{PARAMETERS_NAME}); options given here override it")
+    for name in OPTIONS:
+        setting = SETTINGS[name]
+        parser.add_argument("--" + name.replace("_", "-"), dest=name, type=setting.type, default=argparse.SUPPRESS,
+                            metavar=setting.type.__name__.upper(), help=option_help(name))
     parser.add_argument("--out", type=Path, default=None, help="results folder (default results/<name>); must not exist")
     parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a free one)")
     parser.add_argument("--landscape", action="store_true", help="also record the empowerment landscape at the end")
     parser.add_argument("--compare-core", action="store_true",
                         help="also run the in-process core with the same settings and check the graph matched it")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--quiet", action="store_true", help="no progress display")
     parser.add_argument("--start-timeout", type=float, default=60.0, help="seconds to wait for the nodes to serve")
     parser.add_argument("--remote", nargs="+", default=[], metavar="NODE",
                         help="nodes this script does not start because they run on another host (e.g. "
@@ -80,24 +87,35 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
     return arguments
 
 
+def effective_settings(arguments: argparse.Namespace) -> dict:
+    """Every option's value: given on the command line, else in the parameter file, else its default."""
+    values = {name: SETTINGS[name].default for name in OPTIONS}
+    if arguments.params_file is not None:
+        try:
+            values.update(read_params_file(arguments.params_file))
+        except ParamsFileError as error:
+            raise ExperimentError(str(error)) from None
+    values.update({name: getattr(arguments, name) for name in OPTIONS if hasattr(arguments, name)})
+    return values
+
+
 def check_arguments(arguments: argparse.Namespace) -> None:
     """Refuse settings that make no sense before any process starts."""
     try:
-        arguments.config = ExplorerConfig(criterion=arguments.criterion, horizon=arguments.horizon,
-                                          objective=arguments.objective, samples=arguments.samples,
-                                          gain_mode=arguments.gain_mode, alpha=arguments.alpha,
-                                          support=arguments.support, update=arguments.update,
-                                          seed=arguments.seed)
+        arguments.settings = effective_settings(arguments)
+        for name, value in arguments.settings.items():
+            setattr(arguments, name, check(name, value))
+        arguments.config = ExplorerConfig(**{name: arguments.settings[name]
+                                             for name in ExplorerConfig.__dataclass_fields__
+                                             if name in arguments.settings})
         world = make_core_world(arguments)
         arguments.config.gain_settings().check_fits(world.n_actions, world.n_states)
     except (ValueError, MemoryError) as error:
-        raise ExperimentError(str(error)) from None
+        raise ExperimentError(f"{error}") from None
     unknown = sorted(set(arguments.remote) - set(RESPAWNABLE))
     if unknown:
         raise ExperimentError(f"--remote {' '.join(unknown)}: not a node of the graph; use some of "
                               f"{', '.join(RESPAWNABLE)}")
-    if arguments.steps < 0:
-        raise ExperimentError(f"--steps {arguments.steps} must be >= 0")
     if arguments.domain_id is not None and arguments.domain_id not in DOMAIN_IDS:
         raise ExperimentError(f"--domain-id {arguments.domain_id} must be from 1 to {DOMAIN_IDS[-1]}")
     if arguments.out is None:
@@ -178,12 +196,15 @@ class Graph:
     folder: Path
     env: dict[str, str]
     respawn: bool = True
+    params_file: Path | None = None
     processes: dict[str, subprocess.Popen] = field(default_factory=dict)
     parameters: dict[str, dict] = field(default_factory=dict)
     respawns: dict[str, int] = field(default_factory=dict)
 
     def start(self, node: str, parameters: dict) -> None:
         arguments = [str(executable(node)), "--ros-args"]
+        if self.params_file is not None:
+            arguments += ["--params-file", str(self.params_file)]
         for key, value in parameters.items():
             arguments += ["-p", f"{key}:={json.dumps(value) if isinstance(value, str) else value}"]
         log = open(self.folder / "logs" / f"{node}.log", "a" if node in self.processes else "w")
@@ -192,7 +213,7 @@ class Graph:
                                                 preexec_fn=_die_with_parent)
         self.parameters[node] = parameters
         (self.folder / "nodes.json").write_text(json.dumps(
-            {name: {"pid": p.pid, "respawns": self.respawns.get(name, 0), "parameters": self.parameters[name]}
+            {name: {"pid": p.pid, "respawns": self.respawns.get(name, 0), "command": p.args}
              for name, p in self.processes.items()}, indent=2))
 
     def check_alive(self) -> None:
@@ -223,24 +244,18 @@ class Graph:
                 process.wait()
 
 
+def run_files(arguments: argparse.Namespace) -> dict[str, dict]:
+    """Per node, the parameters naming files in the results folder (given with -p, never in a file)."""
+    return {"gridworld": {"world_record": str((arguments.out / WORLD_RECORD_NAME).resolve())},
+            "model": {"model_record": str((arguments.out / MODEL_RECORD_NAME).resolve())},
+            "empowerment": {}, "explorer": {}}
+
+
 def node_parameters(arguments: argparse.Namespace) -> dict[str, dict]:
-    world = {"world": arguments.world}
-    return {
-        "gridworld": {**world, "noise": arguments.noise, "lava_reset_after": arguments.lava_reset_after,
-                      "seed": arguments.seed, "record": str((arguments.out / WORLD_RECORD_NAME).resolve())},
-        "model": {**world, "alpha": arguments.alpha, "support": arguments.support,
-                  "record": str((arguments.out / RECORD_NAME).resolve())},
-        "empowerment": {**world},
-        "explorer": {**world, "criterion": arguments.criterion, "horizon": arguments.horizon,
-                     "objective": arguments.objective, "samples": arguments.samples,
-                     "gain_mode": arguments.gain_mode, "update": arguments.update, "steps": arguments.steps,
-                     "seed": arguments.seed},
-    }
-
-
-def progress_bar(done: int, total: int, rate: float, width: int = 30) -> str:
-    filled = int(width * done / max(total, 1))
-    return f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} steps, {rate:.0f} steps/s"
+    """Every node's effective parameters, by node."""
+    files = run_files(arguments)
+    return {node: {**{name: arguments.settings[name] for name in names if name not in RUN_FILES}, **files[node]}
+            for node, names in NODE_SETTINGS.items()}
 
 
 def run_experiment(arguments: argparse.Namespace) -> int:
@@ -252,8 +267,12 @@ def run_experiment(arguments: argparse.Namespace) -> int:
     domain, lock = claim_domain_id(arguments.domain_id)
     env = node_environment(domain)
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
-    graph = Graph(folder, env, arguments.respawn)
-    parameters = node_parameters(arguments)
+    params_file = folder / PARAMETERS_NAME
+    params_file.write_text(params_file_text(arguments.settings, (
+        f"The effective parameters of the run in {folder}; repeat it with\n"
+        f"python3 scripts/run_experiment.py --params-file {params_file}")))
+    graph = Graph(folder, env, arguments.respawn, params_file)
+    parameters = run_files(arguments)
     started = time.monotonic()
     rclpy.init()
     client = None
@@ -267,12 +286,14 @@ def run_experiment(arguments: argparse.Namespace) -> int:
         if "explorer" not in arguments.remote:
             graph.start("explorer", parameters["explorer"])
         ready = time.monotonic()
-        progress = client.follow(arguments.steps, graph.check_alive,
-                                 None if arguments.quiet else lambda p: print(progress_bar(
-                                     p.steps_done, p.steps_total, p.steps_per_second), end="", flush=True))
+        display = None if arguments.quiet else Progress(arguments.steps)
+        try:
+            progress = client.follow(arguments.steps, graph.check_alive,
+                                     None if display is None else lambda p: display.update(p.steps_done))
+        finally:
+            if display is not None:
+                display.close()
         finished = time.monotonic()
-        if not arguments.quiet:
-            print()
         transitions = client.transitions(arguments.steps)
         snapshot = client.snapshot()
         landscape = client.landscape(arguments.horizon) if arguments.landscape else None
@@ -312,7 +333,8 @@ def write_results(folder: Path, arguments, world: GridWorld, transitions: np.nda
     if not np.array_equal(visits, np.asarray(progress.visits)):
         raise ExperimentError("the explorer's visitation counts differ from the gridworld's record of transitions")
     config = {key: (str(value) if isinstance(value, Path) else value) for key, value in vars(arguments).items()
-              if key != "config"}
+              if key not in ("config", "settings", *OPTIONS)}
+    config["settings"] = arguments.settings
     config["explorer_config"] = arguments.config.to_dict()
     config["node_parameters"] = node_parameters(arguments)
     (folder / "config.json").write_text(json.dumps(config, indent=2))
@@ -335,18 +357,18 @@ def write_results(folder: Path, arguments, world: GridWorld, transitions: np.nda
     if landscape is not None:
         np.save(folder / "empowerment_landscape.npy", landscape)
     start = int(transitions[0, 0]) if len(transitions) else world.state
-    write_bag(folder / BAG_NAME, transitions, world.grid, start, read_try_outs(folder / RECORD_NAME))
+    write_bag(folder / BAG_NAME, transitions, world.grid, start, read_try_outs(folder / MODEL_RECORD_NAME))
     write_heat_map(world.grid, visits, folder / "visitation.png",
                    f"{arguments.criterion} T={arguments.horizon}, {world.grid.name}, {len(states)} steps")
     summary = {
         "steps": int(len(states)), "world": world.grid.name, "criterion": arguments.criterion,
         "horizon": arguments.horizon, "objective": arguments.objective, "seed": arguments.seed,
-        "lava_entries": int(np.sum(world.grid.lava[next_states] & ~world.grid.lava[states])),
+        "lava_entries": world.grid.lava_entries(states, next_states),
         "resets": int(np.sum(resets >= 0)), "states_visited": int(np.count_nonzero(visits)),
         "n_states": world.n_states, "model_transitions": int(snapshot["sequence"]),
         "model_observations": int(snapshot["total"]), **timing,
     }
-    recorded = np.array([row[1:] for row in read_transitions(folder / RECORD_NAME)], dtype=np.int64).reshape(-1, 4)
+    recorded = np.array([row[1:] for row in read_transitions(folder / MODEL_RECORD_NAME)], dtype=np.int64).reshape(-1, 4)
     if not np.array_equal(recorded, transitions):
         raise ExperimentError(f"the model's record ({len(recorded)} transitions) differs from the gridworld's "
                               f"{len(transitions)} executed steps")

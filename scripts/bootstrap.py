@@ -28,8 +28,9 @@ INSTALL = ROOT / "install"
 VENV_PYTHON = VENV / "bin" / "python"
 REQUIREMENTS = ROOT / "requirements.lock"
 PYTHON_ONLY = ["numpy==2.4.6", "scipy==1.17.1", "numba==0.68.1", "matplotlib==3.11.2", "pytest==9.2.0",
-               "rosbags==0.11.9"]
-BUILD_INPUTS = ["package.xml", "setup.py", "setup.cfg", "resource", "msg_defs", "eg_ros", "rviz"]
+               "rosbags==0.11.9", "tqdm==4.70.1", "PyYAML==6.0.4", "flake8==7.5.0", "pydocstyle==6.3.0",
+               "vulture==2.16"]
+BUILD_INPUTS = ["package.xml", "setup.py", "setup.cfg", "resource", "msg_defs", "eg_ros", "rviz", "config"]
 #: Where the wheels were built: their export files name this interpreter's include dirs.
 BAKED_PYTHON = re.compile(r"/opt/python/cp3\d+-cp3\d+/include/python3\.\d+")
 BAKED_NUMPY = re.compile(r"/opt/python/cp3\d+-cp3\d+/lib/python3\.\d+/site-packages/numpy/_core/include")
@@ -143,7 +144,7 @@ def ensure_build(ros_setup: Path | None) -> None:
 
 def compile_kernels() -> None:
     """Compile the installed core's numba functions once, into numba's cache beside them, so that no node,
-    test or worker process started later spends its first request compiling (about 25 s here)."""
+    test or worker process started later spends its first request compiling (tens of seconds)."""
     site = sorted(INSTALL.glob("eg_ros/lib/python*/site-packages"))
     if not site:
         raise SetupError(f"the build left no eg_ros package under {INSTALL}/eg_ros/lib; run colcon build again")

@@ -25,9 +25,7 @@ import bootstrap  # noqa: E402
 if __name__ == "__main__":
     bootstrap.reexec_in_environment(__file__, sys.argv[1:])
 
-from eg_ros import reading  # noqa: E402
-from eg_ros.core.dirichlet import SUPPORTS  # noqa: E402
-from eg_ros.core.explorer import UPDATES  # noqa: E402
+from eg_ros.settings import SUPPORTS, UPDATES, default  # noqa: E402
 from eg_ros.reproduction.experiments import paper_experiments, select  # noqa: E402
 from eg_ros.reproduction.report import write_report  # noqa: E402
 from eg_ros.reproduction.runner import RunSpec, core_version, run_all  # noqa: E402
@@ -44,10 +42,10 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
                         help=f"{QUICK_RUNS} runs of {QUICK_STEPS} steps: checks the pipeline, not the paper")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="parallel runs (default: cores)")
     parser.add_argument("--only", nargs="+", metavar="EXPERIMENT", help="run only these experiments")
-    parser.add_argument("--support", default=reading.SUPPORT,
-                        help=f"model support: {', '.join(SUPPORTS)} (default {reading.SUPPORT})")
-    parser.add_argument("--update", default=reading.UPDATE,
-                        help=f"what an executed step teaches the model: {', '.join(UPDATES)} (default {reading.UPDATE})")
+    parser.add_argument("--support", default=default("support"),
+                        help=f"model support: {', '.join(SUPPORTS)} (default {default('support')})")
+    parser.add_argument("--update", default=default("update"),
+                        help=f"what an executed step teaches the model: {', '.join(UPDATES)} (default {default('update')})")
     parser.add_argument("--paper-only", action="store_true",
                         help="only the paper's explorers: no predictive EG column, no novelty or random baseline")
     parser.add_argument("--ros", action="store_true", help="run every experiment through the ROS 2 node graph")

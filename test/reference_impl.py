@@ -14,7 +14,7 @@ import time
 import numpy as np
 from scipy.special import digamma, gammaln
 
-from eg_ros import reading
+from eg_ros.settings import default
 from eg_ros.core.criteria import predictive_samples
 from eg_ros.core.rng import Stream, generator
 from eg_ros.core.world import GridWorld, action_sequences
@@ -123,9 +123,9 @@ def gains(counts: np.ndarray, prior: np.ndarray, state: int, criterion: str, hor
 
 def explore(world: GridWorld, criterion: str, steps: int, horizon: int = 1, objective: str = "action",
             samples: int = 10, gain_mode: str = "oracle", sequence_execution: str = "whole", alpha: float = 0.01,
-            support: str = reading.SUPPORT,
+            support: str = default("support"),
             tolerance: float = 1e-10, max_iterations: int = 10_000, stopping: str = "gap",
-            tie_tolerance: float = 1e-8, seed: int = 0, update: str = reading.UPDATE) -> dict:
+            tie_tolerance: float = 1e-8, seed: int = 0, update: str = default("update")) -> dict:
     """Algorithm 1 written plainly: returns the visits per state, the executed actions, the counts and the
     seconds each step took."""
     n_states, n_actions = world.n_states, world.n_actions

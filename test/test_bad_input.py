@@ -1,14 +1,16 @@
 """Bad input to the nodes: each refused with a message naming the problem, and nothing lost.
 
-At start, a node given a bad parameter exits with code 2 and says why; at run time, `ros2 param set` with a
-bad value is refused with the reason and the node keeps its old value; bad service requests are answered
-with success = false and the node keeps serving. Real node processes, a ROS_DOMAIN_ID of their own."""
+At start, a node given a bad parameter exits with code 2 and says why (in process, and as a process for
+two cases); at run time, `ros2 param set` with a bad value is refused with the reason and the node keeps its
+old value; bad service requests are answered with success = false and the node keeps serving. Each graph on
+a ROS_DOMAIN_ID of its own."""
 
 from __future__ import annotations
 
+import importlib
 import json
-import time
 import subprocess
+import time
 from pathlib import Path
 
 import pytest
@@ -40,14 +42,6 @@ def maps(tmp_path_factory):
     return paths
 
 
-def start_node(env, node: str, parameters: dict) -> subprocess.CompletedProcess:
-    arguments = [str(executable(node)), "--ros-args"]
-    for key, value in parameters.items():
-        # Strings quoted as YAML, the way the orchestration script passes them.
-        arguments += ["-p", f"{key}:={json.dumps(value) if key in ('noise', 'world') else value}"]
-    return subprocess.run(arguments, env=env, capture_output=True, text=True, timeout=60)
-
-
 START_CASES = [
     ("gridworld", {"world": "/nowhere/map.txt"}, "no built-in map or file named '/nowhere/map.txt'"),
     ("gridworld", {"world": "@ragged"}, "line 2"),
@@ -56,28 +50,55 @@ START_CASES = [
     ("gridworld", {"world": "@huge"}, f"{MAX_FREE_CELLS}"),
     ("gridworld", {"noise": '{"up": 1.5}'}, "is not a probability; give a value in [0, 1]"),
     ("gridworld", {"noise": "stormy"}, "unknown noise preset 'stormy'"),
-    ("gridworld", {"seed": -4}, "seed = -4 must be a non-negative integer"),
+    ("gridworld", {"seed": -4}, "seed = -4 must be a whole number >= 0"),
     ("gridworld", {"seed": "four"}, "seed"),
-    ("model", {"alpha": 0.0}, "alpha = 0.0 must be a positive"),
-    ("model", {"alpha": -1.0}, "alpha = -1.0 must be a positive"),
+    ("model", {"alpha": 0.0}, "alpha = 0.0 must be a number > 0"),
+    ("model", {"alpha": -1.0}, "alpha = -1.0 must be a number > 0"),
     ("model", {"support": "nearby"}, "unknown support 'nearby'"),
-    ("empowerment", {"tolerance": -1.0}, "tolerance = -1.0 must be a positive"),
-    ("empowerment", {"units": "furlongs"}, "units 'furlongs' unknown"),
+    ("empowerment", {"tolerance": -1.0}, "tolerance = -1.0 must be a number > 0"),
+    ("empowerment", {"units": "furlongs"}, "unknown units 'furlongs'"),
     ("empowerment", {"max_iterations": 0}, "max_iterations = 0 must be a whole number >= 1"),
     ("explorer", {"criterion": "telepathy"}, "unknown criterion 'telepathy'"),
     ("explorer", {"horizon": 0}, "horizon = 0 must be a whole number >= 1"),
     ("explorer", {"horizon": 14}, "horizon 14 needs"),
     ("explorer", {"horizon": "three"}, "horizon"),
-    ("explorer", {"steps": -5}, "steps = -5 must be >= 0"),
+    ("explorer", {"steps": -5}, "steps = -5 must be a whole number >= 0"),
     ("explorer", {"samples": 0}, "samples = 0 must be a whole number from 1"),
 ]
 
 
+def ros_arguments(parameters: dict) -> list[str]:
+    arguments = ["--ros-args"]
+    for key, value in parameters.items():
+        # Strings quoted as YAML, the way the orchestration script passes them.
+        arguments += ["-p", f"{key}:={json.dumps(value) if key in ('noise', 'world') else value}"]
+    return arguments
+
+
 @pytest.mark.parametrize("node, parameters, message", START_CASES,
                          ids=[f"{n}-{'-'.join(map(str, p.values()))}"[:60] for n, p, _ in START_CASES])
-def test_a_node_refuses_bad_parameters_at_start(start_env, maps, node, parameters, message):
-    parameters = {k: (str(maps[v[1:]]) if isinstance(v, str) and v.startswith("@") else v) for k, v in parameters.items()}
-    result = start_node(start_env, node, parameters)
+def test_a_node_refuses_bad_parameters_at_start(maps, monkeypatch, capsys, node, parameters, message):
+    # In process: the node's own main(), as `ros2 run` calls it, on a domain of its own.
+    domain, lock = claim_domain_id(None)
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
+    parameters = {k: (str(maps[v[1:]]) if isinstance(v, str) and v.startswith("@") else v)
+                  for k, v in parameters.items()}
+    try:
+        code = importlib.import_module(f"eg_ros.nodes.{node}_node").main(ros_arguments(parameters))
+    finally:
+        lock.close()
+    output = capsys.readouterr().out
+    assert code == 2, output[-2000:]
+    assert f"[{node}] cannot start: " in output and message in output, output[-2000:]
+
+
+@pytest.mark.parametrize("node, parameters, message", [
+    ("gridworld", {"noise": "stormy"}, "unknown noise preset 'stormy'"),
+    ("explorer", {"horizon": "three"}, "horizon"),
+])
+def test_a_node_process_with_a_bad_parameter_exits_2_and_says_why(start_env, node, parameters, message):
+    result = subprocess.run([str(executable(node)), *ros_arguments(parameters)], env=start_env,
+                            capture_output=True, text=True, timeout=60)
     output = result.stdout + result.stderr
     assert result.returncode == 2, output[-2000:]
     assert f"[{node}] cannot start:" in output and message in output, output[-2000:]
@@ -88,8 +109,8 @@ def test_every_node_refuses_bad_values_at_run_time_and_keeps_its_own(graph):  # 
     running, client = graph
     cases = [("gridworld", "seed", 7, "read-only"), ("model", "alpha", "0.5", "read-only"),
              ("model", "support", "neighbours", "read-only"),
-             ("empowerment", "units", "furlongs", "units 'furlongs' unknown"),
-             ("empowerment", "stopping", "soon", "stopping 'soon' unknown"),
+             ("empowerment", "units", "furlongs", "unknown units 'furlongs'"),
+             ("empowerment", "stopping", "soon", "unknown stopping 'soon'"),
              ("explorer", "horizon", "three", "Wrong parameter type"), ("explorer", "samples", 0, "samples = 0"),
              ("explorer", "steps", 5, "read-only")]
     for node, name, value, reason in cases:
@@ -129,8 +150,9 @@ def test_an_explorer_that_cannot_go_on_exits_non_zero_and_says_why(start_env):
     gridworld = subprocess.Popen([str(executable("gridworld")), "--ros-args", "-p", "seed:=3"], env=start_env,
                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        result = start_node(start_env, "explorer", {"criterion": "ig", "steps": 10, "max_attempts": 2,
-                                                    "max_backoff": 0.2})
+        arguments = ros_arguments({"criterion": "ig", "steps": 10, "max_attempts": 2, "max_backoff": 0.2})
+        result = subprocess.run([str(executable("explorer")), *arguments], env=start_env, capture_output=True,
+                                text=True, timeout=60)
     finally:
         gridworld.terminate()
         gridworld.wait(timeout=10)

@@ -140,7 +140,7 @@ def test_units_convert_nats_to_bits():
     ({"tolerance": 0}, "tolerance = 0"),
     ({"tolerance": float("nan")}, "tolerance = nan"),
     ({"max_iterations": 0}, "max_iterations = 0"),
-    ({"stopping": "sometime"}, "unknown stopping rule 'sometime'"),
+    ({"stopping": "sometime"}, "unknown stopping 'sometime'"),
 ])
 def test_bad_settings_are_refused_with_the_reason(kwargs, message):
     with pytest.raises(ValueError, match=message):

@@ -105,7 +105,7 @@ def test_predictive_trajectories_stay_inside_the_support():
 
 @pytest.mark.parametrize("alpha", [0, -1, float("nan"), float("inf")])
 def test_alpha_must_be_positive(alpha):
-    with pytest.raises(ValueError, match="must be a positive finite Dirichlet concentration"):
+    with pytest.raises(ValueError, match="alpha = .* must be a number > 0"):
         DirichletModel(3, 5, alpha=alpha)
 
 

@@ -144,16 +144,16 @@ def test_landscape_of_the_final_model():
 
 
 @pytest.mark.parametrize("kwargs, message", [
-    (dict(criterion="curiosity"), "unknown criterion 'curiosity'; criteria are eg, ig, pe, novelty, random"),
+    (dict(criterion="curiosity"), "unknown criterion 'curiosity'; use one of eg, ig, pe, novelty, random"),
     (dict(horizon=0), "horizon = 0 must be a whole number >= 1"),
     (dict(horizon=1.5), "horizon = 1.5"),
     (dict(objective="plan"), "unknown objective 'plan'"),
-    (dict(gain_mode="psychic"), "unknown gain mode 'psychic'"),
+    (dict(gain_mode="psychic"), "unknown gain_mode 'psychic'"),
     (dict(samples=0), "samples = 0"),
-    (dict(alpha=0), "alpha = 0.0 must be a positive"),
+    (dict(alpha=0), "alpha = 0.0 must be a number > 0"),
     (dict(alpha=-0.5), "alpha = -0.5"),
     (dict(tolerance=-1), "tolerance = -1"),
-    (dict(stopping="never"), "unknown stopping rule 'never'"),
+    (dict(stopping="never"), "unknown stopping 'never'"),
     (dict(sequence_execution="half"), "unknown sequence_execution 'half'"),
     (dict(tie_tolerance=-1), "tie_tolerance = -1"),
     (dict(seed=-1), "seed = -1"),

@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
 
 from eg_ros.bag import read_bag_transitions  # noqa: E402
-from eg_ros.record import RecordError, Step, TransitionRecord, read_transitions, read_try_outs  # noqa: E402
+from eg_ros.transition_record import RecordError, Step, TransitionRecord, read_transitions, read_try_outs  # noqa: E402
 from eg_ros.core.world import Transition  # noqa: E402
 
 STEPS = 400
@@ -36,7 +36,7 @@ def wait_for_recorded(out: Path, count: int, timeout: float = 120.0) -> None:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         try:
-            if len(read_transitions(out / "record.sqlite")) >= count:
+            if len(read_transitions(out / "model_record.sqlite")) >= count:
                 return
         except Exception:  # noqa: BLE001 - the record may not exist yet
             pass
@@ -60,7 +60,7 @@ def test_a_killed_node_is_respawned_and_the_run_equals_the_core(tmp_path, victim
     assert summary["respawns"] == {victim: 1}
     # The posterior holds exactly one count per executed step; the record holds every step exactly once.
     assert summary["model_transitions"] == summary["recorded_transitions"] == STEPS
-    record = read_transitions(out / "record.sqlite")
+    record = read_transitions(out / "model_record.sqlite")
     assert [row[0] for row in record] == list(range(STEPS))
     # The run can be recomputed from the record alone, and from the bag alone.
     visits = np.bincount([row[1] for row in record], minlength=len(np.load(out / "visits.npy")))
@@ -85,7 +85,7 @@ def test_without_respawn_a_dead_node_ends_the_run_naming_it(tmp_path):
 
 
 def test_record_refuses_another_run_a_repeated_step_and_a_hole(tmp_path):
-    path = tmp_path / "record.sqlite"
+    path = tmp_path / "model_record.sqlite"
     record = TransitionRecord(path, {"world": "open_room", "alpha": 0.01})
     record.append(Transition(0, 3, 1, 4))
     record.append(Transition(1, 4, 4, 4))
@@ -125,7 +125,7 @@ def test_a_record_written_before_try_outs_opens_and_grows(tmp_path):
 
 def test_the_in_memory_log_of_steps_returns_what_was_appended():
     from eg_ros.core.world import GridWorld
-    from eg_ros.record import TransitionLog
+    from eg_ros.transition_record import TransitionLog
     world = GridWorld.from_preset("lava_room", seed=2)
     steps = [Step.of(world.step(k % 5), (k % 3,) * (k % 2)) for k in range(3000)]   # grows past its first
     log = TransitionLog(steps[:10])                                                # allocation twice

@@ -17,6 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 rclpy = pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
 
 from eg_ros.orchestration import Graph, claim_domain_id, executable, node_environment  # noqa: E402
+from eg_ros.params_files import read_params_file  # noqa: E402
 
 
 def run_experiment(tmp_path: Path, *arguments: str) -> subprocess.CompletedProcess:
@@ -57,26 +58,56 @@ def test_graph_run_equals_core_run(tmp_path, criterion, horizon, extra):
     assert np.array_equal(np.bincount(transitions[:, 0], minlength=len(visits)), visits)
     assert (out / "visitation.png").stat().st_size > 1000
     config = json.loads((out / "config.json").read_text())
-    assert config["criterion"] == criterion and config["node_parameters"]["explorer"]["steps"] == 120
+    assert config["settings"]["criterion"] == criterion and config["node_parameters"]["explorer"]["steps"] == 120
+    assert read_params_file(out / "parameters.yaml") == config["settings"]
 
 
-def test_orchestration_refuses_bad_arguments_and_existing_folders(tmp_path):
+def test_a_run_is_repeated_from_its_parameter_file(tmp_path):
+    first, again = tmp_path / "first", tmp_path / "again"
+    result = run_experiment(tmp_path, "--params-file", str(ROOT / "config" / "two_rooms.yaml"), "--steps", "60",
+                            "--seed", "5", "--out", str(first), "--quiet")
+    assert result.returncode == 0, result.stderr[-3000:]
+    settings = read_params_file(first / "parameters.yaml")
+    assert settings["world"] == "two_rooms" and settings["steps"] == 60 and settings["seed"] == 5
+    result = run_experiment(tmp_path, "--params-file", str(first / "parameters.yaml"), "--out", str(again),
+                            "--quiet")
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert np.array_equal(np.load(first / "transitions.npy"), np.load(again / "transitions.npy"))
+    assert (again / "parameters.yaml").read_text().split("\n", 2)[2] == \
+        (first / "parameters.yaml").read_text().split("\n", 2)[2]
+
+
+def test_orchestration_refuses_bad_arguments_and_existing_folders(tmp_path, monkeypatch, capsys):
+    from eg_ros.orchestration import main
+    monkeypatch.chdir(tmp_path)
     existing = tmp_path / "taken"
     existing.mkdir()
+    float_as_int = tmp_path / "typed.yaml"
+    float_as_int.write_text("model:\n  ros__parameters:\n    wait_timeout: 3\n")
+    disagreeing = tmp_path / "worlds.yaml"
+    disagreeing.write_text("gridworld:\n  ros__parameters:\n    world: lava_room\n"
+                           "model:\n  ros__parameters:\n    world: two_rooms\n")
+    unknown = tmp_path / "unknown.yaml"
+    unknown.write_text("explorer:\n  ros__parameters:\n    alpha: 0.1\n")
     cases = [(["--out", str(existing)], "already exists"), (["--criterion", "telepathy"], "unknown criterion"),
-             (["--horizon", "0"], "horizon = 0"), (["--steps", "-3"], "--steps -3"),
+             (["--horizon", "0"], "horizon = 0"), (["--steps", "-3"], "steps = -3"),
              (["--world", "nowhere"], "no built-in map or file named 'nowhere'"),
              (["--horizon", "14"], "horizon 14 needs"), (["--domain-id", "500"], "--domain-id 500"),
-             (["--remote", "navigator"], "--remote navigator: not a node of the graph")]
+             (["--remote", "navigator"], "--remote navigator: not a node of the graph"),
+             (["--params-file", "missing.yaml"], "cannot read the parameter file missing.yaml"),
+             (["--params-file", str(float_as_int)], "3 is an integer, and ROS parameters are typed; write 3.0"),
+             (["--params-file", str(disagreeing)], "world is 'lava_room' for gridworld but 'two_rooms' for model"),
+             (["--params-file", str(unknown)], "'alpha' is not a parameter of explorer")]
     for arguments, message in cases:
-        result = run_experiment(tmp_path, *arguments)
-        assert result.returncode == 2 and message in result.stderr, (arguments, result.stderr)
-    assert list(existing.iterdir()) == []
+        assert main(arguments) == 2, arguments
+        error = capsys.readouterr().err
+        assert message in error, (arguments, error)
+    assert list(existing.iterdir()) == [] and not (tmp_path / "results").exists()
 
 
 @pytest.fixture(scope="module")
 def graph(tmp_path_factory):
-    """A running graph (long run) and an rclpy node to talk to it, on a domain of its own."""
+    """A running graph, a long run, and an rclpy node to talk to it, on a domain of its own."""
     folder = tmp_path_factory.mktemp("graph")
     (folder / "logs").mkdir()
     domain, lock = claim_domain_id(None)
@@ -119,7 +150,7 @@ def test_explorer_rejects_bad_parameters_and_swaps_criterion_live(graph):
     for name, value, reason in [("criterion", "telepathy", "unknown criterion 'telepathy'"),
                                 ("horizon", 0, "horizon = 0"), ("horizon", 14, "horizon 14 needs"),
                                 ("objective", "plan", "unknown objective 'plan'"),
-                                ("resend_after", 0.0, "resend_after must be > 0 s")]:
+                                ("resend_after", 0.0, "resend_after = 0.0 must be a number > 0")]:
         result = set_parameter(client, "explorer", name, value)
         assert not result.successful and reason in result.reason
     assert wait_for_progress(client, lambda p: p.steps_done > first.steps_done + 100).criterion == "eg"
@@ -139,7 +170,7 @@ def test_services_refuse_bad_requests_and_keep_serving(graph):
            ("empowerment/compute_gains", ComputeGains.Request(criterion="eg", state=0, horizon=0), "horizon = 0"),
            ("empowerment/compute_gains", ComputeGains.Request(criterion="ig", state=0, horizon=1), "not served here"),
            ("model/compute_gains", ComputeGains.Request(criterion="ig", state=0, horizon=1, gain_mode="psychic"),
-            "unknown gain mode"),
+            "unknown gain_mode"),
            ("model/compute_gains", ComputeGains.Request(criterion="eg", state=0, horizon=1), "not served here")]
     for service, request, message in bad:
         response = client.call(service, request)

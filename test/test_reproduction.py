@@ -82,7 +82,7 @@ def test_report_values_are_computed_from_the_recorded_runs(quick):
 
 
 def test_a_second_run_resumes_from_the_cache(quick):
-    folder, first_output = quick
+    folder, _ = quick
     again = reproduce("--quick", "--out", folder / "report_again", "--cache", folder / "cache")
     assert again.returncode == 0, again.stderr[-3000:]
     progress = [line for line in again.stdout.splitlines() if line.startswith("[")]

@@ -18,47 +18,36 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from eg_ros.settings import STOPPING_RULES, UNITS, check, default  # noqa: F401
+
 from .newton_polish import _information, _polish_source, _unreached_outputs_diverge
 
 NATS_PER_BIT = float(np.log(2.0))
-UNITS = ("nats", "bits")
-STOPPING_RULES = ("gap", "change")
+#: The paper's iteration budget per channel (Appendix A).
+PAPER_MAX_ITERATIONS = 1000
 #: Iterations after which an uncertified channel's source is refined by Newton's method (polish_source),
-#: and the iterations between refinements. With many candidates (the sequence objective's 25) the first one
-#: waits for POLISH_ITERATIONS_PER_CANDIDATE iterations per candidate: 30 for the action objective, 100 for
-#: 25 sequences. Measured with numpy's polish (about a hundred iterations of a small batch): the state-noise
-#: room's sequence objective (T = 2) ran 13.8 -> 6.7 ms a step with the same decisions, while the open and
-#: lava rooms' action objective ran slower with 100 than with 30. The compiled polish costs 0.2-0.3 ms, yet
-#: polishing sooner (10/100/1, 15/100/2, 20/200/2) was no faster than these values, within the noise.
+#: and the iterations between refinements. With many candidates (the sequence objective's 25) the first
+#: one waits for POLISH_ITERATIONS_PER_CANDIDATE iterations per candidate, so that BA settles the easy
+#: channels before the polish is paid for. The values were chosen side by side (docs/DESIGN.md).
 POLISH_AFTER, POLISH_EVERY, POLISH_ITERATIONS_PER_CANDIDATE = 30, 200, 4
-#: Besides that schedule, a channel still open after EARLY_LOOK (then 2, 4, ... times EARLY_LOOK) iterations is
-#: polished at once if BA's own rate (the last ratio of its gaps) predicts more than POLISH_COST_ITERATIONS
-#: further iterations before its gap is small enough to decide it. Near-tied candidates stall at a ratio near 1
-#: after a few iterations and used to wait for POLISH_AFTER: 32 iterations per candidate late in the lava room
-#: at T = 4, about 100 for the state-noise room's 25 sequences. A polish costs about 10-50 iterations of its
-#: channel; side by side, 20 was faster than 8 and no slower than 40, and looking after 2 iterations (the
-#: rate is not yet BA's asymptotic one) was slower than after 4.
+#: Besides that schedule, a channel still open after EARLY_LOOK (then 2, 4, ... times EARLY_LOOK)
+#: iterations is polished at once if BA's own rate (the last ratio of its gaps) predicts more than
+#: POLISH_COST_ITERATIONS further iterations before its gap is small enough to decide it: near-tied
+#: candidates stall at a ratio near 1 after a few iterations, and would otherwise wait for POLISH_AFTER.
+#: A look earlier than EARLY_LOOK sees a rate that is not yet BA's asymptotic one (docs/DESIGN.md).
 EARLY_LOOK, POLISH_COST_ITERATIONS = 4, 20
-#: The paper's stopping rule and budget (Appendix A).
-PAPER_STOPPING = {"stopping": "change", "tolerance": 1e-6, "max_iterations": 1000}
 
 
 def to_units(value_nats: np.ndarray | float, units: str) -> np.ndarray | float:
     """Convert nats to ``units`` ('nats' or 'bits')."""
-    if units == "nats":
-        return value_nats
-    if units == "bits":
-        return value_nats / NATS_PER_BIT
-    raise ValueError(f"unknown units '{units}'; use one of {', '.join(UNITS)}")
+    return value_nats / NATS_PER_BIT if check("units", units) == "bits" else value_nats
 
 
-def check_ba_settings(tolerance: float, max_iterations: int, stopping: str = "gap") -> None:
-    if stopping not in STOPPING_RULES:
-        raise ValueError(f"unknown stopping rule '{stopping}'; use one of {', '.join(STOPPING_RULES)}")
-    if not tolerance > 0 or not np.isfinite(tolerance):
-        raise ValueError(f"tolerance = {tolerance} must be a positive number of nats (the paper uses 1e-6)")
-    if int(max_iterations) != max_iterations or max_iterations < 1:
-        raise ValueError(f"max_iterations = {max_iterations} must be a whole number >= 1 (the paper uses 1000)")
+def check_ba_settings(tolerance: float, max_iterations: int, stopping: str = default("stopping")) -> None:
+    """ValueError naming a bad Blahut-Arimoto setting and what it must be."""
+    check("stopping", stopping)
+    check("tolerance", tolerance)
+    check("max_iterations", max_iterations)
 
 
 @dataclass(frozen=True)
@@ -142,8 +131,8 @@ def _iterate(channels: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray, 
              upper: np.ndarray, previous_lower: np.ndarray, previous_gap: np.ndarray, iterations: np.ndarray,
              which: np.ndarray) -> None:
     """One BA iteration of the channels ``which`` of a (C, X, Y) batch, in place: the bounds at the current
-    source, then the source update. Compiled: on the handful of (125, 81) channels of a gains request the
-    numpy version's dozen calls per iteration cost more than its arithmetic (33 us an iteration at T = 3)."""
+    source, then the source update. Compiled: on the handful of small channels of a gains request, numpy's
+    dozen calls per iteration cost more than their arithmetic."""
     log_output = np.empty(channels.shape[2])
     for c in which:
         rows, p = channels[c], source[c]
@@ -196,8 +185,9 @@ def _polish(channels: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray, l
                  polished[:n_polished])
 
 
-def blahut_arimoto(channels: np.ndarray, tolerance: float = 1e-10, max_iterations: int = 10_000,
-                   initial_source: np.ndarray | None = None, stopping: str = "gap") -> CapacityResult:
+def blahut_arimoto(channels: np.ndarray, tolerance: float = default("tolerance"),
+                   max_iterations: int = default("max_iterations"), initial_source: np.ndarray | None = None,
+                   stopping: str = default("stopping")) -> CapacityResult:
     """Capacity of each channel of a (C, X, Y) batch of row-stochastic matrices, in nats.
 
     ``initial_source`` (C, X) warm-starts the iteration (a positive source; the default is uniform).
@@ -235,18 +225,11 @@ class Companion:
     tolerance: float
     max_iterations: int
 
-    def is_open(self, batch: BlahutArimotoBatch) -> bool:
-        return bool(_companion_open(batch.lower, batch.upper, batch.iterations, self.channel, self.tolerance,
-                                    self.max_iterations))
-
-    def polish_due(self, batch: BlahutArimotoBatch) -> bool:
-        return bool(_companion_polish_due(batch.iterations, self.channel))
-
 
 @njit(cache=True)
 def _companion_open(lower: np.ndarray, upper: np.ndarray, iterations: np.ndarray, channel: int, tolerance: float,
                     max_iterations: int) -> bool:
-    """Companion.is_open (the one place the rule is written), for the compiled loop as well."""
+    """Whether the companion channel still needs iterations: its gap above ``tolerance`` and budget left."""
     return not (upper[channel] - lower[channel] <= tolerance or iterations[channel] >= max_iterations)
 
 

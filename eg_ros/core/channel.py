@@ -15,8 +15,10 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from eg_ros.settings import default
+
 #: Default ceiling for the memory of the channels of one gains request.
-DEFAULT_MAX_CHANNEL_BYTES = 2 * 1024**3
+DEFAULT_MAX_CHANNEL_BYTES = default("max_channel_bytes")
 
 
 class ChannelTooLargeError(MemoryError):
@@ -122,7 +124,7 @@ def _compose(mean: np.ndarray, starts: np.ndarray, horizon: int, candidate: np.n
     The prefixes are held transposed, (C, S, k): the masses of all k prefixes at one state are contiguous,
     so each sparse entry of the model updates them in one vector operation. Every output element still
     receives the same products in the same order as a row-by-row pass (states ascending, then entries), so
-    the channels are the same to the bit; the 6 channels of the lava room at T = 4 took 0.9 ms row by row."""
+    the channels are the same to the bit as row by row, which is several times slower."""
     n_actions, n_states, _ = mean.shape
     n_candidates = len(starts)
     # Rows are split (see _level_row) only where a prefix has mass: at T = 1 the start's rows alone. An
@@ -178,8 +180,8 @@ def _compose(mean: np.ndarray, starts: np.ndarray, horizon: int, candidate: np.n
                 for i in range(n_prefixes):
                     row[i] += weights[i] * change           # a weight of 0 adds an exact zero
         prefixes = extended.reshape(n_candidates, n_states, n_actions * n_prefixes)
-    # Back to rows of sequences. Reading down a column touches one cache line per state, and the next 7 rows
-    # reuse them (numba's generic strided copy of the transpose took 2 ms at T = 4).
+    # Back to rows of sequences. Reading down a column touches one cache line per state, and the next 7
+    # rows reuse them (numba's generic strided copy of the transpose is far slower).
     n_rows = prefixes.shape[2]
     channels = np.empty((n_candidates, n_rows, n_states))
     for c in range(n_candidates):

@@ -22,22 +22,18 @@ from typing import Callable
 
 import numpy as np
 
-from .blahut_arimoto import (BlahutArimotoBatch, Companion, blahut_arimoto, certify_near_best,
-                             check_ba_settings)
+from eg_ros.settings import CRITERIA, GAIN_MODES, MAX_SAMPLES, OBJECTIVES, check, default  # noqa: F401
+
+from .blahut_arimoto import (PAPER_MAX_ITERATIONS, BlahutArimotoBatch, Companion, blahut_arimoto,
+                             certify_near_best)
 from .blahut_arimoto import compile_kernels as compile_ba_kernels
-from .channel import (DEFAULT_MAX_CHANNEL_BYTES, RowChanges, check_channel_fits, compose_channels,
-                      reachable_states)
+from .channel import RowChanges, check_channel_fits, compose_channels, reachable_states
 from .decomposition import Decomposer, GainDecomposition
 from .dirichlet import DirichletModel, dirichlet_kl
 from .world import action_sequences
 
-CRITERIA = ("eg", "ig", "pe", "novelty", "random")
-OBJECTIVES = ("action", "sequence")
-GAIN_MODES = ("oracle", "predictive")
-#: Most hypothetical samples per candidate a request may ask for.
-MAX_SAMPLES = 10_000
 #: Iteration budget of the baseline E^T(s), which only shifts every gain equally (the paper's budget).
-BASELINE_MAX_ITERATIONS = 1000
+BASELINE_MAX_ITERATIONS = PAPER_MAX_ITERATIONS
 #: Share of the uniform source mixed into a warm start.
 WARM_START_UNIFORM_SHARE = 1e-10
 
@@ -47,34 +43,21 @@ class GainSettings:
     """What to compute. ``horizon`` is the empowerment horizon T (and the sequence length of the sequence
     objective); ``samples`` the hypothetical trajectories per candidate."""
 
-    criterion: str = "eg"
-    horizon: int = 1
-    objective: str = "action"
-    samples: int = 10
-    gain_mode: str = "oracle"
-    tolerance: float = 1e-10
-    max_iterations: int = 10_000
-    stopping: str = "gap"
-    tie_tolerance: float = 1e-8
-    report_tolerance: float = 1e-6
-    max_channel_bytes: int = DEFAULT_MAX_CHANNEL_BYTES
+    criterion: str = default("criterion")
+    horizon: int = default("horizon")
+    objective: str = default("objective")
+    samples: int = default("samples")
+    gain_mode: str = default("gain_mode")
+    tolerance: float = default("tolerance")
+    max_iterations: int = default("max_iterations")
+    stopping: str = default("stopping")
+    tie_tolerance: float = default("tie_tolerance")
+    report_tolerance: float = default("report_tolerance")
+    max_channel_bytes: int = default("max_channel_bytes")
 
     def __post_init__(self) -> None:
-        if self.criterion not in CRITERIA:
-            raise ValueError(f"unknown criterion '{self.criterion}'; criteria are {', '.join(CRITERIA)}")
-        if self.objective not in OBJECTIVES:
-            raise ValueError(f"unknown objective '{self.objective}'; objectives are {', '.join(OBJECTIVES)}")
-        if self.gain_mode not in GAIN_MODES:
-            raise ValueError(f"unknown gain mode '{self.gain_mode}'; modes are {', '.join(GAIN_MODES)}")
-        if int(self.horizon) != self.horizon or self.horizon < 1:
-            raise ValueError(f"horizon = {self.horizon} must be a whole number >= 1")
-        if int(self.samples) != self.samples or not 1 <= self.samples <= MAX_SAMPLES:
-            raise ValueError(f"samples = {self.samples} must be a whole number from 1 to {MAX_SAMPLES}")
-        check_ba_settings(self.tolerance, self.max_iterations, self.stopping)
-        if not self.tie_tolerance >= 0:
-            raise ValueError(f"tie_tolerance = {self.tie_tolerance} must be >= 0 nats")
-        if not self.report_tolerance > 0:
-            raise ValueError(f"report_tolerance = {self.report_tolerance} must be > 0 nats")
+        for name in self.__dataclass_fields__:
+            check(name, getattr(self, name))
 
     @property
     def trajectory_length(self) -> int:
@@ -130,14 +113,14 @@ def predictive_samples(model: DirichletModel, state: int, sequences: np.ndarray,
 
     Drawn a step at a time for all candidates together: the thetas a step needs first, as normalised gamma
     variates in the order of their (candidate, s, a) keys, then one uniform per trajectory, inverted through
-    its theta's cumulative sums. (Candidate by candidate, with a generator call per theta and per group of
-    trajectories, this took 1.2 ms of the state-noise room's 3.4 ms steps.)"""
+    its theta's cumulative sums: one generator call per step, not one per theta and per group of
+    trajectories, whose overhead dominated the sequence objective's steps."""
     n_candidates, length = sequences.shape
     n_states, n_actions = model.n_states, model.n_actions
     visited = np.empty((n_candidates, n_samples, length), dtype=np.int64)
     if length == 1:
-        # Single actions: one theta per candidate, in candidate (= key) order, and no bookkeeping (which
-        # took half the time of a step at T = 1). The same draws, in the same order, as below.
+        # Single actions: one theta per candidate, in candidate (= key) order, and none of the bookkeeping
+        # below, which would cost more than the draws. The same draws, in the same order, as below.
         thetas = model.draw_rows(np.full(n_candidates, int(state)), sequences[:, 0], rng)
         rows = np.broadcast_to(np.cumsum(thetas, axis=1)[:, None, :], (n_candidates, n_samples, n_states))
         visited[:, :, 0] = _next_states(rows, rng)
@@ -288,8 +271,8 @@ def compute_gains(model: DirichletModel, state: int, settings: GainSettings, sam
 
 def choose(gains: np.ndarray, tie_break: Callable[[], np.random.Generator], tie_tolerance: float = 1e-8) -> int:
     """Index of the largest gain; gains within ``tie_tolerance`` nats of the largest tie, broken by one draw
-    from the generator ``tie_break()`` makes. It is made only when there is a tie: a seeded generator costs
-    about 17 us to build, and one made for this draw alone is used for nothing else."""
+    from the generator ``tie_break()`` makes. It is made only when there is a tie: building a seeded
+    generator costs more than the rest of the choice, and one made for this draw is used for nothing else."""
     best = gains.max()
     ties = np.flatnonzero(gains >= best - tie_tolerance)
     if len(ties) == 1:
@@ -311,14 +294,11 @@ class WarmStarts:
         if result.source is not None:
             self._sources[(state, horizon)] = result.source
 
-    def clear(self) -> None:
-        self._sources.clear()
-
 
 def compile_kernels() -> None:
     """Compile (or load from numba's cache beside the sources) every numba kernel a gains request uses, so
-    that no request pays for it: about 25 s to compile here, under a second to load. Set-up runs this once
-    after the build, and the empowerment node before it serves."""
+    that no request pays for it: compiling takes tens of seconds, loading the cache well under one. Set-up
+    runs this once after the build, and the empowerment node before it serves."""
     compile_ba_kernels()
     compose_channels(np.full((5, 2, 2), 0.5), 0, 1, 2, RowChanges(np.array([0]), np.array([0]), np.array([0]),
                                                                   np.array([[0.1, -0.1]])))

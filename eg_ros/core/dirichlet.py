@@ -22,24 +22,17 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import digamma, gammaln
 
+from eg_ros.settings import SUPPORTS, check, default  # noqa: F401
+
 
 def check_alpha(alpha: float) -> float:
-    alpha = float(alpha)
-    if not alpha > 0 or not np.isfinite(alpha):
-        raise ValueError(f"alpha = {alpha} must be a positive finite Dirichlet concentration (the paper uses 0.01)")
-    return alpha
-
-
-SUPPORTS = ("all", "neighbours")
+    """``alpha`` as a float; ValueError unless it is a positive finite Dirichlet concentration."""
+    return float(check("alpha", alpha))
 
 
 def support_mask(grid, support: str) -> np.ndarray | None:
     """(S, S) bool support of the model of ``grid`` (a GridMap), or None for ``all`` (every state)."""
-    if support == "all":
-        return None
-    if support == "neighbours":
-        return grid.neighbourhood()
-    raise ValueError(f"unknown support '{support}'; use one of {', '.join(SUPPORTS)}")
+    return None if check("support", support) == "all" else grid.neighbourhood()
 
 
 def dirichlet_kl(posterior: np.ndarray, prior: np.ndarray) -> np.ndarray:
@@ -61,7 +54,7 @@ def dirichlet_kl(posterior: np.ndarray, prior: np.ndarray) -> np.ndarray:
 class DirichletModel:
     """Dirichlet(alpha) posteriors of the one-step forward model, updated one transition at a time."""
 
-    def __init__(self, n_states: int, n_actions: int, alpha: float = 0.01, support: np.ndarray | None = None):
+    def __init__(self, n_states: int, n_actions: int, alpha: float = default("alpha"), support: np.ndarray | None = None):
         """``support``: (S, S) bool, True where s' is possible after s (see :func:`support_mask`); None: all."""
         self.n_states, self.n_actions = int(n_states), int(n_actions)
         self.alpha = check_alpha(alpha)
@@ -81,7 +74,7 @@ class DirichletModel:
         self.n_updates = 0
 
     @classmethod
-    def from_counts(cls, counts: np.ndarray, alpha: float = 0.01, support: np.ndarray | None = None
+    def from_counts(cls, counts: np.ndarray, alpha: float = default("alpha"), support: np.ndarray | None = None
                     ) -> "DirichletModel":
         """A model holding given (A, S, S) counts (a snapshot)."""
         counts = np.asarray(counts, dtype=float)

@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 
+from eg_ros.settings import default
+
 from .blahut_arimoto import CapacityResult, blahut_arimoto
-from .channel import DEFAULT_MAX_CHANNEL_BYTES, channel_bytes, check_channel_fits, compose_channels
+from .channel import channel_bytes, check_channel_fits, compose_channels
 
 
-def empowerment(transitions: np.ndarray, state: int, horizon: int, tolerance: float = 1e-10,
-                max_iterations: int = 10_000, max_channel_bytes: int = DEFAULT_MAX_CHANNEL_BYTES,
-                stopping: str = "gap") -> CapacityResult:
+def empowerment(transitions: np.ndarray, state: int, horizon: int, tolerance: float = default("tolerance"),
+                max_iterations: int = default("max_iterations"),
+                max_channel_bytes: int = default("max_channel_bytes"),
+                stopping: str = default("stopping")) -> CapacityResult:
     """Empowerment E^T(state) of (A, S, S) row-stochastic ``transitions``: a CapacityResult of one channel."""
     n_actions, n_states, _ = transitions.shape
     check_channel_fits(n_actions, n_states, horizon, 1, max_channel_bytes)
@@ -18,9 +21,10 @@ def empowerment(transitions: np.ndarray, state: int, horizon: int, tolerance: fl
     return blahut_arimoto(channel, tolerance, max_iterations, stopping=stopping)
 
 
-def empowerment_landscape(transitions: np.ndarray, horizon: int, tolerance: float = 1e-10,
-                          max_iterations: int = 10_000, max_channel_bytes: int = DEFAULT_MAX_CHANNEL_BYTES,
-                          stopping: str = "gap") -> CapacityResult:
+def empowerment_landscape(transitions: np.ndarray, horizon: int, tolerance: float = default("tolerance"),
+                          max_iterations: int = default("max_iterations"),
+                          max_channel_bytes: int = default("max_channel_bytes"),
+                          stopping: str = default("stopping")) -> CapacityResult:
     """Empowerment of every state, (S,) arrays in a CapacityResult; states are batched to fit memory."""
     n_actions, n_states, _ = transitions.shape
     check_channel_fits(n_actions, n_states, horizon, 1, max_channel_bytes)

@@ -15,55 +15,44 @@ from typing import Callable
 
 import numpy as np
 
-from eg_ros import reading
+from eg_ros.settings import SEQUENCE_EXECUTIONS, UPDATES, check, default  # noqa: F401
 
 from .allocator import reuse_freed_memory
+from .blahut_arimoto import PAPER_MAX_ITERATIONS
 from .criteria import GainResult, GainSettings, WarmStarts, choose, compute_gains, predictive_samples
-from .dirichlet import SUPPORTS, DirichletModel, check_alpha, support_mask
+from .dirichlet import DirichletModel, support_mask
 from .empowerment import empowerment_landscape
 from .rng import Stream, generator
 from .world import N_ACTIONS, GridWorld, Transition
 
-SEQUENCE_EXECUTIONS = ("whole", "first")
-#: What an executed step teaches the model: its one transition, or the ``samples`` try-outs of its action
-#: from its state (the data Algorithm 1 collects in line 8, so the model becomes m' of the chosen action;
-#: without try-outs, in the predictive mode or for ``random``, it learns the transition).
-UPDATES = ("transition", "try_outs")
-LANDSCAPE_MAX_ITERATIONS = 1000
+#: The landscape is for display: the paper's budget per state, so that the flat channels of unvisited
+#: states do not take the whole max_iterations.
+LANDSCAPE_MAX_ITERATIONS = PAPER_MAX_ITERATIONS
 
 
 @dataclass(frozen=True)
 class ExplorerConfig:
     """Everything that decides a run besides the world. Gains in nats."""
 
-    criterion: str = "eg"
-    horizon: int = 1
-    objective: str = "action"
-    samples: int = 10
-    gain_mode: str = "oracle"
-    sequence_execution: str = "whole"
-    alpha: float = 0.01
-    support: str = reading.SUPPORT
-    update: str = reading.UPDATE
-    tolerance: float = 1e-10
-    max_iterations: int = 10_000
-    stopping: str = "gap"
-    warm_start: bool = True
-    tie_tolerance: float = 1e-8
-    seed: int = 0
+    criterion: str = default("criterion")
+    horizon: int = default("horizon")
+    objective: str = default("objective")
+    samples: int = default("samples")
+    gain_mode: str = default("gain_mode")
+    sequence_execution: str = default("sequence_execution")
+    alpha: float = default("alpha")
+    support: str = default("support")
+    update: str = default("update")
+    tolerance: float = default("tolerance")
+    max_iterations: int = default("max_iterations")
+    stopping: str = default("stopping")
+    warm_start: bool = default("warm_start")
+    tie_tolerance: float = default("tie_tolerance")
+    seed: int = default("seed")
 
     def __post_init__(self) -> None:
-        self.gain_settings()  # validates criterion, horizon, objective, samples, mode, BA settings
-        check_alpha(self.alpha)
-        if self.support not in SUPPORTS:
-            raise ValueError(f"unknown support '{self.support}'; use one of {', '.join(SUPPORTS)}")
-        if self.update not in UPDATES:
-            raise ValueError(f"unknown update '{self.update}'; use one of {', '.join(UPDATES)}")
-        if self.sequence_execution not in SEQUENCE_EXECUTIONS:
-            raise ValueError(f"unknown sequence_execution '{self.sequence_execution}'; use one of "
-                             f"{', '.join(SEQUENCE_EXECUTIONS)}")
-        if int(self.seed) != self.seed or self.seed < 0:
-            raise ValueError(f"seed = {self.seed} must be a non-negative integer")
+        for name in self.__dataclass_fields__:
+            check(name, getattr(self, name))
 
     def gain_settings(self) -> GainSettings:
         return GainSettings(self.criterion, self.horizon, self.objective, self.samples, self.gain_mode,
@@ -193,23 +182,19 @@ class Explorer:
         result.state_action_counts[transition.state, transition.action] += 1
         result.states.append(transition.state)
         result.actions.append(transition.action)
-        lava = self.world.grid.lava
-        result.lava_entries += int(lava[transition.next_state] and not lava[transition.state])
+        result.lava_entries += self.world.grid.lava_entries(transition.state, transition.next_state)
         result.resets += int(transition.reset_to >= 0)
 
     def run(self, steps: int, landscape: bool = False,
             progress: Callable[[int, int], None] | None = None) -> ExplorationResult:
         """Run ``steps`` steps; ``landscape`` adds the empowerment of every state under the final model."""
-        if int(steps) != steps or steps < 0:
-            raise ValueError(f"steps = {steps} must be a whole number >= 0")
+        check("steps", steps)
         started = time.perf_counter()
         for done in range(1, int(steps) + 1):
             self.step()
             if progress is not None:
                 progress(done, int(steps))
         if landscape:
-            # For display: the paper's budget of 1000 iterations per state (flat channels of unvisited
-            # states would otherwise take the whole max_iterations).
             self.result.landscape = empowerment_landscape(
                 self.model.mean(), self.config.horizon, self.config.tolerance,
                 min(self.config.max_iterations, LANDSCAPE_MAX_ITERATIONS), stopping=self.config.stopping).capacity

@@ -83,9 +83,9 @@ class GridMap:
                     near[s, neighbour] = True
         return near
 
-    def wall_mask(self) -> np.ndarray:
-        """(height, width) bool array, True on walls."""
-        return np.array([[ch == WALL for ch in row] for row in self.rows], dtype=bool)
+    def lava_entries(self, states: np.ndarray | int, next_states: np.ndarray | int) -> int:
+        """How many of the steps ``states`` -> ``next_states`` (arrays or single states) entered lava."""
+        return int(np.count_nonzero(self.lava[next_states] & ~self.lava[states]))
 
 
 def parse_map(text: str, name: str = "<text>", max_free_cells: int = MAX_FREE_CELLS) -> GridMap:

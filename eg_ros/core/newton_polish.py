@@ -174,8 +174,8 @@ def _without_dependent_rows(channel: np.ndarray, neg_entropy: np.ndarray, active
     constraints = np.ones((n_outputs + 1, n))
     constraints[:n_outputs] = rows.T
     if n <= n_outputs + 1 and _surely_independent(constraints):
-        # The usual case (every polish of the lava room at T = 4 sampled, condition numbers near 10): the
-        # SVD below would find no null space, and costs 130-150 us on (74, 25) against a few here.
+        # The usual case (well-conditioned constraints): the SVD below would find no null space, and costs
+        # far more than this test.
         return active, source / source.sum()
     # vt is (n, n) either way while there are at least n constraints; the thin SVD skips the (Y+1, Y+1) U.
     _, singular, vt = np.linalg.svd(constraints, n > n_outputs + 1)

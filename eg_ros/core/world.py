@@ -18,6 +18,8 @@ from typing import Mapping
 
 import numpy as np
 
+from eg_ros.settings import check, default
+
 from .gridmap import GridMap, load_map
 from .rng import Stream, generator
 
@@ -120,12 +122,9 @@ class GridWorld:
     """The true world. Stateful: current cell, step counter, steps spent inside lava."""
 
     def __init__(self, grid: GridMap, noise: str | Mapping[str, float] | np.ndarray | None = "none",
-                 lava_reset_after: int = 1, seed: int = 0):
-        if int(lava_reset_after) != lava_reset_after or lava_reset_after < 0:
-            raise ValueError(f"lava_reset_after = {lava_reset_after} must be a whole number >= 0 (actions taken "
-                             "inside lava before the reset)")
-        if int(seed) != seed or seed < 0:
-            raise ValueError(f"seed = {seed} must be a non-negative integer")
+                 lava_reset_after: int = default("lava_reset_after"), seed: int = default("seed")):
+        check("lava_reset_after", lava_reset_after)
+        check("seed", seed)
         self.grid = grid
         self.noise = noise_matrix(grid, noise)
         self.lava_reset_after = int(lava_reset_after)
@@ -135,7 +134,7 @@ class GridWorld:
         self.next_state_table = self._deterministic_moves()
         self._resettable = np.flatnonzero(~grid.lava)
         # A world without noise draws nothing when it samples moves, and one without lava needs no reset
-        # pick either: its steps and probes then skip building a generator (about 17 us each).
+        # pick either: its steps and probes then skip building a generator, which costs more than the step.
         self._noisy = bool(self.noise.any())
         self._random_steps = self._noisy or bool(grid.lava.any())
         self.step_count = 0

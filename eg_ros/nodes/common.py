@@ -25,8 +25,8 @@ from eg_ros.core.criteria import GainSettings, predictive_samples
 from eg_ros.core.dirichlet import DirichletModel
 from eg_ros.core.gridmap import GridMap
 from eg_ros.core.rng import Stream, generator
-from eg_ros.core.world import N_ACTIONS, WORLD_PRESETS, GridWorld, Transition
-from eg_ros.record import Step
+from eg_ros.core.world import N_ACTIONS, GridWorld, Transition
+from eg_ros.transition_record import Step
 from eg_ros_interfaces.msg import ProbeResult, Transition as TransitionMsg
 
 FRAME = "map"
@@ -59,10 +59,6 @@ def make_world(world: str, noise: str, lava_reset_after: int, seed: int) -> Grid
     elif noise.strip():
         noise_spec = noise.strip()
     return GridWorld.from_preset(world, noise=noise_spec, lava_reset_after=lava_reset_after, seed=seed)
-
-
-def world_names() -> str:
-    return ", ".join(WORLD_PRESETS)
 
 
 def transition_to_msg(transition: Transition, stamp: Time) -> TransitionMsg:
@@ -191,11 +187,10 @@ EXECUTOR_VARIABLE = "EG_ROS_EXECUTOR"
 def make_executor(context: Context) -> Executor:
     """rclpy's EventsExecutor where it exists, else (or with EG_ROS_EXECUTOR=single) the SingleThreadedExecutor.
 
-    The SingleThreadedExecutor rebuilds its wait set in Python for every callback: in the graph's skeleton
-    that was a third of each process's CPU, and the step took 1.4-1.9 ms against 1.0-1.2 ms
-    (scripts/benchmark_graph_floor.py --executor single / events). EventsExecutor is experimental in rclpy
-    (9.1.2 here; ROS 2 distributions before Kilted may lack it), hence the switch. Every wait on it must have
-    a timeout: see serve()."""
+    The SingleThreadedExecutor rebuilds its wait set in Python for every callback, a large share of each
+    node's CPU (compare with bench/benchmark_graph_floor.py --executor single / events). EventsExecutor is
+    experimental in rclpy (ROS 2 distributions before Kilted may lack it), hence the switch. Every wait on
+    it must have a timeout: see serve()."""
     choice = os.environ.get(EXECUTOR_VARIABLE, "events").strip().lower()
     if choice not in ("events", "single"):
         raise ValueError(f"{EXECUTOR_VARIABLE}={choice!r}: use 'events' or 'single'")

@@ -7,16 +7,17 @@ import time
 
 import numpy as np
 from nav_msgs.msg import OccupancyGrid
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.task import Future
 
-from eg_ros.core.blahut_arimoto import STOPPING_RULES, UNITS, check_ba_settings, to_units
+from eg_ros.core.blahut_arimoto import to_units
 from eg_ros.core.criteria import GainSettings, WarmStarts, compile_kernels, compute_gains
 from eg_ros.core.dirichlet import DirichletModel, support_mask
 from eg_ros.core.explorer import LANDSCAPE_MAX_ITERATIONS, learn
 from eg_ros.core.empowerment import empowerment_landscape
+from eg_ros.nodes.parameters import declare_settings
+from eg_ros.settings import NODE_SETTINGS, default
 from eg_ros.nodes.common import (LATCHED_QOS, SERVICE_QOS, STREAM_QOS, SequenceGate, grid_message, make_world,
                                  refuse, request_samples, spin, transition_from_msg)
 from eg_ros_interfaces.msg import ModelUpdate
@@ -29,25 +30,14 @@ NO_SNAPSHOT = -1
 
 
 class EmpowermentNode(Node):
-    def __init__(self) -> None:
-        super().__init__("empowerment")
-        self.declare_parameter("world", "open_room", ParameterDescriptor(read_only=True))
-        self.declare_parameter("tolerance", 1e-10, ParameterDescriptor(description="BA tolerance, nats"))
-        self.declare_parameter("max_iterations", 10_000)
-        self.declare_parameter("stopping", "gap", ParameterDescriptor(description="gap (certified) or change (paper)"))
-        self.declare_parameter("tie_tolerance", 1e-8)
-        self.declare_parameter("units", "nats", ParameterDescriptor(description="nats or bits"))
-        self.declare_parameter("landscape_horizon", 1)
-        self.declare_parameter("landscape_every", 0, ParameterDescriptor(
-            description="publish the landscape every N model updates (0: only on request)"))
-        self.declare_parameter("wait_timeout", 10.0)
-        self.add_on_set_parameters_callback(self.validate_parameters)
-        self.validate_parameters([], raise_errors=True)
+    def __init__(self, **node_options) -> None:
+        super().__init__("empowerment", **node_options)
+        declare_settings(self, "empowerment")
         self.add_post_set_parameters_callback(lambda _: self.refresh())
         self.refresh()
         self.grid = make_world(self.get_parameter("world").value, "", 1, 0).grid
-        # Before serving: the first gains request would otherwise compile numba's kernels (about 25 s without
-        # numba's cache, which set-up fills; under a second to load it).
+        # Before serving: the first gains request would otherwise compile numba's kernels (tens of seconds
+        # without numba's cache, which set-up fills; well under one to load it).
         started = time.monotonic()
         compile_kernels()
         if time.monotonic() - started > 2.0:
@@ -73,41 +63,17 @@ class EmpowermentNode(Node):
         self.create_timer(0.1, self.housekeeping, callback_group=group)
         self.resync("start")
 
-    def validate_parameters(self, parameters, raise_errors: bool = False) -> SetParametersResult:
-        """Refuse bad values with a reason; the node keeps its old values and goes on serving."""
-        names = ("stopping", "tolerance", "max_iterations", "units", "tie_tolerance", "landscape_horizon",
-                 "landscape_every")
-        values = {name: self.get_parameter(name).value for name in names}
-        values.update({p.name: p.value for p in parameters})
-        try:
-            if values["stopping"] not in STOPPING_RULES:
-                raise ValueError(f"stopping '{values['stopping']}' unknown; use one of {', '.join(STOPPING_RULES)}")
-            check_ba_settings(float(values["tolerance"]), values["max_iterations"], values["stopping"])
-            if values["units"] not in UNITS:
-                raise ValueError(f"units '{values['units']}' unknown; use one of {', '.join(UNITS)}")
-            if not float(values["tie_tolerance"]) >= 0:
-                raise ValueError(f"tie_tolerance = {values['tie_tolerance']} must be >= 0")
-            if values["landscape_horizon"] < 1 or values["landscape_every"] < 0:
-                raise ValueError("landscape_horizon must be >= 1 and landscape_every >= 0")
-        except (ValueError, TypeError) as error:
-            if raise_errors:
-                raise ValueError(str(error)) from None
-            return SetParametersResult(successful=False, reason=str(error))
-        return SetParametersResult(successful=True)
-
     def refresh(self) -> None:
         """Read the parameters into ``self.values`` and forget the settings built from them: at start and after
-        every accepted change, not per request (seven look-ups and a validated GainSettings were 30 us of each
-        gains request)."""
-        names = ("tolerance", "max_iterations", "stopping", "tie_tolerance", "units", "landscape_horizon",
-                 "landscape_every", "wait_timeout")
-        self.values = {name: self.get_parameter(name).value for name in names}
+        every accepted change, not per request (parameter look-ups and a validated GainSettings would cost each
+        gains request more than its bookkeeping)."""
+        self.values = {name: self.get_parameter(name).value for name in NODE_SETTINGS["empowerment"]}
         self._settings: dict[tuple, GainSettings] = {}
 
     def settings_for(self, request: ComputeGains.Request) -> GainSettings:
         """The GainSettings of a gains request (ValueError naming a bad field), reused across requests."""
-        key = (int(request.horizon), request.objective or "action", max(1, request.samples),
-               request.gain_mode or "oracle")
+        key = (int(request.horizon), request.objective or default("objective"), max(1, request.samples),
+               request.gain_mode or default("gain_mode"))
         if key not in self._settings:
             if len(self._settings) >= 64:
                 self._settings.clear()                   # a bound for a client that keeps changing its requests
@@ -217,9 +183,10 @@ class EmpowermentNode(Node):
         if self.model is None:
             raise ValueError("no posterior mirrored yet; the model node is not reachable")
         mean, sequence = self.model.mean(), self.mirrored.value
-        get = lambda name: self.get_parameter(name).value  # noqa: E731
+        get = self.values.get
         result = empowerment_landscape(mean, horizon, get("tolerance"),
-                                       min(get("max_iterations"), LANDSCAPE_MAX_ITERATIONS), stopping=get("stopping"))
+                                       min(get("max_iterations"), LANDSCAPE_MAX_ITERATIONS),
+                                       stopping=get("stopping"))
         return result, sequence
 
     def publish_landscape(self, horizon: int) -> None:
@@ -227,10 +194,10 @@ class EmpowermentNode(Node):
         self.landscape_pub.publish(grid_message(self.grid, result.capacity, self.get_clock().now().to_msg()))
 
     def landscape(self, request: GetLandscape.Request, response: GetLandscape.Response) -> GetLandscape.Response:
-        units = self.get_parameter("units").value
+        units = self.values["units"]
         response.units = units
         try:
-            horizon = int(request.horizon) or self.get_parameter("landscape_horizon").value
+            horizon = int(request.horizon) or self.values["landscape_horizon"]
             result, response.sequence = self._landscape(horizon)
             response.empowerment = np.asarray(to_units(result.capacity, units)).tolist()
             response.gaps = np.asarray(to_units(result.gap, units)).tolist()

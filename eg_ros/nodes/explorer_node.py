@@ -3,8 +3,7 @@
 The loop is a script-style client as in nav2_simple_commander: it sends a request and spins the node's
 executor until the future completes, so parameter requests and subscriptions are served while it waits and
 no callback ever blocks. It runs in the executor's own thread: handing each answer from an executor thread
-to a loop thread cost a GIL hand-off per request (0.61 ms against 0.38 ms per round trip in
-scripts/benchmark_ros_floor.py).
+to a loop thread would cost a GIL hand-off per request (bench/benchmark_ros_floor.py measures both).
 """
 
 from __future__ import annotations
@@ -13,21 +12,21 @@ import time
 
 import numpy as np
 from nav_msgs.msg import OccupancyGrid
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.executors import Executor
 from rclpy.node import Node
 
-from eg_ros import reading
 from eg_ros.core.explorer import ExplorerConfig, plan_from_gains
 from eg_ros.core.world import N_ACTIONS, Transition
+from eg_ros.nodes.parameters import declare_settings
+from eg_ros.settings import NODE_SETTINGS
 from eg_ros.nodes.common import (LATCHED_QOS, SERVICE_QOS, CallTimes, call_until_answered, grid_message,
                                  make_world, probe_from_msg, spin, transition_from_msg)
 from eg_ros_interfaces.msg import Progress, State
 from eg_ros_interfaces.srv import ComputeGains, Execute, GetTransitions, Probe
 
-LIVE = ("criterion", "horizon", "objective")
-CONFIG_PARAMETERS = ("criterion", "horizon", "objective", "samples", "gain_mode", "sequence_execution", "seed",
-                     "tie_tolerance", "update")
+#: The explorer's parameters that are fields of the core's ExplorerConfig.
+CONFIG_PARAMETERS = tuple(name for name in NODE_SETTINGS["explorer"] if name in ExplorerConfig.__dataclass_fields__)
 
 
 class ServiceUnavailable(RuntimeError):
@@ -35,38 +34,14 @@ class ServiceUnavailable(RuntimeError):
 
 
 class ExplorerNode(Node):
-    def __init__(self) -> None:
-        super().__init__("explorer")
-        self.declare_parameter("world", "open_room", ParameterDescriptor(read_only=True))
-        self.declare_parameter("criterion", "eg", ParameterDescriptor(description="eg, ig, pe, novelty, random (live)"))
-        self.declare_parameter("horizon", 1, ParameterDescriptor(description="empowerment horizon T (live)"))
-        self.declare_parameter("objective", "action", ParameterDescriptor(description="action or sequence (live)"))
-        self.declare_parameter("samples", 10)
-        self.declare_parameter("gain_mode", "oracle")
-        self.declare_parameter("sequence_execution", "whole")
-        self.declare_parameter("tie_tolerance", 1e-8)
-        self.declare_parameter("update", reading.UPDATE, ParameterDescriptor(
-            description="what each executed step teaches the model: transition, or try_outs (the action's "
-                        "samples try-outs from its state, in the oracle mode)"))
-        self.declare_parameter("steps", 50_000, ParameterDescriptor(read_only=True))
-        self.declare_parameter("seed", 0, ParameterDescriptor(read_only=True))
-        self.declare_parameter("progress_every", 100)
-        self.declare_parameter("service_timeout", 30.0, ParameterDescriptor(
-            description="seconds one attempt waits for an answer, resending the request meanwhile"))
-        self.declare_parameter("resend_after", 1.0, ParameterDescriptor(
-            description="seconds without an answer before the same request is sent again (doubling per send)"))
-        self.declare_parameter("call_log", "", ParameterDescriptor(
-            read_only=True, description="CSV file for the latency of every service call ('' = none), written "
-                                        "when the run ends"))
-        self.declare_parameter("max_backoff", 5.0)
-        self.declare_parameter("max_attempts", 20)
+    def __init__(self, **node_options) -> None:
+        super().__init__("explorer", **node_options)
+        declare_settings(self, "explorer")
         self.grid = make_world(self.get_parameter("world").value, "", 1, 0).grid
         self.add_on_set_parameters_callback(self.validate)
         self.add_post_set_parameters_callback(self.announce)
         self.refresh()
         self.config.gain_settings().check_fits(N_ACTIONS, self.grid.n_states)     # a horizon too large for memory
-        if self.get_parameter("steps").value < 0:
-            raise ValueError(f"steps = {self.get_parameter('steps').value} must be >= 0")
         self.call_times = CallTimes()
         self.execute_client = self.create_client(Execute, "execute", qos_profile=SERVICE_QOS)
         self.probe_client = self.create_client(Probe, "probe", qos_profile=SERVICE_QOS)
@@ -99,16 +74,11 @@ class ExplorerNode(Node):
             config.gain_settings().check_fits(N_ACTIONS, self.grid.n_states)
         except (ValueError, TypeError, MemoryError) as error:
             return SetParametersResult(successful=False, reason=str(error))
-        for p in parameters:
-            if p.name in ("progress_every", "max_attempts") and p.value < 1:
-                return SetParametersResult(successful=False, reason=f"{p.name} must be >= 1")
-            if p.name in ("service_timeout", "resend_after", "max_backoff") and not p.value > 0:
-                return SetParametersResult(successful=False, reason=f"{p.name} must be > 0 s")
         return SetParametersResult(successful=True)
 
     def refresh(self) -> None:
         """Read the parameters the loop uses into attributes: at start and after every accepted change, not
-        at every step (a dozen parameter look-ups and a validated configuration were 5% of the explorer)."""
+        at every step (a dozen parameter look-ups and a validated configuration per step are not free)."""
         self.config = self.current_config()
         get = self.get_parameter
         self.progress_every, self.max_attempts = get("progress_every").value, get("max_attempts").value
@@ -117,7 +87,7 @@ class ExplorerNode(Node):
 
     def announce(self, parameters) -> None:
         self.refresh()
-        changed = [f"{p.name}={p.value}" for p in parameters if p.name in LIVE]
+        changed = [f"{p.name}={p.value}" for p in parameters if p.name in CONFIG_PARAMETERS]
         if changed:
             self.get_logger().info(f"now {', '.join(changed)}: takes effect at the next decision")
 
@@ -178,11 +148,11 @@ class ExplorerNode(Node):
             raise RuntimeError(f"{server}/compute_gains refused: {response.message}")
         return np.asarray(response.gains)
 
-    def record(self, transition: Transition) -> None:
+    def count(self, transition: Transition) -> None:
+        """Add an executed step to the visitation, action, lava-entry and reset counts."""
         self.visits[transition.state] += 1
         self.action_counts[transition.action] += 1
-        lava = self.grid.lava
-        self.lava_entries += int(lava[transition.next_state] and not lava[transition.state])
+        self.lava_entries += self.grid.lava_entries(transition.state, transition.next_state)
         self.resets += int(transition.reset_to >= 0)
 
     def recount(self, steps: int) -> None:
@@ -194,7 +164,7 @@ class ExplorerNode(Node):
             if not response.success or not response.transitions:
                 raise RuntimeError(f"cannot resume: gridworld/transitions answered '{response.message}'")
             for msg in response.transitions[:steps - done]:
-                self.record(transition_from_msg(msg))
+                self.count(transition_from_msg(msg))
         self.get_logger().info(f"resumed a run at step {steps}: counts rebuilt from the gridworld's history")
 
     def publish_progress(self, done: int, total: int, rate: float) -> None:
@@ -250,7 +220,7 @@ class ExplorerNode(Node):
             if not response.success:
                 raise RuntimeError(f"execute refused: {response.message}")
             transition = transition_from_msg(response.transition)
-            self.record(transition)
+            self.count(transition)
             step, state = step + 1, transition.state_after
             probe = response.probe if probe_next else None
             if transition.reset_to >= 0 and plan:

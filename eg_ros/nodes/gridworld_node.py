@@ -5,44 +5,33 @@ from __future__ import annotations
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from eg_ros.core.world import Transition, action_index
-from eg_ros.record import Step, TransitionLog, TransitionRecord
-from eg_ros.nodes.common import (FRAME, LATCHED_QOS, SERVICE_QOS, STREAM_QOS, cell_centre, grid_message, make_world,
-                                 probe_to_msg, refuse, spin, transition_to_msg, world_names)
+from eg_ros.transition_record import Step, TransitionLog, TransitionRecord
+from eg_ros.nodes.common import (FRAME, LATCHED_QOS, SERVICE_QOS, STREAM_QOS, cell_centre, grid_message,
+                                 make_world, probe_to_msg, refuse, spin, transition_to_msg)
+from eg_ros.nodes.parameters import declare_settings
+from eg_ros.settings import check
 from eg_ros_interfaces.msg import State, Transition as TransitionMsg
 from eg_ros_interfaces.srv import Execute, GetTransitions, Probe
 
-MAX_PROBE_SAMPLES = 10_000
 MAX_PROBE_HORIZON = 6
 MAX_TRANSITIONS_PER_REQUEST = 100_000
 
 
 class GridworldNode(Node):
-    def __init__(self) -> None:
-        super().__init__("gridworld")
-        fixed = ParameterDescriptor(read_only=True)
-        self.declare_parameter("world", "open_room", ParameterDescriptor(
-            read_only=True, description=f"built-in world ({world_names()}) or map file path"))
-        self.declare_parameter("noise", "", ParameterDescriptor(
-            read_only=True, description="'' for the world's preset, a preset name, or JSON per-action probabilities"))
-        self.declare_parameter("lava_reset_after", 1, fixed)
-        self.declare_parameter("seed", 0, fixed)
-        self.declare_parameter("record", "", ParameterDescriptor(
-            read_only=True, description="SQLite file recording every executed step ('' = none); on start the "
-            "world resumes after its last step"))
-        get = self.get_parameter
-        self.world = make_world(get("world").value, get("noise").value, get("lava_reset_after").value,
-                                get("seed").value)
+    def __init__(self, **node_options) -> None:
+        super().__init__("gridworld", **node_options)
+        values = declare_settings(self, "gridworld")
+        self.world = make_world(values["world"], values["noise"], values["lava_reset_after"], values["seed"])
         self.grid = self.world.grid
         # The executed steps: the record when there is one (nothing in memory), else a compact log.
         self.record = None
         self.history: TransitionLog | TransitionRecord = TransitionLog()
-        if get("record").value:
-            self.record = TransitionRecord(get("record").value, {
-                name: get(name).value for name in ("world", "noise", "lava_reset_after", "seed")})
+        if values["world_record"]:
+            self.record = TransitionRecord(values["world_record"], {
+                name: values[name] for name in ("world", "noise", "lava_reset_after", "seed")})
             self.world.resume(self.record.transitions())
             self.history = self.record
         self.state_pub = self.create_publisher(State, "state", LATCHED_QOS)
@@ -54,7 +43,7 @@ class GridworldNode(Node):
         self.create_service(GetTransitions, "~/transitions", self.transitions, qos_profile=SERVICE_QOS)
         self.map_pub.publish(grid_message(self.grid, None, self.get_clock().now().to_msg()))
         self.publish_state(reset=False)
-        self.get_logger().info(f"world '{get('world').value}' with {self.world.n_states} states, agent at state "
+        self.get_logger().info(f"world '{values['world']}' with {self.world.n_states} states, agent at state "
                                f"{self.world.state}, seed {self.world.seed}")
         if self.history:
             self.get_logger().info(f"resumed from the record {self.record.path} after {len(self.history)} steps")
@@ -79,13 +68,8 @@ class GridworldNode(Node):
         pose.pose.orientation.w = 1.0
         self.pose_pub.publish(pose)
 
-    @staticmethod
-    def _check_samples(samples: int) -> None:
-        if not 1 <= samples <= MAX_PROBE_SAMPLES:
-            raise ValueError(f"samples = {samples} must be from 1 to {MAX_PROBE_SAMPLES}")
-
     def _probe(self, samples: int, horizon: int):
-        self._check_samples(samples)
+        check("samples", samples)
         if not 1 <= horizon <= MAX_PROBE_HORIZON:
             raise ValueError(f"horizon = {horizon} must be from 1 to {MAX_PROBE_HORIZON}")
         data = (self.world.probe(samples)[:, :, None] if horizon == 1
@@ -110,7 +94,7 @@ class GridworldNode(Node):
             else:
                 try_outs = ()
                 if request.try_outs > 0:
-                    self._check_samples(int(request.try_outs))
+                    check("samples", int(request.try_outs))
                     try_outs = self.world.probe(int(request.try_outs))[int(request.action)]
                 transition = Step.of(self.world.step(int(request.action)), try_outs)
                 self.history.append(transition)         # durable (with a record) before the step is announced

@@ -6,16 +6,16 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
-from eg_ros import reading
 from eg_ros.core.criteria import GainSettings, compute_gains
 from eg_ros.core.dirichlet import DirichletModel, support_mask
 from eg_ros.core.explorer import learn
 from eg_ros.core.world import N_ACTIONS, Transition
-from eg_ros.record import Step, TransitionRecord
+from eg_ros.transition_record import Step, TransitionRecord
+from eg_ros.nodes.parameters import declare_settings
+from eg_ros.settings import default
 from eg_ros.nodes.common import (SERVICE_QOS, STREAM_QOS, SequenceGate, make_world, refuse, request_samples,
                                  spin, transition_from_msg, transition_to_msg)
 from eg_ros_interfaces.msg import ModelUpdate, Transition as TransitionMsg
@@ -30,21 +30,12 @@ REPAIR_TIMEOUT = 5.0
 
 
 class ModelNode(Node):
-    def __init__(self) -> None:
-        super().__init__("model")
-        fixed = ParameterDescriptor(read_only=True)
-        self.declare_parameter("world", "open_room", fixed)
-        self.declare_parameter("alpha", 0.01, ParameterDescriptor(read_only=True, description="Dirichlet prior"))
-        self.declare_parameter("support", reading.SUPPORT, ParameterDescriptor(
-            read_only=True, description="next states each row may reach: all, or neighbours (s and adjacent cells)"))
-        self.declare_parameter("record", "", ParameterDescriptor(
-            read_only=True, description="SQLite file recording every applied transition ('' = none); on start the "
-            "model replays it and carries on from the step after its last"))
-        self.declare_parameter("wait_timeout", 10.0, ParameterDescriptor(
-            description="seconds a gains request waits for the transitions it expects"))
-        world = make_world(self.get_parameter("world").value, "", 1, 0)
-        support = self.get_parameter("support").value
-        self.model = DirichletModel(world.n_states, world.n_actions, self.get_parameter("alpha").value,
+    def __init__(self, **node_options) -> None:
+        super().__init__("model", **node_options)
+        values = declare_settings(self, "model")
+        world = make_world(values["world"], "", 1, 0)
+        support = values["support"]
+        self.model = DirichletModel(world.n_states, world.n_actions, values["alpha"],
                                     support_mask(world.grid, support))
         self.support = support
         self.applied = SequenceGate()
@@ -53,9 +44,9 @@ class ModelNode(Node):
         self._repairing = False
         self._repair_sent = 0.0
         self.record = None
-        if self.get_parameter("record").value:
-            self.record = TransitionRecord(self.get_parameter("record").value, {
-                "world": self.get_parameter("world").value, "alpha": self.model.alpha, "support": support})
+        if values["model_record"]:
+            self.record = TransitionRecord(values["model_record"], {
+                "world": values["world"], "alpha": self.model.alpha, "support": support})
             for step in self.record.transitions():
                 learn(self.model, step, step.learnt)
             self.applied.set(self.record.count)
@@ -182,8 +173,8 @@ class ModelNode(Node):
                 raise ValueError(f"criterion '{request.criterion}' is not served here; the model serves "
                                  f"{', '.join(MODEL_CRITERIA)} (eg: empowerment/compute_gains)")
             settings = GainSettings(criterion=request.criterion, horizon=max(1, request.horizon),
-                                    objective=request.objective or "action", samples=max(1, request.samples),
-                                    gain_mode=request.gain_mode or "oracle")
+                                    objective=request.objective or default("objective"), samples=max(1, request.samples),
+                                    gain_mode=request.gain_mode or default("gain_mode"))
             timeout = self.get_parameter("wait_timeout").value
             expected = int(request.expected_sequence)
             if expected > self.applied.value and not self._repairing and self.history_client.service_is_ready():

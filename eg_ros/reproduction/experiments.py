@@ -6,7 +6,7 @@ beyond the paper: the predictive (no-oracle) EG mode and the novelty and random 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 #: The paper's noise levels p_a (noise on "up" with p_a, on "left" with 2 p_a).
 NOISE_LEVELS = {"action_noise_small": 0.05, "action_noise_medium": 0.1, "action_noise_large": 0.2}
@@ -31,7 +31,6 @@ class Experiment:
     world: str
     variants: tuple[Variant, ...]
     notes: str = ""
-    tags: tuple[str, ...] = field(default=())
 
     def variant(self, label: str) -> Variant:
         return next(v for v in self.variants if v.label == label)

@@ -36,7 +36,7 @@ def coverage(visits: np.ndarray) -> float:
 
 
 def variation(visits: np.ndarray) -> float:
-    """Coefficient of variation (std / mean) of the visits over states: 0 for a uniform visitation."""
+    """Coefficient of variation, std / mean, of the visits over states: 0 for a uniform visitation."""
     return float(np.std(visits) / max(np.mean(visits), 1e-12))
 
 

@@ -33,7 +33,7 @@ def rss_mib(pid: int) -> float | None:
 def steps_done(out: Path) -> int:
     import sqlite3
     try:
-        with sqlite3.connect(f"file:{out / 'record.sqlite'}?mode=ro", uri=True) as db:
+        with sqlite3.connect(f"file:{out / 'model_record.sqlite'}?mode=ro", uri=True) as db:
             return int(db.execute("SELECT COUNT(*) FROM transitions").fetchone()[0])
     except sqlite3.Error:
         return 0

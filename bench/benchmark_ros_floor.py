@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Benchmark: the cost of one rclpy service round trip between two processes on this machine.
 
-A floor for the graph's overhead per step (scripts/benchmark_graph.py): each step of the graph needs at least
+A floor for the graph's overhead per step (bench/benchmark_graph.py): each step of the graph needs at least
 two round trips (execute, compute_gains) and two topic hops (transition, model_update). A server process with
 one minimal node answers `get_parameters`; the client calls it N times, waiting in one of these ways:
 `spin` spins its executor until the future completes in the calling thread, `spin_timeout` does so in slices
@@ -23,7 +23,7 @@ import threading
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
 
 import bootstrap  # noqa: E402
 

@@ -7,7 +7,7 @@ transition into a model update (model), a *compute_gains* server that waits, as 
 it is told to expect and answers five zero gains (empowerment), and a client that executes a step and then
 asks for gains, spinning until each future completes (explorer). No world, no posterior, no Blahut-Arimoto,
 no record, no progress messages. What a step costs here is what the design costs in rclpy over Fast DDS
-on this machine; scripts/benchmark_graph.py measures the real graph against the core.
+on this machine; bench/benchmark_graph.py measures the real graph against the core.
 
 ``--design direct`` measures one alternative that the issue's topology does not allow: the empowerment
 process mirrors the ``transition`` stream itself instead of waiting for the model's ``model_update`` (the
@@ -35,7 +35,7 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
 
 import bootstrap  # noqa: E402
 

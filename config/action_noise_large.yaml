@@ -1,0 +1,44 @@
+# Paper experiment 'action_noise_large': Fig. 3: noise on up (p = 0.2) and left (p = 0.4).
+# Its EG T=1 explorer; compare with --criterion ig (or pe, novelty, random).
+# python3 scripts/run_experiment.py --params-file config/action_noise_large.yaml
+gridworld:
+  ros__parameters:
+    world: action_noise_large
+    noise: ''
+    lava_reset_after: 1
+    seed: 0
+model:
+  ros__parameters:
+    world: action_noise_large
+    alpha: 0.01
+    support: neighbours
+    wait_timeout: 10.0
+empowerment:
+  ros__parameters:
+    world: action_noise_large
+    tolerance: 1.0e-10
+    max_iterations: 10000
+    stopping: gap
+    tie_tolerance: 1.0e-08
+    units: nats
+    landscape_horizon: 1
+    landscape_every: 0
+    wait_timeout: 10.0
+explorer:
+  ros__parameters:
+    world: action_noise_large
+    criterion: eg
+    horizon: 1
+    objective: action
+    samples: 10
+    gain_mode: oracle
+    sequence_execution: whole
+    update: try_outs
+    tie_tolerance: 1.0e-08
+    steps: 50000
+    seed: 0
+    progress_every: 100
+    service_timeout: 30.0
+    resend_after: 1.0
+    max_backoff: 5.0
+    max_attempts: 20

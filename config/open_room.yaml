@@ -1,0 +1,44 @@
+# Paper experiment 'open_room': Fig. 1a/b/d: IG versus EG and EG's horizon in a deterministic open room.
+# Its EG T=3 explorer; compare with --criterion ig (or pe, novelty, random).
+# python3 scripts/run_experiment.py --params-file config/open_room.yaml
+gridworld:
+  ros__parameters:
+    world: open_room
+    noise: ''
+    lava_reset_after: 1
+    seed: 0
+model:
+  ros__parameters:
+    world: open_room
+    alpha: 0.01
+    support: neighbours
+    wait_timeout: 10.0
+empowerment:
+  ros__parameters:
+    world: open_room
+    tolerance: 1.0e-10
+    max_iterations: 10000
+    stopping: gap
+    tie_tolerance: 1.0e-08
+    units: nats
+    landscape_horizon: 1
+    landscape_every: 0
+    wait_timeout: 10.0
+explorer:
+  ros__parameters:
+    world: open_room
+    criterion: eg
+    horizon: 3
+    objective: action
+    samples: 10
+    gain_mode: oracle
+    sequence_execution: whole
+    update: try_outs
+    tie_tolerance: 1.0e-08
+    steps: 50000
+    seed: 0
+    progress_every: 100
+    service_timeout: 30.0
+    resend_after: 1.0
+    max_backoff: 5.0
+    max_attempts: 20

@@ -1,0 +1,98 @@
+"""The nodes declare their parameters from eg_ros.settings and read the shipped parameter files, as
+`ros2 run eg_ros <node> --ros-args --params-file <file>` does. In process, on a private rclpy Context."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+rclpy = pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
+
+from rclpy.parameter import Parameter  # noqa: E402
+
+from eg_ros.nodes.empowerment_node import EmpowermentNode  # noqa: E402
+from eg_ros.nodes.explorer_node import ExplorerNode  # noqa: E402
+from eg_ros.nodes.gridworld_node import GridworldNode  # noqa: E402
+from eg_ros.nodes.model_node import ModelNode  # noqa: E402
+from eg_ros.orchestration import claim_domain_id  # noqa: E402
+from eg_ros.params_files import read_params_file  # noqa: E402
+from eg_ros.settings import NODE_SETTINGS, SETTINGS, Setting  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+NODES = {"gridworld": GridworldNode, "model": ModelNode, "empowerment": EmpowermentNode,
+         "explorer": ExplorerNode}
+
+
+def context_with(arguments: list[str]):
+    domain, lock = claim_domain_id(None)
+    context = rclpy.Context()
+    rclpy.init(args=arguments, context=context, domain_id=domain)
+    return context, lock
+
+
+@pytest.fixture
+def context():
+    context, lock = context_with([])
+    yield context
+    rclpy.shutdown(context=context)
+    lock.close()
+
+
+def refused_value(setting: Setting):
+    """A value of the parameter's own type that the setting refuses."""
+    if setting.choices:
+        return "no_such_" + setting.name
+    if setting.type is float:
+        return math.nan if setting.positive else setting.low - 1.0
+    return int(setting.low) - 1
+
+
+@pytest.mark.parametrize("name", NODES)
+def test_a_node_declares_its_settings_and_refuses_what_they_refuse(context, name):
+    node = NODES[name](context=context)
+    try:
+        declared = set(node._parameters) - {"use_sim_time", "start_type_description_service"}  # rclpy's own
+        assert declared == set(NODE_SETTINGS[name])
+        for parameter in NODE_SETTINGS[name]:
+            setting = SETTINGS[parameter]
+            descriptor = node.describe_parameter(parameter)
+            assert node.get_parameter(parameter).value == setting.default, parameter
+            assert descriptor.read_only == (not setting.live), parameter
+            assert descriptor.description.startswith(setting.description), parameter
+            assert descriptor.additional_constraints == setting.rule(), parameter
+            if setting.live and (setting.choices or setting.type is not str):
+                before = node.get_parameter(parameter).value
+                result = node.set_parameters([Parameter(parameter, value=refused_value(setting))])[0]
+                assert not result.successful and parameter in result.reason, (parameter, result.reason)
+                assert node.get_parameter(parameter).value == before
+    finally:
+        node.destroy_node()
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "config").glob("*.yaml")), ids=lambda p: p.stem)
+def test_the_nodes_take_their_parameters_from_a_shipped_file(path):
+    values = read_params_file(path)
+    context, lock = context_with(["--ros-args", "--params-file", str(path)])
+    try:
+        for name, node_class in NODES.items():
+            node = node_class(context=context)
+            try:
+                for parameter in NODE_SETTINGS[name]:
+                    if parameter in values:
+                        assert node.get_parameter(parameter).value == values[parameter], (name, parameter)
+            finally:
+                node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+        lock.close()
+
+
+def test_the_parameter_files_are_installed_where_ros2_finds_them():
+    from ament_index_python.packages import get_package_share_directory
+    installed = Path(get_package_share_directory("eg_ros")) / "config"
+    shipped = sorted((ROOT / "config").glob("*.yaml"))
+    assert shipped and [p.name for p in sorted(installed.glob("*.yaml"))] == [p.name for p in shipped]
+    for path in shipped:
+        assert (installed / path.name).read_text() == path.read_text()

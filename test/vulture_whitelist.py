@@ -1,0 +1,8 @@
+"""Names vulture cannot see used: fields of ROS messages, which their subscribers and `ros2 topic echo` read."""
+
+from types import SimpleNamespace
+
+_ = SimpleNamespace()
+_.resolution  # nav_msgs/MapMetaData
+_.gaps  # eg_ros_interfaces ComputeGains and GetLandscape responses
+_.steps_per_second  # eg_ros_interfaces/Progress
