@@ -1,4 +1,5 @@
-"""ament_python package eg_ros: one console script per node, installed into lib/eg_ros for `ros2 run`."""
+"""ament_python package eg_ros: one console script per node, installed into lib/eg_ros for `ros2
+run`."""
 
 from glob import glob
 
@@ -23,5 +24,7 @@ setup(
     maintainer="eg_ros maintainers",
     description="Exploration via empowerment gain as ROS 2 nodes over a grid world.",
     license="Apache-2.0",
-    entry_points={"console_scripts": [f"{node} = eg_ros.nodes.{node}_node:main" for node in NODES]},
+    entry_points={
+        "console_scripts": [f"{node} = eg_ros.nodes.{node}_node:main" for node in NODES]
+    },
 )

@@ -1,16 +1,15 @@
 #!/usr/bin/env python3
 """Benchmark: the cost of one rclpy service round trip between two processes on this machine.
 
-A floor for the graph's overhead per step (bench/benchmark_graph.py): each step of the graph needs at least
-two round trips (execute, compute_gains) and two topic hops (transition, model_update). A server process with
-one minimal node answers `get_parameters`; the client calls it N times, waiting in one of these ways:
-`spin` spins its executor until the future completes in the calling thread, `spin_timeout` does so in slices
-of 0.25 s (what the explorer does, so that it notices a server that is gone), `spin_once` loops over
-`spin_once()` with a 0.25 s timer in the node instead of a timeout, and `thread` waits on an event in a second
-thread while the executor spins in the main one. Prints the median and mean round trip (ms) and the client's
-CPU per call.
-Discovery stays on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) on a domain of its own.
-"""
+A floor for the graph's overhead per step (bench/benchmark_graph.py): each step of the graph needs
+at least two round trips (execute, compute_gains) and two topic hops (transition, model_update). A
+server process with one minimal node answers `get_parameters`; the client calls it N times, waiting
+in one of these ways: `spin` spins its executor until the future completes in the calling thread,
+`spin_timeout` does so in slices of 0.25 s (what the explorer does, so that it notices a server
+that is gone), `spin_once` loops over `spin_once()` with a 0.25 s timer in the node instead of a
+timeout, and `thread` waits on an event in a second thread while the executor spins in the main
+one. Prints the median and mean round trip (ms) and the client's CPU per call. Discovery stays on
+this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) on a domain of its own."""
 
 from __future__ import annotations
 
@@ -44,8 +43,8 @@ STYLES = ("spin", "spin_timeout", "spin_once", "thread")
 
 
 def time_calls(calls: int, style: str) -> tuple[list[float], float]:
-    """Round-trip times (s) of ``calls`` calls waited for in ``style``, and the client's CPU seconds per call
-    (the thread style's includes its spinning thread)."""
+    """Round-trip times (s) of ``calls`` calls waited for in ``style``, and the client's CPU
+    seconds per call (the thread style's includes its spinning thread)."""
     import rclpy
     from rcl_interfaces.srv import GetParameters
     from rclpy.executors import SingleThreadedExecutor
@@ -61,7 +60,7 @@ def time_calls(calls: int, style: str) -> tuple[list[float], float]:
     if style == "thread":
         threading.Thread(target=executor.spin, daemon=True).start()
     if style == "spin_once":
-        node.create_timer(0.25, lambda: None)        # bounds each wait, as a timeout would
+        node.create_timer(0.25, lambda: None)  # bounds each wait, as a timeout would
     seconds = []
     cpu_started = time.process_time()
     for _ in range(calls):
@@ -88,16 +87,22 @@ def time_calls(calls: int, style: str) -> tuple[list[float], float]:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--calls", type=int, default=2000)
-    parser.add_argument("--repeats", type=int, default=1, help="rounds over every style, alternating")
+    parser.add_argument(
+        "--repeats", type=int, default=1, help="rounds over every style, alternating"
+    )
     parser.add_argument("--style", choices=STYLES, default=None, help=argparse.SUPPRESS)
     arguments = parser.parse_args()
-    if arguments.style:                                   # the client, inside the set-up environment
+    if arguments.style:  # the client, inside the set-up environment
         seconds, cpu_per_call = time_calls(arguments.calls, arguments.style)
-        print(f"{arguments.style}: median {statistics.median(seconds) * 1e3:.3f} ms, "
-              f"mean {statistics.mean(seconds) * 1e3:.3f} ms over {len(seconds)} round trips; "
-              f"client CPU {cpu_per_call * 1e3:.3f} ms a call")
+        print(
+            f"{arguments.style}: median {statistics.median(seconds) * 1e3:.3f} ms, "
+            f"mean {statistics.mean(seconds) * 1e3:.3f} ms over {len(seconds)} round trips; "
+            f"client CPU {cpu_per_call * 1e3:.3f} ms a call"
+        )
         return 0
     bootstrap.reexec_in_environment(__file__, sys.argv[1:])
     env = dict(os.environ)
@@ -107,8 +112,11 @@ def main() -> int:
     try:
         for _ in range(arguments.repeats):
             for style in STYLES:
-                subprocess.run([sys.executable, __file__, "--calls", str(arguments.calls), "--style", style],
-                               env=env, check=True)
+                subprocess.run(
+                    [sys.executable, __file__, "--calls", str(arguments.calls), "--style", style],
+                    env=env,
+                    check=True,
+                )
     finally:
         server.terminate()
         server.wait(timeout=10)

@@ -1,9 +1,10 @@
-"""A run's record as a rosbag2 bag (sqlite3 storage), for `ros2 bag info` / `ros2 bag play` on a ROS machine.
+"""A run's record as a rosbag2 bag (sqlite3 storage), for `ros2 bag info` / `ros2 bag play` on a
+ROS machine.
 
-The live record is the model's SQLite file (eg_ros.transition_record): committed per transition, crash-safe. A bag
-written by the `rosbags` library commits only when it is closed, so it is the export at the end of a run,
-not the live record. Written without ROS: the message definitions come from msg_defs/ (eg_ros_interfaces).
-"""
+The live record is the model's SQLite file (eg_ros.transition_record): committed per transition,
+crash-safe. A bag written by the `rosbags` library commits only when it is closed, so it is the
+export at the end of a run, not the live record. Written without ROS: the message definitions come
+from msg_defs/ (eg_ros_interfaces)."""
 
 from __future__ import annotations
 
@@ -21,9 +22,11 @@ STEP_NANOSECONDS = 1_000_000
 
 
 def message_directory() -> Path:
-    """The .msg files of eg_ros_interfaces: installed (ament index), else the source tree's msg_defs/."""
+    """The .msg files of eg_ros_interfaces: installed (ament index), else the source tree's
+    msg_defs/."""
     try:
         from ament_index_python.packages import get_package_share_directory
+
         installed = Path(get_package_share_directory("eg_ros_interfaces")) / "msg"
         if (installed / "Transition.msg").exists():
             return installed
@@ -37,55 +40,92 @@ def typestore(msg_dir: Path | None = None):
     store = get_typestore(Stores.ROS2_KILTED)
     types = {}
     for name in ("Transition", "State"):
-        types.update(get_types_from_msg((msg_dir / f"{name}.msg").read_text(), f"eg_ros_interfaces/msg/{name}"))
+        types.update(
+            get_types_from_msg(
+                (msg_dir / f"{name}.msg").read_text(), f"eg_ros_interfaces/msg/{name}"
+            )
+        )
     store.register(types)
     return store
 
 
-def write_bag(path: Path, transitions: np.ndarray, grid: GridMap, start_state: int,
-              try_outs: list[tuple[int, ...]] | None = None) -> None:
-    """Write (N, 4) [state, action, next_state, reset_to] steps (with the try-outs the model learnt at each,
-    if given) as /transition and /state messages: the state at start, then the state after every step (the
-    lava reset target when there was one)."""
+def write_bag(
+    path: Path,
+    transitions: np.ndarray,
+    grid: GridMap,
+    start_state: int,
+    try_outs: list[tuple[int, ...]] | None = None,
+) -> None:
+    """Write (N, 4) [state, action, next_state, reset_to] steps (with the try-outs the model learnt
+    at each, if given) as /transition and /state messages: the state at start, then the state after
+    every step (the lava reset target when there was one)."""
     store = typestore()
     Transition, State = store.types[TRANSITION], store.types[STATE]
     Header, Time = store.types["std_msgs/msg/Header"], store.types["builtin_interfaces/msg/Time"]
 
     def header(step: int):
         nanoseconds = step * STEP_NANOSECONDS
-        return Header(stamp=Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000), frame_id="map")
+        return Header(
+            stamp=Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000),
+            frame_id="map",
+        )
 
     def state_message(step: int, state: int, reset: bool):
         x, y = (int(v) for v in grid.cells[state])
-        return State(header=header(step), step=np.uint64(step), state=np.uint32(state), x=np.int32(x),
-                     y=np.int32(y), reset=bool(reset))
+        return State(
+            header=header(step),
+            step=np.uint64(step),
+            state=np.uint32(state),
+            x=np.int32(x),
+            y=np.int32(y),
+            reset=bool(reset),
+        )
 
     with Writer(path, version=9, storage_plugin=StoragePlugin.SQLITE3) as writer:
         transition_topic = writer.add_connection("/transition", TRANSITION, typestore=store)
         state_topic = writer.add_connection("/state", STATE, typestore=store)
-        writer.write(state_topic, 0, store.serialize_cdr(state_message(0, start_state, False), STATE))
+        writer.write(
+            state_topic, 0, store.serialize_cdr(state_message(0, start_state, False), STATE)
+        )
         for step, (state, action, next_state, reset_to) in enumerate(transitions.tolist()):
             stamp = (step + 1) * STEP_NANOSECONDS
             learnt = np.array(try_outs[step] if try_outs else (), dtype=np.uint32)
-            message = Transition(header=header(step + 1), step=np.uint64(step), state=np.uint32(state),
-                                 action=np.uint8(action), next_state=np.uint32(next_state), reset_to=np.int32(reset_to),
-                                 try_outs=learnt)
+            message = Transition(
+                header=header(step + 1),
+                step=np.uint64(step),
+                state=np.uint32(state),
+                action=np.uint8(action),
+                next_state=np.uint32(next_state),
+                reset_to=np.int32(reset_to),
+                try_outs=learnt,
+            )
             writer.write(transition_topic, stamp, store.serialize_cdr(message, TRANSITION))
             after = reset_to if reset_to >= 0 else next_state
-            writer.write(state_topic, stamp, store.serialize_cdr(state_message(step + 1, after, reset_to >= 0),
-                                                                 STATE))
+            writer.write(
+                state_topic,
+                stamp,
+                store.serialize_cdr(state_message(step + 1, after, reset_to >= 0), STATE),
+            )
 
 
 def read_bag_transitions(path: Path) -> np.ndarray:
-    """(N, 4) [state, action, next_state, reset_to] from a bag written by :func:`write_bag`, in step order."""
+    """(N, 4) [state, action, next_state, reset_to] from a bag written by :func:`write_bag`, in
+    step order."""
     from rosbags.rosbag2 import Reader
+
     store = typestore()
     rows = []
     with Reader(path) as reader:
         connections = [c for c in reader.connections if c.topic == "/transition"]
         for connection, _, raw in reader.messages(connections=connections):
             message = store.deserialize_cdr(raw, connection.msgtype)
-            rows.append((int(message.step), message.state, message.action, message.next_state, message.reset_to))
+            rows.append((
+                int(message.step),
+                message.state,
+                message.action,
+                message.next_state,
+                message.reset_to,
+            ))
     rows.sort()
     if [r[0] for r in rows] != list(range(len(rows))):
         raise ValueError(f"bag {path} does not hold every step exactly once")

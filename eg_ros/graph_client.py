@@ -1,5 +1,5 @@
-"""A script-style client of a running graph (as in nav2_simple_commander): blocking waits happen here, in a
-script, never inside a node's callbacks."""
+"""A script-style client of a running graph (as in nav2_simple_commander): blocking waits happen
+here, in a script, never inside a node's callbacks."""
 
 from __future__ import annotations
 
@@ -14,19 +14,34 @@ from rclpy.node import Node
 from eg_ros.nodes.common import LATCHED_QOS, SERVICE_QOS, CallTimes, call_until_answered
 from eg_ros_interfaces.msg import Progress
 from rcl_interfaces.srv import SetParameters
-from eg_ros_interfaces.srv import ComputeGains, Execute, GetLandscape, GetSnapshot, GetTransitions, Probe
+from eg_ros_interfaces.srv import (
+    ComputeGains,
+    Execute,
+    GetLandscape,
+    GetSnapshot,
+    GetTransitions,
+    Probe,
+)
 
-SERVICE_TYPES = {"execute": Execute, "probe": Probe, "model/compute_gains": ComputeGains,
-                 "empowerment/compute_gains": ComputeGains, "model/snapshot": GetSnapshot,
-                 "gridworld/transitions": GetTransitions, "empowerment/landscape": GetLandscape}
+SERVICE_TYPES = {
+    "execute": Execute,
+    "probe": Probe,
+    "model/compute_gains": ComputeGains,
+    "empowerment/compute_gains": ComputeGains,
+    "model/snapshot": GetSnapshot,
+    "gridworld/transitions": GetTransitions,
+    "empowerment/landscape": GetLandscape,
+}
 
 
 def service_type(name: str):
     """The type of one of the graph's services, or of a node's ``<node>/set_parameters``."""
     return SetParameters if name.endswith("/set_parameters") else SERVICE_TYPES[name]
 
-#: Seconds without an answer before a request is sent again: far above a healthy round trip (milliseconds),
-#: so a resend means a lost answer, and short enough that a lost answer costs a pause, not a hang.
+
+#: Seconds without an answer before a request is sent again: far above a healthy round trip
+#: (milliseconds), so a resend means a lost answer, and short enough that a lost answer costs a
+#: pause, not a hang.
 RESEND_AFTER = 1.0
 
 
@@ -41,11 +56,14 @@ class GraphClient(Node):
     def _on_progress(self, msg: Progress) -> None:
         self.progress = msg
 
-    # Fast DDS delivers every response of a service to every client of it, each discarding the ones for
-    # others (ros2/rmw_fastrtps#559). So wait_ready's clients live only while they wait: held through a run
-    # they would take in the explorer's answers at every step. call() keeps its clients: a new client per
-    # call made every call wait for discovery, and the server for the new reader (up to 100 ms each).
-    def wait_ready(self, services: list[str], timeout: float, check_alive: Callable[[], None]) -> None:
+    # Fast DDS delivers every response of a service to every client of it, each discarding the ones
+    # for others (ros2/rmw_fastrtps#559). So wait_ready's clients live only while they wait: held
+    # through a run they would take in the explorer's answers at every step. call() keeps its
+    # clients: a new client per call made every call wait for discovery, and the server for the new
+    # reader (up to 100 ms each).
+    def wait_ready(
+        self, services: list[str], timeout: float, check_alive: Callable[[], None]
+    ) -> None:
         deadline = time.monotonic() + timeout
         for name in services:
             client = self.create_client(service_type(name), name, qos_profile=SERVICE_QOS)
@@ -58,42 +76,69 @@ class GraphClient(Node):
                 self.destroy_client(client)
 
     def call(self, name: str, request, timeout: float = 60.0, resend_after: float = RESEND_AFTER):
-        """The answer of service ``name`` to ``request``, sent again after ``resend_after`` s (doubling) while
-        none comes; TimeoutError after ``timeout`` s. Every service of the graph is idempotent."""
+        """The answer of service ``name`` to ``request``, sent again after ``resend_after`` s
+        (doubling) while none comes; TimeoutError after ``timeout`` s. Every service of the graph
+        is idempotent."""
         started = time.monotonic()
         if name not in self._kept_clients:
-            self._kept_clients[name] = self.create_client(service_type(name), name, qos_profile=SERVICE_QOS)
+            self._kept_clients[name] = self.create_client(
+                service_type(name), name, qos_profile=SERVICE_QOS
+            )
         client = self._kept_clients[name]
         if not client.wait_for_service(timeout_sec=min(timeout, 10.0)):
             raise TimeoutError(f"service '{name}' is not available")
         response, sends = call_until_answered(
-            client, request,
-            lambda future, seconds: rclpy.spin_until_future_complete(self, future, timeout_sec=seconds),
-            resend_after, started + timeout)
+            client,
+            request,
+            lambda future, seconds: rclpy.spin_until_future_complete(
+                self, future, timeout_sec=seconds
+            ),
+            resend_after,
+            started + timeout,
+        )
         if response is None:
-            raise TimeoutError(f"service '{name}' did not answer within {timeout} s ({sends} sends)")
+            raise TimeoutError(
+                f"service '{name}' did not answer within {timeout} s ({sends} sends)"
+            )
         self.call_times.add(name, time.monotonic() - started, sends)
         return response
 
     def set_parameter(self, node: str, name: str, value: str | int | float):
-        """Set one parameter of ``node`` (through call(), so a lost answer is resent); its SetParametersResult."""
+        """Set one parameter of ``node`` (through call(), so a lost answer is resent); its
+        SetParametersResult."""
         from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-        kinds = {str: (ParameterType.PARAMETER_STRING, "string_value"),
-                 int: (ParameterType.PARAMETER_INTEGER, "integer_value"),
-                 float: (ParameterType.PARAMETER_DOUBLE, "double_value")}
+
+        kinds = {
+            str: (ParameterType.PARAMETER_STRING, "string_value"),
+            int: (ParameterType.PARAMETER_INTEGER, "integer_value"),
+            float: (ParameterType.PARAMETER_DOUBLE, "double_value"),
+        }
         kind, field = kinds[type(value)]
         parameter = Parameter(name=name, value=ParameterValue(type=kind, **{field: value}))
-        return self.call(f"{node}/set_parameters", SetParameters.Request(parameters=[parameter]),
-                         timeout=30.0).results[0]
+        return self.call(
+            f"{node}/set_parameters", SetParameters.Request(parameters=[parameter]), timeout=30.0
+        ).results[0]
 
-    def follow(self, steps: int, check_alive: Callable[[], None],
-               on_progress: Callable[[Progress], None] | None) -> Progress:
+    def follow(
+        self,
+        steps: int,
+        check_alive: Callable[[], None],
+        on_progress: Callable[[Progress], None] | None,
+    ) -> Progress:
         """Spin until the explorer reports ``steps`` steps done; the last progress message."""
         seen = -1
-        while self.progress is None or self.progress.steps_done < steps or self.progress.steps_total != steps:
+        while (
+            self.progress is None
+            or self.progress.steps_done < steps
+            or self.progress.steps_total != steps
+        ):
             rclpy.spin_once(self, timeout_sec=0.2)
             check_alive()
-            if self.progress is not None and self.progress.steps_done != seen and on_progress is not None:
+            if (
+                self.progress is not None
+                and self.progress.steps_done != seen
+                and on_progress is not None
+            ):
                 seen = self.progress.steps_done
                 on_progress(self.progress)
         if on_progress is not None and self.progress.steps_done != seen:
@@ -101,27 +146,42 @@ class GraphClient(Node):
         return self.progress
 
     def transitions(self, count: int, chunk: int = 20_000) -> np.ndarray:
-        """(count, 4) [state, action, next_state, reset_to] of every executed step, from the gridworld."""
+        """(count, 4) [state, action, next_state, reset_to] of every executed step, from the
+        gridworld."""
         rows = []
         while len(rows) < count:
-            response = self.call("gridworld/transitions",
-                                 GetTransitions.Request(first_step=len(rows), count=min(chunk, count - len(rows))))
+            response = self.call(
+                "gridworld/transitions",
+                GetTransitions.Request(first_step=len(rows), count=min(chunk, count - len(rows))),
+            )
             if not response.success or not response.transitions:
-                raise RuntimeError(f"gridworld/transitions: {response.message or 'no transitions returned'}")
+                raise RuntimeError(
+                    f"gridworld/transitions: {response.message or 'no transitions returned'}"
+                )
             for msg in response.transitions:
                 if msg.step != len(rows):
-                    raise RuntimeError(f"gridworld/transitions returned step {msg.step} where {len(rows)} was due")
+                    raise RuntimeError(
+                        f"gridworld/transitions returned step {msg.step} where {len(rows)} was due"
+                    )
                 rows.append((msg.state, msg.action, msg.next_state, msg.reset_to))
         return np.array(rows, dtype=np.int64).reshape(-1, 4)
 
     def snapshot(self) -> dict:
         response = self.call("model/snapshot", GetSnapshot.Request())
-        return {"sequence": response.sequence, "total": float(np.sum(response.counts)), "alpha": response.alpha}
+        return {
+            "sequence": response.sequence,
+            "total": float(np.sum(response.counts)),
+            "alpha": response.alpha,
+        }
 
     def landscape(self, horizon: int) -> np.ndarray:
         # Computing a landscape takes long: a resend would only queue the same work again.
-        response = self.call("empowerment/landscape", GetLandscape.Request(horizon=horizon), timeout=600.0,
-                             resend_after=600.0)
+        response = self.call(
+            "empowerment/landscape",
+            GetLandscape.Request(horizon=horizon),
+            timeout=600.0,
+            resend_after=600.0,
+        )
         if not response.success:
             raise RuntimeError(f"empowerment/landscape: {response.message}")
         return np.asarray(response.empowerment)

@@ -1,4 +1,5 @@
-"""The graph under CPU contention: busy cores, and the latency of every service call made while they spin.
+"""The graph under CPU contention: busy cores, and the latency of every service call made while
+they spin.
 
 Used by test/test_load.py (a short run in the suite), bench/benchmark_load.py (the long form) and
 ``scripts/run_tests.py --with-load N``."""
@@ -17,18 +18,26 @@ from typing import Iterator
 
 import numpy as np
 
-#: Seconds: the longest a service call may take under load. A healthy round trip takes milliseconds; a lost
-#: answer costs the resend delay (1 s), two in a row 3 s; the rest is room for a process the scheduler did
-#: not run.
+#: Seconds: the longest a service call may take under load. A healthy round trip takes
+#: milliseconds; a lost answer costs the resend delay (1 s), two in a row 3 s; the rest is room for
+#: a process the scheduler did not run.
 CALL_BOUND = 5.0
 
 
 @contextmanager
 def busy_cores(count: int) -> Iterator[list[subprocess.Popen]]:
-    """``count`` processes that each keep a core busy (as other jobs on a shared machine do) while inside."""
+    """``count`` processes that each keep a core busy (as other jobs on a shared machine do) while
+    inside."""
     from eg_ros.orchestration import _die_with_parent
-    burners = [subprocess.Popen([sys.executable, "-c", "while True: pass"], stdin=subprocess.DEVNULL,
-                                preexec_fn=_die_with_parent) for _ in range(count)]
+
+    burners = [
+        subprocess.Popen(
+            [sys.executable, "-c", "while True: pass"],
+            stdin=subprocess.DEVNULL,
+            preexec_fn=_die_with_parent,
+        )
+        for _ in range(count)
+    ]
     try:
         yield burners
     finally:
@@ -39,7 +48,8 @@ def busy_cores(count: int) -> Iterator[list[subprocess.Popen]]:
 
 @dataclass
 class StressResult:
-    """Every service call of one stressed run: (caller, service, seconds, sends) rows, and the run's totals."""
+    """Every service call of one stressed run: (caller, service, seconds, sends) rows, and the
+    run's totals."""
 
     busy: int
     steps: int
@@ -50,57 +60,99 @@ class StressResult:
 
     def by_caller(self) -> dict[str, np.ndarray]:
         callers = sorted({row[0] for row in self.calls})
-        return {caller: np.array([row[2] for row in self.calls if row[0] == caller]) for caller in callers}
+        return {
+            caller: np.array([row[2] for row in self.calls if row[0] == caller])
+            for caller in callers
+        }
 
     def worst(self) -> tuple[str, str, float, int]:
         return max(self.calls, key=lambda row: row[2])
 
     def table(self) -> str:
         """Percentiles of the call latency per caller, in ms."""
-        lines = [f"{'busy cores':>10} {'caller':>10} {'calls':>7} {'resent':>6} {'p50 ms':>8} {'p99 ms':>8} "
-                 f"{'p99.9 ms':>9} {'max ms':>8}"]
+        lines = [
+            f"{'busy cores':>10} {'caller':>10} {'calls':>7} {'resent':>6} {'p50 ms':>8}"
+            f" {'p99 ms':>8} {'p99.9 ms':>9} {'max ms':>8}"
+        ]
         for caller, seconds in self.by_caller().items():
             resent = sum(1 for row in self.calls if row[0] == caller and row[3] > 1)
             p50, p99, p999, worst = np.percentile(seconds, [50, 99, 99.9, 100]) * 1e3
-            lines.append(f"{self.busy:>10} {caller:>10} {len(seconds):>7} {resent:>6} {p50:>8.1f} {p99:>8.1f} "
-                         f"{p999:>9.1f} {worst:>8.1f}")
+            lines.append(
+                f"{self.busy:>10} {caller:>10} {len(seconds):>7} {resent:>6} {p50:>8.1f}"
+                f" {p99:>8.1f} {p999:>9.1f} {worst:>8.1f}"
+            )
         return "\n".join(lines)
 
 
-def stress(folder: Path, busy: int, steps: int, world: str = "open_room", swap_every: float = 1.0) -> StressResult:
-    """Run the graph for ``steps`` EG/IG steps with ``busy`` cores kept busy, while a script-side client
-    (GraphClient, as run_experiment.py uses) calls the services the explorer floods; every call is timed.
+def stress(
+    folder: Path, busy: int, steps: int, world: str = "open_room", swap_every: float = 1.0
+) -> StressResult:
+    """Run the graph for ``steps`` EG/IG steps with ``busy`` cores kept busy, while a script-side
+    client (GraphClient, as run_experiment.py uses) calls the services the explorer floods; every
+    call is timed.
 
-    The explorer's criterion swaps between eg and ig every ``swap_every`` s, so both gains services carry its
-    answers, which Fast DDS also hands to the script's clients of them."""
+    The explorer's criterion swaps between eg and ig every ``swap_every`` s, so both gains services
+    carry its answers, which Fast DDS also hands to the script's clients of them."""
     import rclpy
     from eg_ros.graph_client import GraphClient
     from eg_ros.orchestration import Graph, claim_domain_id, node_environment
     from eg_ros_interfaces.srv import ComputeGains, GetTransitions
 
     (folder / "logs").mkdir(parents=True, exist_ok=True)
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")     # this process's client, too
+    os.environ.setdefault(
+        "ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"
+    )  # this process's client, too
     call_log = folder / "explorer_calls.csv"
     domain, lock = claim_domain_id(None)
     env = node_environment(domain)
     graph = Graph(folder, env, respawn=False)
     try:
         with busy_cores(busy):
-            for node, parameters in [("gridworld", {"world": world}), ("model", {"world": world}),
-                                     ("empowerment", {"world": world}),
-                                     ("explorer", {"world": world, "criterion": "eg", "horizon": 1, "steps": steps,
-                                                   "call_log": str(call_log)})]:
+            for node, parameters in [
+                ("gridworld", {"world": world}),
+                ("model", {"world": world}),
+                ("empowerment", {"world": world}),
+                (
+                    "explorer",
+                    {
+                        "world": world,
+                        "criterion": "eg",
+                        "horizon": 1,
+                        "steps": steps,
+                        "call_log": str(call_log),
+                    },
+                ),
+            ]:
                 graph.start(node, parameters)
             rclpy.init(domain_id=domain)
             client = GraphClient("stress_client")
-            client.wait_ready(["execute", "model/compute_gains", "empowerment/compute_gains", "model/snapshot",
-                               "gridworld/transitions"], 60, graph.check_alive)
-            requests = [("model/compute_gains", ComputeGains.Request(criterion="novelty", state=0, horizon=1,
-                                                                     gain_mode="predictive", samples=3)),
-                        ("empowerment/compute_gains", ComputeGains.Request(criterion="eg", state=0, horizon=1,
-                                                                           gain_mode="predictive", samples=3)),
-                        ("gridworld/transitions", GetTransitions.Request(first_step=0, count=10)),
-                        ("model/snapshot", None)]
+            client.wait_ready(
+                [
+                    "execute",
+                    "model/compute_gains",
+                    "empowerment/compute_gains",
+                    "model/snapshot",
+                    "gridworld/transitions",
+                ],
+                60,
+                graph.check_alive,
+            )
+            requests = [
+                (
+                    "model/compute_gains",
+                    ComputeGains.Request(
+                        criterion="novelty", state=0, horizon=1, gain_mode="predictive", samples=3
+                    ),
+                ),
+                (
+                    "empowerment/compute_gains",
+                    ComputeGains.Request(
+                        criterion="eg", state=0, horizon=1, gain_mode="predictive", samples=3
+                    ),
+                ),
+                ("gridworld/transitions", GetTransitions.Request(first_step=0, count=10)),
+                ("model/snapshot", None),
+            ]
             started, swapped, criterion, k = time.monotonic(), time.monotonic(), "eg", 0
             while client.progress is None or client.progress.steps_done < steps:
                 name, request = requests[k % len(requests)]
@@ -125,8 +177,10 @@ def stress(folder: Path, busy: int, steps: int, world: str = "open_room", swap_e
             result = StressResult(busy, steps, seconds)
             result.calls += [("script", name, s, n) for name, s, n in client.call_times.rows]
             with open(call_log) as handle:
-                result.calls += [("explorer", row["service"], float(row["seconds"]), int(row["sends"]))
-                                 for row in csv.DictReader(handle)]
+                result.calls += [
+                    ("explorer", row["service"], float(row["seconds"]), int(row["sends"]))
+                    for row in csv.DictReader(handle)
+                ]
             result.executed_steps = len(client.transitions(steps))
             result.model_transitions = client.snapshot()["sequence"]
             client.destroy_node()

@@ -1,4 +1,5 @@
-"""Start the graph as processes, follow a run, collect its results (used by scripts/run_experiment.py)."""
+"""Start the graph as processes, follow a run, collect its results (used by
+scripts/run_experiment.py)."""
 
 from __future__ import annotations
 
@@ -26,16 +27,17 @@ from eg_ros.results import write_heat_map
 from eg_ros.settings import NODE_SETTINGS, RUN_FILES, SETTINGS, check, nodes_of
 from eg_ros.transition_record import read_transitions, read_try_outs
 
-DOMAIN_IDS = range(1, 102)          # valid ROS 2 domain ids on Linux with the default port mapping
+DOMAIN_IDS = range(1, 102)  # valid ROS 2 domain ids on Linux with the default port mapping
 
 
-#: Nodes whose state survives a restart: the gridworld's and the model's records, the model's snapshot for
-#: the empowerment node, the gridworld's state and history for the explorer.
+#: Nodes whose state survives a restart: the gridworld's and the model's records, the model's
+#: snapshot for the empowerment node, the gridworld's state and history for the explorer.
 RESPAWNABLE = ("gridworld", "model", "empowerment", "explorer")
 MAX_RESPAWNS = 3
 #: The model's durable record of every applied transition, in the results folder.
 MODEL_RECORD_NAME = "model_record.sqlite"
-#: The gridworld's record of every executed step, so that a restarted gridworld resumes the same world.
+#: The gridworld's record of every executed step, so that a restarted gridworld resumes the same
+#: world.
 WORLD_RECORD_NAME = "world_record.sqlite"
 #: The executed steps and states as a rosbag2 bag (sqlite3), written at the end of a run.
 BAG_NAME = "bag"
@@ -45,8 +47,8 @@ class ExperimentError(RuntimeError):
     """Bad arguments, a missing build, a node that died: the message says which and what to do."""
 
 
-#: The node parameters run_experiment.py takes as options: all of them but the files it places in the
-#: results folder itself.
+#: The node parameters run_experiment.py takes as options: all of them but the files it places in
+#: the results folder itself.
 OPTIONS = tuple(name for name in SETTINGS if nodes_of(name) and name not in RUN_FILES)
 #: The parameter file a run writes into its results folder: its effective parameters.
 PARAMETERS_NAME = "parameters.yaml"
@@ -60,35 +62,78 @@ def option_help(name: str) -> str:
 
 
 def parse_arguments(argv: list[str]) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog="run_experiment.py", description=__doc__,
-                                     epilog=f"built-in worlds: {', '.join(WORLD_PRESETS)}")
-    parser.add_argument("--params-file", type=Path, default=None,
-                        help="a ROS 2 parameter file of the graph (config/*.yaml, or a results folder's "
-                             f"{PARAMETERS_NAME}); options given here override it")
+    parser = argparse.ArgumentParser(
+        prog="run_experiment.py",
+        description=__doc__,
+        epilog=f"built-in worlds: {', '.join(WORLD_PRESETS)}",
+    )
+    parser.add_argument(
+        "--params-file",
+        type=Path,
+        default=None,
+        help=(
+            "a ROS 2 parameter file of the graph (config/*.yaml, or a results folder's "
+            f"{PARAMETERS_NAME}); options given here override it"
+        ),
+    )
     for name in OPTIONS:
         setting = SETTINGS[name]
-        parser.add_argument("--" + name.replace("_", "-"), dest=name, type=setting.type, default=argparse.SUPPRESS,
-                            metavar=setting.type.__name__.upper(), help=option_help(name))
-    parser.add_argument("--out", type=Path, default=None, help="results folder (default results/<name>); must not exist")
-    parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a free one)")
-    parser.add_argument("--landscape", action="store_true", help="also record the empowerment landscape at the end")
-    parser.add_argument("--compare-core", action="store_true",
-                        help="also run the in-process core with the same settings and check the graph matched it")
+        parser.add_argument(
+            "--" + name.replace("_", "-"),
+            dest=name,
+            type=setting.type,
+            default=argparse.SUPPRESS,
+            metavar=setting.type.__name__.upper(),
+            help=option_help(name),
+        )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="results folder (default results/<name>); must not exist",
+    )
+    parser.add_argument(
+        "--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a free one)"
+    )
+    parser.add_argument(
+        "--landscape", action="store_true", help="also record the empowerment landscape at the end"
+    )
+    parser.add_argument(
+        "--compare-core",
+        action="store_true",
+        help="also run the in-process core with the same settings and check the graph matched it",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress display")
-    parser.add_argument("--start-timeout", type=float, default=60.0, help="seconds to wait for the nodes to serve")
-    parser.add_argument("--remote", nargs="+", default=[], metavar="NODE",
-                        help="nodes this script does not start because they run on another host (e.g. "
-                             "empowerment): it waits for their services instead")
-    parser.add_argument("--no-respawn", dest="respawn", action="store_false",
-                        help=f"end the run when a node dies instead of restarting it (at most {MAX_RESPAWNS} times "
-                             "each)")
+    parser.add_argument(
+        "--start-timeout", type=float, default=60.0, help="seconds to wait for the nodes to serve"
+    )
+    parser.add_argument(
+        "--remote",
+        nargs="+",
+        default=[],
+        metavar="NODE",
+        help=(
+            "nodes this script does not start because they run on another host (e.g. "
+            "empowerment): it waits for their services instead"
+        ),
+    )
+    parser.add_argument(
+        "--no-respawn",
+        dest="respawn",
+        action="store_false",
+        help=(
+            f"end the run when a node dies instead of restarting it (at most {MAX_RESPAWNS} times "
+            "each)"
+        ),
+    )
     arguments = parser.parse_args(argv)
     check_arguments(arguments)
     return arguments
 
 
 def effective_settings(arguments: argparse.Namespace) -> dict:
-    """Every option's value: given on the command line, else in the parameter file, else its default."""
+    """Every option's value: given on the command line, else in the parameter file, else its
+    default."""
     values = {name: SETTINGS[name].default for name in OPTIONS}
     if arguments.params_file is not None:
         try:
@@ -105,29 +150,39 @@ def check_arguments(arguments: argparse.Namespace) -> None:
         arguments.settings = effective_settings(arguments)
         for name, value in arguments.settings.items():
             setattr(arguments, name, check(name, value))
-        arguments.config = ExplorerConfig(**{name: arguments.settings[name]
-                                             for name in ExplorerConfig.__dataclass_fields__
-                                             if name in arguments.settings})
+        arguments.config = ExplorerConfig(**{
+            name: arguments.settings[name]
+            for name in ExplorerConfig.__dataclass_fields__
+            if name in arguments.settings
+        })
         world = make_core_world(arguments)
         arguments.config.gain_settings().check_fits(world.n_actions, world.n_states)
     except (ValueError, MemoryError) as error:
         raise ExperimentError(f"{error}") from None
     unknown = sorted(set(arguments.remote) - set(RESPAWNABLE))
     if unknown:
-        raise ExperimentError(f"--remote {' '.join(unknown)}: not a node of the graph; use some of "
-                              f"{', '.join(RESPAWNABLE)}")
+        raise ExperimentError(
+            f"--remote {' '.join(unknown)}: not a node of the graph; use some of "
+            f"{', '.join(RESPAWNABLE)}"
+        )
     if arguments.domain_id is not None and arguments.domain_id not in DOMAIN_IDS:
-        raise ExperimentError(f"--domain-id {arguments.domain_id} must be from 1 to {DOMAIN_IDS[-1]}")
+        raise ExperimentError(
+            f"--domain-id {arguments.domain_id} must be from 1 to {DOMAIN_IDS[-1]}"
+        )
     if arguments.out is None:
-        name = f"{Path(arguments.world).stem}_{arguments.criterion}_T{arguments.horizon}_seed{arguments.seed}"
+        name = (f"{Path(arguments.world).stem}_{arguments.criterion}_T{arguments.horizon}"
+                f"_seed{arguments.seed}")
         arguments.out = Path("results") / f"{time.strftime('%Y%m%d-%H%M%S')}_{name}"
     if arguments.out.exists():
-        raise ExperimentError(f"results folder {arguments.out} already exists; choose another --out (nothing is "
-                              "overwritten)")
+        raise ExperimentError(
+            f"results folder {arguments.out} already exists; choose another --out (nothing is "
+            "overwritten)"
+        )
 
 
 def make_core_world(arguments: argparse.Namespace) -> GridWorld:
     from eg_ros.nodes.common import make_world
+
     return make_world(arguments.world, arguments.noise, arguments.lava_reset_after, arguments.seed)
 
 
@@ -143,20 +198,23 @@ def claim_domain_id(requested: int | None):
             return domain, handle
         except BlockingIOError:
             handle.close()
-    raise ExperimentError(f"ROS_DOMAIN_ID {requested} is in use by another eg_ros run" if requested is not None
-                          else "no free ROS_DOMAIN_ID: too many eg_ros runs on this machine")
+    raise ExperimentError(
+        f"ROS_DOMAIN_ID {requested} is in use by another eg_ros run"
+        if requested is not None
+        else "no free ROS_DOMAIN_ID: too many eg_ros runs on this machine"
+    )
 
 
 def node_environment(domain: int) -> dict[str, str]:
     env = dict(os.environ)
     env["ROS_DOMAIN_ID"] = str(domain)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    # Logs a user can follow with tail -f while the node runs: Python's output and rcutils' log lines go
-    # to the log file line by line, not when a buffer fills or the process exits.
+    # Logs a user can follow with tail -f while the node runs: Python's output and rcutils' log
+    # lines go to the log file line by line, not when a buffer fills or the process exits.
     env["PYTHONUNBUFFERED"] = "1"
     env["RCUTILS_LOGGING_BUFFERED_STREAM"] = "1"
-    # One BLAS thread per node: four nodes on a small machine would otherwise oversubscribe its cores (a
-    # multithreaded SVD ran ten times slower than a single-threaded one here).
+    # One BLAS thread per node: four nodes on a small machine would otherwise oversubscribe its
+    # cores (a multithreaded SVD ran ten times slower than a single-threaded one here).
     for variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         env.setdefault(variable, "1")
     return env
@@ -165,11 +223,14 @@ def node_environment(domain: int) -> dict[str, str]:
 def executable(node: str) -> Path:
     """The installed executable of a node, found the way `ros2 run` finds it (ament index)."""
     from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
     try:
         prefix = Path(get_package_prefix("eg_ros"))
     except PackageNotFoundError:
-        raise ExperimentError("package eg_ros is not built or not on AMENT_PREFIX_PATH; run "
-                              "python3 scripts/bootstrap.py (or colcon build --paths . msg_defs)") from None
+        raise ExperimentError(
+            "package eg_ros is not built or not on AMENT_PREFIX_PATH; run "
+            "python3 scripts/bootstrap.py (or colcon build --paths . msg_defs)"
+        ) from None
     path = prefix / "lib" / "eg_ros" / node
     if not path.exists():
         raise ExperimentError(f"{path} is missing: rebuild with python3 scripts/bootstrap.py")
@@ -177,9 +238,10 @@ def executable(node: str) -> Path:
 
 
 def _die_with_parent() -> None:
-    """In the child before exec: SIGTERM it when the orchestrator dies, even by SIGKILL, so no node is
-    ever left behind (Linux prctl PR_SET_PDEATHSIG; it survives exec)."""
+    """In the child before exec: SIGTERM it when the orchestrator dies, even by SIGKILL, so no node
+    is ever left behind (Linux prctl PR_SET_PDEATHSIG; it survives exec)."""
     import ctypes
+
     ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)
 
 
@@ -187,11 +249,12 @@ def _die_with_parent() -> None:
 class Graph:
     """The node processes of one run; stop() ends every one of them, whatever happened.
 
-    With ``respawn``, a dead node is started again with the same parameters: the gridworld resumes its world
-    from its record, the model rebuilds its posterior from its record and catches up from the gridworld, the
-    empowerment node resynchronises from the model's snapshot, and the explorer continues at the gridworld's
-    step with its counts rebuilt from the gridworld's history. A restarted explorer has its start-up
-    parameters again (live changes are lost) and drops a partly executed action sequence."""
+    With ``respawn``, a dead node is started again with the same parameters: the gridworld resumes
+    its world from its record, the model rebuilds its posterior from its record and catches up from
+    the gridworld, the empowerment node resynchronises from the model's snapshot, and the explorer
+    continues at the gridworld's step with its counts rebuilt from the gridworld's history. A
+    restarted explorer has its start-up parameters again (live changes are lost) and drops a partly
+    executed action sequence."""
 
     folder: Path
     env: dict[str, str]
@@ -208,13 +271,25 @@ class Graph:
         for key, value in parameters.items():
             arguments += ["-p", f"{key}:={json.dumps(value) if isinstance(value, str) else value}"]
         log = open(self.folder / "logs" / f"{node}.log", "a" if node in self.processes else "w")
-        self.processes[node] = subprocess.Popen(arguments, env=self.env, stdout=log, stderr=subprocess.STDOUT,
-                                                stdin=subprocess.DEVNULL, start_new_session=True,
-                                                preexec_fn=_die_with_parent)
+        self.processes[node] = subprocess.Popen(
+            arguments,
+            env=self.env,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+            preexec_fn=_die_with_parent,
+        )
         self.parameters[node] = parameters
-        (self.folder / "nodes.json").write_text(json.dumps(
-            {name: {"pid": p.pid, "respawns": self.respawns.get(name, 0), "command": p.args}
-             for name, p in self.processes.items()}, indent=2))
+        (self.folder / "nodes.json").write_text(
+            json.dumps(
+                {
+                    name: {"pid": p.pid, "respawns": self.respawns.get(name, 0), "command": p.args}
+                    for name, p in self.processes.items()
+                },
+                indent=2,
+            )
+        )
 
     def check_alive(self) -> None:
         for node, process in list(self.processes.items()):
@@ -223,13 +298,19 @@ class Graph:
             tail = "\n".join((self.folder / "logs" / f"{node}.log").read_text().splitlines()[-15:])
             if self.respawn and node in RESPAWNABLE and self.respawns.get(node, 0) < MAX_RESPAWNS:
                 self.respawns[node] = self.respawns.get(node, 0) + 1
-                print(f"\nnode '{node}' died with exit code {process.returncode}; respawning it "
-                      f"({self.respawns[node]} of at most {MAX_RESPAWNS})", file=sys.stderr, flush=True)
+                print(
+                    f"\nnode '{node}' died with exit code {process.returncode}; respawning it "
+                    f"({self.respawns[node]} of at most {MAX_RESPAWNS})",
+                    file=sys.stderr,
+                    flush=True,
+                )
                 self.start(node, self.parameters[node])
                 continue
             why = f"; respawned {self.respawns.get(node, 0)} times already" if self.respawn else ""
-            raise ExperimentError(f"node '{node}' died with exit code {process.returncode}{why}; its last log "
-                                  f"lines:\n{tail}")
+            raise ExperimentError(
+                f"node '{node}' died with exit code {process.returncode}{why}; its last log "
+                f"lines:\n{tail}"
+            )
 
     def stop(self, grace: float = 5.0) -> None:
         for process in self.processes.values():
@@ -245,17 +326,26 @@ class Graph:
 
 
 def run_files(arguments: argparse.Namespace) -> dict[str, dict]:
-    """Per node, the parameters naming files in the results folder (given with -p, never in a file)."""
-    return {"gridworld": {"world_record": str((arguments.out / WORLD_RECORD_NAME).resolve())},
-            "model": {"model_record": str((arguments.out / MODEL_RECORD_NAME).resolve())},
-            "empowerment": {}, "explorer": {}}
+    """Per node, the parameters naming files in the results folder (given with -p, never in a
+    file)."""
+    return {
+        "gridworld": {"world_record": str((arguments.out / WORLD_RECORD_NAME).resolve())},
+        "model": {"model_record": str((arguments.out / MODEL_RECORD_NAME).resolve())},
+        "empowerment": {},
+        "explorer": {},
+    }
 
 
 def node_parameters(arguments: argparse.Namespace) -> dict[str, dict]:
     """Every node's effective parameters, by node."""
     files = run_files(arguments)
-    return {node: {**{name: arguments.settings[name] for name in names if name not in RUN_FILES}, **files[node]}
-            for node, names in NODE_SETTINGS.items()}
+    return {
+        node: {
+            **{name: arguments.settings[name] for name in names if name not in RUN_FILES},
+            **files[node],
+        }
+        for node, names in NODE_SETTINGS.items()
+    }
 
 
 def run_experiment(arguments: argparse.Namespace) -> int:
@@ -268,9 +358,13 @@ def run_experiment(arguments: argparse.Namespace) -> int:
     env = node_environment(domain)
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     params_file = folder / PARAMETERS_NAME
-    params_file.write_text(params_file_text(arguments.settings, (
-        f"The effective parameters of the run in {folder}; repeat it with\n"
-        f"python3 scripts/run_experiment.py --params-file {params_file}")))
+    params_file.write_text(
+        params_file_text(
+            arguments.settings,
+            f"The effective parameters of the run in {folder}; repeat it with\n"
+            f"python3 scripts/run_experiment.py --params-file {params_file}",
+        )
+    )
     graph = Graph(folder, env, arguments.respawn, params_file)
     parameters = run_files(arguments)
     started = time.monotonic()
@@ -281,15 +375,27 @@ def run_experiment(arguments: argparse.Namespace) -> int:
             if node not in arguments.remote:
                 graph.start(node, parameters[node])
         client = GraphClient()
-        client.wait_ready(["execute", "probe", "model/compute_gains", "model/snapshot", "empowerment/compute_gains"],
-                          arguments.start_timeout, graph.check_alive)
+        client.wait_ready(
+            [
+                "execute",
+                "probe",
+                "model/compute_gains",
+                "model/snapshot",
+                "empowerment/compute_gains",
+            ],
+            arguments.start_timeout,
+            graph.check_alive,
+        )
         if "explorer" not in arguments.remote:
             graph.start("explorer", parameters["explorer"])
         ready = time.monotonic()
         display = None if arguments.quiet else Progress(arguments.steps)
         try:
-            progress = client.follow(arguments.steps, graph.check_alive,
-                                     None if display is None else lambda p: display.update(p.steps_done))
+            progress = client.follow(
+                arguments.steps,
+                graph.check_alive,
+                None if display is None else lambda p: display.update(p.steps_done),
+            )
         finally:
             if display is not None:
                 display.close()
@@ -304,36 +410,67 @@ def run_experiment(arguments: argparse.Namespace) -> int:
         graph.stop()
         lock.close()
     world = make_core_world(arguments)
-    summary = write_results(folder, arguments, world, transitions, progress, snapshot, landscape, graph.respawns,
-                            {"domain_id": domain, "seconds_total": time.monotonic() - started,
-                             "seconds_exploring": finished - ready,
-                             "steps_per_second": arguments.steps / max(finished - ready, 1e-9)})
+    summary = write_results(
+        folder,
+        arguments,
+        world,
+        transitions,
+        progress,
+        snapshot,
+        landscape,
+        graph.respawns,
+        {
+            "domain_id": domain,
+            "seconds_total": time.monotonic() - started,
+            "seconds_exploring": finished - ready,
+            "steps_per_second": arguments.steps / max(finished - ready, 1e-9),
+        },
+    )
     if arguments.compare_core:
         core_started = time.monotonic()
         core = explore(make_core_world(arguments), arguments.config, arguments.steps)
         summary["core_seconds"] = time.monotonic() - core_started
-        same = core.actions == summary.pop("_actions") and np.array_equal(core.visits, summary["_visits"])
+        same = core.actions == summary.pop("_actions") and np.array_equal(
+            core.visits, summary["_visits"]
+        )
         summary["graph_equals_core"] = bool(same)
-        (folder / "summary.json").write_text(json.dumps({k: v for k, v in summary.items() if not k.startswith("_")},
-                                                        indent=2))
+        (folder / "summary.json").write_text(
+            json.dumps({k: v for k, v in summary.items() if not k.startswith("_")}, indent=2)
+        )
         if not same:
             print(f"graph and core runs differ: see {folder}", file=sys.stderr)
             return 1
-    print(f"results in {folder}: {arguments.steps} steps in {finished - ready:.1f} s "
-          f"({arguments.steps / max(finished - ready, 1e-9):.0f} steps/s)")
+    print(
+        f"results in {folder}: {arguments.steps} steps in {finished - ready:.1f} s "
+        f"({arguments.steps / max(finished - ready, 1e-9):.0f} steps/s)"
+    )
     return 0
 
 
-def write_results(folder: Path, arguments, world: GridWorld, transitions: np.ndarray, progress, snapshot,
-                  landscape, respawns: dict, timing: dict) -> dict:
+def write_results(
+    folder: Path,
+    arguments,
+    world: GridWorld,
+    transitions: np.ndarray,
+    progress,
+    snapshot,
+    landscape,
+    respawns: dict,
+    timing: dict,
+) -> dict:
     """Write the results folder; returns the summary (with private '_' entries for the caller)."""
     states, actions, next_states, resets = transitions.T
     visits = np.bincount(states, minlength=world.n_states)
     action_counts = np.bincount(actions, minlength=len(ACTIONS))
     if not np.array_equal(visits, np.asarray(progress.visits)):
-        raise ExperimentError("the explorer's visitation counts differ from the gridworld's record of transitions")
-    config = {key: (str(value) if isinstance(value, Path) else value) for key, value in vars(arguments).items()
-              if key not in ("config", "settings", *OPTIONS)}
+        raise ExperimentError(
+            "the explorer's visitation counts differ from the gridworld's record of transitions"
+        )
+    config = {
+        key: str(value) if isinstance(value, Path) else value
+        for key, value in vars(arguments).items()
+        if key not in ("config", "settings", *OPTIONS)
+    }
     config["settings"] = arguments.settings
     config["explorer_config"] = arguments.config.to_dict()
     config["node_parameters"] = node_parameters(arguments)
@@ -357,38 +494,65 @@ def write_results(folder: Path, arguments, world: GridWorld, transitions: np.nda
     if landscape is not None:
         np.save(folder / "empowerment_landscape.npy", landscape)
     start = int(transitions[0, 0]) if len(transitions) else world.state
-    write_bag(folder / BAG_NAME, transitions, world.grid, start, read_try_outs(folder / MODEL_RECORD_NAME))
-    write_heat_map(world.grid, visits, folder / "visitation.png",
-                   f"{arguments.criterion} T={arguments.horizon}, {world.grid.name}, {len(states)} steps")
+    write_bag(
+        folder / BAG_NAME,
+        transitions,
+        world.grid,
+        start,
+        read_try_outs(folder / MODEL_RECORD_NAME),
+    )
+    write_heat_map(
+        world.grid,
+        visits,
+        folder / "visitation.png",
+        f"{arguments.criterion} T={arguments.horizon}, {world.grid.name}, {len(states)} steps",
+    )
     summary = {
-        "steps": int(len(states)), "world": world.grid.name, "criterion": arguments.criterion,
-        "horizon": arguments.horizon, "objective": arguments.objective, "seed": arguments.seed,
+        "steps": int(len(states)),
+        "world": world.grid.name,
+        "criterion": arguments.criterion,
+        "horizon": arguments.horizon,
+        "objective": arguments.objective,
+        "seed": arguments.seed,
         "lava_entries": world.grid.lava_entries(states, next_states),
-        "resets": int(np.sum(resets >= 0)), "states_visited": int(np.count_nonzero(visits)),
-        "n_states": world.n_states, "model_transitions": int(snapshot["sequence"]),
-        "model_observations": int(snapshot["total"]), **timing,
+        "resets": int(np.sum(resets >= 0)),
+        "states_visited": int(np.count_nonzero(visits)),
+        "n_states": world.n_states,
+        "model_transitions": int(snapshot["sequence"]),
+        "model_observations": int(snapshot["total"]),
+        **timing,
     }
-    recorded = np.array([row[1:] for row in read_transitions(folder / MODEL_RECORD_NAME)], dtype=np.int64).reshape(-1, 4)
+    recorded = np.array(
+        [row[1:] for row in read_transitions(folder / MODEL_RECORD_NAME)], dtype=np.int64
+    ).reshape(-1, 4)
     if not np.array_equal(recorded, transitions):
-        raise ExperimentError(f"the model's record ({len(recorded)} transitions) differs from the gridworld's "
-                              f"{len(transitions)} executed steps")
+        raise ExperimentError(
+            f"the model's record ({len(recorded)} transitions) differs from the gridworld's "
+            f"{len(transitions)} executed steps"
+        )
     summary["recorded_transitions"] = int(len(recorded))
     summary["respawns"] = dict(respawns)
     if summary["model_transitions"] != summary["steps"]:
-        raise ExperimentError(f"the model holds {summary['model_transitions']} transitions for {summary['steps']} "
-                              "executed steps")
+        raise ExperimentError(
+            f"the model holds {summary['model_transitions']} transitions for {summary['steps']} "
+            "executed steps"
+        )
     per_step = arguments.samples if arguments.config.learns_try_outs else 1
     if summary["model_observations"] != per_step * summary["steps"]:
-        raise ExperimentError(f"the model learnt {summary['model_observations']} observations from "
-                              f"{summary['steps']} steps; {per_step} per step were due")
+        raise ExperimentError(
+            f"the model learnt {summary['model_observations']} observations from "
+            f"{summary['steps']} steps; {per_step} per step were due"
+        )
     (folder / "summary.json").write_text(json.dumps(summary, indent=2))
     summary["_actions"], summary["_visits"] = [int(a) for a in actions], visits
     return summary
 
 
 def main(argv: list[str]) -> int:
-    """The command line of scripts/run_experiment.py (also ``python -m eg_ros.orchestration`` once set up)."""
+    """The command line of scripts/run_experiment.py (also ``python -m eg_ros.orchestration`` once
+    set up)."""
     from rclpy.executors import ExternalShutdownException
+
     try:
         arguments = parse_arguments(argv)
         return run_experiment(arguments)
@@ -399,8 +563,8 @@ def main(argv: list[str]) -> int:
         print("\ninterrupted: every node was stopped", file=sys.stderr)
         return 130
     except ExternalShutdownException:
-        # rclpy turns SIGTERM (a `timeout`, a job scheduler, `kill`) into a shut-down context, so the spin
-        # raises this; the graph was stopped on the way out, as for Ctrl-C.
+        # rclpy turns SIGTERM (a `timeout`, a job scheduler, `kill`) into a shut-down context, so
+        # the spin raises this; the graph was stopped on the way out, as for Ctrl-C.
         print("\nterminated: every node was stopped", file=sys.stderr)
         return 128 + signal.SIGTERM
 

@@ -1,10 +1,11 @@
-"""ROS 2 parameter files (``--ros-args --params-file``) of the graph: read, write, and the shipped ones.
+"""ROS 2 parameter files (``--ros-args --params-file``) of the graph: read, write, and the shipped
+ones.
 
-A file has a section per node (``gridworld:``, ``model:``, ... or ``/**:`` for every node), each with a
-``ros__parameters`` mapping, as rcl reads it. ``run_experiment.py --params-file`` reads the same files, and
-a run writes its effective parameters as one (``parameters.yaml`` in its results folder), so a run can be
-repeated from it. ``python3 -m eg_ros.params_files`` writes the shipped files into ``config/``.
-"""
+A file has a section per node (``gridworld:``, ``model:``, ... or ``/**:`` for every node), each
+with a ``ros__parameters`` mapping, as rcl reads it. ``run_experiment.py --params-file`` reads the
+same files, and a run writes its effective parameters as one (``parameters.yaml`` in its results
+folder), so a run can be repeated from it. ``python3 -m eg_ros.params_files`` writes the shipped
+files into ``config/``."""
 
 from __future__ import annotations
 
@@ -36,36 +37,50 @@ def read_params_file(path: Path) -> dict[str, Value]:
     except yaml.YAMLError as error:
         raise ParamsFileError(f"{path} is not valid YAML: {error}") from None
     if not isinstance(content, dict):
-        raise ParamsFileError(f"{path}: expected a section per node ({', '.join(NODE_SETTINGS)} or /**), "
-                              "each with ros__parameters")
+        raise ParamsFileError(
+            f"{path}: expected a section per node ({', '.join(NODE_SETTINGS)} or /**), "
+            "each with ros__parameters"
+        )
     values: dict[str, Value] = {}
     given_by: dict[str, str] = {}
     for section, body in content.items():
         node = str(section).lstrip("/") if str(section) not in EVERY_NODE else "/**"
         if node != "/**" and node not in NODE_SETTINGS:
-            raise ParamsFileError(f"{path}: section '{section}' is not a node of the graph; use "
-                                  f"{', '.join(NODE_SETTINGS)} or /**")
+            raise ParamsFileError(
+                f"{path}: section '{section}' is not a node of the graph; use "
+                f"{', '.join(NODE_SETTINGS)} or /**"
+            )
         if not isinstance(body, dict) or not isinstance(body.get("ros__parameters"), dict):
-            raise ParamsFileError(f"{path}: section '{section}' needs a 'ros__parameters:' mapping")
+            raise ParamsFileError(
+                f"{path}: section '{section}' needs a 'ros__parameters:' mapping"
+            )
         known = _node_parameters() if node == "/**" else NODE_SETTINGS[node]
         for name, value in body["ros__parameters"].items():
             if name not in known:
-                raise ParamsFileError(f"{path}: '{name}' is not a parameter of {node}; its parameters are "
-                                      f"{', '.join(sorted(known))}")
+                raise ParamsFileError(
+                    f"{path}: '{name}' is not a parameter of {node}; its parameters are "
+                    f"{', '.join(sorted(known))}"
+                )
             if name in RUN_FILES:
-                raise ParamsFileError(f"{path}: '{name}' is set by run_experiment.py inside the results "
-                                      "folder; remove it from the file")
+                raise ParamsFileError(
+                    f"{path}: '{name}' is set by run_experiment.py inside the results "
+                    "folder; remove it from the file"
+                )
             setting = SETTINGS[name]
             if setting.type is float and isinstance(value, int) and not isinstance(value, bool):
-                raise ParamsFileError(f"{path}: {node} {name}: {value} is an integer, and ROS parameters are "
-                                      f"typed; write {float(value)}")
+                raise ParamsFileError(
+                    f"{path}: {node} {name}: {value} is an integer, and ROS parameters are "
+                    f"typed; write {float(value)}"
+                )
             try:
                 value = setting.check(value)
             except ValueError as error:
                 raise ParamsFileError(f"{path}: {node}: {error}") from None
             if name in values and values[name] != value:
-                raise ParamsFileError(f"{path}: {name} is {values[name]!r} for {given_by[name]} but {value!r} "
-                                      f"for {node}; the nodes of one graph must agree")
+                raise ParamsFileError(
+                    f"{path}: {name} is {values[name]!r} for {given_by[name]} but {value!r} "
+                    f"for {node}; the nodes of one graph must agree"
+                )
             values[name], given_by[name] = value, node
     return values
 
@@ -75,29 +90,45 @@ def _node_parameters() -> set[str]:
 
 
 def params_file_text(values: dict[str, Value], header: str = "") -> str:
-    """A parameter file giving every node its parameters, from ``values`` or the defaults; paths that a
-    run derives from its results folder are left out."""
-    sections = {node: {"ros__parameters": {name: values.get(name, SETTINGS[name].default)
-                                           for name in names if name not in RUN_FILES}}
-                for node, names in NODE_SETTINGS.items()}
+    """A parameter file giving every node its parameters, from ``values`` or the defaults; paths
+    that a run derives from its results folder are left out."""
+    sections = {
+        node: {
+            "ros__parameters": {
+                name: values.get(name, SETTINGS[name].default)
+                for name in names
+                if name not in RUN_FILES
+            }
+        }
+        for node, names in NODE_SETTINGS.items()
+    }
     comment = "".join(f"# {line}".rstrip() + "\n" for line in header.splitlines())
     return comment + yaml.safe_dump(sections, sort_keys=False, default_flow_style=False)
 
 
 def shipped_files() -> dict[str, tuple[dict[str, Value], str]]:
-    """The files of ``config/``: the defaults, and each experiment of the paper with its world and its EG
-    explorer; name -> (values, header)."""
+    """The files of ``config/``: the defaults, and each experiment of the paper with its world and
+    its EG explorer; name -> (values, header)."""
     from eg_ros.reproduction.experiments import paper_experiments
 
     run = "python3 scripts/run_experiment.py --params-file config/{}.yaml"
-    files = {"default": ({}, "The defaults of every node: the main job of the README.\n" + run.format("default"))}
+    files = {
+        "default": (
+            {},
+            "The defaults of every node: the main job of the README.\n" + run.format("default"),
+        )
+    }
     for experiment in paper_experiments():
-        eg = [v for v in experiment.variants if v.settings.get("criterion") == "eg" and not v.extra]
+        eg = [
+            v for v in experiment.variants if v.settings.get("criterion") == "eg" and not v.extra
+        ]
         variant = max(eg, key=lambda v: v.settings.get("horizon", 1))
         values = {"world": experiment.world, **variant.settings}
-        header = (f"Paper experiment '{experiment.name}': {experiment.notes}.\n"
-                  f"Its {variant.label} explorer; compare with --criterion ig (or pe, novelty, random).\n"
-                  + run.format(experiment.name))
+        header = (
+            f"Paper experiment '{experiment.name}': {experiment.notes}.\nIts {variant.label}"
+            " explorer; compare with --criterion ig (or pe, novelty, random).\n"
+            + run.format(experiment.name)
+        )
         files[experiment.name] = (values, header)
     return files
 

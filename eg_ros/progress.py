@@ -1,4 +1,5 @@
-"""Progress of a run: a live tqdm bar on a terminal, a plain line every PLAIN_EVERY seconds otherwise."""
+"""Progress of a run: a live tqdm bar on a terminal, a plain line every PLAIN_EVERY seconds
+otherwise."""
 
 from __future__ import annotations
 
@@ -13,15 +14,19 @@ PLAIN_EVERY = 30.0
 
 
 class Progress:
-    """Shows steps done of ``total``; call ``update(done)`` as often as you like, ``close()`` at the end."""
+    """Shows steps done of ``total``; call ``update(done)`` as often as you like, ``close()`` at
+    the end."""
 
     def __init__(self, total: int, stream: TextIO | None = None, plain_every: float = PLAIN_EVERY):
         self.stream = stream or sys.stderr
         self.total, self.plain_every = total, plain_every
         self.started = self.last_line = time.monotonic()
         self.done = 0
-        self.bar = (tqdm(total=total, unit="step", file=self.stream, dynamic_ncols=True)
-                    if self.stream.isatty() else None)
+        self.bar = (
+            tqdm(total=total, unit="step", file=self.stream, dynamic_ncols=True)
+            if self.stream.isatty()
+            else None
+        )
 
     def update(self, done: int) -> None:
         if self.bar is not None:
@@ -38,5 +43,7 @@ class Progress:
 
     def _line(self, done: int) -> None:
         self.last_line = time.monotonic()
-        text = tqdm.format_meter(done, self.total, self.last_line - self.started, unit="step", ncols=0)
+        text = tqdm.format_meter(
+            done, self.total, self.last_line - self.started, unit="step", ncols=0
+        )
         print(text, file=self.stream, flush=True)

@@ -20,14 +20,26 @@ def grid_image(grid: GridMap, values: np.ndarray) -> np.ma.MaskedArray:
     return np.ma.masked_invalid(image)
 
 
-def draw_heat_map(axes, grid: GridMap, values: np.ndarray, vmin: float | None = None, vmax: float | None = None,
-                  cmap: str = "viridis"):
-    """Per-state values over the map: walls dark grey, lava cells outlined in orange. Returns the image."""
+def draw_heat_map(
+    axes,
+    grid: GridMap,
+    values: np.ndarray,
+    vmin: float | None = None,
+    vmax: float | None = None,
+    cmap: str = "viridis",
+):
+    """Per-state values over the map: walls dark grey, lava cells outlined in orange. Returns the
+    image."""
     axes.set_facecolor("#404040")
-    image = axes.imshow(grid_image(grid, values), cmap=cmap, vmin=vmin, vmax=vmax, interpolation="nearest")
+    image = axes.imshow(
+        grid_image(grid, values), cmap=cmap, vmin=vmin, vmax=vmax, interpolation="nearest"
+    )
     for x, y in grid.cells[grid.lava]:
-        axes.add_patch(plt.Rectangle((x - 0.5, y - 0.5), 1, 1, fill=False, edgecolor="orange", linewidth=2.5,
-                                     hatch="//"))
+        axes.add_patch(
+            plt.Rectangle(
+                (x - 0.5, y - 0.5), 1, 1, fill=False, edgecolor="orange", linewidth=2.5, hatch="//"
+            )
+        )
     axes.set_xticks([])
     axes.set_yticks([])
     return image

@@ -1,13 +1,14 @@
 """Every setting of eg_ros, defined once: type, default, range, description and whether it is live.
 
-The core's dataclasses take their defaults and their checks from here, the nodes declare their parameters
-from here (`eg_ros.nodes.parameters`), `run_experiment.py` builds its options from here, and the README's
-parameter table is generated from here (`python3 -m eg_ros.settings`). `test/test_settings.py` fails if
-any of them disagree. Pure Python, no ROS import: the core uses it too.
+The core's dataclasses take their defaults and their checks from here, the nodes declare their
+parameters from here (`eg_ros.nodes.parameters`), `run_experiment.py` builds its options from here,
+and the README's parameter table is generated from here (`python3 -m eg_ros.settings`).
+`test/test_settings.py` fails if any of them disagree. Pure Python, no ROS import: the core uses it
+too.
 
-Kept outside ``eg_ros.core`` on purpose: every run's cache key holds its full configuration, so a default
-changed here changes the keys of exactly the runs that use it, and editing a description keeps them all.
-"""
+Kept outside ``eg_ros.core`` on purpose: every run's cache key holds its full configuration, so a
+default changed here changes the keys of exactly the runs that use it, and editing a description
+keeps them all."""
 
 from __future__ import annotations
 
@@ -32,8 +33,9 @@ MAX_SAMPLES = 10_000
 
 @dataclass(frozen=True)
 class Setting:
-    """One setting. ``low``/``high`` bound it inclusively; ``positive`` asks for a finite value > 0.
-    ``live``: a running node takes a change at its next decision or request; otherwise it is read-only."""
+    """One setting. ``low``/``high`` bound it inclusively; ``positive`` asks for a finite value >
+    0. ``live``: a running node takes a change at its next decision or request; otherwise it is
+    read-only."""
 
     name: str
     default: Value
@@ -53,7 +55,9 @@ class Setting:
         """The allowed values in words, e.g. 'a whole number from 1 to 10000'."""
         if self.choices:
             return "one of " + ", ".join(self.choices)
-        kind = {bool: "true or false", int: "a whole number", float: "a number", str: "text"}[self.type]
+        kind = {bool: "true or false", int: "a whole number", float: "a number", str: "text"}[
+            self.type
+        ]
         if self.positive:
             return f"{kind} > 0"
         if self.low is not None and self.high is not None:
@@ -63,10 +67,13 @@ class Setting:
         return kind
 
     def check(self, value) -> Value:
-        """``value`` converted to the setting's type; ValueError naming the setting and what it must be."""
+        """``value`` converted to the setting's type; ValueError naming the setting and what it
+        must be."""
         if self.choices:
             if value not in self.choices:
-                raise ValueError(f"unknown {self.name} '{value}'; use one of {', '.join(self.choices)}")
+                raise ValueError(
+                    f"unknown {self.name} '{value}'; use one of {', '.join(self.choices)}"
+                )
             return value
         kind = self.type
         if kind is bool or isinstance(value, bool):
@@ -78,12 +85,15 @@ class Setting:
                 raise ValueError(f"{self.name} = {value!r} must be text")
             return value
         if not isinstance(value, numbers.Real) or (
-                kind is int and not (math.isfinite(value) and int(value) == value)):
+            kind is int and not (math.isfinite(value) and int(value) == value)
+        ):
             raise ValueError(f"{self.name} = {value!r} must be {self.rule()}")
         value = kind(value) if math.isfinite(value) else float(value)
-        if ((self.positive and not (value > 0 and math.isfinite(value)))
-                or (self.low is not None and not value >= self.low)
-                or (self.high is not None and not value <= self.high)):
+        if (
+            (self.positive and not (value > 0 and math.isfinite(value)))
+            or (self.low is not None and not value >= self.low)
+            or (self.high is not None and not value <= self.high)
+        ):
             raise ValueError(f"{self.name} = {value} must be {self.rule()}")
         return value
 
@@ -93,59 +103,163 @@ def _settings(*settings: Setting) -> dict[str, Setting]:
 
 
 SETTINGS: dict[str, Setting] = _settings(
-    # -- the world (gridworld) ------------------------------------------------------------------------
+    # -- the world (gridworld)
+    # ------------------------------------------------------------------------
     Setting("world", "open_room", "a built-in world (run_experiment.py --help) or a map file"),
     Setting("noise", "", "'' (the world's own), a preset, or JSON per-action probabilities"),
-    Setting("lava_reset_after", 1, "actions inside lava before a reset to a random cell",
-            low=0),
-    Setting("seed", 0, "seed of every random draw of the run",
-            low=0),
-    # -- the explorer's choice (Algorithm 1) ----------------------------------------------------------
+    Setting("lava_reset_after", 1, "actions inside lava before a reset to a random cell", low=0),
+    Setting("seed", 0, "seed of every random draw of the run", low=0),
+    # -- the explorer's choice (Algorithm 1)
+    # ----------------------------------------------------------
     Setting("criterion", "eg", "exploration criterion", choices=CRITERIA, live=True),
-    Setting("horizon", 3, "empowerment horizon T (and the sequence objective's length)",
-            low=1, live=True, unit="steps"),
-    Setting("objective", "action", "choose single actions, or sequences of T (Appendix B)", choices=OBJECTIVES, live=True),
-    Setting("samples", 10, "try-outs (hypothetical samples) per candidate", low=1, high=MAX_SAMPLES,
-            live=True),
-    Setting("gain_mode", "oracle", "samples from the world, or the model's predictive", choices=GAIN_MODES, live=True),
-    Setting("sequence_execution", "whole", "execute the whole chosen sequence, or its first action", choices=SEQUENCE_EXECUTIONS, live=True),
-    # The fidelity study (scripts/study_fidelity.py, reports/fidelity/REPORT.md) settles these two defaults:
-    # the reading of the paper that reproduces the most claims across room sizes and seeds.
-    Setting("update", "try_outs", "a step teaches the model its transition, or its action's try-outs", choices=UPDATES, live=True),
-    Setting("support", "neighbours", "next states a row may reach: all, or the cell and its neighbours", choices=SUPPORTS),
-    Setting("tie_tolerance", 1e-8, "gains this close to the best tie (seeded draw)",
-            low=0, live=True, unit="nats"),
+    Setting(
+        "horizon",
+        3,
+        "empowerment horizon T (and the sequence objective's length)",
+        low=1,
+        live=True,
+        unit="steps",
+    ),
+    Setting(
+        "objective",
+        "action",
+        "choose single actions, or sequences of T (Appendix B)",
+        choices=OBJECTIVES,
+        live=True,
+    ),
+    Setting(
+        "samples",
+        10,
+        "try-outs (hypothetical samples) per candidate",
+        low=1,
+        high=MAX_SAMPLES,
+        live=True,
+    ),
+    Setting(
+        "gain_mode",
+        "oracle",
+        "samples from the world, or the model's predictive",
+        choices=GAIN_MODES,
+        live=True,
+    ),
+    Setting(
+        "sequence_execution",
+        "whole",
+        "execute the whole chosen sequence, or its first action",
+        choices=SEQUENCE_EXECUTIONS,
+        live=True,
+    ),
+    # The fidelity study (scripts/study_fidelity.py, reports/fidelity/REPORT.md) settles these two
+    # defaults: the reading of the paper that reproduces the most claims across room sizes and
+    # seeds.
+    Setting(
+        "update",
+        "try_outs",
+        "a step teaches the model its transition, or its action's try-outs",
+        choices=UPDATES,
+        live=True,
+    ),
+    Setting(
+        "support",
+        "neighbours",
+        "next states a row may reach: all, or the cell and its neighbours",
+        choices=SUPPORTS,
+    ),
+    Setting(
+        "tie_tolerance",
+        1e-8,
+        "gains this close to the best tie (seeded draw)",
+        low=0,
+        live=True,
+        unit="nats",
+    ),
     Setting("steps", 50_000, "steps to execute", low=0),
-    # -- the model and Blahut-Arimoto -----------------------------------------------------------------
+    # -- the model and Blahut-Arimoto
+    # -----------------------------------------------------------------
     Setting("alpha", 0.01, "Dirichlet prior concentration", positive=True),
-    Setting("tolerance", 1e-10, "Blahut-Arimoto tolerance (gap or change)",
-            positive=True, live=True, unit="nats"),
-    Setting("max_iterations", 10_000, "Blahut-Arimoto iterations per channel, at most",
-            low=1, live=True),
-    Setting("stopping", "gap", "stop BA on a certified gap, or on the paper's change rule", choices=STOPPING_RULES, live=True),
-    Setting("warm_start", True, "start Blahut-Arimoto from the source of the last request at the state"),
-    Setting("report_tolerance", 1e-6, "precision of the reported empowerment E^T(s)", positive=True,
-            unit="nats"),
-    Setting("max_channel_bytes", 2 << 30, "largest composed channel an eg request may build", positive=True,
-            unit="bytes"),
-    # -- the nodes ------------------------------------------------------------------------------------
+    Setting(
+        "tolerance",
+        1e-10,
+        "Blahut-Arimoto tolerance (gap or change)",
+        positive=True,
+        live=True,
+        unit="nats",
+    ),
+    Setting(
+        "max_iterations",
+        10_000,
+        "Blahut-Arimoto iterations per channel, at most",
+        low=1,
+        live=True,
+    ),
+    Setting(
+        "stopping",
+        "gap",
+        "stop BA on a certified gap, or on the paper's change rule",
+        choices=STOPPING_RULES,
+        live=True,
+    ),
+    Setting(
+        "warm_start", True, "start Blahut-Arimoto from the source of the last request at the state"
+    ),
+    Setting(
+        "report_tolerance",
+        1e-6,
+        "precision of the reported empowerment E^T(s)",
+        positive=True,
+        unit="nats",
+    ),
+    Setting(
+        "max_channel_bytes",
+        2 << 30,
+        "largest composed channel an eg request may build",
+        positive=True,
+        unit="bytes",
+    ),
+    # -- the nodes
+    # ------------------------------------------------------------------------------------
     Setting("world_record", "", "SQLite record of every step ('' = none); a restart resumes it"),
-    Setting("model_record", "", "SQLite record of every transition ('' = none); a restart replays it"),
-    Setting("wait_timeout", 10.0, "a gains request's wait for its transitions",
-            positive=True, live=True, unit="s"),
+    Setting(
+        "model_record", "", "SQLite record of every transition ('' = none); a restart replays it"
+    ),
+    Setting(
+        "wait_timeout",
+        10.0,
+        "a gains request's wait for its transitions",
+        positive=True,
+        live=True,
+        unit="s",
+    ),
     Setting("units", "nats", "units of empowerment in answers", choices=UNITS, live=True),
     Setting("landscape_horizon", 1, "horizon of the landscape", low=1, live=True),
-    Setting("landscape_every", 0, "publish the landscape every N updates (0: on request)", low=0,
-            live=True),
+    Setting(
+        "landscape_every",
+        0,
+        "publish the landscape every N updates (0: on request)",
+        low=0,
+        live=True,
+    ),
     Setting("progress_every", 100, "steps between progress messages", low=1, live=True),
-    Setting("service_timeout", 30.0, "one attempt's wait for an answer",
-            positive=True, live=True, unit="s"),
-    Setting("resend_after", 1.0, "resend an unanswered request after this (doubling)",
-            positive=True, live=True, unit="s"),
-    Setting("max_backoff", 5.0, "longest wait between attempts", positive=True,
-            live=True, unit="s"),
-    Setting("max_attempts", 20, "attempts at an absent service", low=1,
-            live=True),
+    Setting(
+        "service_timeout",
+        30.0,
+        "one attempt's wait for an answer",
+        positive=True,
+        live=True,
+        unit="s",
+    ),
+    Setting(
+        "resend_after",
+        1.0,
+        "resend an unanswered request after this (doubling)",
+        positive=True,
+        live=True,
+        unit="s",
+    ),
+    Setting(
+        "max_backoff", 5.0, "longest wait between attempts", positive=True, live=True, unit="s"
+    ),
+    Setting("max_attempts", 20, "attempts at an absent service", low=1, live=True),
     Setting("call_log", "", "CSV of every call's latency ('' = none)"),
 )
 
@@ -153,11 +267,36 @@ SETTINGS: dict[str, Setting] = _settings(
 NODE_SETTINGS: dict[str, tuple[str, ...]] = {
     "gridworld": ("world", "noise", "lava_reset_after", "seed", "world_record"),
     "model": ("world", "alpha", "support", "model_record", "wait_timeout"),
-    "empowerment": ("world", "tolerance", "max_iterations", "stopping", "tie_tolerance", "units",
-                    "landscape_horizon", "landscape_every", "wait_timeout"),
-    "explorer": ("world", "criterion", "horizon", "objective", "samples", "gain_mode", "sequence_execution",
-                 "update", "tie_tolerance", "steps", "seed", "progress_every", "service_timeout",
-                 "resend_after", "max_backoff", "max_attempts", "call_log"),
+    "empowerment": (
+        "world",
+        "tolerance",
+        "max_iterations",
+        "stopping",
+        "tie_tolerance",
+        "units",
+        "landscape_horizon",
+        "landscape_every",
+        "wait_timeout",
+    ),
+    "explorer": (
+        "world",
+        "criterion",
+        "horizon",
+        "objective",
+        "samples",
+        "gain_mode",
+        "sequence_execution",
+        "update",
+        "tie_tolerance",
+        "steps",
+        "seed",
+        "progress_every",
+        "service_timeout",
+        "resend_after",
+        "max_backoff",
+        "max_attempts",
+        "call_log",
+    ),
 }
 #: Settings a run derives from its results folder, never given by hand to run_experiment.py.
 RUN_FILES = ("world_record", "model_record", "call_log")
@@ -178,18 +317,31 @@ def nodes_of(name: str) -> list[str]:
 
 
 def markdown_table() -> str:
-    """The README's parameter table: every node parameter, its default, range, nodes and liveness."""
-    rows = ["| parameter | default | allowed | nodes | live | meaning |", "| --- | --- | --- | --- | --- | --- |"]
+    """The README's parameter table: every node parameter, its default, range, nodes and
+    liveness."""
+    rows = [
+        "| parameter | default | allowed | nodes | live | meaning |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
     for setting in SETTINGS.values():
         nodes = nodes_of(setting.name)
         if not nodes:
             continue
-        value = repr(setting.default) if isinstance(setting.default, str) else f"{setting.default:g}" \
-            if isinstance(setting.default, float) else str(setting.default).lower()
+        value = (
+            repr(setting.default)
+            if isinstance(setting.default, str)
+            else (
+                f"{setting.default:g}"
+                if isinstance(setting.default, float)
+                else str(setting.default).lower()
+            )
+        )
         unit = f" ({setting.unit})" if setting.unit else ""
         where = "all" if len(nodes) == len(NODE_SETTINGS) else ", ".join(nodes)
-        rows.append(f"| `{setting.name}` | `{value}` | {setting.rule()} | {where} | "
-                    f"{'yes' if setting.live else 'no'} | {setting.description}{unit} |")
+        rows.append(
+            f"| `{setting.name}` | `{value}` | {setting.rule()} | {where} | "
+            f"{'yes' if setting.live else 'no'} | {setting.description}{unit} |"
+        )
     return "\n".join(rows) + "\n"
 
 

@@ -1,5 +1,6 @@
-"""Two "hosts" on one machine: a pair of network namespaces joined by a veth pair, for testing a graph split
-over hosts without a packet reaching the machine's own interfaces (test/test_two_hosts.py)."""
+"""Two "hosts" on one machine: a pair of network namespaces joined by a veth pair, for testing a
+graph split over hosts without a packet reaching the machine's own interfaces
+(test/test_two_hosts.py)."""
 
 from __future__ import annotations
 
@@ -18,7 +19,7 @@ SUBNET = "10.213.0"
 class Host:
     namespace: str
     address: str
-    peer: str                # the other host's address
+    peer: str  # the other host's address
 
     def command(self, argv: list[str]) -> list[str]:
         """``argv`` run inside this host's namespace."""
@@ -42,15 +43,32 @@ def _ip(*arguments: str) -> None:
 
 @contextmanager
 def two_hosts(tag: str) -> Iterator[tuple[Host, Host]]:
-    """Hosts A and B (namespaces ``eg<tag>a``/``eg<tag>b``), removed on the way out whatever happened."""
+    """Hosts A and B (namespaces ``eg<tag>a``/``eg<tag>b``), removed on the way out whatever
+    happened."""
     names = (f"eg{tag}a", f"eg{tag}b")
-    hosts = (Host(names[0], f"{SUBNET}.1", f"{SUBNET}.2"), Host(names[1], f"{SUBNET}.2", f"{SUBNET}.1"))
+    hosts = (
+        Host(names[0], f"{SUBNET}.1", f"{SUBNET}.2"),
+        Host(names[1], f"{SUBNET}.2", f"{SUBNET}.1"),
+    )
     made: list[str] = []
     try:
         for name in names:
             _ip("netns", "add", name)
             made.append(name)
-        _ip("link", "add", "veth0", "netns", names[0], "type", "veth", "peer", "name", "veth0", "netns", names[1])
+        _ip(
+            "link",
+            "add",
+            "veth0",
+            "netns",
+            names[0],
+            "type",
+            "veth",
+            "peer",
+            "name",
+            "veth0",
+            "netns",
+            names[1],
+        )
         for host in hosts:
             _ip("-n", host.namespace, "addr", "add", f"{host.address}/30", "dev", "veth0")
             _ip("-n", host.namespace, "link", "set", "lo", "up")
@@ -60,4 +78,6 @@ def two_hosts(tag: str) -> Iterator[tuple[Host, Host]]:
         yield hosts
     finally:
         for name in made:
-            subprocess.run(["ip", "netns", "del", name], capture_output=True)   # takes its end of the pair along
+            subprocess.run(
+                ["ip", "netns", "del", name], capture_output=True
+            )  # takes its end of the pair along

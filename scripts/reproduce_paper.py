@@ -1,11 +1,12 @@
 #!/usr/bin/env python3
-"""Reproduce "Exploration via Empowerment Gain": every experiment family, N seeds each, a report with figures.
+"""Reproduce "Exploration via Empowerment Gain": every experiment family, N seeds each, a report
+with figures.
 
-Runs every explorer of every experiment (eg_ros/reproduction/experiments.py) over --runs seeds of --steps
-steps in parallel worker processes on the in-process core (or, with --ros, through the ROS 2 node graph),
-caches each finished run so an interrupted reproduction resumes, and writes REPORT.md, measures.json and the
-figures into --out. Sets itself up on first use (scripts/bootstrap.py).
-"""
+Runs every explorer of every experiment (eg_ros/reproduction/experiments.py) over --runs seeds of
+--steps steps in parallel worker processes on the in-process core (or, with --ros, through the ROS
+2 node graph), caches each finished run so an interrupted reproduction resumes, and writes
+REPORT.md, measures.json and the figures into --out. Sets itself up on first use
+(scripts/bootstrap.py)."""
 
 from __future__ import annotations
 
@@ -35,26 +36,65 @@ QUICK_RUNS, QUICK_STEPS = 2, 100
 
 
 def parse_arguments(argv: list[str]) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--runs", type=int, default=None, help="seeds per explorer (default 10, as in the paper)")
-    parser.add_argument("--steps", type=int, default=None, help="steps per run (default 50,000, as in the paper)")
-    parser.add_argument("--quick", action="store_true",
-                        help=f"{QUICK_RUNS} runs of {QUICK_STEPS} steps: checks the pipeline, not the paper")
-    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="parallel runs (default: cores)")
-    parser.add_argument("--only", nargs="+", metavar="EXPERIMENT", help="run only these experiments")
-    parser.add_argument("--support", default=default("support"),
-                        help=f"model support: {', '.join(SUPPORTS)} (default {default('support')})")
-    parser.add_argument("--update", default=default("update"),
-                        help=f"what an executed step teaches the model: {', '.join(UPDATES)} (default {default('update')})")
-    parser.add_argument("--paper-only", action="store_true",
-                        help="only the paper's explorers: no predictive EG column, no novelty or random baseline")
-    parser.add_argument("--ros", action="store_true", help="run every experiment through the ROS 2 node graph")
-    parser.add_argument("--out", type=Path, default=None, help="report folder (default reports/paper[_quick])")
-    parser.add_argument("--cache", type=Path, default=ROOT / "results" / "cache",
-                        help="where finished runs are kept (default results/cache)")
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--runs", type=int, default=None, help="seeds per explorer (default 10, as in the paper)"
+    )
+    parser.add_argument(
+        "--steps", type=int, default=None, help="steps per run (default 50,000, as in the paper)"
+    )
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help=f"{QUICK_RUNS} runs of {QUICK_STEPS} steps: checks the pipeline, not the paper",
+    )
+    parser.add_argument(
+        "--workers", type=int, default=os.cpu_count() or 1, help="parallel runs (default: cores)"
+    )
+    parser.add_argument(
+        "--only", nargs="+", metavar="EXPERIMENT", help="run only these experiments"
+    )
+    parser.add_argument(
+        "--support",
+        default=default("support"),
+        help=f"model support: {', '.join(SUPPORTS)} (default {default('support')})",
+    )
+    parser.add_argument(
+        "--update",
+        default=default("update"),
+        help=(
+            f"what an executed step teaches the model: {', '.join(UPDATES)} (default"
+            f" {default('update')})"
+        ),
+    )
+    parser.add_argument(
+        "--paper-only",
+        action="store_true",
+        help="only the paper's explorers: no predictive EG column, no novelty or random baseline",
+    )
+    parser.add_argument(
+        "--ros", action="store_true", help="run every experiment through the ROS 2 node graph"
+    )
+    parser.add_argument(
+        "--out", type=Path, default=None, help="report folder (default reports/paper[_quick])"
+    )
+    parser.add_argument(
+        "--cache",
+        type=Path,
+        default=ROOT / "results" / "cache",
+        help="where finished runs are kept (default results/cache)",
+    )
     arguments = parser.parse_args(argv)
-    runs = arguments.runs if arguments.runs is not None else (QUICK_RUNS if arguments.quick else 10)
-    steps = arguments.steps if arguments.steps is not None else (QUICK_STEPS if arguments.quick else 50_000)
+    runs = (
+        arguments.runs if arguments.runs is not None else (QUICK_RUNS if arguments.quick else 10)
+    )
+    steps = (
+        arguments.steps
+        if arguments.steps is not None
+        else (QUICK_STEPS if arguments.quick else 50_000)
+    )
     if runs < 1:
         parser.error(f"--runs {runs} must be at least 1")
     if steps < 1:
@@ -62,7 +102,9 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
     if arguments.workers < 1:
         parser.error(f"--workers {arguments.workers} must be at least 1")
     if arguments.support not in SUPPORTS:
-        parser.error(f"--support '{arguments.support}' is unknown; use one of {', '.join(SUPPORTS)}")
+        parser.error(
+            f"--support '{arguments.support}' is unknown; use one of {', '.join(SUPPORTS)}"
+        )
     if arguments.update not in UPDATES:
         parser.error(f"--update '{arguments.update}' is unknown; use one of {', '.join(UPDATES)}")
     try:
@@ -70,8 +112,10 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
     except ValueError as error:
         parser.error(str(error))
     if arguments.paper_only:
-        arguments.experiments = [dataclasses.replace(e, variants=tuple(v for v in e.variants if not v.extra))
-                                 for e in arguments.experiments]
+        arguments.experiments = [
+            dataclasses.replace(e, variants=tuple(v for v in e.variants if not v.extra))
+            for e in arguments.experiments
+        ]
     arguments.runs, arguments.steps = runs, steps
     if arguments.out is None:
         arguments.out = ROOT / "reports" / ("paper_quick" if arguments.quick else "paper")
@@ -80,38 +124,69 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
 
 def specifications(arguments: argparse.Namespace) -> list[RunSpec]:
     engine = "ros" if arguments.ros else "core"
-    return [RunSpec(e.name, e.world, v.label, {**v.settings, "support": arguments.support, "update": arguments.update}, seed, arguments.steps,
-                    engine)
-            for e in arguments.experiments for v in e.variants for seed in range(arguments.runs)]
+    return [
+        RunSpec(
+            e.name,
+            e.world,
+            v.label,
+            {**v.settings, "support": arguments.support, "update": arguments.update},
+            seed,
+            arguments.steps,
+            engine,
+        )
+        for e in arguments.experiments
+        for v in e.variants
+        for seed in range(arguments.runs)
+    ]
 
 
 def main(argv: list[str]) -> int:
     arguments = parse_arguments(argv)
     specs = specifications(arguments)
     started = time.monotonic()
-    print(f"{len(specs)} runs ({len(arguments.experiments)} experiments, {arguments.runs} seeds, "
-          f"{arguments.steps} steps, {'ROS graph' if arguments.ros else 'core'}) on {arguments.workers} worker(s); "
-          f"cache {arguments.cache}", flush=True)
+    print(
+        f"{len(specs)} runs ({len(arguments.experiments)} experiments, {arguments.runs} seeds,"
+        f" {arguments.steps} steps, {'ROS graph' if arguments.ros else 'core'}) on"
+        f" {arguments.workers} worker(s); cache {arguments.cache}",
+        flush=True,
+    )
 
     def progress(record, done: int, total: int) -> None:
         elapsed = time.monotonic() - started
         origin = "cached" if record.cached else f"{record.seconds:.1f} s"
-        print(f"[{done}/{total}] {record.spec.experiment} / {record.spec.label} / seed {record.spec.seed}: "
-              f"{origin} (elapsed {elapsed / 60:.1f} min)", flush=True)
+        print(
+            f"[{done}/{total}] {record.spec.experiment} / {record.spec.label} / seed"
+            f" {record.spec.seed}: {origin} (elapsed {elapsed / 60:.1f} min)",
+            flush=True,
+        )
 
     try:
         records = run_all(specs, arguments.cache, arguments.workers, progress)
     except KeyboardInterrupt:
-        print("\ninterrupted: finished runs are cached; run the same command again to resume", file=sys.stderr)
+        print(
+            "\ninterrupted: finished runs are cached; run the same command again to resume",
+            file=sys.stderr,
+        )
         return 130
-    setup = {"runs": arguments.runs, "steps": arguments.steps, "engine": "ros" if arguments.ros else "core",
-             "support": arguments.support, "update": arguments.update, "core_version": core_version(), "quick": arguments.quick,
-             "paper_only": arguments.paper_only,
-             "workers": arguments.workers, "runs_total": len(specs), "wall_seconds": time.monotonic() - started}
+    setup = {
+        "runs": arguments.runs,
+        "steps": arguments.steps,
+        "engine": "ros" if arguments.ros else "core",
+        "support": arguments.support,
+        "update": arguments.update,
+        "core_version": core_version(),
+        "quick": arguments.quick,
+        "paper_only": arguments.paper_only,
+        "workers": arguments.workers,
+        "runs_total": len(specs),
+        "wall_seconds": time.monotonic() - started,
+    }
     claims = write_report(arguments.out, arguments.experiments, records, setup)
     holding = sum(c.verdict == "holds" for c in claims)
-    print(f"report: {arguments.out / 'REPORT.md'} ({holding} of {len(claims)} claims hold), "
-          f"{(time.monotonic() - started) / 60:.1f} min")
+    print(
+        f"report: {arguments.out / 'REPORT.md'} ({holding} of {len(claims)} claims hold), "
+        f"{(time.monotonic() - started) / 60:.1f} min"
+    )
     return 0
 
 

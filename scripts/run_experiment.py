@@ -1,12 +1,11 @@
 #!/usr/bin/env python3
 """Run one exploration experiment through the ROS 2 graph and write its results folder.
 
-Starts the four node executables (gridworld, model, empowerment, explorer) as separate processes on a free
-ROS_DOMAIN_ID with DDS discovery on this machine only, waits until they serve, shows progress, and stops
-them all at the end, on Ctrl-C or when one dies. The results folder holds the configuration, visitation
-and action counts (.npy and .csv), every executed transition, a summary (JSON) and the heat map (PNG).
-Sets itself up on first use (scripts/bootstrap.py).
-"""
+Starts the four node executables (gridworld, model, empowerment, explorer) as separate processes on
+a free ROS_DOMAIN_ID with DDS discovery on this machine only, waits until they serve, shows
+progress, and stops them all at the end, on Ctrl-C or when one dies. The results folder holds the
+configuration, visitation and action counts (.npy and .csv), every executed transition, a summary
+(JSON) and the heat map (PNG). Sets itself up on first use (scripts/bootstrap.py)."""
 
 from __future__ import annotations
 

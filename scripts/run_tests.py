@@ -1,13 +1,12 @@
 #!/usr/bin/env python3
 """Run the test suite: sets eg_ros up if needed (scripts/bootstrap.py), then pytest on test/.
 
-Extra arguments go to pytest; test files or folders named among them run instead of all of test/. DDS
-discovery stays on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST unless set); every graph the tests
-start gets its own ROS_DOMAIN_ID.
+Extra arguments go to pytest; test files or folders named among them run instead of all of test/.
+DDS discovery stays on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST unless set); every
+graph the tests start gets its own ROS_DOMAIN_ID.
 
-``--with-load N`` keeps N cores busy (one ``while True: pass`` process each) for the whole run: the suite
-must pass on a shared machine too.
-"""
+``--with-load N`` keeps N cores busy (one ``while True: pass`` process each) for the whole run: the
+suite must pass on a shared machine too."""
 
 from __future__ import annotations
 
@@ -22,19 +21,29 @@ import bootstrap  # noqa: E402
 if __name__ == "__main__":
     bootstrap.reexec_in_environment(__file__, sys.argv[1:])
     import pytest
+
     os.chdir(ROOT)
     arguments = sys.argv[1:]
     load = 0
     if "--with-load" in arguments:
         at = arguments.index("--with-load")
         if at + 1 >= len(arguments) or not arguments[at + 1].isdigit():
-            raise SystemExit("--with-load needs a number of cores to keep busy, e.g. --with-load 1")
+            raise SystemExit(
+                "--with-load needs a number of cores to keep busy, e.g. --with-load 1"
+            )
         load = int(arguments.pop(at + 1))
         arguments.pop(at)
     # Test files or folders named on the command line replace the whole suite (test/).
-    named = any(Path(argument.split("::")[0]).exists() for argument in arguments if not argument.startswith("-"))
+    named = any(
+        Path(argument.split("::")[0]).exists()
+        for argument in arguments
+        if not argument.startswith("-")
+    )
     from eg_ros.load import busy_cores
+
     with busy_cores(load):
-        code = pytest.main(["-q", "-p", "no:cacheprovider", *([] if named else ["test"]), *arguments])
+        code = pytest.main(
+            ["-q", "-p", "no:cacheprovider", *([] if named else ["test"]), *arguments]
+        )
     # pytest's "no tests collected" (5) is a failure here: a green run must have tested something.
     raise SystemExit(1 if code == 5 else int(code))

@@ -1,11 +1,11 @@
 #!/usr/bin/env python3
 """The fidelity study: every claim of the paper under each reading of the choices it leaves open.
 
-Runs the paper's experiment families (paper explorers), open rooms of 7, 9, 11 and 15 cells a side at
-T = 1, 2, 3 and a 15 x 15 lava room under every reading, on the reproduction's cached runner, then writes
-reports/fidelity/REPORT.md with the claims x readings table, the time-resolved verdicts, the frontier
-mechanism (the EG decomposition of eqs. 10-12) and figures. Cached runs make it resumable.
-"""
+Runs the paper's experiment families (paper explorers), open rooms of 7, 9, 11 and 15 cells a side
+at T = 1, 2, 3 and a 15 x 15 lava room under every reading, on the reproduction's cached runner,
+then writes reports/fidelity/REPORT.md with the claims x readings table, the time-resolved
+verdicts, the frontier mechanism (the EG decomposition of eqs. 10-12) and figures. Cached runs make
+it resumable."""
 
 from __future__ import annotations
 
@@ -24,28 +24,63 @@ import bootstrap  # noqa: E402
 
 DEFAULT_RUNS, DEFAULT_STEPS = 10, 2000
 QUICK_RUNS, QUICK_STEPS = 2, 150
-#: The coverage target's run length (the paper's 50,000 steps) and its seeds, for the best reading only.
+#: The coverage target's run length (the paper's 50,000 steps) and its seeds, for the best reading
+#: only.
 LONG_RUNS, LONG_STEPS = 3, 50_000
 QUICK_LONG_RUNS, QUICK_LONG_STEPS = 1, 300
 
 
 def parse_arguments(argv: list[str]) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--runs", type=int, default=None, help=f"seeds per explorer (default {DEFAULT_RUNS})")
-    parser.add_argument("--steps", type=int, default=None, help=f"steps per run (default {DEFAULT_STEPS})")
-    parser.add_argument("--quick", action="store_true",
-                        help=f"{QUICK_RUNS} seeds x {QUICK_STEPS} steps: checks the pipeline in a few minutes")
-    parser.add_argument("--readings", nargs="+", default=None,
-                        help="readings to study (default: all of eg_ros.reproduction.fidelity.READINGS; "
-                             "EXTRA_READINGS may be named too)")
-    parser.add_argument("--long-steps", type=int, default=None,
-                        help=f"steps of the coverage-target runs of the best reading (default {LONG_STEPS}; 0: none)")
-    parser.add_argument("--long-runs", type=int, default=None,
-                        help=f"seeds of the coverage-target runs (default {LONG_RUNS})")
-    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="parallel runs (default: cores)")
-    parser.add_argument("--out", type=Path, default=None, help="report folder (default reports/fidelity[_quick])")
-    parser.add_argument("--cache", type=Path, default=ROOT / "results" / "cache",
-                        help="run cache shared with reproduce_paper.py (default results/cache)")
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--runs", type=int, default=None, help=f"seeds per explorer (default {DEFAULT_RUNS})"
+    )
+    parser.add_argument(
+        "--steps", type=int, default=None, help=f"steps per run (default {DEFAULT_STEPS})"
+    )
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help=f"{QUICK_RUNS} seeds x {QUICK_STEPS} steps: checks the pipeline in a few minutes",
+    )
+    parser.add_argument(
+        "--readings",
+        nargs="+",
+        default=None,
+        help=(
+            "readings to study (default: all of eg_ros.reproduction.fidelity.READINGS; "
+            "EXTRA_READINGS may be named too)"
+        ),
+    )
+    parser.add_argument(
+        "--long-steps",
+        type=int,
+        default=None,
+        help=(
+            f"steps of the coverage-target runs of the best reading (default {LONG_STEPS}; 0:"
+            " none)"
+        ),
+    )
+    parser.add_argument(
+        "--long-runs",
+        type=int,
+        default=None,
+        help=f"seeds of the coverage-target runs (default {LONG_RUNS})",
+    )
+    parser.add_argument(
+        "--workers", type=int, default=os.cpu_count() or 1, help="parallel runs (default: cores)"
+    )
+    parser.add_argument(
+        "--out", type=Path, default=None, help="report folder (default reports/fidelity[_quick])"
+    )
+    parser.add_argument(
+        "--cache",
+        type=Path,
+        default=ROOT / "results" / "cache",
+        help="run cache shared with reproduce_paper.py (default results/cache)",
+    )
     arguments = parser.parse_args(argv)
     for name in ("runs", "steps", "workers"):
         value = getattr(arguments, name)
@@ -63,8 +98,11 @@ def main(argv: list[str]) -> int:
     names = arguments.readings or list(fidelity.READINGS)
     unknown = [n for n in names if n not in known]
     if unknown:
-        print(f"study_fidelity: unknown reading(s) {', '.join(map(repr, unknown))}; readings are "
-              f"{', '.join(map(repr, known))}", file=sys.stderr)
+        print(
+            f"study_fidelity: unknown reading(s) {', '.join(map(repr, unknown))}; readings are "
+            f"{', '.join(map(repr, known))}",
+            file=sys.stderr,
+        )
         return 2
     readings = {n: known[n] for n in names}
     runs = arguments.runs or (QUICK_RUNS if arguments.quick else DEFAULT_RUNS)
@@ -80,15 +118,24 @@ def main(argv: list[str]) -> int:
     records = run_all(specs, arguments.cache, arguments.workers, progress)
     results = fidelity.evaluate(list(readings), records, steps)
     best = max(results, key=fidelity.robust_count).reading
-    long_steps = arguments.long_steps if arguments.long_steps is not None else (
-        QUICK_LONG_STEPS if arguments.quick else LONG_STEPS)
+    long_steps = (
+        arguments.long_steps
+        if arguments.long_steps is not None
+        else (QUICK_LONG_STEPS if arguments.quick else LONG_STEPS)
+    )
     long_runs = arguments.long_runs or (QUICK_LONG_RUNS if arguments.quick else LONG_RUNS)
     long_rows = []
     if long_steps:
         print(f"coverage target: {best}, {long_runs} seed(s) x {long_steps} steps", flush=True)
-        long_records = run_all(fidelity.long_specifications(best, readings[best], long_runs, long_steps),
-                               arguments.cache, arguments.workers, progress)
-        points = tuple(p for p in (1000, 2000, 5000, 10_000, 20_000, 50_000) if p < long_steps) + (long_steps,)
+        long_records = run_all(
+            fidelity.long_specifications(best, readings[best], long_runs, long_steps),
+            arguments.cache,
+            arguments.workers,
+            progress,
+        )
+        points = tuple(p for p in (1000, 2000, 5000, 10_000, 20_000, 50_000) if p < long_steps) + (
+            long_steps,
+        )
         long_rows = fidelity.long_coverage(long_records, points)
         records_cpu = sum(r.seconds for r in long_records)
     else:
@@ -97,21 +144,48 @@ def main(argv: list[str]) -> int:
     rows = []
     for name in readings:
         for horizon in (1, 3):
-            rows += fidelity.candidate_decomposition(name, readings[name], "open_room_11", horizon, probe_seeds,
-                                                     probe_steps)
-        rows += fidelity.candidate_decomposition(name, readings[name], "action_noise_small", 1, probe_seeds,
-                                                 probe_steps, fidelity.by_reliability, after=probe_steps // 2)
-    setup = {"runs": runs, "steps": steps, "quick": arguments.quick, "readings": readings,
-             "core_version": core_version(), "workers": arguments.workers,
-             "wall_seconds": time.perf_counter() - started,
-             "cpu_seconds": sum(r.seconds for r in records) + records_cpu,
-             "long": {"reading": best, "runs": long_runs, "steps": long_steps, "points": list(points),
-                      "rows": long_rows}}
-    mechanism = {"setup": f"seeds {probe_seeds.start}-{probe_seeds.stop - 1}, {probe_steps} steps; in the "
-                          f"noise room from step {probe_steps // 2} on", "rows": rows}
+            rows += fidelity.candidate_decomposition(
+                name, readings[name], "open_room_11", horizon, probe_seeds, probe_steps
+            )
+        rows += fidelity.candidate_decomposition(
+            name,
+            readings[name],
+            "action_noise_small",
+            1,
+            probe_seeds,
+            probe_steps,
+            fidelity.by_reliability,
+            after=probe_steps // 2,
+        )
+    setup = {
+        "runs": runs,
+        "steps": steps,
+        "quick": arguments.quick,
+        "readings": readings,
+        "core_version": core_version(),
+        "workers": arguments.workers,
+        "wall_seconds": time.perf_counter() - started,
+        "cpu_seconds": sum(r.seconds for r in records) + records_cpu,
+        "long": {
+            "reading": best,
+            "runs": long_runs,
+            "steps": long_steps,
+            "points": list(points),
+            "rows": long_rows,
+        },
+    }
+    mechanism = {
+        "setup": (
+            f"seeds {probe_seeds.start}-{probe_seeds.stop - 1}, {probe_steps} steps; in the "
+            f"noise room from step {probe_steps // 2} on"
+        ),
+        "rows": rows,
+    }
     fidelity_report.write(out, results, records, setup, mechanism)
-    print(f"wrote {out / 'REPORT.md'}; best reading: {best}; "
-          f"{setup['wall_seconds'] / 60:.1f} min, {setup['cpu_seconds'] / 60:.1f} CPU-min of exploring")
+    print(
+        f"wrote {out / 'REPORT.md'}; best reading: {best}; {setup['wall_seconds'] / 60:.1f} min,"
+        f" {setup['cpu_seconds'] / 60:.1f} CPU-min of exploring"
+    )
     return 0
 
 

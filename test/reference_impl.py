@@ -1,11 +1,11 @@
-"""A deliberately simple reference of Blahut-Arimoto and Algorithm 1: loops, no caching, no batching.
+"""A deliberately simple reference of Blahut-Arimoto and Algorithm 1: loops, no caching, no
+batching.
 
 It copies the whole model for every candidate, recomputes every mean from the counts, composes each
-channel sequence by sequence and runs Blahut-Arimoto on one channel at a time from the uniform source.
-It shares with the fast path only the world and the random draws (probes, predictive samples, tie-break
-streams), so that both face the same experience; everything computed from it is written again here.
-The fast path in ``eg_ros.core`` must make the same decisions.
-"""
+channel sequence by sequence and runs Blahut-Arimoto on one channel at a time from the uniform
+source. It shares with the fast path only the world and the random draws (probes, predictive
+samples, tie-break streams), so that both face the same experience; everything computed from it is
+written again here. The fast path in ``eg_ros.core`` must make the same decisions."""
 
 from __future__ import annotations
 
@@ -20,8 +20,11 @@ from eg_ros.core.rng import Stream, generator
 from eg_ros.core.world import GridWorld, action_sequences
 
 
-def capacity(channel: np.ndarray, tolerance: float, max_iterations: int, stopping: str) -> tuple[float, float, int]:
-    """(capacity lower bound, gap, iterations) of one (X, Y) channel, nats, from the uniform source."""
+def capacity(
+    channel: np.ndarray, tolerance: float, max_iterations: int, stopping: str
+) -> tuple[float, float, int]:
+    """(capacity lower bound, gap, iterations) of one (X, Y) channel, nats, from the uniform
+    source."""
     n_inputs = channel.shape[0]
     source = np.full(n_inputs, 1.0 / n_inputs)
     previous = None
@@ -34,7 +37,11 @@ def capacity(channel: np.ndarray, tolerance: float, max_iterations: int, stoppin
         best_upper = min(best_upper, float(divergence.max()))
         if stopping == "gap" and best_upper - information <= tolerance:
             break
-        if stopping == "change" and previous is not None and abs(information - previous) < tolerance:
+        if (
+            stopping == "change"
+            and previous is not None
+            and abs(information - previous) < tolerance
+        ):
             break
         previous = information
         source = source * np.exp(divergence - divergence.max())
@@ -43,7 +50,8 @@ def capacity(channel: np.ndarray, tolerance: float, max_iterations: int, stoppin
 
 
 def prior_of(world: GridWorld, alpha: float, support: str) -> np.ndarray:
-    """(S, S) Dirichlet prior of every row: alpha on every state, or on s and the cells next to it."""
+    """(S, S) Dirichlet prior of every row: alpha on every state, or on s and the cells next to
+    it."""
     n_states = world.n_states
     if support == "all":
         return np.full((n_states, n_states), alpha)
@@ -83,11 +91,23 @@ def dirichlet_kl(posterior: np.ndarray, prior: np.ndarray) -> float:
     return float(value)
 
 
-def gains(counts: np.ndarray, prior: np.ndarray, state: int, criterion: str, horizon: int, objective: str,
-          samples: np.ndarray | None, tolerance: float, max_iterations: int, stopping: str) -> np.ndarray:
+def gains(
+    counts: np.ndarray,
+    prior: np.ndarray,
+    state: int,
+    criterion: str,
+    horizon: int,
+    objective: str,
+    samples: np.ndarray | None,
+    tolerance: float,
+    max_iterations: int,
+    stopping: str,
+) -> np.ndarray:
     """Gains of every candidate (actions, or action sequences of length T), nats."""
     n_actions, n_states, _ = counts.shape
-    sequences = action_sequences(horizon) if objective == "sequence" else np.arange(n_actions)[:, None]
+    sequences = (
+        action_sequences(horizon) if objective == "sequence" else np.arange(n_actions)[:, None]
+    )
     if criterion == "random":
         return np.zeros(len(sequences))
     mean = mean_of(counts, prior)
@@ -103,7 +123,9 @@ def gains(counts: np.ndarray, prior: np.ndarray, state: int, criterion: str, hor
                 if criterion == "pe":
                     value += -np.log(mean[action, here, there]) / len(samples[c])
                 elif criterion == "novelty":
-                    value += -np.log((arrivals[there] + 1) / (arrivals.sum() + n_states)) / len(samples[c])
+                    value += -np.log((arrivals[there] + 1) / (arrivals.sum() + n_states)) / len(
+                        samples[c]
+                    )
                 updated[action, here, there] += 1
                 here = there
         if criterion == "ig":
@@ -113,21 +135,39 @@ def gains(counts: np.ndarray, prior: np.ndarray, state: int, criterion: str, hor
                         value += dirichlet_kl(updated[a, s] + prior[s], counts[a, s] + prior[s])
         if criterion == "eg":
             if empowerment_now is None:
-                empowerment_now = capacity(channel_of(counts, prior, state, horizon), tolerance, max_iterations,
-                                           stopping)[0]
-            value = capacity(channel_of(updated, prior, state, horizon), tolerance, max_iterations,
-                             stopping)[0] - empowerment_now
+                empowerment_now = capacity(
+                    channel_of(counts, prior, state, horizon), tolerance, max_iterations, stopping
+                )[0]
+            value = (
+                capacity(
+                    channel_of(updated, prior, state, horizon), tolerance, max_iterations, stopping
+                )[0]
+                - empowerment_now
+            )
         result.append(value)
     return np.array(result)
 
 
-def explore(world: GridWorld, criterion: str, steps: int, horizon: int = 1, objective: str = "action",
-            samples: int = 10, gain_mode: str = "oracle", sequence_execution: str = "whole", alpha: float = 0.01,
-            support: str = default("support"),
-            tolerance: float = 1e-10, max_iterations: int = 10_000, stopping: str = "gap",
-            tie_tolerance: float = 1e-8, seed: int = 0, update: str = default("update")) -> dict:
-    """Algorithm 1 written plainly: returns the visits per state, the executed actions, the counts and the
-    seconds each step took."""
+def explore(
+    world: GridWorld,
+    criterion: str,
+    steps: int,
+    horizon: int = 1,
+    objective: str = "action",
+    samples: int = 10,
+    gain_mode: str = "oracle",
+    sequence_execution: str = "whole",
+    alpha: float = 0.01,
+    support: str = default("support"),
+    tolerance: float = 1e-10,
+    max_iterations: int = 10_000,
+    stopping: str = "gap",
+    tie_tolerance: float = 1e-8,
+    seed: int = 0,
+    update: str = default("update"),
+) -> dict:
+    """Algorithm 1 written plainly: returns the visits per state, the executed actions, the counts
+    and the seconds each step took."""
     n_states, n_actions = world.n_states, world.n_actions
     counts = np.zeros((n_actions, n_states, n_states))
     prior = prior_of(world, alpha, support)
@@ -135,7 +175,9 @@ def explore(world: GridWorld, criterion: str, steps: int, horizon: int = 1, obje
     actions: list[int] = []
     plan: list[int] = []
     step_seconds: list[float] = []
-    sequences = action_sequences(horizon) if objective == "sequence" else np.arange(n_actions)[:, None]
+    sequences = (
+        action_sequences(horizon) if objective == "sequence" else np.arange(n_actions)[:, None]
+    )
     for _ in range(steps):
         started = time.perf_counter()
         step, state = world.step_count, world.state
@@ -144,15 +186,27 @@ def explore(world: GridWorld, criterion: str, steps: int, horizon: int = 1, obje
             if criterion != "random":
                 if gain_mode == "predictive":
                     from eg_ros.core.dirichlet import DirichletModel
+
                     model = DirichletModel.from_counts(counts, alpha, prior > 0)
-                    experience = predictive_samples(model, state, sequences,
-                                                    samples, generator(seed, Stream.PREDICTIVE, step))
+                    experience = predictive_samples(
+                        model, state, sequences, samples, generator(seed, Stream.PREDICTIVE, step)
+                    )
                 elif objective == "sequence":
                     experience = world.probe_sequences(horizon, samples)
                 else:
                     experience = world.probe(samples)[:, :, None]
-            values = gains(counts, prior, state, criterion, horizon, objective, experience, tolerance,
-                           max_iterations, stopping)
+            values = gains(
+                counts,
+                prior,
+                state,
+                criterion,
+                horizon,
+                objective,
+                experience,
+                tolerance,
+                max_iterations,
+                stopping,
+            )
             best = max(values)
             ties = [c for c, v in enumerate(values) if v >= best - tie_tolerance]
             choice = ties[generator(seed, Stream.TIE_BREAK, step).integers(len(ties))]
@@ -160,7 +214,8 @@ def explore(world: GridWorld, criterion: str, steps: int, horizon: int = 1, obje
             if objective == "sequence" and sequence_execution == "first":
                 plan = plan[:1]
         action = plan.pop(0)
-        # update "try_outs": the model learns the executed action's try-outs from this state, not its one step.
+        # update "try_outs": the model learns the executed action's try-outs from this state, not
+        # its one step.
         learns_try_outs = update == "try_outs" and gain_mode == "oracle" and criterion != "random"
         try_outs = world.probe(samples)[action] if learns_try_outs else None
         transition = world.step(action)

@@ -1,4 +1,5 @@
-"""The allocator tuning the explorer and the nodes apply (eg_ros.core.allocator): in force on glibc, opt-out."""
+"""The allocator tuning the explorer and the nodes apply (eg_ros.core.allocator): in force on
+glibc, opt-out."""
 
 import os
 import subprocess
@@ -13,12 +14,14 @@ def run_probe(**extra_env: str) -> str:
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     env.pop("EG_ROS_DEFAULT_MALLOC", None)
     env.update(extra_env)
-    return subprocess.run([sys.executable, "-c", PROBE], env=env, capture_output=True, text=True,
-                          check=True).stdout.split()
+    return subprocess.run(
+        [sys.executable, "-c", PROBE], env=env, capture_output=True, text=True, check=True
+    ).stdout.split()
 
 
 def test_thresholds_are_raised_once_on_glibc():
-    # This machine runs glibc: mallopt must accept both thresholds, and a second call changes nothing.
+    # This machine runs glibc: mallopt must accept both thresholds, and a second call changes
+    # nothing.
     assert run_probe() == ["True", "True"]
 
 

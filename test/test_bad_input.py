@@ -1,9 +1,9 @@
 """Bad input to the nodes: each refused with a message naming the problem, and nothing lost.
 
-At start, a node given a bad parameter exits with code 2 and says why (in process, and as a process for
-two cases); at run time, `ros2 param set` with a bad value is refused with the reason and the node keeps its
-old value; bad service requests are answered with success = false and the node keeps serving. Each graph on
-a ROS_DOMAIN_ID of its own."""
+At start, a node given a bad parameter exits with code 2 and says why (in process, and as a process
+for two cases); at run time, `ros2 param set` with a bad value is refused with the reason and the
+node keeps its old value; bad service requests are answered with success = false and the node keeps
+serving. Each graph on a ROS_DOMAIN_ID of its own."""
 
 from __future__ import annotations
 
@@ -11,15 +11,17 @@ import importlib
 import json
 import subprocess
 import time
-from pathlib import Path
 
 import pytest
 
-rclpy = pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
+rclpy = pytest.importorskip(
+    "rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2"
+)
 
 from eg_ros.core.gridmap import MAX_FREE_CELLS  # noqa: E402
 from eg_ros.orchestration import claim_domain_id, executable, node_environment  # noqa: E402
-from test_graph import graph, set_parameter, wait_for_progress  # noqa: E402,F401  (the running graph fixture)
+# The running graph fixture, shared with test_graph.
+from test_graph import graph, set_parameter, wait_for_progress  # noqa: E402,F401
 
 
 @pytest.fixture(scope="module")
@@ -32,9 +34,16 @@ def start_env():
 @pytest.fixture(scope="module")
 def maps(tmp_path_factory):
     folder = tmp_path_factory.mktemp("maps")
-    side = int(MAX_FREE_CELLS ** 0.5) + 3
-    files = {"ragged": "#####\n#..#\n#####\n", "unknown": "#####\n#.X.#\n#####\n", "no_free": "###\n###\n",
-             "huge": "\n".join(["#" * side] + ["#" + "." * (side - 2) + "#"] * (side - 2) + ["#" * side]) + "\n"}
+    side = int(MAX_FREE_CELLS**0.5) + 3
+    files = {
+        "ragged": "#####\n#..#\n#####\n",
+        "unknown": "#####\n#.X.#\n#####\n",
+        "no_free": "###\n###\n",
+        "huge": (
+            "\n".join(["#" * side] + ["#" + "." * (side - 2) + "#"] * (side - 2) + ["#" * side])
+            + "\n"
+        ),
+    }
     paths = {}
     for name, text in files.items():
         paths[name] = folder / f"{name}.txt"
@@ -43,7 +52,11 @@ def maps(tmp_path_factory):
 
 
 START_CASES = [
-    ("gridworld", {"world": "/nowhere/map.txt"}, "no built-in map or file named '/nowhere/map.txt'"),
+    (
+        "gridworld",
+        {"world": "/nowhere/map.txt"},
+        "no built-in map or file named '/nowhere/map.txt'",
+    ),
     ("gridworld", {"world": "@ragged"}, "line 2"),
     ("gridworld", {"world": "@unknown"}, "'X'"),
     ("gridworld", {"world": "@no_free"}, "has no free cell"),
@@ -75,14 +88,21 @@ def ros_arguments(parameters: dict) -> list[str]:
     return arguments
 
 
-@pytest.mark.parametrize("node, parameters, message", START_CASES,
-                         ids=[f"{n}-{'-'.join(map(str, p.values()))}"[:60] for n, p, _ in START_CASES])
-def test_a_node_refuses_bad_parameters_at_start(maps, monkeypatch, capsys, node, parameters, message):
+@pytest.mark.parametrize(
+    "node, parameters, message",
+    START_CASES,
+    ids=[f"{n}-{'-'.join(map(str, p.values()))}"[:60] for n, p, _ in START_CASES],
+)
+def test_a_node_refuses_bad_parameters_at_start(
+    maps, monkeypatch, capsys, node, parameters, message
+):
     # In process: the node's own main(), as `ros2 run` calls it, on a domain of its own.
     domain, lock = claim_domain_id(None)
     monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
-    parameters = {k: (str(maps[v[1:]]) if isinstance(v, str) and v.startswith("@") else v)
-                  for k, v in parameters.items()}
+    parameters = {
+        k: str(maps[v[1:]]) if isinstance(v, str) and v.startswith("@") else v
+        for k, v in parameters.items()
+    }
     try:
         code = importlib.import_module(f"eg_ros.nodes.{node}_node").main(ros_arguments(parameters))
     finally:
@@ -92,13 +112,23 @@ def test_a_node_refuses_bad_parameters_at_start(maps, monkeypatch, capsys, node,
     assert f"[{node}] cannot start: " in output and message in output, output[-2000:]
 
 
-@pytest.mark.parametrize("node, parameters, message", [
-    ("gridworld", {"noise": "stormy"}, "unknown noise preset 'stormy'"),
-    ("explorer", {"horizon": "three"}, "horizon"),
-])
-def test_a_node_process_with_a_bad_parameter_exits_2_and_says_why(start_env, node, parameters, message):
-    result = subprocess.run([str(executable(node)), *ros_arguments(parameters)], env=start_env,
-                            capture_output=True, text=True, timeout=60)
+@pytest.mark.parametrize(
+    "node, parameters, message",
+    [
+        ("gridworld", {"noise": "stormy"}, "unknown noise preset 'stormy'"),
+        ("explorer", {"horizon": "three"}, "horizon"),
+    ],
+)
+def test_a_node_process_with_a_bad_parameter_exits_2_and_says_why(
+    start_env, node, parameters, message
+):
+    result = subprocess.run(
+        [str(executable(node)), *ros_arguments(parameters)],
+        env=start_env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     output = result.stdout + result.stderr
     assert result.returncode == 2, output[-2000:]
     assert f"[{node}] cannot start:" in output and message in output, output[-2000:]
@@ -107,52 +137,97 @@ def test_a_node_process_with_a_bad_parameter_exits_2_and_says_why(start_env, nod
 
 def test_every_node_refuses_bad_values_at_run_time_and_keeps_its_own(graph):  # noqa: F811
     running, client = graph
-    cases = [("gridworld", "seed", 7, "read-only"), ("model", "alpha", "0.5", "read-only"),
-             ("model", "support", "neighbours", "read-only"),
-             ("empowerment", "units", "furlongs", "unknown units 'furlongs'"),
-             ("empowerment", "stopping", "soon", "unknown stopping 'soon'"),
-             ("explorer", "horizon", "three", "Wrong parameter type"), ("explorer", "samples", 0, "samples = 0"),
-             ("explorer", "steps", 5, "read-only")]
+    cases = [
+        ("gridworld", "seed", 7, "read-only"),
+        ("model", "alpha", "0.5", "read-only"),
+        ("model", "support", "neighbours", "read-only"),
+        ("empowerment", "units", "furlongs", "unknown units 'furlongs'"),
+        ("empowerment", "stopping", "soon", "unknown stopping 'soon'"),
+        ("explorer", "horizon", "three", "Wrong parameter type"),
+        ("explorer", "samples", 0, "samples = 0"),
+        ("explorer", "steps", 5, "read-only"),
+    ]
     for node, name, value, reason in cases:
         result = set_parameter(client, node, name, value)
         assert not result.successful and reason in result.reason, (node, name, result.reason)
     assert set_parameter(client, "empowerment", "units", "bits").successful
     from eg_ros_interfaces.srv import ComputeGains
-    answer = client.call("empowerment/compute_gains", ComputeGains.Request(criterion="eg", state=3, horizon=1,
-                                                                           samples=3, gain_mode="predictive"))
-    assert answer.success and answer.units == "bits", answer.message        # an accepted value takes effect
+
+    answer = client.call(
+        "empowerment/compute_gains",
+        ComputeGains.Request(
+            criterion="eg", state=3, horizon=1, samples=3, gain_mode="predictive"
+        ),
+    )
+    assert (
+        answer.success and answer.units == "bits"
+    ), answer.message  # an accepted value takes effect
     running.check_alive()
 
 
-def test_bad_requests_to_the_gridworld_and_a_stale_sequence_are_answered_and_the_nodes_keep_serving(graph):  # noqa: F811
+def test_bad_requests_and_a_stale_sequence_are_answered_and_nodes_serve_on(graph):  # noqa: F811
     running, client = graph
     from eg_ros_interfaces.srv import ComputeGains, Execute, GetTransitions, Probe
+
     assert set_parameter(client, "empowerment", "wait_timeout", 0.5).successful
-    bad = [("execute", Execute.Request(step=10**12, action=1), "is ahead of the world"),
-           ("execute", Execute.Request(step=0, action=9), "action index 9 out of range; actions are 0..4"),
-           ("probe", Probe.Request(step=10**12, samples=10, horizon=1), "but the world is at step"),
-           ("gridworld/transitions", GetTransitions.Request(first_step=10**12, count=5), "beyond the"),
-           ("empowerment/compute_gains", ComputeGains.Request(criterion="eg", state=3, horizon=1, samples=3,
-                                                              gain_mode="predictive", expected_sequence=10**12),
-            "retry")]
+    bad = [
+        ("execute", Execute.Request(step=10**12, action=1), "is ahead of the world"),
+        (
+            "execute",
+            Execute.Request(step=0, action=9),
+            "action index 9 out of range; actions are 0..4",
+        ),
+        ("probe", Probe.Request(step=10**12, samples=10, horizon=1), "but the world is at step"),
+        (
+            "gridworld/transitions",
+            GetTransitions.Request(first_step=10**12, count=5),
+            "beyond the",
+        ),
+        (
+            "empowerment/compute_gains",
+            ComputeGains.Request(
+                criterion="eg",
+                state=3,
+                horizon=1,
+                samples=3,
+                gain_mode="predictive",
+                expected_sequence=10**12,
+            ),
+            "retry",
+        ),
+    ]
     for service, request, message in bad:
         response = client.call(service, request)
         assert not response.success and message in response.message, (service, response.message)
-    wait_for_progress(client, lambda p: p.steps_done >= 100, timeout=120)    # the explorer may start late
+    wait_for_progress(
+        client, lambda p: p.steps_done >= 100, timeout=120
+    )  # the explorer may start late
     good = client.call("gridworld/transitions", GetTransitions.Request(first_step=0, count=3))
     assert good.success and [t.step for t in good.transitions] == [0, 1, 2]
     running.check_alive()
 
 
 def test_an_explorer_that_cannot_go_on_exits_non_zero_and_says_why(start_env):
-    # A gridworld but no model: the first ig request finds no server. After its retries the explorer must
-    # end (exit 1) with the reason, not stay up idle while a supervisor waits for progress.
-    gridworld = subprocess.Popen([str(executable("gridworld")), "--ros-args", "-p", "seed:=3"], env=start_env,
-                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    # A gridworld but no model: the first ig request finds no server. After its retries the
+    # explorer must end (exit 1) with the reason, not stay up idle while a supervisor waits for
+    # progress.
+    gridworld = subprocess.Popen(
+        [str(executable("gridworld")), "--ros-args", "-p", "seed:=3"],
+        env=start_env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
-        arguments = ros_arguments({"criterion": "ig", "steps": 10, "max_attempts": 2, "max_backoff": 0.2})
-        result = subprocess.run([str(executable("explorer")), *arguments], env=start_env, capture_output=True,
-                                text=True, timeout=60)
+        arguments = ros_arguments(
+            {"criterion": "ig", "steps": 10, "max_attempts": 2, "max_backoff": 0.2}
+        )
+        result = subprocess.run(
+            [str(executable("explorer")), *arguments],
+            env=start_env,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
     finally:
         gridworld.terminate()
         gridworld.wait(timeout=10)
@@ -161,34 +236,50 @@ def test_an_explorer_that_cannot_go_on_exits_non_zero_and_says_why(start_env):
     assert "exploration stopped: model/compute_gains: no answer after 2 attempts" in output
 
 
-def test_a_transition_that_does_not_fit_the_model_is_not_applied_and_the_model_keeps_serving(start_env, tmp_path):
+def test_a_transition_that_does_not_fit_the_model_is_not_applied_and_the_model_keeps_serving(
+    start_env, tmp_path
+):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from eg_ros.nodes.common import SERVICE_QOS, STREAM_QOS, call_until_answered
     from eg_ros_interfaces.msg import Transition
     from eg_ros_interfaces.srv import GetSnapshot
+
     log = tmp_path / "model.log"
-    context = rclpy.Context()         # this module's graph fixture holds the default one
+    context = rclpy.Context()  # this module's graph fixture holds the default one
     rclpy.init(context=context, domain_id=int(start_env["ROS_DOMAIN_ID"]))
     model = None
     try:
-        model = subprocess.Popen([str(executable("model")), "--ros-args", "-p", 'world:="open_room"'],
-                                 env=start_env, stdout=open(log, "w"), stderr=subprocess.STDOUT)
+        model = subprocess.Popen(
+            [str(executable("model")), "--ros-args", "-p", 'world:="open_room"'],
+            env=start_env,
+            stdout=open(log, "w"),
+            stderr=subprocess.STDOUT,
+        )
         node = rclpy.create_node("unfit_client", context=context)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         snapshot = node.create_client(GetSnapshot, "model/snapshot", qos_profile=SERVICE_QOS)
         assert snapshot.wait_for_service(timeout_sec=60)
         publisher = node.create_publisher(Transition, "transition", STREAM_QOS)
-        unfit = Transition(step=0, state=0, action=1, next_state=500, reset_to=-1)   # the room has 81 states
+        unfit = Transition(
+            step=0, state=0, action=1, next_state=500, reset_to=-1
+        )  # the room has 81 states
         deadline = time.monotonic() + 30
         while "does not fit this model of 81 states" not in log.read_text():
             publisher.publish(unfit)
             executor.spin_once(timeout_sec=0.2)
             assert time.monotonic() < deadline and model.poll() is None, log.read_text()
-        response, _ = call_until_answered(snapshot, GetSnapshot.Request(), executor.spin_until_future_complete,
-                                          1.0, time.monotonic() + 30)
-        assert response is not None and response.sequence == 0 and model.poll() is None   # not applied; serving
+        response, _ = call_until_answered(
+            snapshot,
+            GetSnapshot.Request(),
+            executor.spin_until_future_complete,
+            1.0,
+            time.monotonic() + 30,
+        )
+        assert (
+            response is not None and response.sequence == 0 and model.poll() is None
+        )  # not applied; serving
         assert log.read_text().count("does not fit") == 1 and "Traceback" not in log.read_text()
     finally:
         rclpy.shutdown(context=context)

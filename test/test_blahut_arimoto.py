@@ -1,4 +1,5 @@
-"""Blahut-Arimoto against channels whose capacity is known in closed form, and against a generic optimiser."""
+"""Blahut-Arimoto against channels whose capacity is known in closed form, and against a generic
+optimiser."""
 
 from pathlib import Path
 
@@ -7,8 +8,13 @@ import pytest
 from scipy.optimize import minimize
 
 import reference_impl
-from eg_ros.core.blahut_arimoto import (POLISH_AFTER, BlahutArimotoBatch, blahut_arimoto, certify_near_best,
-                                       to_units)
+from eg_ros.core.blahut_arimoto import (
+    POLISH_AFTER,
+    BlahutArimotoBatch,
+    blahut_arimoto,
+    certify_near_best,
+    to_units,
+)
 from eg_ros.core.channel import compose_channels
 from eg_ros.core.criteria import GainSettings, compute_gains
 from eg_ros.core.dirichlet import DirichletModel
@@ -45,7 +51,7 @@ def test_noiseless_channel_capacity_is_ln_of_distinct_outputs():
 
 def test_random_channels_match_a_generic_optimiser_and_the_reference():
     rng = np.random.default_rng(7)
-    channels = rng.dirichlet(np.full(6, 0.3), size=(4, 5))        # 4 channels, 5 inputs, 6 outputs
+    channels = rng.dirichlet(np.full(6, 0.3), size=(4, 5))  # 4 channels, 5 inputs, 6 outputs
 
     def negative_information(logits, channel):
         source = np.exp(logits - logits.max())
@@ -55,9 +61,19 @@ def test_random_channels_match_a_generic_optimiser_and_the_reference():
 
     result = blahut_arimoto(channels, tolerance=1e-11)
     for c, channel in enumerate(channels):
-        best = min((minimize(negative_information, rng.normal(size=5), args=(channel,), method="Nelder-Mead",
-                             options={"xatol": 1e-10, "fatol": 1e-13, "maxiter": 20000}) for _ in range(3)),
-                   key=lambda r: r.fun)
+        best = min(
+            (
+                minimize(
+                    negative_information,
+                    rng.normal(size=5),
+                    args=(channel,),
+                    method="Nelder-Mead",
+                    options={"xatol": 1e-10, "fatol": 1e-13, "maxiter": 20000},
+                )
+                for _ in range(3)
+            ),
+            key=lambda r: r.fun,
+        )
         assert result.capacity[c] == pytest.approx(-best.fun, abs=1e-7)
         reference, gap, _ = reference_impl.capacity(channel, 1e-11, 100000, "gap")
         assert result.capacity[c] == pytest.approx(reference, abs=1e-10)
@@ -115,9 +131,9 @@ def test_certified_near_best_set_equals_the_exact_one():
 
 
 def test_tied_candidates_on_a_slow_channel_are_polished_early():
-    # Two perfect symbols and an input near the middle: plain BA needs about 140 iterations to a gap of 1e-10.
-    # Two identical candidates can only be settled by that precision; BA's stalling rate is seen after a few
-    # iterations and the polish comes then, not after POLISH_AFTER.
+    # Two perfect symbols and an input near the middle: plain BA needs about 140 iterations to a
+    # gap of 1e-10. Two identical candidates can only be settled by that precision; BA's stalling
+    # rate is seen after a few iterations and the polish comes then, not after POLISH_AFTER.
     channel = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.45, 0.45, 0.1]])
     plain = blahut_arimoto(channel[None], tolerance=1e-10, max_iterations=10_000)
     assert plain.iterations[0] > POLISH_AFTER
@@ -136,26 +152,30 @@ def test_units_convert_nats_to_bits():
         to_units(1.0, "furlongs")
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"tolerance": 0}, "tolerance = 0"),
-    ({"tolerance": float("nan")}, "tolerance = nan"),
-    ({"max_iterations": 0}, "max_iterations = 0"),
-    ({"stopping": "sometime"}, "unknown stopping 'sometime'"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"tolerance": 0}, "tolerance = 0"),
+        ({"tolerance": float("nan")}, "tolerance = nan"),
+        ({"max_iterations": 0}, "max_iterations = 0"),
+        ({"stopping": "sometime"}, "unknown stopping 'sometime'"),
+    ],
+)
 def test_bad_settings_are_refused_with_the_reason(kwargs, message):
     with pytest.raises(ValueError, match=message):
         blahut_arimoto(np.eye(2)[None], **kwargs)
 
 
 def test_newton_polish_certifies_a_degenerate_channel_that_ba_converges_on_slowly():
-    # Two noiseless symbols (capacity ln 2), a duplicate of the first, and inputs that are mixtures of the two:
-    # identical rows, affinely dependent rows and inactive inputs whose divergence is close to the capacity.
+    # Two noiseless symbols (capacity ln 2), a duplicate of the first, and inputs that are mixtures
+    # of the two: identical rows, affinely dependent rows and inactive inputs whose divergence is
+    # close to the capacity.
     rows = [[1.0, 0.0], [0.0, 1.0], [1.0, 0.0]] + [[w, 1 - w] for w in (0.5, 0.02, 0.98)]
     channel = np.array(rows)[None]
     batch = BlahutArimotoBatch(channel)
     for _ in range(60):
         batch.iterate(np.array([0]))
-    assert batch.gap[0] > 1e-5                        # plain BA is far from certified here
+    assert batch.gap[0] > 1e-5  # plain BA is far from certified here
     batch.polish(np.array([0]))
     assert batch.gap[0] <= 1e-13
     assert batch.lower[0] == pytest.approx(np.log(2), abs=1e-13)
@@ -165,7 +185,7 @@ def test_newton_polish_agrees_with_long_ba_on_random_low_rank_channels():
     rng = np.random.default_rng(5)
     for _ in range(5):
         base = rng.dirichlet(np.full(12, 0.3), size=4)
-        mixing = rng.dirichlet(np.full(4, 0.2), size=40)        # 40 inputs, rank 4: massively dependent
+        mixing = rng.dirichlet(np.full(4, 0.2), size=40)  # 40 inputs, rank 4: massively dependent
         channel = (mixing @ base)[None]
         long_run = blahut_arimoto(channel, 1e-12, 200_000)
         batch = BlahutArimotoBatch(channel)
@@ -173,15 +193,21 @@ def test_newton_polish_agrees_with_long_ba_on_random_low_rank_channels():
             batch.iterate(np.array([0]))
         batch.polish(np.array([0]))
         assert batch.gap[0] <= 1e-12
-        # The polished value lies inside the bracket that 200,000 BA iterations reach, and is far tighter.
-        assert long_run.capacity[0] - 1e-12 <= batch.lower[0] <= long_run.capacity[0] + long_run.gap[0] + 1e-12
+        # The polished value lies inside the bracket that 200,000 BA iterations reach, and is far
+        # tighter.
+        assert (
+            long_run.capacity[0] - 1e-12
+            <= batch.lower[0]
+            <= long_run.capacity[0] + long_run.gap[0] + 1e-12
+        )
 
 
 def test_polish_keeps_a_joining_input_that_newton_alone_throws_out():
-    # A learnt model of the open room after 30,600 steps of EG at T = 3 (seed 0), saved as sparse counts: at
-    # state 38 the capacity-achieving source has 23 inputs, one of them with mass ~3e-5 whose row is nearly
-    # a mixture of the others. Undamped Newton zeroed that input whenever it joined, so the polish returned
-    # BA's source unchanged, certification ran out of iterations and the step took over a second.
+    # A learnt model of the open room after 30,600 steps of EG at T = 3 (seed 0), saved as sparse
+    # counts: at state 38 the capacity-achieving source has 23 inputs, one of them with mass ~3e-5
+    # whose row is nearly a mixture of the others. Undamped Newton zeroed that input whenever it
+    # joined, so the polish returned BA's source unchanged, certification ran out of iterations and
+    # the step took over a second.
     data = np.load(Path(__file__).parent / "data" / "late_run_stall.npz")
     counts = np.zeros(int(np.prod(data["shape"])))
     counts[data["indices"]] = data["counts"]
@@ -191,11 +217,15 @@ def test_polish_keeps_a_joining_input_that_newton_alone_throws_out():
     batch = BlahutArimotoBatch(channel, data["warm_start"][None])
     for _ in range(30):
         batch.iterate(np.array([0]))
-    assert batch.gap[0] > 1e-3                        # BA from the stale warm start is far off
+    assert batch.gap[0] > 1e-3  # BA from the stale warm start is far off
     batch.polish(np.array([0]))
     assert batch.gap[0] <= 1e-12
     long_run = blahut_arimoto(channel, 1e-12, 40_000)
-    assert long_run.capacity[0] - 1e-12 <= batch.lower[0] <= long_run.capacity[0] + long_run.gap[0] + 1e-12
+    assert (
+        long_run.capacity[0] - 1e-12
+        <= batch.lower[0]
+        <= long_run.capacity[0] + long_run.gap[0] + 1e-12
+    )
     settings = GainSettings(criterion="eg", horizon=horizon)
     result = compute_gains(model, state, settings, data["samples"], data["warm_start"])
     assert result.certified and result.candidate_gaps.max() <= settings.tolerance

@@ -1,5 +1,5 @@
-"""ROS package conventions: package.xml declares what the code imports, the code passes ament_flake8 and
-ament_pep257 (where pep257 fits our docstrings), and holds no dead code."""
+"""ROS package conventions: package.xml declares what the code imports, the code passes
+ament_flake8 and ament_pep257 (where pep257 fits our docstrings), and holds no dead code."""
 
 from __future__ import annotations
 
@@ -13,15 +13,24 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 SOURCES = ["eg_ros", "scripts", "bench", "test", "setup.py"]
 #: Python libraries that are not ROS packages, by import name: their rosdep keys.
-PYTHON_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "numba": "python3-numba",
-               "matplotlib": "python3-matplotlib", "yaml": "python3-yaml", "tqdm": "python3-tqdm",
-               "rosbags": "python3-rosbags", "pytest": "python3-pytest", "vulture": "python3-vulture",
-               "setuptools": "python3-setuptools"}
+PYTHON_KEYS = {
+    "numpy": "python3-numpy",
+    "scipy": "python3-scipy",
+    "numba": "python3-numba",
+    "matplotlib": "python3-matplotlib",
+    "yaml": "python3-yaml",
+    "tqdm": "python3-tqdm",
+    "rosbags": "python3-rosbags",
+    "pytest": "python3-pytest",
+    "vulture": "python3-vulture",
+    "setuptools": "python3-setuptools",
+}
 #: Our own modules and the test helpers beside the tests.
 LOCAL = {"eg_ros", "bootstrap", "reference_impl", "test_graph", "conftest"}
-#: pydocstyle checks that do not fit our docstrings: one-line summaries that may wrap (D205, D400, D415),
-#: noun-phrase summaries (D401), identifiers as first words (D403), and the closing quotes on the last
-#: line of text (D209, D213); plus the section layout of numpy's convention (D406, D407, D413).
+#: pydocstyle checks that do not fit our docstrings: one-line summaries that may wrap (D205, D400,
+#: D415), noun-phrase summaries (D401), identifiers as first words (D403), and the closing quotes
+#: on the last line of text (D209, D213); plus the section layout of numpy's convention (D406,
+#: D407, D413).
 PEP257_IGNORED = ["D205", "D209", "D213", "D400", "D401", "D403", "D406", "D407", "D413", "D415"]
 
 
@@ -51,27 +60,53 @@ def declared(kinds: tuple[str, ...]) -> set[str]:
 
 def test_package_xml_declares_every_package_the_code_imports():
     from ament_index_python.packages import get_packages_with_prefixes
+
     ros_packages = set(get_packages_with_prefixes())
-    run_time = imported_modules([p for p in python_files() if p.parts[len(ROOT.parts)] in ("eg_ros",)])
+    run_time = imported_modules(
+        [p for p in python_files() if p.parts[len(ROOT.parts)] in ("eg_ros",)]
+    )
     everything = imported_modules(python_files())
     for module in sorted(everything):
         key = module if module in ros_packages else PYTHON_KEYS.get(module)
-        assert key is not None, f"{module} is neither a ROS package nor in PYTHON_KEYS: add its rosdep key"
-        kinds = ("exec_depend", "depend") if module in run_time else \
-            ("exec_depend", "depend", "test_depend", "buildtool_depend")
+        assert (
+            key is not None
+        ), f"{module} is neither a ROS package nor in PYTHON_KEYS: add its rosdep key"
+        kinds = (
+            ("exec_depend", "depend")
+            if module in run_time
+            else ("exec_depend", "depend", "test_depend", "buildtool_depend")
+        )
         assert key in declared(kinds), f"package.xml does not declare {key} ({module} is imported)"
 
 
 def test_the_code_passes_ament_flake8():
-    main = pytest.importorskip("ament_flake8.main", reason="ament_flake8 is installed by scripts/bootstrap.py")
+    main = pytest.importorskip(
+        "ament_flake8.main", reason="ament_flake8 is installed by scripts/bootstrap.py"
+    )
     report = main.main_with_errors(argv=[str(ROOT / source) for source in SOURCES])
-    assert report[0] == 0, f"{len(report[1])} flake8 errors: run python -m ament_flake8.main {' '.join(SOURCES)}"
+    assert (
+        report[0] == 0
+    ), f"{len(report[1])} flake8 errors: run python -m ament_flake8.main {' '.join(SOURCES)}"
 
 
 def test_the_docstrings_pass_ament_pep257_where_it_fits(capsys):
-    main = pytest.importorskip("ament_pep257.main", reason="ament_pep257 is installed by scripts/bootstrap.py")
-    ignore = ["D100", "D101", "D102", "D103", "D104", "D105", "D106", "D107", "D203", "D212", "D404",
-              *PEP257_IGNORED]
+    main = pytest.importorskip(
+        "ament_pep257.main", reason="ament_pep257 is installed by scripts/bootstrap.py"
+    )
+    ignore = [
+        "D100",
+        "D101",
+        "D102",
+        "D103",
+        "D104",
+        "D105",
+        "D106",
+        "D107",
+        "D203",
+        "D212",
+        "D404",
+        *PEP257_IGNORED,
+    ]
     code = main.main(["--ignore", *ignore, "--", *[str(ROOT / s) for s in SOURCES]])
     assert code == 0, capsys.readouterr().out[-3000:]
 
@@ -79,8 +114,12 @@ def test_the_docstrings_pass_ament_pep257_where_it_fits(capsys):
 def test_there_is_no_dead_code():
     vulture = pytest.importorskip("vulture", reason="vulture is installed by scripts/bootstrap.py")
     finder = vulture.Vulture()
-    finder.scavenge([str(ROOT / source) for source in SOURCES] + [str(ROOT / "test" / "vulture_whitelist.py")])
-    unused = [f"{item.filename}:{item.first_lineno}: {item.message}"
-              for item in finder.get_unused_code(min_confidence=60)
-              if "vulture_whitelist" not in str(item.filename)]
+    finder.scavenge(
+        [str(ROOT / source) for source in SOURCES] + [str(ROOT / "test" / "vulture_whitelist.py")]
+    )
+    unused = [
+        f"{item.filename}:{item.first_lineno}: {item.message}"
+        for item in finder.get_unused_code(min_confidence=60)
+        if "vulture_whitelist" not in str(item.filename)
+    ]
     assert not unused, "\n".join(unused)

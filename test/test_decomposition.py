@@ -1,5 +1,5 @@
-"""The EG decomposition of eqs. (10)-(12): each term against its definition, and how good Appendix C's
-approximation is for small updates."""
+"""The EG decomposition of eqs. (10)-(12): each term against its definition, and how good Appendix
+C's approximation is for small updates."""
 
 import numpy as np
 import pytest
@@ -24,8 +24,12 @@ def direct_terms(updated, baseline, source_updated, source):
     for x in range(len(updated)):
         for y in range(updated.shape[1]):
             if updated[x, y] > 0:
-                progress += source_updated[x] * updated[x, y] * np.log(updated[x, y] / baseline[x, y])
-    info_new = entropy(q_new) - sum(source_updated[x] * entropy(updated[x]) for x in range(len(updated)))
+                progress += (
+                    source_updated[x] * updated[x, y] * np.log(updated[x, y] / baseline[x, y])
+                )
+    info_new = entropy(q_new) - sum(
+        source_updated[x] * entropy(updated[x]) for x in range(len(updated))
+    )
     info_old = entropy(q_old) - sum(source[x] * entropy(baseline[x]) for x in range(len(baseline)))
     return novelty, progress, info_new - info_old
 
@@ -34,7 +38,7 @@ def test_terms_equal_their_definitions_and_add_up_to_the_gain():
     rng = np.random.default_rng(4)
     baseline = rng.dirichlet(np.ones(5), size=4)
     candidates = [rng.dirichlet(np.ones(5), size=4) for _ in range(3)]
-    candidates[1][2] = [0.0, 0.0, 1.0, 0.0, 0.0]          # a deterministic row: 0 log 0 terms
+    candidates[1][2] = [0.0, 0.0, 1.0, 0.0, 0.0]  # a deterministic row: 0 log 0 terms
     channels = np.stack([*candidates, baseline])
     sources = rng.dirichlet(np.ones(4), size=4)
     parts = decompose_gain(channels, sources)
@@ -43,7 +47,9 @@ def test_terms_equal_their_definitions_and_add_up_to_the_gain():
         assert parts.novelty[c] == pytest.approx(novelty, abs=1e-12)
         assert parts.progress[c] == pytest.approx(progress, abs=1e-12)
         assert parts.gain[c] == pytest.approx(gain, abs=1e-12)
-    np.testing.assert_allclose(parts.novelty + parts.progress + parts.residual, parts.gain, atol=1e-14)
+    np.testing.assert_allclose(
+        parts.novelty + parts.progress + parts.residual, parts.gain, atol=1e-14
+    )
 
 
 def test_mutual_information_of_noiseless_and_useless_channels():
@@ -55,24 +61,27 @@ def test_mutual_information_of_noiseless_and_useless_channels():
 
 
 def test_learning_a_deterministic_move_from_the_uniform_prior_is_all_novelty_minus_residual():
-    """One action at T = 1: unknown rows are uniform; learning that action maps to its own state makes
-    the final-state entropy H(S') unchanged (BA still reaches all states) but the channel better."""
+    """One action at T = 1: unknown rows are uniform; learning that action maps to its own state
+    makes the final-state entropy H(S') unchanged (BA still reaches all states) but the channel
+    better."""
     model = DirichletModel(3, 2, alpha=0.01)
-    samples = np.array([[[1]] * 10, [[2]] * 10])           # action 0 -> state 1, action 1 -> state 2
+    samples = np.array([[[1]] * 10, [[2]] * 10])  # action 0 -> state 1, action 1 -> state 2
     result = compute_gains(model, 0, GainSettings("eg", 1), samples)
     parts = result.decomposition()
     np.testing.assert_allclose(parts.gain, result.gains, atol=1e-9)
-    chosen = result.decomposition([1])                       # one candidate, as the explorer asks
-    assert chosen.novelty[0] == pytest.approx(parts.novelty[1]) and chosen.progress[0] == pytest.approx(parts.progress[1])
-    assert (parts.progress > 0).all()                      # the model moved: KL > 0 where the source acts
+    chosen = result.decomposition([1])  # one candidate, as the explorer asks
+    assert chosen.novelty[0] == pytest.approx(parts.novelty[1]) and chosen.progress[
+        0
+    ] == pytest.approx(parts.progress[1])
+    assert (parts.progress > 0).all()  # the model moved: KL > 0 where the source acts
     assert (parts.gain > 0).all()
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_appendix_c_small_updates_kl_is_second_order_but_the_dropped_term_is_first_order(seed):
-    """Appendix C calls eqs. (11) + (12) tight for small updates. Measured on random channels: the dropped
-    term (alpha - 1) log p shrinks with the update (first order), the KL term faster (second order), so the
-    dropped term does not become small against the gain."""
+    """Appendix C calls eqs. (11) + (12) tight for small updates. Measured on random channels: the
+    dropped term (alpha - 1) log p shrinks with the update (first order), the KL term faster
+    (second order), so the dropped term does not become small against the gain."""
     rng = np.random.default_rng(seed)
     channel = rng.dirichlet(np.ones(6), size=4)
     direction = rng.dirichlet(np.ones(6), size=4) - channel
@@ -81,12 +90,15 @@ def test_appendix_c_small_updates_kl_is_second_order_but_the_dropped_term_is_fir
         channels = np.stack([channel + epsilon * direction, channel])
         capacity = blahut_arimoto(channels, 1e-15, 500_000)
         parts = decompose_gain(channels, capacity.source)
-        np.testing.assert_allclose(parts.gain, capacity.capacity[0] - capacity.capacity[1], atol=1e-9)
+        np.testing.assert_allclose(
+            parts.gain, capacity.capacity[0] - capacity.capacity[1], atol=1e-9
+        )
         rows.append((abs(parts.gain[0]), abs(parts.progress[0]), abs(parts.residual[0])))
     rows = np.array(rows)
-    # Each tenfold smaller update: the residual about tenfold smaller, the KL term about a hundredfold.
+    # Each tenfold smaller update: the residual about tenfold smaller, the KL term about a
+    # hundredfold.
     residual_ratio = rows[:-1, 2] / rows[1:, 2]
     progress_ratio = rows[:-1, 1] / rows[1:, 1]
     assert ((residual_ratio > 5) & (residual_ratio < 20)).all()
     assert ((progress_ratio > 40) & (progress_ratio < 250)).all()
-    assert rows[-1, 2] / rows[-1, 0] > 0.05                 # still a sizeable share of the gain
+    assert rows[-1, 2] / rows[-1, 0] > 0.05  # still a sizeable share of the gain

@@ -27,7 +27,7 @@ def test_updates_match_hand_counts():
     assert model.counts[1, 0].tolist() == [1, 0, 2]
     # mean = (counts + alpha) / (n + S alpha) = ([1, 0, 2] + 0.5) / (3 + 1.5)
     assert np.allclose(model.mean()[1, 0], [1.5 / 4.5, 0.5 / 4.5, 2.5 / 4.5])
-    assert np.allclose(model.mean()[0, 1], [1 / 3] * 3)                 # untouched row: the prior mean
+    assert np.allclose(model.mean()[0, 1], [1 / 3] * 3)  # untouched row: the prior mean
     assert model.n_updates == 4
     assert model.arrival_counts().tolist() == [1, 1, 2]
     assert model.surprise(0, 1, np.array([2]))[0] == pytest.approx(-np.log(2.5 / 4.5))
@@ -60,15 +60,17 @@ def test_hypothetical_predictive_trajectories_have_the_posterior_predictive_marg
     for next_state in (0, 0, 0, 2):
         model.update(1, 0, next_state)
     rng = np.random.default_rng(4)
-    draws = np.concatenate([predictive_samples(model, 1, np.array([[0]]), 1, rng).ravel() for _ in range(8000)])
-    expected = (model.counts[0, 1] + 1.0) / (4 + 4.0)                  # the Dirichlet-multinomial marginal
+    draws = np.concatenate(
+        [predictive_samples(model, 1, np.array([[0]]), 1, rng).ravel() for _ in range(8000)]
+    )
+    expected = (model.counts[0, 1] + 1.0) / (4 + 4.0)  # the Dirichlet-multinomial marginal
     observed = np.bincount(draws, minlength=4)
     assert stats.chisquare(observed, expected * len(draws)).pvalue > 0.001
 
 
 def test_predictive_trajectories_share_one_theta_per_candidate_and_row():
-    # Dir(0.01, 0.01) puts almost all of a theta's mass on one of the two states: trajectories that share
-    # a theta agree, trajectories with thetas of their own agree about half the time.
+    # Dir(0.01, 0.01) puts almost all of a theta's mass on one of the two states: trajectories that
+    # share a theta agree, trajectories with thetas of their own agree about half the time.
     model = DirichletModel(2, 1, alpha=0.01)
     rng = np.random.default_rng(6)
     calls = [predictive_samples(model, 0, np.array([[0, 0], [0, 0]]), 10, rng) for _ in range(400)]
@@ -82,24 +84,30 @@ def test_predictive_trajectories_share_one_theta_per_candidate_and_row():
 
 
 def test_single_action_draws_are_the_first_step_of_trajectories():
-    # Single actions take a shortcut past the key bookkeeping of trajectories; from the same generator it
-    # must draw exactly what a trajectory's first step draws.
+    # Single actions take a shortcut past the key bookkeeping of trajectories; from the same
+    # generator it must draw exactly what a trajectory's first step draws.
     model = DirichletModel(6, 5, alpha=0.3)
     for s, a, s_next in [(2, 0, 1), (2, 0, 1), (2, 3, 5), (2, 4, 2), (1, 0, 0)]:
         model.update(s, a, s_next)
     single = predictive_samples(model, 2, np.arange(5)[:, None], 7, np.random.default_rng(11))
-    trajectories = predictive_samples(model, 2, np.array([[a, 1] for a in range(5)]), 7, np.random.default_rng(11))
+    trajectories = predictive_samples(
+        model, 2, np.array([[a, 1] for a in range(5)]), 7, np.random.default_rng(11)
+    )
     assert single.shape == (5, 7, 1)
     assert np.array_equal(single[:, :, 0], trajectories[:, :, 0])
-    assert len(np.unique(single)) > 1                                # not a degenerate posterior
+    assert len(np.unique(single)) > 1  # not a degenerate posterior
 
 
 def test_predictive_trajectories_stay_inside_the_support():
     grid = parse_map("#####\n#S..#\n#...#\n#####", "small")
     model = DirichletModel(grid.n_states, 5, alpha=0.01, support=support_mask(grid, "neighbours"))
     rng = np.random.default_rng(8)
-    samples = predictive_samples(model, 0, np.array([[a, b] for a in range(5) for b in range(5)]), 20, rng)
-    starts = np.concatenate([np.zeros(samples.shape[:2] + (1,), dtype=int), samples[:, :, :-1]], axis=2)
+    samples = predictive_samples(
+        model, 0, np.array([[a, b] for a in range(5) for b in range(5)]), 20, rng
+    )
+    starts = np.concatenate(
+        [np.zeros(samples.shape[:2] + (1,), dtype=int), samples[:, :, :-1]], axis=2
+    )
     assert model.support[starts, samples].all()
 
 
@@ -122,16 +130,24 @@ def test_out_of_range_updates_are_refused():
 
 def test_kl_over_a_smaller_support_is_the_kl_of_the_smaller_dirichlet():
     posterior, prior = np.array([3.0, 0.0, 0.7, 0.0]), np.array([1.0, 0.0, 0.5, 0.0])
-    assert dirichlet_kl(posterior, prior) == pytest.approx(dirichlet_kl(posterior[[0, 2]], prior[[0, 2]]), rel=1e-12)
+    assert dirichlet_kl(posterior, prior) == pytest.approx(
+        dirichlet_kl(posterior[[0, 2]], prior[[0, 2]]), rel=1e-12
+    )
     with pytest.raises(ValueError, match="outside the prior's support"):
         dirichlet_kl(np.array([3.0, 1.0]), np.array([1.0, 0.0]))
 
 
 def test_neighbour_support_predicts_the_adjacent_cells_and_refuses_jumps():
-    grid = parse_map("#####\n#...#\n#.#.#\n#####")                  # states 0 1 2 / 3 . 4
+    grid = parse_map("#####\n#...#\n#.#.#\n#####")  # states 0 1 2 / 3 . 4
     support = support_mask(grid, "neighbours")
-    assert support[0].tolist() == [True, True, False, True, False]   # itself, right, down
-    assert support[4].tolist() == [False, False, True, False, True]  # itself, up (a wall on its left)
+    assert support[0].tolist() == [True, True, False, True, False]  # itself, right, down
+    assert support[4].tolist() == [
+        False,
+        False,
+        True,
+        False,
+        True,
+    ]  # itself, up (a wall on its left)
     model = DirichletModel(grid.n_states, 5, 0.01, support)
     assert np.allclose(model.mean()[2, 0], [1 / 3, 1 / 3, 0, 1 / 3, 0])
     model.update(0, 1, 1)

@@ -3,7 +3,13 @@
 import numpy as np
 import pytest
 
-from eg_ros.core.channel import ChannelTooLargeError, channel_bytes, check_channel_fits, compose_channels, RowChanges
+from eg_ros.core.channel import (
+    ChannelTooLargeError,
+    channel_bytes,
+    check_channel_fits,
+    compose_channels,
+    RowChanges,
+)
 from eg_ros.core.empowerment import empowerment, empowerment_landscape
 from eg_ros.core.world import GridWorld
 
@@ -17,7 +23,9 @@ def reachable(world: GridWorld, state: int, horizon: int) -> int:
     return len(cells)
 
 
-@pytest.mark.parametrize("horizon, corner, edge, centre", [(1, 3, 4, 5), (2, 6, 9, 13), (3, 10, 16, 25)])
+@pytest.mark.parametrize(
+    "horizon, corner, edge, centre", [(1, 3, 4, 5), (2, 6, 9, 13), (3, 10, 16, 25)]
+)
 def test_open_room_empowerment_is_ln_reachable_cells(horizon, corner, edge, centre):
     world = GridWorld.from_preset("open_room")
     transitions = world.transition_matrices()
@@ -42,16 +50,23 @@ def test_fast_channel_equals_the_sequence_by_sequence_reference():
     counts = rng.integers(0, 3, size=(5, 6, 6)).astype(float)
     mean = (counts + 0.01) / (counts.sum(axis=2, keepdims=True) + 0.06)
     for horizon in (1, 2, 3):
-        assert np.allclose(compose_channels(mean, 2, horizon, 1)[0],
-                           reference_impl.channel_of(counts, np.full(counts.shape[1:], 0.01), 2, horizon), atol=1e-14)
+        assert np.allclose(
+            compose_channels(mean, 2, horizon, 1)[0],
+            reference_impl.channel_of(counts, np.full(counts.shape[1:], 0.01), 2, horizon),
+            atol=1e-14,
+        )
 
 
 def test_row_changes_equal_composing_the_changed_model():
     rng = np.random.default_rng(1)
     mean = rng.dirichlet(np.ones(6), size=(5, 6))
     new_rows = rng.dirichlet(np.ones(6), size=3)
-    changes = RowChanges(np.array([0, 0, 1]), np.array([2, 4, 2]), np.array([1, 3, 1]),
-                         new_rows - mean[[1, 3, 1], [2, 4, 2]])
+    changes = RowChanges(
+        np.array([0, 0, 1]),
+        np.array([2, 4, 2]),
+        np.array([1, 3, 1]),
+        new_rows - mean[[1, 3, 1], [2, 4, 2]],
+    )
     channels = compose_channels(mean, 2, 3, 3, changes)
     for candidate in range(3):
         changed = mean.copy()
@@ -61,7 +76,9 @@ def test_row_changes_equal_composing_the_changed_model():
 
 
 def test_a_horizon_too_large_for_memory_is_refused_with_the_size():
-    with pytest.raises(ChannelTooLargeError, match=r"horizon 12 needs .* GiB, more than the 2.00 GiB allowed"):
+    with pytest.raises(
+        ChannelTooLargeError, match=r"horizon 12 needs .* GiB, more than the 2.00 GiB allowed"
+    ):
         check_channel_fits(5, 81, 12)
     assert channel_bytes(5, 81, 3) == 3 * 8 * 125 * 81
     with pytest.raises(ValueError, match="horizon = 0"):

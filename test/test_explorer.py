@@ -1,4 +1,5 @@
-"""The exploration loop: the fast path decides exactly as the plain reference, seeding, bad input."""
+"""The exploration loop: the fast path decides exactly as the plain reference, seeding, bad
+input."""
 
 import numpy as np
 import pytest
@@ -43,10 +44,22 @@ CASES = [
     dict(criterion="eg", horizon=3, support="neighbours"),
     dict(criterion="eg", horizon=2, objective="sequence", support="neighbours", noise={"up": 0.2}),
     dict(criterion="eg", horizon=2, gain_mode="predictive", support="neighbours"),
-    dict(criterion="ig", horizon=1, gain_mode="predictive", support="neighbours", noise={"left": 0.3}),
+    dict(
+        criterion="ig",
+        horizon=1,
+        gain_mode="predictive",
+        support="neighbours",
+        noise={"left": 0.3},
+    ),
     dict(criterion="pe", horizon=1, support="neighbours", noise={"left": 0.3}),
     dict(criterion="eg", horizon=2, update="try_outs", noise={"up": 0.2, "left": 0.4}),
-    dict(criterion="eg", horizon=2, update="transition", support="all", noise={"up": 0.2, "left": 0.4}),
+    dict(
+        criterion="eg",
+        horizon=2,
+        update="transition",
+        support="all",
+        noise={"up": 0.2, "left": 0.4},
+    ),
     dict(criterion="eg", horizon=3, update="transition", support="all"),
     dict(criterion="eg", horizon=2, objective="sequence", update="transition", support="all"),
     dict(criterion="ig", horizon=1, update="transition", support="all", noise={"up": 0.2}),
@@ -60,7 +73,9 @@ def test_fast_path_decides_exactly_as_the_reference(case):
     case = dict(case)
     noise = case.pop("noise", "none")
     steps = 40
-    case.setdefault("max_iterations", 2000)      # the budget bounds the reference's time on flat channels
+    case.setdefault(
+        "max_iterations", 2000
+    )  # the budget bounds the reference's time on flat channels
     config = ExplorerConfig(seed=3, **case)
     fast = explore(small_world(5, noise), config, steps)
     plain = reference_impl.explore(small_world(5, noise), steps=steps, seed=3, **case)
@@ -77,17 +92,40 @@ def test_fast_gains_equal_reference_gains_where_converged(support):
     samples = world.probe(10)[:, :, None]
     settings = GainSettings(criterion="eg", horizon=2, report_tolerance=1e-11)
     fast = compute_gains(explorer.model, world.state, settings, samples)
-    plain = reference_impl.gains(explorer.model.counts, explorer.model.prior, world.state, "eg", 2, "action",
-                                 samples, 1e-11, 100_000, "gap")
-    # Each fast gain is certified only as far as the decision needs: the reference lies in its interval.
+    plain = reference_impl.gains(
+        explorer.model.counts,
+        explorer.model.prior,
+        world.state,
+        "eg",
+        2,
+        "action",
+        samples,
+        1e-11,
+        100_000,
+        "gap",
+    )
+    # Each fast gain is certified only as far as the decision needs: the reference lies in its
+    # interval.
     slack = fast.candidate_gaps + fast.empowerment_gap + 1e-9
     assert np.all(np.abs(fast.gains - plain) <= slack)
     best = int(np.argmax(plain))
     assert np.argmax(fast.gains) == best
     for criterion in ("ig", "pe", "novelty"):
-        fast = compute_gains(explorer.model, world.state, GainSettings(criterion=criterion), samples)
-        plain = reference_impl.gains(explorer.model.counts, explorer.model.prior, world.state, criterion, 1,
-                                     "action", samples, 1e-10, 1000, "gap")
+        fast = compute_gains(
+            explorer.model, world.state, GainSettings(criterion=criterion), samples
+        )
+        plain = reference_impl.gains(
+            explorer.model.counts,
+            explorer.model.prior,
+            world.state,
+            criterion,
+            1,
+            "action",
+            samples,
+            1e-10,
+            1000,
+            "gap",
+        )
         assert np.allclose(fast.gains, plain, atol=1e-12)
 
 
@@ -107,27 +145,35 @@ def test_only_executed_transitions_reach_the_model_and_resets_are_unseen():
     assert explorer.model.n_updates == 3000 == result.steps
     assert result.resets > 0 and result.lava_entries >= result.resets
     lava = np.flatnonzero(world.grid.lava)
-    # From lava the model only ever saw lava -> same lava cell: the reset jump is never a transition.
+    # From lava the model only ever saw lava -> same lava cell: the reset jump is never a
+    # transition.
     for cell in lava:
         seen = explorer.model.counts[:, cell].sum(axis=0)
         assert seen.sum() > 0 and seen[cell] == seen.sum()
-    # Every recorded step continues from where the previous one left the agent, or from a reset cell.
+    # Every recorded step continues from where the previous one left the agent, or from a reset
+    # cell.
     assert result.visits.sum() == 3000
 
 
 def test_eg_at_the_start_is_equal_for_every_action():
-    # Under the uniform prior it does not matter which state a sharpened row points to: all gains tie,
-    # and the tie-break spreads the first choices.
-    for support, least in (("all", 0.5), ("neighbours", 0.1)):   # every row of the start: the same support
+    # Under the uniform prior it does not matter which state a sharpened row points to: all gains
+    # tie, and the tie-break spreads the first choices.
+    for support, least in (
+        ("all", 0.5),
+        ("neighbours", 0.1),
+    ):  # every row of the start: the same support
         world = GridWorld.from_preset("open_room", seed=0)
-        explorer = Explorer(world, ExplorerConfig(criterion="eg", horizon=1, support=support, seed=0))
+        explorer = Explorer(
+            world, ExplorerConfig(criterion="eg", horizon=1, support=support, seed=0)
+        )
         explorer.step()
         gains = explorer.last_gains.gains
         assert gains.min() > least and np.allclose(gains, gains[0], atol=1e-9), (support, gains)
 
 
 def test_eg_prefers_the_reliable_action_once_noise_is_known():
-    # "up" is replaced with probability 0.8: after learning, trying it again gains less than a reliable move.
+    # "up" is replaced with probability 0.8: after learning, trying it again gains less than a
+    # reliable move.
     world = GridWorld.from_preset("open_room", noise={"up": 0.8}, seed=1)
     explorer = Explorer(world, ExplorerConfig(criterion="eg", horizon=1, seed=1))
     explorer.run(3000)
@@ -136,28 +182,36 @@ def test_eg_prefers_the_reliable_action_once_noise_is_known():
 
 
 def test_landscape_of_the_final_model():
-    result = explore(small_world(1), ExplorerConfig(criterion="eg", horizon=1, seed=1), 300, landscape=True)
+    result = explore(
+        small_world(1), ExplorerConfig(criterion="eg", horizon=1, seed=1), 300, landscape=True
+    )
     assert result.landscape.shape == (small_world().n_states,)
     lava_state = int(np.flatnonzero(small_world().grid.lava)[0])
     others = np.delete(result.landscape, lava_state)
     assert result.landscape[lava_state] < others.min()
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    (dict(criterion="curiosity"), "unknown criterion 'curiosity'; use one of eg, ig, pe, novelty, random"),
-    (dict(horizon=0), "horizon = 0 must be a whole number >= 1"),
-    (dict(horizon=1.5), "horizon = 1.5"),
-    (dict(objective="plan"), "unknown objective 'plan'"),
-    (dict(gain_mode="psychic"), "unknown gain_mode 'psychic'"),
-    (dict(samples=0), "samples = 0"),
-    (dict(alpha=0), "alpha = 0.0 must be a number > 0"),
-    (dict(alpha=-0.5), "alpha = -0.5"),
-    (dict(tolerance=-1), "tolerance = -1"),
-    (dict(stopping="never"), "unknown stopping 'never'"),
-    (dict(sequence_execution="half"), "unknown sequence_execution 'half'"),
-    (dict(tie_tolerance=-1), "tie_tolerance = -1"),
-    (dict(seed=-1), "seed = -1"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (
+            dict(criterion="curiosity"),
+            "unknown criterion 'curiosity'; use one of eg, ig, pe, novelty, random",
+        ),
+        (dict(horizon=0), "horizon = 0 must be a whole number >= 1"),
+        (dict(horizon=1.5), "horizon = 1.5"),
+        (dict(objective="plan"), "unknown objective 'plan'"),
+        (dict(gain_mode="psychic"), "unknown gain_mode 'psychic'"),
+        (dict(samples=0), "samples = 0"),
+        (dict(alpha=0), "alpha = 0.0 must be a number > 0"),
+        (dict(alpha=-0.5), "alpha = -0.5"),
+        (dict(tolerance=-1), "tolerance = -1"),
+        (dict(stopping="never"), "unknown stopping 'never'"),
+        (dict(sequence_execution="half"), "unknown sequence_execution 'half'"),
+        (dict(tie_tolerance=-1), "tie_tolerance = -1"),
+        (dict(seed=-1), "seed = -1"),
+    ],
+)
 def test_bad_configuration_is_refused_naming_the_problem(kwargs, message):
     with pytest.raises(ValueError, match=message):
         ExplorerConfig(**kwargs)
@@ -186,15 +240,21 @@ def test_choose_breaks_only_real_ties_and_builds_the_tie_break_generator_only_fo
         return np.random.default_rng(0)
 
     assert choose(np.array([0.1, 0.5, 0.2]), tie_break) == 1 and not built
-    gains = np.array([0.5, 0.1, 0.5 - 1e-10, 0.5])          # three within 1e-8 nats of the best
-    assert {choose(gains, lambda seed=seed: np.random.default_rng(seed)) for seed in range(40)} == {0, 2, 3}
+    gains = np.array([0.5, 0.1, 0.5 - 1e-10, 0.5])  # three within 1e-8 nats of the best
+    assert (
+        {choose(gains, lambda seed=seed: np.random.default_rng(seed)) for seed in range(40)}
+        == {0, 2, 3}
+    )
 
 
 def test_try_outs_update_makes_the_model_m_prime_of_the_chosen_action():
-    """update='try_outs': the model after a step is the hypothetical model its chosen action's gain was
-    computed on (Algorithm 1's m' of line 9), so it holds `samples` observations per executed step."""
+    """update='try_outs': the model after a step is the hypothetical model its chosen action's gain
+    was computed on (Algorithm 1's m' of line 9), so it holds `samples` observations per executed
+    step."""
     world = small_world(2, noise={"up": 0.5, "left": 0.5})
-    explorer = Explorer(world, ExplorerConfig(criterion="eg", horizon=1, update="try_outs", samples=7, seed=2))
+    explorer = Explorer(
+        world, ExplorerConfig(criterion="eg", horizon=1, update="try_outs", samples=7, seed=2)
+    )
     for _ in range(6):
         state = world.state
         probe = world.probe(7)
@@ -202,15 +262,20 @@ def test_try_outs_update_makes_the_model_m_prime_of_the_chosen_action():
         expected = np.bincount(probe[transition.action], minlength=world.n_states)
         assert (explorer.model.counts[transition.action, state] >= expected).all()
     assert explorer.model.counts.sum() == 6 * 7
-    transitions_only = Explorer(small_world(2), ExplorerConfig(criterion="eg", horizon=1, update="transition",
-                                                               seed=2))
+    transitions_only = Explorer(
+        small_world(2), ExplorerConfig(criterion="eg", horizon=1, update="transition", seed=2)
+    )
     transitions_only.run(6)
     assert transitions_only.model.counts.sum() == 6
 
 
 def test_try_outs_are_learnt_only_where_the_explorer_tried_out_its_actions():
     assert ExplorerConfig(update="try_outs").learns_try_outs
-    for without in (dict(gain_mode="predictive"), dict(criterion="random"), dict(update="transition")):
+    for without in (
+        dict(gain_mode="predictive"),
+        dict(criterion="random"),
+        dict(update="transition"),
+    ):
         config = ExplorerConfig(**{"update": "try_outs", **without})
         assert not config.learns_try_outs
         assert explore(small_world(1), config, 5).state_action_counts.sum() == 5
@@ -222,9 +287,11 @@ def test_the_chosen_candidates_decomposition_is_recorded_per_step():
     eg = explore(small_world(1), ExplorerConfig(criterion="eg", horizon=2, seed=1), 30)
     assert len(eg.novelty) == len(eg.progress) == 30
     assert np.isfinite(eg.novelty).all() and np.isfinite(eg.progress).all()
-    assert (np.asarray(eg.progress) >= -1e-12).all()          # a source-weighted KL is never negative
-    sequence = explore(small_world(1), ExplorerConfig(criterion="eg", horizon=2, objective="sequence", seed=1), 30)
+    assert (np.asarray(eg.progress) >= -1e-12).all()  # a source-weighted KL is never negative
+    sequence = explore(
+        small_world(1), ExplorerConfig(criterion="eg", horizon=2, objective="sequence", seed=1), 30
+    )
     decided = np.isfinite(sequence.novelty)
-    assert 0 < decided.sum() < 30                            # one decision per executed sequence
+    assert 0 < decided.sum() < 30  # one decision per executed sequence
     ig = explore(small_world(1), ExplorerConfig(criterion="ig", seed=1), 10)
     assert np.isnan(ig.novelty).all()

@@ -1,5 +1,5 @@
-"""Crashes in the middle of a run: any SIGKILLed node is respawned, and the run still equals an uninterrupted
-core run, with every step recorded exactly once. Real processes, own domain each."""
+"""Crashes in the middle of a run: any SIGKILLed node is respawned, and the run still equals an
+uninterrupted core run, with every step recorded exactly once. Real processes, own domain each."""
 
 from __future__ import annotations
 
@@ -18,7 +18,13 @@ ROOT = Path(__file__).resolve().parents[1]
 pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
 
 from eg_ros.bag import read_bag_transitions  # noqa: E402
-from eg_ros.transition_record import RecordError, Step, TransitionRecord, read_transitions, read_try_outs  # noqa: E402
+from eg_ros.transition_record import (  # noqa: E402
+    RecordError,
+    Step,
+    TransitionRecord,
+    read_transitions,
+    read_try_outs,
+)  # noqa: E402
 from eg_ros.core.world import Transition  # noqa: E402
 
 STEPS = 400
@@ -26,9 +32,27 @@ STEPS = 400
 
 def start_run(tmp_path: Path, *arguments: str) -> tuple[subprocess.Popen, Path]:
     out = tmp_path / "run"
-    process = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_experiment.py"), "--world", "lava_room",
-                                "--steps", str(STEPS), "--seed", "2", "--out", str(out), "--compare-core", "--quiet",
-                                *arguments], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    process = subprocess.Popen(
+        [
+            sys.executable,
+            str(ROOT / "scripts" / "run_experiment.py"),
+            "--world",
+            "lava_room",
+            "--steps",
+            str(STEPS),
+            "--seed",
+            "2",
+            "--out",
+            str(out),
+            "--compare-core",
+            "--quiet",
+            *arguments,
+        ],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     return process, out
 
 
@@ -44,8 +68,10 @@ def wait_for_recorded(out: Path, count: int, timeout: float = 120.0) -> None:
     raise AssertionError(f"the record did not reach {count} transitions in {timeout} s")
 
 
-@pytest.mark.parametrize("victim, criterion", [("model", "ig"), ("empowerment", "eg"), ("gridworld", "eg"),
-                                               ("explorer", "pe")])
+@pytest.mark.parametrize(
+    "victim, criterion",
+    [("model", "ig"), ("empowerment", "eg"), ("gridworld", "eg"), ("explorer", "pe")],
+)
 def test_a_killed_node_is_respawned_and_the_run_equals_the_core(tmp_path, victim, criterion):
     process, out = start_run(tmp_path, "--criterion", criterion, "--horizon", "1")
     wait_for_recorded(out, STEPS // 3)
@@ -58,7 +84,8 @@ def test_a_killed_node_is_respawned_and_the_run_equals_the_core(tmp_path, victim
     # Visits and actions equal an uninterrupted in-process run with the same seed.
     assert summary["graph_equals_core"] is True
     assert summary["respawns"] == {victim: 1}
-    # The posterior holds exactly one count per executed step; the record holds every step exactly once.
+    # The posterior holds exactly one count per executed step; the record holds every step exactly
+    # once.
     assert summary["model_transitions"] == summary["recorded_transitions"] == STEPS
     record = read_transitions(out / "model_record.sqlite")
     assert [row[0] for row in record] == list(range(STEPS))
@@ -70,9 +97,16 @@ def test_a_killed_node_is_respawned_and_the_run_equals_the_core(tmp_path, victim
     assert np.array_equal(np.bincount(bag[:, 0], minlength=len(visits)), visits)
     assert json.loads((out / "nodes.json").read_text())[victim]["respawns"] == 1
     log = (out / "logs" / f"{victim}.log").read_text()
-    assert {"model": "rebuilt from the record", "empowerment": "resynchronising from the model's snapshot (start)",
-            "gridworld": "resumed from the record", "explorer": "resumed a run at step"}[victim] in log
-    assert [row[1:] for row in read_transitions(out / "world_record.sqlite")] == [row[1:] for row in record]
+    assert {
+        "model": "rebuilt from the record",
+        "empowerment": "resynchronising from the model's snapshot (start)",
+        "gridworld": "resumed from the record",
+        "explorer": "resumed a run at step",
+    }[victim] in log
+    assert (
+        [row[1:] for row in read_transitions(out / "world_record.sqlite")]
+        == [row[1:] for row in record]
+    )
 
 
 def test_without_respawn_a_dead_node_ends_the_run_naming_it(tmp_path):
@@ -91,9 +125,15 @@ def test_record_refuses_another_run_a_repeated_step_and_a_hole(tmp_path):
     record.append(Transition(1, 4, 4, 4))
     with pytest.raises(RecordError, match="holds steps 0..1; cannot append step 1"):
         record.append(Transition(1, 4, 4, 4))
-    assert len(record) == 2 and record[1] == Step(1, 4, 4, 4) and record[0:5] == record.transitions()
-    record.append(Step(2, 4, 2, 4, -1, (4, 5, 4)))             # a step whose model learnt its try-outs
-    assert record[2].try_outs == (4, 5, 4) and record[2].learnt == (4, 5, 4) and record[1].learnt is None
+    assert (
+        len(record) == 2 and record[1] == Step(1, 4, 4, 4) and record[0:5] == record.transitions()
+    )
+    record.append(Step(2, 4, 2, 4, -1, (4, 5, 4)))  # a step whose model learnt its try-outs
+    assert (
+        record[2].try_outs == (4, 5, 4)
+        and record[2].learnt == (4, 5, 4)
+        and record[1].learnt is None
+    )
     assert read_try_outs(path) == [(), (), (4, 5, 4)]
     with pytest.raises(IndexError, match="step 3 not executed"):
         record[3]
@@ -102,6 +142,7 @@ def test_record_refuses_another_run_a_repeated_step_and_a_hole(tmp_path):
     with pytest.raises(RecordError, match="belongs to another run"):
         TransitionRecord(path, {"world": "lava_room", "alpha": 0.01})
     import sqlite3
+
     with sqlite3.connect(path) as db:
         db.execute("INSERT INTO transitions VALUES (5, 1, 1, 1, -1, '')")
     with pytest.raises(RecordError, match="steps are missing"):
@@ -110,13 +151,16 @@ def test_record_refuses_another_run_a_repeated_step_and_a_hole(tmp_path):
 
 def test_a_record_written_before_try_outs_opens_and_grows(tmp_path):
     import sqlite3
+
     path = tmp_path / "old.sqlite"
     with sqlite3.connect(path) as db:
-        db.executescript("CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);"
-                         "CREATE TABLE transitions (step INTEGER PRIMARY KEY, state INTEGER NOT NULL, action INTEGER "
-                         "NOT NULL, next_state INTEGER NOT NULL, reset_to INTEGER NOT NULL);"
-                         "INSERT INTO meta VALUES ('identity', '{\"world\": \"open_room\"}');"
-                         "INSERT INTO transitions VALUES (0, 3, 1, 4, -1);")
+        db.executescript(
+            "CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);CREATE TABLE"
+            " transitions (step INTEGER PRIMARY KEY, state INTEGER NOT NULL, action INTEGER NOT"
+            " NULL, next_state INTEGER NOT NULL, reset_to INTEGER NOT NULL);INSERT INTO meta"
+            " VALUES ('identity', '{\"world\": \"open_room\"}');INSERT INTO transitions VALUES (0,"
+            " 3, 1, 4, -1);"
+        )
     record = TransitionRecord(path, {"world": "open_room"})
     record.append(Step(1, 4, 4, 4, -1, (4, 4)))
     assert record.transitions() == [Step(0, 3, 1, 4), Step(1, 4, 4, 4, -1, (4, 4))]
@@ -126,12 +170,20 @@ def test_a_record_written_before_try_outs_opens_and_grows(tmp_path):
 def test_the_in_memory_log_of_steps_returns_what_was_appended():
     from eg_ros.core.world import GridWorld
     from eg_ros.transition_record import TransitionLog
+
     world = GridWorld.from_preset("lava_room", seed=2)
-    steps = [Step.of(world.step(k % 5), (k % 3,) * (k % 2)) for k in range(3000)]   # grows past its first
-    log = TransitionLog(steps[:10])                                                # allocation twice
+    steps = [
+        Step.of(world.step(k % 5), (k % 3,) * (k % 2)) for k in range(3000)
+    ]  # grows past its first
+    log = TransitionLog(steps[:10])  # allocation twice
     for transition in steps[10:]:
         log.append(transition)
-    assert len(log) == 3000 and log[:] == steps and log[2999] == steps[2999] and log[100:105] == steps[100:105]
+    assert (
+        len(log) == 3000
+        and log[:] == steps
+        and log[2999] == steps[2999]
+        and log[100:105] == steps[100:105]
+    )
     with pytest.raises(RecordError, match="step 7 appended after 3000 steps"):
         log.append(steps[7])
     with pytest.raises(IndexError, match="step 3000 not executed"):

@@ -1,5 +1,6 @@
 """The ROS 2 graph end to end: install layout, graph equals core, live parameters, service errors,
-containment. Every graph runs as real processes on its own ROS_DOMAIN_ID, discovery on loopback only."""
+containment. Every graph runs as real processes on its own ROS_DOMAIN_ID, discovery on loopback
+only."""
 
 from __future__ import annotations
 
@@ -14,19 +15,27 @@ import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-rclpy = pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
+rclpy = pytest.importorskip(
+    "rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2"
+)
 
 from eg_ros.orchestration import Graph, claim_domain_id, executable, node_environment  # noqa: E402
 from eg_ros.params_files import read_params_file  # noqa: E402
 
 
 def run_experiment(tmp_path: Path, *arguments: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, str(ROOT / "scripts" / "run_experiment.py"), *arguments],
-                          capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    return subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "run_experiment.py"), *arguments],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+    )
 
 
 def test_install_layout_is_what_ros2_run_looks_up():
     from ament_index_python.packages import get_package_prefix, get_package_share_directory
+
     prefix = Path(get_package_prefix("eg_ros"))
     for node in ("gridworld", "model", "empowerment", "explorer"):
         assert (prefix / "lib" / "eg_ros" / node).is_file()
@@ -34,20 +43,57 @@ def test_install_layout_is_what_ros2_run_looks_up():
     share = Path(get_package_share_directory("eg_ros"))
     assert (share / "package.xml").is_file() and (share / "rviz" / "eg_ros.rviz").is_file()
     assert (prefix / "share" / "ament_index" / "resource_index" / "packages" / "eg_ros").is_file()
-    assert Path(get_package_share_directory("eg_ros_interfaces"), "srv", "ComputeGains.srv").is_file()
+    assert Path(
+        get_package_share_directory("eg_ros_interfaces"), "srv", "ComputeGains.srv"
+    ).is_file()
 
 
-@pytest.mark.parametrize("criterion, horizon, extra", [
-    ("eg", 2, []), ("eg", 1, ["--gain-mode", "predictive"]), ("eg", 2, ["--objective", "sequence"]),
-    ("ig", 1, []), ("pe", 1, ["--noise", '{"up": 0.3}']), ("novelty", 1, []), ("random", 1, []),
-    ("eg", 2, ["--update", "try_outs", "--noise", '{"up": 0.3, "left": 0.2}', "--support", "neighbours"]),
-    ("eg", 2, ["--update", "try_outs", "--objective", "sequence", "--noise", '{"up": 0.3}']),
-    ("eg", 1, ["--update", "transition", "--support", "all"]),
-])
+@pytest.mark.parametrize(
+    "criterion, horizon, extra",
+    [
+        ("eg", 2, []),
+        ("eg", 1, ["--gain-mode", "predictive"]),
+        ("eg", 2, ["--objective", "sequence"]),
+        ("ig", 1, []),
+        ("pe", 1, ["--noise", '{"up": 0.3}']),
+        ("novelty", 1, []),
+        ("random", 1, []),
+        (
+            "eg",
+            2,
+            [
+                "--update",
+                "try_outs",
+                "--noise",
+                '{"up": 0.3, "left": 0.2}',
+                "--support",
+                "neighbours",
+            ],
+        ),
+        ("eg", 2, ["--update", "try_outs", "--objective", "sequence", "--noise", '{"up": 0.3}']),
+        ("eg", 1, ["--update", "transition", "--support", "all"]),
+    ],
+)
 def test_graph_run_equals_core_run(tmp_path, criterion, horizon, extra):
     out = tmp_path / "run"
-    result = run_experiment(tmp_path, "--world", "lava_room", "--criterion", criterion, "--horizon", str(horizon),
-                            "--steps", "120", "--seed", "4", "--out", str(out), "--compare-core", "--quiet", *extra)
+    result = run_experiment(
+        tmp_path,
+        "--world",
+        "lava_room",
+        "--criterion",
+        criterion,
+        "--horizon",
+        str(horizon),
+        "--steps",
+        "120",
+        "--seed",
+        "4",
+        "--out",
+        str(out),
+        "--compare-core",
+        "--quiet",
+        *extra,
+    )
     assert result.returncode == 0, result.stderr[-3000:]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["graph_equals_core"] is True
@@ -58,46 +104,75 @@ def test_graph_run_equals_core_run(tmp_path, criterion, horizon, extra):
     assert np.array_equal(np.bincount(transitions[:, 0], minlength=len(visits)), visits)
     assert (out / "visitation.png").stat().st_size > 1000
     config = json.loads((out / "config.json").read_text())
-    assert config["settings"]["criterion"] == criterion and config["node_parameters"]["explorer"]["steps"] == 120
+    assert (
+        config["settings"]["criterion"] == criterion
+        and config["node_parameters"]["explorer"]["steps"] == 120
+    )
     assert read_params_file(out / "parameters.yaml") == config["settings"]
 
 
 def test_a_run_is_repeated_from_its_parameter_file(tmp_path):
     first, again = tmp_path / "first", tmp_path / "again"
-    result = run_experiment(tmp_path, "--params-file", str(ROOT / "config" / "two_rooms.yaml"), "--steps", "60",
-                            "--seed", "5", "--out", str(first), "--quiet")
+    result = run_experiment(
+        tmp_path,
+        "--params-file",
+        str(ROOT / "config" / "two_rooms.yaml"),
+        "--steps",
+        "60",
+        "--seed",
+        "5",
+        "--out",
+        str(first),
+        "--quiet",
+    )
     assert result.returncode == 0, result.stderr[-3000:]
     settings = read_params_file(first / "parameters.yaml")
     assert settings["world"] == "two_rooms" and settings["steps"] == 60 and settings["seed"] == 5
-    result = run_experiment(tmp_path, "--params-file", str(first / "parameters.yaml"), "--out", str(again),
-                            "--quiet")
+    result = run_experiment(
+        tmp_path, "--params-file", str(first / "parameters.yaml"), "--out", str(again), "--quiet"
+    )
     assert result.returncode == 0, result.stderr[-3000:]
     assert np.array_equal(np.load(first / "transitions.npy"), np.load(again / "transitions.npy"))
-    assert (again / "parameters.yaml").read_text().split("\n", 2)[2] == \
-        (first / "parameters.yaml").read_text().split("\n", 2)[2]
+    assert (again / "parameters.yaml").read_text().split("\n", 2)[2] == (
+        first / "parameters.yaml"
+    ).read_text().split("\n", 2)[2]
 
 
 def test_orchestration_refuses_bad_arguments_and_existing_folders(tmp_path, monkeypatch, capsys):
     from eg_ros.orchestration import main
+
     monkeypatch.chdir(tmp_path)
     existing = tmp_path / "taken"
     existing.mkdir()
     float_as_int = tmp_path / "typed.yaml"
     float_as_int.write_text("model:\n  ros__parameters:\n    wait_timeout: 3\n")
     disagreeing = tmp_path / "worlds.yaml"
-    disagreeing.write_text("gridworld:\n  ros__parameters:\n    world: lava_room\n"
-                           "model:\n  ros__parameters:\n    world: two_rooms\n")
+    disagreeing.write_text(
+        "gridworld:\n  ros__parameters:\n    world: lava_room\n"
+        "model:\n  ros__parameters:\n    world: two_rooms\n"
+    )
     unknown = tmp_path / "unknown.yaml"
     unknown.write_text("explorer:\n  ros__parameters:\n    alpha: 0.1\n")
-    cases = [(["--out", str(existing)], "already exists"), (["--criterion", "telepathy"], "unknown criterion"),
-             (["--horizon", "0"], "horizon = 0"), (["--steps", "-3"], "steps = -3"),
-             (["--world", "nowhere"], "no built-in map or file named 'nowhere'"),
-             (["--horizon", "14"], "horizon 14 needs"), (["--domain-id", "500"], "--domain-id 500"),
-             (["--remote", "navigator"], "--remote navigator: not a node of the graph"),
-             (["--params-file", "missing.yaml"], "cannot read the parameter file missing.yaml"),
-             (["--params-file", str(float_as_int)], "3 is an integer, and ROS parameters are typed; write 3.0"),
-             (["--params-file", str(disagreeing)], "world is 'lava_room' for gridworld but 'two_rooms' for model"),
-             (["--params-file", str(unknown)], "'alpha' is not a parameter of explorer")]
+    cases = [
+        (["--out", str(existing)], "already exists"),
+        (["--criterion", "telepathy"], "unknown criterion"),
+        (["--horizon", "0"], "horizon = 0"),
+        (["--steps", "-3"], "steps = -3"),
+        (["--world", "nowhere"], "no built-in map or file named 'nowhere'"),
+        (["--horizon", "14"], "horizon 14 needs"),
+        (["--domain-id", "500"], "--domain-id 500"),
+        (["--remote", "navigator"], "--remote navigator: not a node of the graph"),
+        (["--params-file", "missing.yaml"], "cannot read the parameter file missing.yaml"),
+        (
+            ["--params-file", str(float_as_int)],
+            "3 is an integer, and ROS parameters are typed; write 3.0",
+        ),
+        (
+            ["--params-file", str(disagreeing)],
+            "world is 'lava_room' for gridworld but 'two_rooms' for model",
+        ),
+        (["--params-file", str(unknown)], "'alpha' is not a parameter of explorer"),
+    ]
     for arguments, message in cases:
         assert main(arguments) == 2, arguments
         error = capsys.readouterr().err
@@ -112,18 +187,28 @@ def graph(tmp_path_factory):
     (folder / "logs").mkdir()
     domain, lock = claim_domain_id(None)
     env = node_environment(domain)
-    os.environ.update({"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE":
-                       env["ROS_AUTOMATIC_DISCOVERY_RANGE"]})
+    os.environ.update({
+        "ROS_DOMAIN_ID": str(domain),
+        "ROS_AUTOMATIC_DISCOVERY_RANGE": env["ROS_AUTOMATIC_DISCOVERY_RANGE"],
+    })
     running = Graph(folder, env)
     world = {"world": "open_room"}
-    for node, parameters in [("gridworld", world), ("model", world), ("empowerment", world),
-                             ("explorer", {**world, "criterion": "eg", "horizon": 1, "steps": 10_000_000})]:
+    for node, parameters in [
+        ("gridworld", world),
+        ("model", world),
+        ("empowerment", world),
+        ("explorer", {**world, "criterion": "eg", "horizon": 1, "steps": 10_000_000}),
+    ]:
         running.start(node, parameters)
     rclpy.init()
     from eg_ros.graph_client import GraphClient
+
     client = GraphClient("test_client")
-    client.wait_ready(["execute", "probe", "model/compute_gains", "empowerment/compute_gains"], 60,
-                      running.check_alive)
+    client.wait_ready(
+        ["execute", "probe", "model/compute_gains", "empowerment/compute_gains"],
+        60,
+        running.check_alive,
+    )
     yield running, client
     client.destroy_node()
     rclpy.try_shutdown()
@@ -141,19 +226,27 @@ def wait_for_progress(client, predicate, timeout=30.0):
         rclpy.spin_once(client, timeout_sec=0.2)
         if client.progress is not None and predicate(client.progress):
             return client.progress
-    raise AssertionError(f"no progress message satisfied the condition in {timeout} s: {client.progress}")
+    raise AssertionError(
+        f"no progress message satisfied the condition in {timeout} s: {client.progress}"
+    )
 
 
 def test_explorer_rejects_bad_parameters_and_swaps_criterion_live(graph):
     running, client = graph
     first = wait_for_progress(client, lambda p: p.steps_done >= 100)
-    for name, value, reason in [("criterion", "telepathy", "unknown criterion 'telepathy'"),
-                                ("horizon", 0, "horizon = 0"), ("horizon", 14, "horizon 14 needs"),
-                                ("objective", "plan", "unknown objective 'plan'"),
-                                ("resend_after", 0.0, "resend_after = 0.0 must be a number > 0")]:
+    for name, value, reason in [
+        ("criterion", "telepathy", "unknown criterion 'telepathy'"),
+        ("horizon", 0, "horizon = 0"),
+        ("horizon", 14, "horizon 14 needs"),
+        ("objective", "plan", "unknown objective 'plan'"),
+        ("resend_after", 0.0, "resend_after = 0.0 must be a number > 0"),
+    ]:
         result = set_parameter(client, "explorer", name, value)
         assert not result.successful and reason in result.reason
-    assert wait_for_progress(client, lambda p: p.steps_done > first.steps_done + 100).criterion == "eg"
+    assert (
+        wait_for_progress(client, lambda p: p.steps_done > first.steps_done + 100).criterion
+        == "eg"
+    )
     assert set_parameter(client, "explorer", "criterion", "ig").successful
     swapped = wait_for_progress(client, lambda p: p.criterion == "ig")
     assert swapped.horizon == 1
@@ -165,36 +258,70 @@ def test_explorer_rejects_bad_parameters_and_swaps_criterion_live(graph):
 def test_services_refuse_bad_requests_and_keep_serving(graph):
     running, client = graph
     from eg_ros_interfaces.srv import ComputeGains
-    bad = [("empowerment/compute_gains", ComputeGains.Request(criterion="eg", state=999, horizon=1),
-            "state 999 out of range"),
-           ("empowerment/compute_gains", ComputeGains.Request(criterion="eg", state=0, horizon=0), "horizon = 0"),
-           ("empowerment/compute_gains", ComputeGains.Request(criterion="ig", state=0, horizon=1), "not served here"),
-           ("model/compute_gains", ComputeGains.Request(criterion="ig", state=0, horizon=1, gain_mode="psychic"),
-            "unknown gain_mode"),
-           ("model/compute_gains", ComputeGains.Request(criterion="eg", state=0, horizon=1), "not served here")]
+
+    bad = [
+        (
+            "empowerment/compute_gains",
+            ComputeGains.Request(criterion="eg", state=999, horizon=1),
+            "state 999 out of range",
+        ),
+        (
+            "empowerment/compute_gains",
+            ComputeGains.Request(criterion="eg", state=0, horizon=0),
+            "horizon = 0",
+        ),
+        (
+            "empowerment/compute_gains",
+            ComputeGains.Request(criterion="ig", state=0, horizon=1),
+            "not served here",
+        ),
+        (
+            "model/compute_gains",
+            ComputeGains.Request(criterion="ig", state=0, horizon=1, gain_mode="psychic"),
+            "unknown gain_mode",
+        ),
+        (
+            "model/compute_gains",
+            ComputeGains.Request(criterion="eg", state=0, horizon=1),
+            "not served here",
+        ),
+    ]
     for service, request, message in bad:
         response = client.call(service, request)
         assert not response.success and message in response.message, (service, response.message)
-    good = client.call("model/compute_gains", ComputeGains.Request(criterion="novelty", state=0, horizon=1,
-                                                                   gain_mode="predictive", samples=3))
+    good = client.call(
+        "model/compute_gains",
+        ComputeGains.Request(
+            criterion="novelty", state=0, horizon=1, gain_mode="predictive", samples=3
+        ),
+    )
     assert good.success and len(good.gains) == 5
-    good = client.call("empowerment/compute_gains", ComputeGains.Request(criterion="eg", state=5, horizon=1,
-                                                                         gain_mode="predictive", samples=3))
+    good = client.call(
+        "empowerment/compute_gains",
+        ComputeGains.Request(
+            criterion="eg", state=5, horizon=1, gain_mode="predictive", samples=3
+        ),
+    )
     assert good.success and len(good.gains) == 5 and good.units == "nats"
-    # The EG decomposition of eqs. (11)-(12) per candidate: novelty, and a source-weighted KL (never < 0).
+    # The EG decomposition of eqs. (11)-(12) per candidate: novelty, and a source-weighted KL
+    # (never < 0).
     assert len(good.novelty) == len(good.progress) == 5 and min(good.progress) >= -1e-12
     running.check_alive()
 
 
 def test_every_executed_step_is_published_as_a_transition_and_then_as_the_state_it_led_to(graph):
-    # The gridworld publishes each executed step's transition and then its state: none lost or reordered.
+    # The gridworld publishes each executed step's transition and then its state: none lost or
+    # reordered.
     running, client = graph
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from eg_ros_interfaces.msg import State, Transition
+
     every = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
     states, transitions = [], []
-    subscriptions = [client.create_subscription(State, "state", states.append, every),
-                     client.create_subscription(Transition, "transition", transitions.append, every)]
+    subscriptions = [
+        client.create_subscription(State, "state", states.append, every),
+        client.create_subscription(Transition, "transition", transitions.append, every),
+    ]
     deadline = time.monotonic() + 30
     while len(transitions) < 300 and time.monotonic() < deadline:
         rclpy.spin_once(client, timeout_sec=0.1)
@@ -219,36 +346,61 @@ def test_every_node_process_stays_on_loopback_and_its_own_domain(graph):
     running, _ = graph
     domains = set()
     for node, process in running.processes.items():
-        environ = dict(entry.split("=", 1) for entry in
-                       Path(f"/proc/{process.pid}/environ").read_bytes().decode().split("\0") if "=" in entry)
-        assert environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE",
-                                                                          "LOCALHOST")
+        environ = dict(
+            entry.split("=", 1)
+            for entry in Path(f"/proc/{process.pid}/environ").read_bytes().decode().split("\0")
+            if "=" in entry
+        )
+        assert environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == os.environ.get(
+            "ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"
+        )
         domains.add(environ["ROS_DOMAIN_ID"])
     assert domains == {os.environ["ROS_DOMAIN_ID"]}
     assert executable("explorer").name == "explorer"
 
 
 def start_endless_run(tmp_path: Path) -> tuple[subprocess.Popen, list[str]]:
-    """The orchestration script on a run that will not end by itself, once its four nodes are up; the script's
-    process (text pipes) and the pids of its nodes."""
+    """The orchestration script on a run that will not end by itself, once its four nodes are up;
+    the script's process (text pipes) and the pids of its nodes."""
     out = tmp_path / "run"
-    process = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_experiment.py"), "--world", "open_room",
-                                "--criterion", "random", "--steps", "10000000", "--out", str(out), "--quiet"],
-                               cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    process = subprocess.Popen(
+        [
+            sys.executable,
+            str(ROOT / "scripts" / "run_experiment.py"),
+            "--world",
+            "open_room",
+            "--criterion",
+            "random",
+            "--steps",
+            "10000000",
+            "--out",
+            str(out),
+            "--quiet",
+        ],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.monotonic() + 60
     while not (out / "logs" / "explorer.log").exists() and time.monotonic() < deadline:
         time.sleep(0.2)
     time.sleep(3)
-    children = subprocess.run(["pgrep", "-P", str(process.pid)], capture_output=True, text=True).stdout.split()
+    children = subprocess.run(
+        ["pgrep", "-P", str(process.pid)], capture_output=True, text=True
+    ).stdout.split()
     assert len(children) == 4
     return process, children
 
 
-@pytest.mark.parametrize("signal_name, code, message", [("SIGINT", 130, "interrupted"), ("SIGTERM", 143, "terminated")])
+@pytest.mark.parametrize(
+    "signal_name, code, message", [("SIGINT", 130, "interrupted"), ("SIGTERM", 143, "terminated")]
+)
 def test_a_stopped_orchestrator_stops_every_node_and_says_so(tmp_path, signal_name, code, message):
-    """Ctrl-C or SIGTERM mid-run: the script stops its nodes, says so in one line (no traceback) and exits
-    with 128 + the signal's number."""
+    """Ctrl-C or SIGTERM mid-run: the script stops its nodes, says so in one line (no traceback)
+    and exits with 128 + the signal's number."""
     import signal
+
     process, children = start_endless_run(tmp_path)
     process.send_signal(getattr(signal, signal_name))
     _, stderr = process.communicate(timeout=60)
@@ -260,6 +412,7 @@ def test_a_stopped_orchestrator_stops_every_node_and_says_so(tmp_path, signal_na
 def test_nodes_do_not_outlive_a_killed_orchestrator(tmp_path):
     """SIGKILL the orchestration script mid-run: every node it started must exit by itself."""
     import signal
+
     process, children = start_endless_run(tmp_path)
     process.send_signal(signal.SIGKILL)
     process.wait()
@@ -267,6 +420,10 @@ def test_nodes_do_not_outlive_a_killed_orchestrator(tmp_path):
     alive = children
     while alive and time.monotonic() < deadline:
         time.sleep(0.5)
-        alive = [pid for pid in children if Path(f"/proc/{pid}").exists()
-                 and "Z" not in Path(f"/proc/{pid}/stat").read_text().split()[2]]
+        alive = [
+            pid
+            for pid in children
+            if Path(f"/proc/{pid}").exists()
+            and "Z" not in Path(f"/proc/{pid}/stat").read_text().split()[2]
+        ]
     assert not alive, f"nodes left running: {alive}"

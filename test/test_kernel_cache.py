@@ -22,12 +22,12 @@ def _package(tmp_path: Path) -> Path:
 
 def test_kernels_from_other_sources_are_dropped_and_the_rest_kept(tmp_path):
     package = _package(tmp_path)
-    assert clear_stale_kernels(package) == 3                # no stamp yet: nothing proves the cache current
+    assert clear_stale_kernels(package) == 3  # no stamp yet: nothing proves the cache current
     left = sorted(p.name for p in (package / "__pycache__").iterdir())
     assert left == ["a.cpython-311.pyc", STAMP_NAME]
     (package / "__pycache__" / "a.f-1.py311.nbi").write_text("compiled from these sources")
-    assert clear_stale_kernels(package) == 0                # same sources: the new cache stays
-    (package / "b.py").write_text("y = 3\n")                # the callee's file alone changes
+    assert clear_stale_kernels(package) == 0  # same sources: the new cache stays
+    (package / "b.py").write_text("y = 3\n")  # the callee's file alone changes
     assert clear_stale_kernels(package) == 1
     assert not (package / "__pycache__" / "a.f-1.py311.nbi").exists()
 
@@ -42,5 +42,7 @@ def test_the_digest_covers_every_source_name_and_content(tmp_path):
 
 
 def test_importing_the_core_leaves_its_cache_stamped_with_its_sources():
-    subprocess.run([sys.executable, "-c", "import eg_ros.core"], check=True, cwd=CORE.parent.parent)
+    subprocess.run(
+        [sys.executable, "-c", "import eg_ros.core"], check=True, cwd=CORE.parent.parent
+    )
     assert (CORE / "__pycache__" / STAMP_NAME).read_text() == sources_digest(CORE)

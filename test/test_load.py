@@ -1,6 +1,6 @@
-"""The graph under CPU contention: with a core kept busy, every service call the explorer and the run script
-make is answered within the bound, and no step is lost or executed twice. Real processes, loopback only,
-a domain of its own; the long form is bench/benchmark_load.py."""
+"""The graph under CPU contention: with a core kept busy, every service call the explorer and the
+run script make is answered within the bound, and no step is lost or executed twice. Real
+processes, loopback only, a domain of its own; the long form is bench/benchmark_load.py."""
 
 from __future__ import annotations
 
@@ -19,7 +19,11 @@ def test_every_service_call_is_answered_within_the_bound_with_a_core_kept_busy(t
     assert set(callers) == {"explorer", "script"}
     assert len(callers["explorer"]) >= 2 * steps and len(callers["script"]) >= 20
     script_services = {row[1] for row in result.calls if row[0] == "script"}
-    assert {"model/compute_gains", "empowerment/compute_gains", "gridworld/transitions",
-            "model/snapshot"} <= script_services
+    assert {
+        "model/compute_gains",
+        "empowerment/compute_gains",
+        "gridworld/transitions",
+        "model/snapshot",
+    } <= script_services
     assert result.worst()[2] <= CALL_BOUND, result.worst()
     assert result.executed_steps == result.model_transitions == steps

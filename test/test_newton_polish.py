@@ -1,11 +1,18 @@
-"""The compiled Newton polish: its building blocks against closed forms, and its answer against plain BA."""
+"""The compiled Newton polish: its building blocks against closed forms, and its answer against
+plain BA."""
 
 import numpy as np
 import pytest
 
 from eg_ros.core.blahut_arimoto import blahut_arimoto
-from eg_ros.core.newton_polish import (RANK_TOLERANCE, _distinct_rows, _surely_independent, _without_dependent_rows,
-                                      information, polish_source)
+from eg_ros.core.newton_polish import (
+    RANK_TOLERANCE,
+    _distinct_rows,
+    _surely_independent,
+    _without_dependent_rows,
+    information,
+    polish_source,
+)
 
 
 def neg_entropy(channel: np.ndarray) -> np.ndarray:
@@ -24,8 +31,9 @@ def test_information_of_the_binary_symmetric_channel_with_a_uniform_source(p):
 
 
 def test_an_unused_input_reaching_an_output_nobody_uses_diverges():
-    # I counts only the used inputs; the third input's KL(p(.|x) || q) is infinite (q = 0 where it has
-    # mass), and so must be the upper bound max_x KL, or ln 2 would be "certified" for a capacity of ln 3.
+    # I counts only the used inputs; the third input's KL(p(.|x) || q) is infinite (q = 0 where it
+    # has mass), and so must be the upper bound max_x KL, or ln 2 would be "certified" for a
+    # capacity of ln 3.
     channel = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
     value, divergence = information(channel, neg_entropy(channel), np.array([0.5, 0.5, 0.0]))
     assert value == pytest.approx(np.log(2), abs=1e-15)
@@ -37,14 +45,16 @@ def test_a_source_with_zeros_still_gives_a_valid_upper_bound_and_converges():
     channel = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
     start = np.array([[0.5, 0.5, 0.0], [0.5, 0.25, 0.25]])
     result = blahut_arimoto(np.stack([channel, channel]), 1e-12, 1000, start)
-    # From the first source BA cannot revive the third input: its I stays ln 2, but it is not certified.
+    # From the first source BA cannot revive the third input: its I stays ln 2, but it is not
+    # certified.
     assert result.capacity[0] == pytest.approx(np.log(2), abs=1e-15)
     assert result.gap[0] == np.inf and result.iterations[0] == 1000
     assert result.capacity[1] == pytest.approx(np.log(3), abs=1e-12) and result.gap[1] <= 1e-12
 
 
 def test_distinct_rows_groups_exactly_equal_rows_in_order_of_first_appearance():
-    # Row 3 differs from row 0 in the last bit only: equal rows share a group, nearly equal ones do not.
+    # Row 3 differs from row 0 in the last bit only: equal rows share a group, nearly equal ones do
+    # not.
     rows = np.array([[0.5, 0.5], [1.0, 0.0], [0.5, 0.5], [0.5, 0.5 + 2.0**-53], [1.0, 0.0]])
     first, group = _distinct_rows(rows)
     assert first.tolist() == [0, 1, 3]
@@ -54,10 +64,10 @@ def test_distinct_rows_groups_exactly_equal_rows_in_order_of_first_appearance():
 def test_dependent_rows_are_dropped_keeping_the_output_and_information():
     rng = np.random.default_rng(3)
     base = rng.dirichlet(np.ones(6), size=3)
-    channel = np.vstack([base, rng.dirichlet(np.ones(3), size=4) @ base])    # 7 inputs of rank 3
+    channel = np.vstack([base, rng.dirichlet(np.ones(3), size=4) @ base])  # 7 inputs of rank 3
     source = rng.dirichlet(np.ones(7))
     active, kept = _without_dependent_rows(channel, neg_entropy(channel), np.arange(7), source)
-    assert len(active) == 3                             # 3 rows on the simplex of 6 outputs: independent
+    assert len(active) == 3  # 3 rows on the simplex of 6 outputs: independent
     moved = np.zeros(7)
     moved[active] = kept
     assert moved @ channel == pytest.approx(source @ channel, abs=1e-12)
@@ -71,9 +81,9 @@ def test_independence_is_proven_only_where_the_svd_finds_full_rank():
     proven = 0
     for trial in range(300):
         matrix = rng.random((30, 12))
-        if trial % 3 == 1:                                  # exactly dependent: a column mixing two others
+        if trial % 3 == 1:  # exactly dependent: a column mixing two others
             matrix[:, 4] = 0.3 * matrix[:, 1] + 0.7 * matrix[:, 2]
-        if trial % 3 == 2:                                  # nearly dependent, at every scale down to 1e-14
+        if trial % 3 == 2:  # nearly dependent, at every scale down to 1e-14
             matrix[:, 4] = matrix[:, 1] + 10.0 ** -rng.uniform(1, 14) * rng.random(30)
         singular = np.linalg.svd(matrix, compute_uv=False)
         if _surely_independent(matrix):
@@ -81,12 +91,12 @@ def test_independence_is_proven_only_where_the_svd_finds_full_rank():
             assert singular[-1] > RANK_TOLERANCE * singular[0]
         if trial % 3 == 1:
             assert not _surely_independent(matrix)
-    assert proven >= 100                                    # the well-conditioned third at least
+    assert proven >= 100  # the well-conditioned third at least
 
 
 def test_dependent_rows_found_with_or_without_the_svd_are_the_same():
-    # Well-conditioned rows skip the SVD; the result must be what the SVD path gives: every row kept, the
-    # source only normalised.
+    # Well-conditioned rows skip the SVD; the result must be what the SVD path gives: every row
+    # kept, the source only normalised.
     rng = np.random.default_rng(4)
     channel = rng.dirichlet(np.ones(8), size=5)
     source = rng.dirichlet(np.ones(5)) * 3.0
@@ -100,9 +110,13 @@ def test_polish_accepts_any_array_layout_and_certifies_like_long_ba():
     channel = rng.dirichlet(np.full(9, 0.4), size=20)
     source = blahut_arimoto(channel[None], 1e-3, 50).source[0]
     contiguous = polish_source(channel, neg_entropy(channel), source)
-    strided = polish_source(np.asfortranarray(channel), neg_entropy(channel)[::-1][::-1], source.astype(np.float32))
+    strided = polish_source(
+        np.asfortranarray(channel), neg_entropy(channel)[::-1][::-1], source.astype(np.float32)
+    )
     long_run = blahut_arimoto(channel[None], 1e-12, 100_000)
     for polished in (contiguous, strided):
         value, divergence = information(channel, neg_entropy(channel), polished)
         assert divergence.max() - value <= 1e-12
-        assert long_run.capacity[0] - 1e-12 <= value <= long_run.capacity[0] + long_run.gap[0] + 1e-12
+        assert (
+            long_run.capacity[0] - 1e-12 <= value <= long_run.capacity[0] + long_run.gap[0] + 1e-12
+        )

@@ -1,5 +1,6 @@
 """The nodes declare their parameters from eg_ros.settings and read the shipped parameter files, as
-`ros2 run eg_ros <node> --ros-args --params-file <file>` does. In process, on a private rclpy Context."""
+`ros2 run eg_ros <node> --ros-args --params-file <file>` does. In process, on a private rclpy
+Context."""
 
 from __future__ import annotations
 
@@ -8,7 +9,9 @@ from pathlib import Path
 
 import pytest
 
-rclpy = pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
+rclpy = pytest.importorskip(
+    "rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2"
+)
 
 from rclpy.parameter import Parameter  # noqa: E402
 
@@ -21,8 +24,12 @@ from eg_ros.params_files import read_params_file  # noqa: E402
 from eg_ros.settings import NODE_SETTINGS, SETTINGS, Setting  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-NODES = {"gridworld": GridworldNode, "model": ModelNode, "empowerment": EmpowermentNode,
-         "explorer": ExplorerNode}
+NODES = {
+    "gridworld": GridworldNode,
+    "model": ModelNode,
+    "empowerment": EmpowermentNode,
+    "explorer": ExplorerNode,
+}
 
 
 def context_with(arguments: list[str]):
@@ -53,7 +60,10 @@ def refused_value(setting: Setting):
 def test_a_node_declares_its_settings_and_refuses_what_they_refuse(context, name):
     node = NODES[name](context=context)
     try:
-        declared = set(node._parameters) - {"use_sim_time", "start_type_description_service"}  # rclpy's own
+        declared = set(node._parameters) - {
+            "use_sim_time",
+            "start_type_description_service",
+        }  # rclpy's own
         assert declared == set(NODE_SETTINGS[name])
         for parameter in NODE_SETTINGS[name]:
             setting = SETTINGS[parameter]
@@ -64,8 +74,13 @@ def test_a_node_declares_its_settings_and_refuses_what_they_refuse(context, name
             assert descriptor.additional_constraints == setting.rule(), parameter
             if setting.live and (setting.choices or setting.type is not str):
                 before = node.get_parameter(parameter).value
-                result = node.set_parameters([Parameter(parameter, value=refused_value(setting))])[0]
-                assert not result.successful and parameter in result.reason, (parameter, result.reason)
+                result = node.set_parameters([Parameter(parameter, value=refused_value(setting))])[
+                    0
+                ]
+                assert not result.successful and parameter in result.reason, (
+                    parameter,
+                    result.reason,
+                )
                 assert node.get_parameter(parameter).value == before
     finally:
         node.destroy_node()
@@ -81,7 +96,10 @@ def test_the_nodes_take_their_parameters_from_a_shipped_file(path):
             try:
                 for parameter in NODE_SETTINGS[name]:
                     if parameter in values:
-                        assert node.get_parameter(parameter).value == values[parameter], (name, parameter)
+                        assert node.get_parameter(parameter).value == values[parameter], (
+                            name,
+                            parameter,
+                        )
             finally:
                 node.destroy_node()
     finally:
@@ -91,8 +109,11 @@ def test_the_nodes_take_their_parameters_from_a_shipped_file(path):
 
 def test_the_parameter_files_are_installed_where_ros2_finds_them():
     from ament_index_python.packages import get_package_share_directory
+
     installed = Path(get_package_share_directory("eg_ros")) / "config"
     shipped = sorted((ROOT / "config").glob("*.yaml"))
-    assert shipped and [p.name for p in sorted(installed.glob("*.yaml"))] == [p.name for p in shipped]
+    assert shipped and [p.name for p in sorted(installed.glob("*.yaml"))] == [
+        p.name for p in shipped
+    ]
     for path in shipped:
         assert (installed / path.name).read_text() == path.read_text()

@@ -1,5 +1,6 @@
-"""Service calls that cannot hang: the answer a busy service's other clients crowd out, the resend that makes up
-for a lost answer, and the bounded wait. In one process, on a private rclpy Context and a domain of its own."""
+"""Service calls that cannot hang: the answer a busy service's other clients crowd out, the resend
+that makes up for a lost answer, and the bounded wait. In one process, on a private rclpy Context
+and a domain of its own."""
 
 from __future__ import annotations
 
@@ -8,7 +9,9 @@ import time
 
 import pytest
 
-rclpy = pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
+rclpy = pytest.importorskip(
+    "rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2"
+)
 
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import qos_profile_services_default  # noqa: E402
@@ -17,14 +20,14 @@ from rcl_interfaces.srv import GetParameterTypes  # noqa: E402
 from eg_ros.nodes.common import SERVICE_QOS, call_until_answered  # noqa: E402
 from eg_ros.orchestration import claim_domain_id  # noqa: E402
 
-FLOOD = 50      # answers to the other client while ours waits: five times the default history's depth
+FLOOD = 50  # answers to the other client while ours waits: five times the default history's depth
 
 
 @pytest.fixture
 def busy_service():
-    """A service that answers with a running count, and a second client flooding it from its own thread;
-    yields (context, answers to the flooding client so far as a one-element list, the event that keeps the
-    flood going)."""
+    """A service that answers with a running count, and a second client flooding it from its own
+    thread; yields (context, answers to the flooding client so far as a one-element list, the event
+    that keeps the flood going)."""
     domain, lock = claim_domain_id(None)
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain)
@@ -49,7 +52,7 @@ def busy_service():
         assert flood_client.wait_for_service(timeout_sec=10)
         while running[0] and context.ok():
             if not flooding.is_set():
-                executor.spin_once(timeout_sec=0.01)       # still serving, no longer flooding
+                executor.spin_once(timeout_sec=0.01)  # still serving, no longer flooding
                 continue
             future = flood_client.call_async(GetParameterTypes.Request())
             executor.spin_until_future_complete(future, timeout_sec=1.0)
@@ -65,36 +68,52 @@ def busy_service():
 
 
 def not_scheduled_until(flooded: list[int], more: int, timeout: float = 20.0) -> None:
-    """Stand for a process the scheduler does not run: take nothing until the other client had ``more``
-    answers."""
+    """Stand for a process the scheduler does not run: take nothing until the other client had
+    ``more`` answers."""
     target, deadline = flooded[0] + more, time.monotonic() + timeout
     while flooded[0] < target:
-        assert time.monotonic() < deadline, f"the flooding client got {flooded[0]} answers, {target} due"
+        assert (
+            time.monotonic() < deadline
+        ), f"the flooding client got {flooded[0]} answers, {target} due"
         time.sleep(0.01)
 
 
 def victim(context, qos, flooding: threading.Event):
-    """A client of the busy service whose answers are known to reach it; returns (node, client, executor)."""
+    """A client of the busy service whose answers are known to reach it; returns (node, client,
+    executor)."""
     node = rclpy.create_node("victim", context=context)
     client = node.create_client(GetParameterTypes, "busy", qos_profile=qos)
     assert client.wait_for_service(timeout_sec=10)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    # wait_for_service sees only our side of discovery; an answered call proves the server's answers reach us
-    # too, so from here on only the history can lose an answer (a fixed sleep was not enough on a busy host).
-    # The flood pauses meanwhile: in one process it could crowd out even an answer we are waiting for.
+    # wait_for_service sees only our side of discovery; an answered call proves the server's
+    # answers reach us too, so from here on only the history can lose an answer (a fixed sleep was
+    # not enough on a busy host). The flood pauses meanwhile: in one process it could crowd out
+    # even an answer we are waiting for.
     flooding.clear()
-    response, _ = call_until_answered(client, GetParameterTypes.Request(), executor.spin_until_future_complete,
-                                      resend_after=0.5, deadline=time.monotonic() + 20)
+    response, _ = call_until_answered(
+        client,
+        GetParameterTypes.Request(),
+        executor.spin_until_future_complete,
+        resend_after=0.5,
+        deadline=time.monotonic() + 20,
+    )
     flooding.set()
-    assert response is not None, "the server never answered the victim while nothing else called it"
+    assert (
+        response is not None
+    ), "the server never answered the victim while nothing else called it"
     return node, client, executor
 
 
-def test_an_answer_survives_other_clients_answers_only_with_the_graphs_service_history(busy_service):
+def test_an_answer_survives_other_clients_answers_only_with_the_graphs_service_history(
+    busy_service,
+):
     context, flooded, flooding = busy_service
     outcomes = {}
-    for name, qos in (("services default", qos_profile_services_default), ("SERVICE_QOS", SERVICE_QOS)):
+    for name, qos in (
+        ("services default", qos_profile_services_default),
+        ("SERVICE_QOS", SERVICE_QOS),
+    ):
         node, client, executor = victim(context, qos, flooding)
         future = client.call_async(GetParameterTypes.Request())
         not_scheduled_until(flooded, FLOOD)
@@ -102,7 +121,8 @@ def test_an_answer_survives_other_clients_answers_only_with_the_graphs_service_h
         outcomes[name] = future.done()
         executor.shutdown()
         node.destroy_node()
-    # The default history (KEEP_LAST 10) lets the flood push our answer out; the graph's depth keeps it.
+    # The default history (KEEP_LAST 10) lets the flood push our answer out; the graph's depth
+    # keeps it.
     assert outcomes == {"services default": False, "SERVICE_QOS": True}, outcomes
 
 
@@ -113,14 +133,15 @@ def test_a_lost_answer_is_made_up_for_by_sending_the_request_again(busy_service)
 
     def spin(future, seconds):
         if not spins:
-            not_scheduled_until(flooded, FLOOD)        # the first answer is crowded out, as above
-            flooding.clear()                           # (in one process the flood would crowd out every copy)
+            not_scheduled_until(flooded, FLOOD)  # the first answer is crowded out, as above
+            flooding.clear()  # (in one process the flood would crowd out every copy)
         spins.append(seconds)
         executor.spin_until_future_complete(future, timeout_sec=seconds)
 
     started = time.monotonic()
-    response, sends = call_until_answered(client, GetParameterTypes.Request(), spin, resend_after=0.5,
-                                          deadline=started + 10)
+    response, sends = call_until_answered(
+        client, GetParameterTypes.Request(), spin, resend_after=0.5, deadline=started + 10
+    )
     assert response is not None and sends == 2
     assert 0.5 <= time.monotonic() - started < 10
     executor.shutdown()
@@ -137,16 +158,26 @@ def test_a_call_nobody_answers_ends_at_its_deadline_or_when_the_server_is_gone()
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         started = time.monotonic()
-        response, sends = call_until_answered(client, GetParameterTypes.Request(),
-                                              executor.spin_until_future_complete, 0.2, started + 1.0)
-        assert response is None and sends == 3            # sent at 0, 0.2 and 0.6 s; the deadline at 1 s
+        response, sends = call_until_answered(
+            client,
+            GetParameterTypes.Request(),
+            executor.spin_until_future_complete,
+            0.2,
+            started + 1.0,
+        )
+        assert response is None and sends == 3  # sent at 0, 0.2 and 0.6 s; the deadline at 1 s
         assert 1.0 <= time.monotonic() - started < 3.0
         started = time.monotonic()
-        response, sends = call_until_answered(client, GetParameterTypes.Request(),
-                                              executor.spin_until_future_complete, 0.2, started + 30,
-                                              alive=client.service_is_ready)
+        response, sends = call_until_answered(
+            client,
+            GetParameterTypes.Request(),
+            executor.spin_until_future_complete,
+            0.2,
+            started + 30,
+            alive=client.service_is_ready,
+        )
         assert response is None and sends == 1 and time.monotonic() - started < 1.0
-        assert client._pending_requests == {}              # nothing left waiting for an answer
+        assert client._pending_requests == {}  # nothing left waiting for an answer
     finally:
         rclpy.shutdown(context=context)
         lock.close()

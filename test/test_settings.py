@@ -1,5 +1,6 @@
-"""Configuration is defined once (eg_ros.settings): the core's dataclasses, the nodes' declarations, the
-options of run_experiment.py, the parameter files and the README's table all agree with it."""
+"""Configuration is defined once (eg_ros.settings): the core's dataclasses, the nodes'
+declarations, the options of run_experiment.py, the parameter files and the README's table all
+agree with it."""
 
 from __future__ import annotations
 
@@ -69,15 +70,26 @@ def test_every_node_parameter_and_every_option_is_a_setting():
 def test_run_experiment_options_are_the_settings(tmp_path):
     pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
     from eg_ros.orchestration import OPTIONS, parse_arguments
+
     arguments = parse_arguments(["--out", str(tmp_path / "run")])
-    assert set(OPTIONS) == {name for names in NODE_SETTINGS.values() for name in names} - set(RUN_FILES)
+    assert set(OPTIONS) == {name for names in NODE_SETTINGS.values() for name in names} - set(
+        RUN_FILES
+    )
     for name in OPTIONS:
         assert getattr(arguments, name) == SETTINGS[name].default, name
     for field in fields(ExplorerConfig):
         if field.name in OPTIONS:
             assert getattr(arguments.config, field.name) == SETTINGS[field.name].default
-    given = parse_arguments(["--out", str(tmp_path / "run"), "--horizon", "2", "--wait-timeout", "3",
-                             "--stopping", "change"])
+    given = parse_arguments([
+        "--out",
+        str(tmp_path / "run"),
+        "--horizon",
+        "2",
+        "--wait-timeout",
+        "3",
+        "--stopping",
+        "change",
+    ])
     assert (given.horizon, given.wait_timeout, given.config.stopping) == (2, 3.0, "change")
 
 
@@ -94,7 +106,8 @@ def test_the_shipped_parameter_files_are_generated_from_the_settings():
     assert sorted(path.stem for path in (ROOT / "config").glob("*.yaml")) == sorted(files)
     for name, (values, header) in files.items():
         path = ROOT / "config" / f"{name}.yaml"
-        assert path.read_text() == params_file_text(values, header), \
-            f"{path} is stale: regenerate with python3 -m eg_ros.params_files"
+        assert path.read_text() == params_file_text(
+            values, header
+        ), f"{path} is stale: regenerate with python3 -m eg_ros.params_files"
         read = read_params_file(path)
         assert read == {**{n: SETTINGS[n].default for n in read}, **values}

@@ -1,11 +1,12 @@
-"""A node stops whenever its context is shut down: while it waits for work, or half-way through being built.
+"""A node stops whenever its context is shut down: while it waits for work, or half-way through
+being built.
 
-rclpy's signal handler (SIGINT, SIGTERM) runs in a thread of its own: it triggers the executors' guard
-conditions, then shuts every context down at the C level, which calls no Python on-shutdown callback and so
-wakes no executor. An executor woken by the trigger before the shutdown waits again with nothing to wake it;
-a node being built when the shutdown lands gets "context is invalid" from whatever it was creating. Each
-test below does what that thread does, at the moment that used to go wrong, to a node run by
-``eg_ros.nodes.common.spin`` in a process of its own."""
+rclpy's signal handler (SIGINT, SIGTERM) runs in a thread of its own: it triggers the executors'
+guard conditions, then shuts every context down at the C level, which calls no Python on-shutdown
+callback and so wakes no executor. An executor woken by the trigger before the shutdown waits again
+with nothing to wake it; a node being built when the shutdown lands gets "context is invalid" from
+whatever it was creating. Each test below does what that thread does, at the moment that used to go
+wrong, to a node run by ``eg_ros.nodes.common.spin`` in a process of its own."""
 
 from __future__ import annotations
 
@@ -17,11 +18,16 @@ import pytest
 
 pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
 
-from eg_ros.nodes.common import EXECUTOR_VARIABLE, SHUTDOWN_CHECK_PERIOD, make_executor  # noqa: E402
+from eg_ros.nodes.common import (  # noqa: E402
+    EXECUTOR_VARIABLE,
+    SHUTDOWN_CHECK_PERIOD,
+    make_executor,
+)  # noqa: E402
 from eg_ros.orchestration import claim_domain_id, node_environment  # noqa: E402
 
-# The C-level shutdown that rclpy's signal thread makes: the context's own handle, not Context.shutdown()
-# (which would also run the on-shutdown callbacks and wake the executor, hiding the fault).
+# The C-level shutdown that rclpy's signal thread makes: the context's own handle, not
+# Context.shutdown() (which would also run the on-shutdown callbacks and wake the executor, hiding
+# the fault).
 SHUT_DOWN_AS_THE_SIGNAL_THREAD_DOES = "rclpy.get_default_context().handle.shutdown()"
 
 
@@ -35,7 +41,8 @@ def env(request, monkeypatch):
 
 
 def run_spin(env, node_factory_source: str) -> tuple[subprocess.CompletedProcess, float]:
-    """Run spin(make_node) in a fresh process; its result and how long spin took after the shutdown (s)."""
+    """Run spin(make_node) in a fresh process; its result and how long spin took after the shutdown
+    (s)."""
     script = textwrap.dedent("""
         import threading, time
         import rclpy
@@ -48,39 +55,52 @@ def run_spin(env, node_factory_source: str) -> tuple[subprocess.CompletedProcess
             {shutdown}
         {factory}
         code = spin(make_node)
-        print(f"spin returned {{code}} {{time.monotonic() - shut_down_at[0]:.3f}} s after the shutdown")
+        print(f"spin returned {{code}} "
+              f"{{time.monotonic() - shut_down_at[0]:.3f}} s after the shutdown")
         raise SystemExit(code)
-    """).format(shutdown=SHUT_DOWN_AS_THE_SIGNAL_THREAD_DOES, factory=textwrap.dedent(node_factory_source))
-    result = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=60)
+    """).format(
+        shutdown=SHUT_DOWN_AS_THE_SIGNAL_THREAD_DOES, factory=textwrap.dedent(node_factory_source)
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=60
+    )
     last = result.stdout.strip().splitlines()[-1] if result.stdout.strip() else ""
     after = float(last.split()[3]) if last.startswith("spin returned") else float("nan")
     return result, after
 
 
 def test_a_node_waiting_for_work_stops_soon_after_its_context_is_shut_down_under_it(env):
-    # A node with nothing to do: its executor waits with no timeout. The shutdown comes from another thread
-    # and wakes nothing; before spin() bounded that wait, the process never ended (the test timed out).
-    result, after = run_spin(env, """
+    # A node with nothing to do: its executor waits with no timeout. The shutdown comes from
+    # another thread and wakes nothing; before spin() bounded that wait, the process never ended
+    # (the test timed out).
+    result, after = run_spin(
+        env,
+        """
         def make_node():
             node = Node("idle")
             threading.Timer(1.0, shut_down).start()
             return node
-    """)
+    """,
+    )
     assert result.returncode == 0, result.stdout + result.stderr
     assert after < SHUTDOWN_CHECK_PERIOD + 1.0, result.stdout
     assert "Traceback" not in result.stderr, result.stderr
 
 
 def test_a_node_whose_context_is_shut_down_while_it_is_built_stops_without_a_traceback(env):
-    # Half-way through building: the next entity it creates fails with "context is invalid". That is a stop
-    # (exit 0, as for a signal at any other time), not a crash with a traceback and exit 1.
-    result, _ = run_spin(env, """
+    # Half-way through building: the next entity it creates fails with "context is invalid". That
+    # is a stop (exit 0, as for a signal at any other time), not a crash with a traceback and exit
+    # 1.
+    result, _ = run_spin(
+        env,
+        """
         def make_node():
             node = Node("half_built")
             shut_down()
             node.create_publisher(String, "never", 10)
             return node
-    """)
+    """,
+    )
     assert result.returncode == 0, result.stdout + result.stderr
     assert "spin returned 0" in result.stdout
     assert "Traceback" not in result.stderr, result.stderr
@@ -95,7 +115,9 @@ def test_the_executor_is_chosen_by_the_environment_and_a_bad_choice_is_named(mon
     rclpy.init(context=context, domain_id=0)
     try:
         monkeypatch.delenv(EXECUTOR_VARIABLE, raising=False)
-        assert isinstance(make_executor(context), type(EventsExecutor(context=context)))   # a factory, not a class
+        assert isinstance(
+            make_executor(context), type(EventsExecutor(context=context))
+        )  # a factory, not a class
         monkeypatch.setenv(EXECUTOR_VARIABLE, "single")
         assert isinstance(make_executor(context), SingleThreadedExecutor)
         monkeypatch.setenv(EXECUTOR_VARIABLE, "multi")

@@ -1,6 +1,6 @@
-"""A clean start: logs a user can follow while a node runs, and a gains request that comes before the
-empowerment node's first snapshot waits for it, or says truthfully that none came. Real processes, each test
-on a domain of its own, loopback only."""
+"""A clean start: logs a user can follow while a node runs, and a gains request that comes before
+the empowerment node's first snapshot waits for it, or says truthfully that none came. Real
+processes, each test on a domain of its own, loopback only."""
 
 from __future__ import annotations
 
@@ -8,13 +8,16 @@ import time
 
 import pytest
 
-rclpy = pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
+rclpy = pytest.importorskip(
+    "rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2"
+)
 
 from eg_ros.orchestration import Graph, claim_domain_id, node_environment  # noqa: E402
 
 
 def test_a_node_log_shows_its_lines_while_the_node_runs(tmp_path, monkeypatch):
-    # rcutils on stdout, which the C library buffers by the block when it is a file: the setting must win.
+    # rcutils on stdout, which the C library buffers by the block when it is a file: the setting
+    # must win.
     monkeypatch.setenv("RCUTILS_LOGGING_USE_STDOUT", "1")
     (tmp_path / "logs").mkdir()
     domain, lock = claim_domain_id(None)
@@ -26,7 +29,7 @@ def test_a_node_log_shows_its_lines_while_the_node_runs(tmp_path, monkeypatch):
             assert graph.processes["gridworld"].poll() is None, log.read_text()
             assert time.monotonic() < deadline, f"no line in {log} after 60 s: {log.read_text()!r}"
             time.sleep(0.1)
-        assert graph.processes["gridworld"].poll() is None       # the line came while the node runs
+        assert graph.processes["gridworld"].poll() is None  # the line came while the node runs
     finally:
         graph.stop()
         lock.close()
@@ -35,29 +38,37 @@ def test_a_node_log_shows_its_lines_while_the_node_runs(tmp_path, monkeypatch):
 def test_a_gains_request_before_the_first_snapshot_waits_for_it_and_says_so_truthfully(tmp_path):
     from eg_ros.graph_client import GraphClient
     from eg_ros_interfaces.srv import ComputeGains
+
     (tmp_path / "logs").mkdir()
     domain, lock = claim_domain_id(None)
     graph = Graph(tmp_path, node_environment(domain), respawn=False)
     rclpy.init(domain_id=domain)
     client = None
-    request = ComputeGains.Request(criterion="eg", state=3, horizon=1, gain_mode="predictive", samples=3)
+    request = ComputeGains.Request(
+        criterion="eg", state=3, horizon=1, gain_mode="predictive", samples=3
+    )
     try:
         graph.start("empowerment", {"world": "open_room", "wait_timeout": 1.0})
         client = GraphClient("start_client")
         client.wait_ready(["empowerment/compute_gains"], 60, graph.check_alive)
-        # Made now and used after the next call (over a second): discovery has settled both ways by then.
+        # Made now and used after the next call (over a second): discovery has settled both ways by
+        # then.
         gains_client = client.create_client(ComputeGains, "empowerment/compute_gains")
-        # No model anywhere: the request waits its wait_timeout for a snapshot, then says that none came.
+        # No model anywhere: the request waits its wait_timeout for a snapshot, then says that none
+        # came.
         started = time.monotonic()
         refused = client.call("empowerment/compute_gains", request)
-        assert not refused.success and "no snapshot of the model after 1.0 s" in refused.message, refused.message
+        assert (
+            not refused.success and "no snapshot of the model after 1.0 s" in refused.message
+        ), refused.message
         assert 1.0 <= time.monotonic() - started < 5.0
-        # A request sent before the model exists waits for the first snapshot instead of being refused.
+        # A request sent before the model exists waits for the first snapshot instead of being
+        # refused.
         assert client.set_parameter("empowerment", "wait_timeout", 60.0).successful
         assert gains_client.wait_for_service(timeout_sec=10)
         future = gains_client.call_async(request)
         rclpy.spin_until_future_complete(client, future, timeout_sec=1.0)
-        assert not future.done()                                  # waiting: no model yet
+        assert not future.done()  # waiting: no model yet
         graph.start("model", {"world": "open_room"})
         started = time.monotonic()
         rclpy.spin_until_future_complete(client, future, timeout_sec=60.0)
@@ -70,4 +81,3 @@ def test_a_gains_request_before_the_first_snapshot_waits_for_it_and_says_so_trut
         rclpy.try_shutdown()
         graph.stop()
         lock.close()
-

@@ -1,7 +1,7 @@
-"""One graph over two hosts: gridworld, model, explorer and the run script on host A, the empowerment node on
-host B, where A and B are network namespaces joined by a veth pair (so nothing reaches the machine's own
-interfaces). Once with SUBNET discovery, once with LOCALHOST plus static peers; each run must equal the
-in-process core run step for step."""
+"""One graph over two hosts: gridworld, model, explorer and the run script on host A, the
+empowerment node on host B, where A and B are network namespaces joined by a veth pair (so nothing
+reaches the machine's own interfaces). Once with SUBNET discovery, once with LOCALHOST plus static
+peers; each run must equal the in-process core run step for step."""
 
 from __future__ import annotations
 
@@ -19,8 +19,10 @@ from eg_ros.orchestration import claim_domain_id, executable, node_environment  
 from eg_ros.two_hosts import Host, two_hosts, why_not_possible  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-DISCOVERY = {"subnet": {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"},
-             "static peers": {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}}
+DISCOVERY = {
+    "subnet": {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"},
+    "static peers": {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"},
+}
 
 
 def host_environment(domain: int, discovery: str, host: Host) -> dict[str, str]:
@@ -29,7 +31,8 @@ def host_environment(domain: int, discovery: str, host: Host) -> dict[str, str]:
     env.update(DISCOVERY[discovery])
     if discovery == "static peers":
         env["ROS_STATIC_PEERS"] = host.peer
-    # No shared memory between the "hosts": every sample crosses the veth pair, as between machines.
+    # No shared memory between the "hosts": every sample crosses the veth pair, as between
+    # machines.
     env["FASTDDS_BUILTIN_TRANSPORTS"] = "UDPv4"
     return env
 
@@ -45,16 +48,44 @@ def test_a_graph_split_over_two_hosts_equals_the_core_run(tmp_path, discovery):
     with two_hosts(tag) as (host_a, host_b):
         log = open(tmp_path / "empowerment.log", "w")
         empowerment = subprocess.Popen(
-            host_b.command([str(executable("empowerment")), "--ros-args", "-p", 'world:="lava_room"']),
-            env=host_environment(domain, discovery, host_b), stdout=log, stderr=subprocess.STDOUT,
-            stdin=subprocess.DEVNULL)
+            host_b.command(
+                [str(executable("empowerment")), "--ros-args", "-p", 'world:="lava_room"']
+            ),
+            env=host_environment(domain, discovery, host_b),
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+        )
         try:
-            lock.close()       # run_experiment.py claims the same domain for its own nodes
-            result = subprocess.run(host_a.command(
-                [sys.executable, str(ROOT / "scripts" / "run_experiment.py"), "--world", "lava_room",
-                 "--criterion", "eg", "--horizon", "2", "--steps", "400", "--seed", "5", "--out", str(out),
-                 "--domain-id", str(domain), "--remote", "empowerment", "--compare-core", "--quiet"]),
-                env=host_environment(domain, discovery, host_a), capture_output=True, text=True, timeout=300)
+            lock.close()  # run_experiment.py claims the same domain for its own nodes
+            result = subprocess.run(
+                host_a.command([
+                    sys.executable,
+                    str(ROOT / "scripts" / "run_experiment.py"),
+                    "--world",
+                    "lava_room",
+                    "--criterion",
+                    "eg",
+                    "--horizon",
+                    "2",
+                    "--steps",
+                    "400",
+                    "--seed",
+                    "5",
+                    "--out",
+                    str(out),
+                    "--domain-id",
+                    str(domain),
+                    "--remote",
+                    "empowerment",
+                    "--compare-core",
+                    "--quiet",
+                ]),
+                env=host_environment(domain, discovery, host_a),
+                capture_output=True,
+                text=True,
+                timeout=300,
+            )
         finally:
             empowerment.terminate()
             empowerment.wait(timeout=10)
@@ -62,9 +93,14 @@ def test_a_graph_split_over_two_hosts_equals_the_core_run(tmp_path, discovery):
     empowerment_log = (tmp_path / "empowerment.log").read_text()
     assert result.returncode == 0, result.stderr[-3000:] + empowerment_log[-2000:]
     summary = json.loads((out / "summary.json").read_text())
-    print(f"{discovery}: {summary['steps_per_second']:.0f} steps/s, start-up "
-          f"{summary['seconds_total'] - summary['seconds_exploring']:.1f} s")
-    assert summary["graph_equals_core"] is True and summary["steps"] == summary["model_transitions"] == 400
+    print(
+        f"{discovery}: {summary['steps_per_second']:.0f} steps/s, start-up "
+        f"{summary['seconds_total'] - summary['seconds_exploring']:.1f} s"
+    )
+    assert (
+        summary["graph_equals_core"] is True
+        and summary["steps"] == summary["model_transitions"] == 400
+    )
     # The gains came from host B: its empowerment node mirrored the model across the pair.
     assert "mirror at sequence 0" in empowerment_log
     assert not (out / "logs" / "empowerment.log").exists()
@@ -77,7 +113,12 @@ def test_namespaces_are_removed_whatever_happens():
     tag = f"{os.getpid() % 100000}x"
     with pytest.raises(RuntimeError, match="inside"):
         with two_hosts(tag) as (host_a, _):
-            assert subprocess.run(host_a.command(["ip", "link", "show", "veth0"]), capture_output=True).returncode == 0
+            assert (
+                subprocess.run(
+                    host_a.command(["ip", "link", "show", "veth0"]), capture_output=True
+                ).returncode
+                == 0
+            )
             raise RuntimeError("a failure inside")
     listed = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout
     assert f"eg{tag}a" not in listed and f"eg{tag}b" not in listed

@@ -3,7 +3,14 @@
 import numpy as np
 import pytest
 
-from eg_ros.core.gridmap import MAX_FREE_CELLS, MapError, builtin_map_names, load_map, parse_map, with_start
+from eg_ros.core.gridmap import (
+    MAX_FREE_CELLS,
+    MapError,
+    builtin_map_names,
+    load_map,
+    parse_map,
+    with_start,
+)
 from eg_ros.core.world import ACTIONS, WORLD_PRESETS, GridWorld, action_sequences, noise_matrix
 
 
@@ -20,15 +27,18 @@ def test_comments_and_blank_lines_are_ignored():
     assert grid.n_states == 1 and grid.start is None
 
 
-@pytest.mark.parametrize("text, message", [
-    ("####\n#..#\n#.#\n####\n", "ragged row of length 3, expected 4"),
-    ("####\n#.x#\n####\n", "unknown character 'x'"),
-    ("####\n####\n", "no free cell"),
-    ("", "has no rows"),
-    ("###\n#L#\n###\n", "only lava"),
-    ("#.##\n#..#\n####\n", "free cell '.' on the border"),
-    ("#####\n#S.S#\n#####\n", "second start cell"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("####\n#..#\n#.#\n####\n", "ragged row of length 3, expected 4"),
+        ("####\n#.x#\n####\n", "unknown character 'x'"),
+        ("####\n####\n", "no free cell"),
+        ("", "has no rows"),
+        ("###\n#L#\n###\n", "only lava"),
+        ("#.##\n#..#\n####\n", "free cell '.' on the border"),
+        ("#####\n#S.S#\n#####\n", "second start cell"),
+    ],
+)
 def test_malformed_maps_are_refused_naming_the_problem(text, message):
     with pytest.raises(MapError, match=message):
         parse_map(text, name="bad")
@@ -78,10 +88,13 @@ def test_walls_leave_the_agent_in_place():
 
 
 def test_a_noiseless_world_without_lava_steps_and_probes_by_its_table_alone():
-    # Such a world draws nothing (it skips building generators); its moves are the deterministic table's.
+    # Such a world draws nothing (it skips building generators); its moves are the deterministic
+    # table's.
     for seed in (0, 7):
         world = GridWorld.from_preset("four_rooms", seed=seed)
-        table, actions = world.next_state_table, np.random.default_rng(seed).integers(0, 5, size=300)
+        table, actions = world.next_state_table, np.random.default_rng(seed).integers(
+            0, 5, size=300
+        )
         for action in actions:
             state = world.state
             assert (world.probe(3) == table[state][:, None]).all()
@@ -102,29 +115,35 @@ def test_paper_noise_presets():
         assert np.allclose(noise[:, [1, 3, 4]], 0.0)
     noise = noise_matrix(grid, "state_dependent")
     by_column = {int(x): noise[grid.cells[:, 0] == x, 0][0] for x in np.unique(grid.cells[:, 0])}
-    assert all(by_column[x] == 0.0 for x in range(1, 6))           # columns 1..5: left half and centre line
+    assert all(by_column[x] == 0.0 for x in range(1, 6))  # columns 1..5: left half and centre line
     assert np.allclose([by_column[x] for x in range(6, 10)], [0.1, 0.2, 0.3, 0.4])
 
 
-@pytest.mark.parametrize("noise, message", [
-    ({"up": 1.5}, "is not a probability"),
-    ({"up": -0.1}, "is not a probability"),
-    ({"jump": 0.1}, "unknown action 'jump'"),
-    ("thunder", "unknown noise preset 'thunder'"),
-])
+@pytest.mark.parametrize(
+    "noise, message",
+    [
+        ({"up": 1.5}, "is not a probability"),
+        ({"up": -0.1}, "is not a probability"),
+        ({"jump": 0.1}, "unknown action 'jump'"),
+        ("thunder", "unknown noise preset 'thunder'"),
+    ],
+)
 def test_bad_noise_is_refused(noise, message):
     with pytest.raises(ValueError, match=message):
         noise_matrix(load_map("open_room"), noise)
 
 
 def test_noise_produces_the_configured_frequencies():
-    # p = 0.3 replacement on "up": the intended move happens with 1 - p + p/5 = 0.76, each other move
-    # with p/5 = 0.06. 20,000 samples: a 5-sigma band is about +-0.015 on 0.76.
+    # p = 0.3 replacement on "up": the intended move happens with 1 - p + p/5 = 0.76, each other
+    # move with p/5 = 0.06. 20,000 samples: a 5-sigma band is about +-0.015 on 0.76.
     world = GridWorld.from_preset("open_room", noise={"up": 0.3}, seed=4)
     world.restore(world.grid.state_of(5, 5), 0)
     n = 20_000
     samples = world.probe(n)[ACTIONS.index("up")]
-    frequencies = {name: np.mean(samples == world.next_state_table[world.state, a]) for a, name in enumerate(ACTIONS)}
+    frequencies = {
+        name: np.mean(samples == world.next_state_table[world.state, a])
+        for a, name in enumerate(ACTIONS)
+    }
     sigma = np.sqrt(0.76 * 0.24 / n)
     assert abs(frequencies["up"] - 0.76) < 5 * sigma
     for name in ("left", "right", "down", "stay"):
@@ -137,12 +156,12 @@ def test_lava_is_absorbing_and_the_reset_is_reported_not_observed():
     lava_cell = int(np.flatnonzero(world.grid.lava)[0])
     assert np.all(world.next_state_table[lava_cell] == lava_cell)
     x, y = world.grid.cells[lava_cell]
-    world.restore(world.grid.state_of(int(x), int(y) - 1), 0)        # the cell above the lava
+    world.restore(world.grid.state_of(int(x), int(y) - 1), 0)  # the cell above the lava
     entering = world.step("down")
     assert entering.next_state == lava_cell and entering.reset_to == -1
-    first = world.step("left")                                        # one action inside: still stuck
+    first = world.step("left")  # one action inside: still stuck
     assert (first.state, first.next_state, first.reset_to) == (lava_cell, lava_cell, -1)
-    second = world.step("up")                                         # the second: reset afterwards
+    second = world.step("up")  # the second: reset afterwards
     assert (second.state, second.next_state) == (lava_cell, lava_cell)
     assert second.reset_to >= 0 and not world.grid.lava[second.reset_to]
     assert world.state == second.reset_to
@@ -183,7 +202,11 @@ def test_a_world_resumes_after_its_recorded_steps_exactly_as_if_it_had_run_on():
     history = [uninterrupted.step(a) for a in actions]
     lava = uninterrupted.grid.lava
     # Cut right after an entry into lava, where the time spent inside decides the next reset.
-    cut = next(k + 1 for k, t in enumerate(history) if lava[t.next_state] and not lava[t.state] and t.reset_to < 0)
+    cut = next(
+        k + 1
+        for k, t in enumerate(history)
+        if lava[t.next_state] and not lava[t.state] and t.reset_to < 0
+    )
     resumed = GridWorld.from_preset("lava_room", seed=3, lava_reset_after=2)
     resumed.resume(history[:cut])
     assert [resumed.step(a) for a in actions[cut:]] == history[cut:]

@@ -1,4 +1,5 @@
-"""Names vulture cannot see used: fields of ROS messages, which their subscribers and `ros2 topic echo` read."""
+"""Names vulture cannot see used: fields of ROS messages, which their subscribers and `ros2 topic
+echo` read."""
 
 from types import SimpleNamespace
 

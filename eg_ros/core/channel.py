@@ -1,12 +1,13 @@
 """The T-step channel p(s_{T+1} | s, a_{1:T}) over all |A|^T action sequences.
 
 Row k of a channel is the distribution of the state after executing action sequence k of
-:func:`eg_ros.core.world.action_sequences` from the start state, i.e. ``e_s M[a_1] M[a_2] ... M[a_T]``.
+:func:`eg_ros.core.world.action_sequences` from the start state, i.e. ``e_s M[a_1] M[a_2] ...
+M[a_T]``.
 
 Several channels that share one model except for a few rows (the hypothetical updates of the
-candidate actions) are composed together: one pass per level for all of them, plus a rank-one correction
-``v[s] * delta`` for every changed row (s, a). Compiled with numba (see :func:`_compose`).
-"""
+candidate actions) are composed together: one pass per level for all of them, plus a rank-one
+correction ``v[s] * delta`` for every changed row (s, a). Compiled with numba (see
+:func:`_compose`)."""
 
 from __future__ import annotations
 
@@ -31,17 +32,25 @@ def channel_bytes(n_actions: int, n_states: int, horizon: int, n_channels: int =
     return 3 * 8 * n_channels * n_actions**horizon * n_states
 
 
-def check_channel_fits(n_actions: int, n_states: int, horizon: int, n_channels: int = 1,
-                       max_bytes: int = DEFAULT_MAX_CHANNEL_BYTES) -> None:
-    """Raise ChannelTooLargeError saying how much memory the channels would need and how to proceed."""
+def check_channel_fits(
+    n_actions: int,
+    n_states: int,
+    horizon: int,
+    n_channels: int = 1,
+    max_bytes: int = DEFAULT_MAX_CHANNEL_BYTES,
+) -> None:
+    """Raise ChannelTooLargeError saying how much memory the channels would need and how to
+    proceed."""
     if int(horizon) != horizon or horizon < 1:
         raise ValueError(f"horizon = {horizon} must be a whole number >= 1")
     needed = channel_bytes(n_actions, n_states, horizon, n_channels)
     if needed > max_bytes:
         raise ChannelTooLargeError(
-            f"horizon {horizon} needs {n_channels} channel(s) of {n_actions}^{horizon} = {n_actions**horizon} "
-            f"action sequences x {n_states} states, about {needed / 1024**3:.2f} GiB, more than the "
-            f"{max_bytes / 1024**3:.2f} GiB allowed; use a shorter horizon or a smaller map")
+            f"horizon {horizon} needs {n_channels} channel(s) of {n_actions}^{horizon} ="
+            f" {n_actions**horizon} action sequences x {n_states} states, about"
+            f" {needed / 1024**3:.2f} GiB, more than the {max_bytes / 1024**3:.2f} GiB allowed;"
+            " use a shorter horizon or a smaller map"
+        )
 
 
 @dataclass(frozen=True)
@@ -50,9 +59,9 @@ class RowChanges:
     (``state[j]``, ``action[j]``) of the mean model by ``mean[action, state] + delta[j]``."""
 
     candidate: np.ndarray  # (J,) int
-    state: np.ndarray      # (J,) int
-    action: np.ndarray     # (J,) int
-    delta: np.ndarray      # (J, S) float
+    state: np.ndarray  # (J,) int
+    action: np.ndarray  # (J,) int
+    delta: np.ndarray  # (J, S) float
 
     @staticmethod
     def none(n_states: int) -> "RowChanges":
@@ -61,8 +70,8 @@ class RowChanges:
 
 
 def reachable_states(support: np.ndarray, start: int, horizon: int) -> np.ndarray:
-    """Sorted indices of the states a (S, S) bool ``support`` allows within ``horizon`` steps of ``start``:
-    the only columns a T-step channel from ``start`` can have mass in."""
+    """Sorted indices of the states a (S, S) bool ``support`` allows within ``horizon`` steps of
+    ``start``: the only columns a T-step channel from ``start`` can have mass in."""
     reached = np.zeros(len(support), dtype=bool)
     reached[start] = True
     for _ in range(horizon):
@@ -73,12 +82,17 @@ def reachable_states(support: np.ndarray, start: int, horizon: int) -> np.ndarra
     return np.flatnonzero(reached)
 
 
-def compose_channels(mean: np.ndarray, start: int | np.ndarray, horizon: int, n_candidates: int,
-                     changes: RowChanges | None = None) -> np.ndarray:
+def compose_channels(
+    mean: np.ndarray,
+    start: int | np.ndarray,
+    horizon: int,
+    n_candidates: int,
+    changes: RowChanges | None = None,
+) -> np.ndarray:
     """(C, A**T, S) T-step channels for C candidate models.
 
-    Row ``sum_k a_k * A**(k-1)`` of a channel belongs to the action sequence (a_1, ..., a_T): the first
-    action is the least significant digit (see :func:`eg_ros.core.world.action_sequences`).
+    Row ``sum_k a_k * A**(k-1)`` of a channel belongs to the action sequence (a_1, ..., a_T): the
+    first action is the least significant digit (see :func:`eg_ros.core.world.action_sequences`).
 
     Args:
         mean: (A, S, S) row-stochastic transition matrices shared by all candidates.
@@ -91,17 +105,32 @@ def compose_channels(mean: np.ndarray, start: int | np.ndarray, horizon: int, n_
     changes = RowChanges.none(n_states) if changes is None else changes
     starts = np.broadcast_to(np.asarray(start, dtype=np.int64), (n_candidates,)).copy()
     as_index = lambda values: np.ascontiguousarray(values, dtype=np.int64)  # noqa: E731
-    return _compose(np.ascontiguousarray(mean, dtype=np.float64), starts, int(horizon), as_index(changes.candidate),
-                    as_index(changes.state), as_index(changes.action),
-                    np.ascontiguousarray(changes.delta, dtype=np.float64).reshape(len(changes.candidate), n_states))
+    return _compose(
+        np.ascontiguousarray(mean, dtype=np.float64),
+        starts,
+        int(horizon),
+        as_index(changes.candidate),
+        as_index(changes.state),
+        as_index(changes.action),
+        np.ascontiguousarray(changes.delta, dtype=np.float64).reshape(
+            len(changes.candidate), n_states
+        ),
+    )
 
 
 @njit(cache=True)
-def _level_row(mean: np.ndarray, a: int, s: int, offsets: np.ndarray, counts: np.ndarray, targets: np.ndarray,
-               values: np.ndarray) -> None:
-    """Row (a, s) of an (A, S, S) model as its smallest entry plus a sparse rest, into offsets[s, a] and the
-    first counts[a, s] entries of targets[a, s] (next states) and values[a, s]. A learnt row is alpha's share
-    on every state plus mass on the few states seen, so the rest is short."""
+def _level_row(
+    mean: np.ndarray,
+    a: int,
+    s: int,
+    offsets: np.ndarray,
+    counts: np.ndarray,
+    targets: np.ndarray,
+    values: np.ndarray,
+) -> None:
+    """Row (a, s) of an (A, S, S) model as its smallest entry plus a sparse rest, into offsets[s,
+    a] and the first counts[a, s] entries of targets[a, s] (next states) and values[a, s]. A learnt
+    row is alpha's share on every state plus mass on the few states seen, so the rest is short."""
     row = mean[a, s]
     low = row.min()
     offsets[s, a] = low
@@ -115,20 +144,28 @@ def _level_row(mean: np.ndarray, a: int, s: int, offsets: np.ndarray, counts: np
 
 
 @njit(cache=True)
-def _compose(mean: np.ndarray, starts: np.ndarray, horizon: int, candidate: np.ndarray, state: np.ndarray,
-             action: np.ndarray, delta: np.ndarray) -> np.ndarray:
-    """compose_channels, compiled. Each level extends every prefix row p by every action a as
-    p M_a = (p . offsets_a) + sum_s p_s rest_a(s): about 3 S operations a row instead of BLAS's S^2; then the
-    rank-one correction prefix_s * delta of every changed row (s, a) of a candidate.
+def _compose(
+    mean: np.ndarray,
+    starts: np.ndarray,
+    horizon: int,
+    candidate: np.ndarray,
+    state: np.ndarray,
+    action: np.ndarray,
+    delta: np.ndarray,
+) -> np.ndarray:
+    """compose_channels, compiled. Each level extends every prefix row p by every action a as p M_a
+    = (p . offsets_a) + sum_s p_s rest_a(s): about 3 S operations a row instead of BLAS's S^2; then
+    the rank-one correction prefix_s * delta of every changed row (s, a) of a candidate.
 
-    The prefixes are held transposed, (C, S, k): the masses of all k prefixes at one state are contiguous,
-    so each sparse entry of the model updates them in one vector operation. Every output element still
-    receives the same products in the same order as a row-by-row pass (states ascending, then entries), so
-    the channels are the same to the bit as row by row, which is several times slower."""
+    The prefixes are held transposed, (C, S, k): the masses of all k prefixes at one state are
+    contiguous, so each sparse entry of the model updates them in one vector operation. Every
+    output element still receives the same products in the same order as a row-by-row pass (states
+    ascending, then entries), so the channels are the same to the bit as row by row, which is
+    several times slower."""
     n_actions, n_states, _ = mean.shape
     n_candidates = len(starts)
-    # Rows are split (see _level_row) only where a prefix has mass: at T = 1 the start's rows alone. An
-    # unsplit row's offset stays 0 and meets only prefixes of mass 0, adding nothing.
+    # Rows are split (see _level_row) only where a prefix has mass: at T = 1 the start's rows
+    # alone. An unsplit row's offset stays 0 and meets only prefixes of mass 0, adding nothing.
     offsets = np.zeros((n_states, n_actions))
     counts = np.zeros((n_actions, n_states), dtype=np.int64)
     targets = np.empty((n_actions, n_states, n_states), dtype=np.int64)
@@ -140,7 +177,8 @@ def _compose(mean: np.ndarray, starts: np.ndarray, horizon: int, candidate: np.n
         prefixes[c, starts[c], 0] = 1.0
     for _ in range(horizon):
         n_prefixes = prefixes.shape[2]
-        # (C, S, A, k): appending an action makes it the most significant index of the next level's prefixes.
+        # (C, S, A, k): appending an action makes it the most significant index of the next level's
+        # prefixes.
         extended = np.empty((n_candidates, n_states, n_actions, n_prefixes))
         base = np.empty((n_actions, n_prefixes))
         for c in range(n_candidates):
@@ -174,14 +212,14 @@ def _compose(mean: np.ndarray, starts: np.ndarray, horizon: int, candidate: np.n
                                 row[i] += masses[s, i] * value
         for j in range(len(candidate)):
             c, s, a = candidate[j], state[j], action[j]
-            weights = prefixes[c, s]                        # the prefixes' masses at the changed row
+            weights = prefixes[c, s]  # the prefixes' masses at the changed row
             for t in range(n_states):
                 row, change = extended[c, t, a], delta[j, t]
                 for i in range(n_prefixes):
-                    row[i] += weights[i] * change           # a weight of 0 adds an exact zero
+                    row[i] += weights[i] * change  # a weight of 0 adds an exact zero
         prefixes = extended.reshape(n_candidates, n_states, n_actions * n_prefixes)
-    # Back to rows of sequences. Reading down a column touches one cache line per state, and the next 7
-    # rows reuse them (numba's generic strided copy of the transpose is far slower).
+    # Back to rows of sequences. Reading down a column touches one cache line per state, and the
+    # next 7 rows reuse them (numba's generic strided copy of the transpose is far slower).
     n_rows = prefixes.shape[2]
     channels = np.empty((n_candidates, n_rows, n_states))
     for c in range(n_candidates):

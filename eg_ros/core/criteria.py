@@ -1,19 +1,21 @@
 """Exploration criteria: the gain of every candidate (action or action sequence) at a state.
 
-Each candidate comes with hypothetical experience: ``samples[c, j, k]`` is the state reached at step k of
-the j-th trajectory of candidate c (one step for the action objective, T steps for the sequence
-objective). The experience is either *oracle* (tried out in the real world without moving the agent, as
-in Algorithm 1) or *predictive* (drawn from the model's own posterior predictive, needing no oracle).
+Each candidate comes with hypothetical experience: ``samples[c, j, k]`` is the state reached at
+step k of the j-th trajectory of candidate c (one step for the action objective, T steps for the
+sequence objective). The experience is either *oracle* (tried out in the real world without moving
+the agent, as in Algorithm 1) or *predictive* (drawn from the model's own posterior predictive,
+needing no oracle).
 
-- ``eg``: empowerment gain, E^T(s) under the model updated with the candidate's samples minus E^T(s) now.
-- ``ig``: information gain, KL(updated posterior || current posterior) summed over the touched (s, a).
+- ``eg``: empowerment gain, E^T(s) under the model updated with the candidate's samples minus
+  E^T(s) now.
+- ``ig``: information gain, KL(updated posterior || current posterior) summed over the touched (s,
+  a).
 - ``pe``: prediction error (surprise), -log p(s' | s, a) of the samples under the current model,
   summed over a trajectory's steps and averaged over trajectories.
-- ``novelty``: count-based novelty -log((N(s') + 1) / (N + S)) of the states the samples reach, with N(s')
-  the observed arrivals at s' and N all arrivals; summed and averaged like ``pe``.
+- ``novelty``: count-based novelty -log((N(s') + 1) / (N + S)) of the states the samples reach,
+  with N(s') the observed arrivals at s' and N all arrivals; summed and averaged like ``pe``.
 - ``random``: every gain 0, so the seeded tie-break picks uniformly.
-All gains are in nats.
-"""
+All gains are in nats."""
 
 from __future__ import annotations
 
@@ -22,17 +24,23 @@ from typing import Callable
 
 import numpy as np
 
-from eg_ros.settings import CRITERIA, GAIN_MODES, MAX_SAMPLES, OBJECTIVES, check, default  # noqa: F401
+from eg_ros.settings import check, default
 
-from .blahut_arimoto import (PAPER_MAX_ITERATIONS, BlahutArimotoBatch, Companion, blahut_arimoto,
-                             certify_near_best)
+from .blahut_arimoto import (
+    PAPER_MAX_ITERATIONS,
+    BlahutArimotoBatch,
+    Companion,
+    blahut_arimoto,
+    certify_near_best,
+)
 from .blahut_arimoto import compile_kernels as compile_ba_kernels
 from .channel import RowChanges, check_channel_fits, compose_channels, reachable_states
 from .decomposition import Decomposer, GainDecomposition
 from .dirichlet import DirichletModel, dirichlet_kl
 from .world import action_sequences
 
-#: Iteration budget of the baseline E^T(s), which only shifts every gain equally (the paper's budget).
+#: Iteration budget of the baseline E^T(s), which only shifts every gain equally (the paper's
+#: budget).
 BASELINE_MAX_ITERATIONS = PAPER_MAX_ITERATIONS
 #: Share of the uniform source mixed into a warm start.
 WARM_START_UNIFORM_SHARE = 1e-10
@@ -40,8 +48,8 @@ WARM_START_UNIFORM_SHARE = 1e-10
 
 @dataclass(frozen=True)
 class GainSettings:
-    """What to compute. ``horizon`` is the empowerment horizon T (and the sequence length of the sequence
-    objective); ``samples`` the hypothetical trajectories per candidate."""
+    """What to compute. ``horizon`` is the empowerment horizon T (and the sequence length of the
+    sequence objective); ``samples`` the hypothetical trajectories per candidate."""
 
     criterion: str = default("criterion")
     horizon: int = default("horizon")
@@ -64,7 +72,8 @@ class GainSettings:
         return self.horizon if self.objective == "sequence" else 1
 
     def candidates(self, n_actions: int) -> np.ndarray:
-        """(C, L) the action sequences of the candidates: the single actions, or all sequences of length T."""
+        """(C, L) the action sequences of the candidates: the single actions, or all sequences of
+        length T."""
         if self.objective == "action":
             return np.arange(n_actions)[:, None]
         return action_sequences(self.horizon)
@@ -76,20 +85,21 @@ class GainSettings:
         """ChannelTooLargeError if an ``eg`` request at this horizon would not fit in memory."""
         if self.criterion == "eg":
             n_candidates = len(self.candidates(n_actions)) + 1
-            check_channel_fits(n_actions, n_states, self.horizon, n_candidates, self.max_channel_bytes)
+            check_channel_fits(
+                n_actions, n_states, self.horizon, n_candidates, self.max_channel_bytes
+            )
 
 
 @dataclass(frozen=True)
 class GainResult:
-    """Gains (C,) in nats; for ``eg`` also the current empowerment E^T(s), the most BA iterations and the
-    largest capacity gap of any channel, the source (A**T,) of E^T(s) (a warm start for the next request),
-    and whether the set of near-best candidates is certified by the BA bounds.
+    """Gains (C,) in nats; for ``eg`` also the current empowerment E^T(s), the most BA iterations
+    and the largest capacity gap of any channel, the source (A**T,) of E^T(s) (a warm start for the
+    next request), and whether the set of near-best candidates is certified by the BA bounds.
 
     ``eg`` gains are as precise as the decision needs: the true gain of candidate c lies within
-    ``candidate_gaps[c] + gap_of_empowerment`` of ``gains[c]`` (a clearly losing candidate may stay coarse).
-    ``decomposition()`` splits ``eg`` gains into novelty, learning progress and residual (eqs. 10-12), at the
-    sources Blahut-Arimoto reports.
-    """
+    ``candidate_gaps[c] + gap_of_empowerment`` of ``gains[c]`` (a clearly losing candidate may stay
+    coarse). ``decomposition()`` splits ``eg`` gains into novelty, learning progress and residual
+    (eqs. 10-12), at the sources Blahut-Arimoto reports."""
 
     gains: np.ndarray
     empowerment: float = float("nan")
@@ -102,33 +112,44 @@ class GainResult:
     decomposer: Decomposer | None = None
 
     def decomposition(self, candidates: np.ndarray | None = None) -> GainDecomposition | None:
-        """The eqs. (10)-(12) terms of ``candidates`` (default all), in nats; None for criteria other than eg."""
+        """The eqs. (10)-(12) terms of ``candidates`` (default all), in nats; None for criteria
+        other than eg."""
         return None if self.decomposer is None else self.decomposer(candidates)
 
 
-def predictive_samples(model: DirichletModel, state: int, sequences: np.ndarray, n_samples: int,
-                       rng: np.random.Generator) -> np.ndarray:
-    """(C, n, L) hypothetical trajectories drawn from the model: per candidate, theta ~ Dir(posterior) once
-    for each (s, a) its trajectories meet, then next states ~ Categorical(theta).
+def predictive_samples(
+    model: DirichletModel,
+    state: int,
+    sequences: np.ndarray,
+    n_samples: int,
+    rng: np.random.Generator,
+) -> np.ndarray:
+    """(C, n, L) hypothetical trajectories drawn from the model: per candidate, theta ~
+    Dir(posterior) once for each (s, a) its trajectories meet, then next states ~
+    Categorical(theta).
 
-    Drawn a step at a time for all candidates together: the thetas a step needs first, as normalised gamma
-    variates in the order of their (candidate, s, a) keys, then one uniform per trajectory, inverted through
-    its theta's cumulative sums: one generator call per step, not one per theta and per group of
-    trajectories, whose overhead dominated the sequence objective's steps."""
+    Drawn a step at a time for all candidates together: the thetas a step needs first, as
+    normalised gamma variates in the order of their (candidate, s, a) keys, then one uniform per
+    trajectory, inverted through its theta's cumulative sums: one generator call per step, not one
+    per theta and per group of trajectories, whose overhead dominated the sequence objective's
+    steps."""
     n_candidates, length = sequences.shape
     n_states, n_actions = model.n_states, model.n_actions
     visited = np.empty((n_candidates, n_samples, length), dtype=np.int64)
     if length == 1:
-        # Single actions: one theta per candidate, in candidate (= key) order, and none of the bookkeeping
-        # below, which would cost more than the draws. The same draws, in the same order, as below.
+        # Single actions: one theta per candidate, in candidate (= key) order, and none of the
+        # bookkeeping below, which would cost more than the draws. The same draws, in the same
+        # order, as below.
         thetas = model.draw_rows(np.full(n_candidates, int(state)), sequences[:, 0], rng)
-        rows = np.broadcast_to(np.cumsum(thetas, axis=1)[:, None, :], (n_candidates, n_samples, n_states))
+        rows = np.broadcast_to(
+            np.cumsum(thetas, axis=1)[:, None, :], (n_candidates, n_samples, n_states)
+        )
         visited[:, :, 0] = _next_states(rows, rng)
         return visited
     current = np.full((n_candidates, n_samples), int(state), dtype=np.int64)
     candidate = np.arange(n_candidates)[:, None]
-    keys_drawn = np.zeros(0, dtype=np.int64)           # sorted (candidate, s, a) keys with a theta
-    cumulative = np.zeros((0, n_states))                # their thetas' cumulative sums, in key order
+    keys_drawn = np.zeros(0, dtype=np.int64)  # sorted (candidate, s, a) keys with a theta
+    cumulative = np.zeros((0, n_states))  # their thetas' cumulative sums, in key order
     for k in range(length):
         keys = (candidate * n_states + current) * n_actions + sequences[:, k:k + 1]
         needed = np.unique(keys)
@@ -146,18 +167,28 @@ def predictive_samples(model: DirichletModel, state: int, sequences: np.ndarray,
 
 
 def _next_states(cumulative: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """(C, n) next states, one uniform draw per trajectory inverted through its theta's (C, n, S) cumulative
-    sums. u lies in (0, total]: it falls in the interval of a state with mass, never in an empty one."""
+    """(C, n) next states, one uniform draw per trajectory inverted through its theta's (C, n, S)
+    cumulative sums. u lies in (0, total]: it falls in the interval of a state with mass, never in
+    an empty one."""
     u = (1.0 - rng.random(cumulative.shape[:2])) * cumulative[:, :, -1]
     return (cumulative < u[:, :, None]).sum(axis=2)
 
 
-def check_samples(samples: np.ndarray, n_candidates: int, length: int, n_states: int) -> np.ndarray:
+def check_samples(
+    samples: np.ndarray, n_candidates: int, length: int, n_states: int
+) -> np.ndarray:
     """Validate (C, n, L) hypothetical samples; ValueError naming the problem."""
     samples = np.asarray(samples)
-    if samples.ndim != 3 or samples.shape[0] != n_candidates or samples.shape[2] != length or samples.shape[1] < 1:
-        raise ValueError(f"samples have shape {samples.shape}, expected (candidates, n >= 1, steps) = "
-                         f"({n_candidates}, n, {length})")
+    if (
+        samples.ndim != 3
+        or samples.shape[0] != n_candidates
+        or samples.shape[2] != length
+        or samples.shape[1] < 1
+    ):
+        raise ValueError(
+            f"samples have shape {samples.shape}, expected (candidates, n >= 1, steps) = "
+            f"({n_candidates}, n, {length})"
+        )
     if not np.issubdtype(samples.dtype, np.integer):
         raise ValueError("samples must be integer state indices")
     if samples.size and (samples.min() < 0 or samples.max() >= n_states):
@@ -165,19 +196,31 @@ def check_samples(samples: np.ndarray, n_candidates: int, length: int, n_states:
     return samples.astype(np.int64, copy=False)
 
 
-def _hypothetical_rows(model: DirichletModel, state: int, sequences: np.ndarray, samples: np.ndarray):
+def _hypothetical_rows(
+    model: DirichletModel, state: int, sequences: np.ndarray, samples: np.ndarray
+):
     """Group the candidates' hypothetical transitions by (candidate, s, a).
 
     Returns (candidate, s, a) arrays of the J touched rows and the (J, S) counts added to each."""
     n_candidates, n_samples, length = samples.shape
     if length == 1 and (sequences[:, 0] == np.arange(n_candidates)).all():
-        # Single actions (the action objective, every step of a run): candidate c touches row (state, c)
-        # only, so the rows come in the order np.unique gives below, and one bincount fills them.
+        # Single actions (the action objective, every step of a run): candidate c touches row
+        # (state, c) only, so the rows come in the order np.unique gives below, and one bincount
+        # fills them.
         rows = np.arange(n_candidates)
         offsets = (rows * model.n_states)[:, None]
-        added = np.bincount((samples[:, :, 0] + offsets).ravel(), minlength=n_candidates * model.n_states)
-        return rows, np.full(n_candidates, state), rows, added.reshape(n_candidates, model.n_states).astype(float)
-    sources = np.concatenate([np.full((n_candidates, n_samples, 1), state), samples[:, :, :-1]], axis=2)
+        added = np.bincount(
+            (samples[:, :, 0] + offsets).ravel(), minlength=n_candidates * model.n_states
+        )
+        return (
+            rows,
+            np.full(n_candidates, state),
+            rows,
+            added.reshape(n_candidates, model.n_states).astype(float),
+        )
+    sources = np.concatenate(
+        [np.full((n_candidates, n_samples, 1), state), samples[:, :, :-1]], axis=2
+    )
     actions = np.broadcast_to(sequences[:, None, :], samples.shape)
     candidate = np.broadcast_to(np.arange(n_candidates)[:, None, None], samples.shape)
     keys = (candidate * model.n_states + sources) * model.n_actions + actions
@@ -195,13 +238,19 @@ def _trajectory_mean(values: np.ndarray) -> np.ndarray:
     return values.sum(axis=2).mean(axis=1)
 
 
-def compute_gains(model: DirichletModel, state: int, settings: GainSettings, samples: np.ndarray | None,
-                  initial_source: np.ndarray | None = None) -> GainResult:
-    """Gains of every candidate of ``settings`` at ``state``, from (C, n, L) hypothetical ``samples``.
+def compute_gains(
+    model: DirichletModel,
+    state: int,
+    settings: GainSettings,
+    samples: np.ndarray | None,
+    initial_source: np.ndarray | None = None,
+) -> GainResult:
+    """Gains of every candidate of ``settings`` at ``state``, from (C, n, L) hypothetical
+    ``samples``.
 
-    ``initial_source`` (A**T,) warm-starts Blahut-Arimoto of every ``eg`` channel; it is ignored under the
-    ``change`` stopping rule, whose answer depends on the start (the paper starts from uniform).
-    """
+    ``initial_source`` (A**T,) warm-starts Blahut-Arimoto of every ``eg`` channel; it is ignored
+    under the ``change`` stopping rule, whose answer depends on the start (the paper starts from
+    uniform)."""
     state = model.check_state(state)
     sequences = settings.candidates(model.n_actions)
     n_candidates = len(sequences)
@@ -209,15 +258,19 @@ def compute_gains(model: DirichletModel, state: int, settings: GainSettings, sam
         return GainResult(np.zeros(n_candidates))
     samples = check_samples(samples, n_candidates, settings.trajectory_length, model.n_states)
     if settings.criterion == "pe":
-        sources = np.concatenate([np.full(samples.shape[:2] + (1,), state), samples[:, :, :-1]], axis=2)
+        sources = np.concatenate(
+            [np.full(samples.shape[:2] + (1,), state), samples[:, :, :-1]], axis=2
+        )
         actions = np.broadcast_to(sequences[:, None, :], samples.shape)
         return GainResult(_trajectory_mean(-np.log(model.mean()[actions, sources, samples])))
     if settings.criterion == "novelty":
         arrivals = model.arrival_counts()
         novelty = -np.log((arrivals + 1.0) / (arrivals.sum() + model.n_states))
         return GainResult(_trajectory_mean(novelty[samples]))
-    rows_candidate, rows_state, rows_action, added = _hypothetical_rows(model, state, sequences, samples)
-    current = model.posterior(rows_state, rows_action)                                 # (J, S)
+    rows_candidate, rows_state, rows_action, added = _hypothetical_rows(
+        model, state, sequences, samples
+    )
+    current = model.posterior(rows_state, rows_action)  # (J, S)
     if settings.criterion == "ig":
         kl = dirichlet_kl(current + added, current)
         return GainResult(np.bincount(rows_candidate, weights=kl, minlength=n_candidates))
@@ -233,7 +286,11 @@ def compute_gains(model: DirichletModel, state: int, settings: GainSettings, sam
         position = np.full(model.n_states, -1)
         position[local] = np.arange(len(local))
         kept = position[rows_state] >= 0
-        rows_candidate, rows_state, rows_action = rows_candidate[kept], position[rows_state[kept]], rows_action[kept]
+        rows_candidate, rows_state, rows_action = (
+            rows_candidate[kept],
+            position[rows_state[kept]],
+            rows_action[kept],
+        )
         deltas = deltas[kept][:, local]
         mean, start = mean[:, local][:, :, local], int(position[state])
     changes = RowChanges(rows_candidate, rows_state, rows_action, deltas)
@@ -241,38 +298,66 @@ def compute_gains(model: DirichletModel, state: int, settings: GainSettings, sam
     channels = compose_channels(mean, start, settings.horizon, n_candidates + 1, changes)
     if settings.stopping == "change":
         # The paper's rule: every channel from the uniform source until I changes by < tolerance.
-        result = blahut_arimoto(channels, settings.tolerance, settings.max_iterations, None, "change")
+        result = blahut_arimoto(
+            channels, settings.tolerance, settings.max_iterations, None, "change"
+        )
         certified = False
     else:
         init = None
         if initial_source is not None:
-            # A little of the uniform source keeps every sequence alive: BA's multiplicative update cannot
-            # revive an input whose mass has underflowed to zero.
+            # A little of the uniform source keeps every sequence alive: BA's multiplicative update
+            # cannot revive an input whose mass has underflowed to zero.
             share = WARM_START_UNIFORM_SHARE
-            init = np.broadcast_to((1.0 - share) * initial_source + share / len(initial_source), channels.shape[:2])
+            init = np.broadcast_to(
+                (1.0 - share) * initial_source + share / len(initial_source), channels.shape[:2]
+            )
         batch = BlahutArimotoBatch(channels, init)
-        # The baseline shifts every gain equally, so it is needed only to the reporting precision; the
-        # decision depends on the candidates alone, which run until the near-best set is proven.
-        baseline = Companion(n_candidates, settings.report_tolerance,
-                             min(settings.max_iterations, BASELINE_MAX_ITERATIONS))
-        choice = certify_near_best(batch, np.arange(n_candidates), settings.tie_tolerance, settings.tolerance,
-                                   settings.max_iterations, baseline)
+        # The baseline shifts every gain equally, so it is needed only to the reporting precision;
+        # the decision depends on the candidates alone, which run until the near-best set is
+        # proven.
+        baseline = Companion(
+            n_candidates,
+            settings.report_tolerance,
+            min(settings.max_iterations, BASELINE_MAX_ITERATIONS),
+        )
+        choice = certify_near_best(
+            batch,
+            np.arange(n_candidates),
+            settings.tie_tolerance,
+            settings.tolerance,
+            settings.max_iterations,
+            baseline,
+        )
         result, certified = choice.result, choice.certified
         if not certified:
-            # The bounds could not prove the near-best set within the budget (BA converges sublinearly on
-            # degenerate channels, e.g. exact ties early in a run). Fall back to the convention of the plain
-            # algorithm: every channel from the uniform source, so symmetric candidates stay exactly equal.
-            result = blahut_arimoto(channels, settings.tolerance, settings.max_iterations, None, "gap")
+            # The bounds could not prove the near-best set within the budget (BA converges
+            # sublinearly on degenerate channels, e.g. exact ties early in a run). Fall back to the
+            # convention of the plain algorithm: every channel from the uniform source, so
+            # symmetric candidates stay exactly equal.
+            result = blahut_arimoto(
+                channels, settings.tolerance, settings.max_iterations, None, "gap"
+            )
     empowerment_now = result.capacity[-1]
-    return GainResult(result.capacity[:-1] - empowerment_now, float(empowerment_now), int(result.iterations.max()),
-                      float(result.gap.max()), result.source[-1], certified, result.gap[:-1],
-                      float(result.gap[-1]), Decomposer(channels, result.source))
+    return GainResult(
+        result.capacity[:-1] - empowerment_now,
+        float(empowerment_now),
+        int(result.iterations.max()),
+        float(result.gap.max()),
+        result.source[-1],
+        certified,
+        result.gap[:-1],
+        float(result.gap[-1]),
+        Decomposer(channels, result.source),
+    )
 
 
-def choose(gains: np.ndarray, tie_break: Callable[[], np.random.Generator], tie_tolerance: float = 1e-8) -> int:
-    """Index of the largest gain; gains within ``tie_tolerance`` nats of the largest tie, broken by one draw
-    from the generator ``tie_break()`` makes. It is made only when there is a tie: building a seeded
-    generator costs more than the rest of the choice, and one made for this draw is used for nothing else."""
+def choose(
+    gains: np.ndarray, tie_break: Callable[[], np.random.Generator], tie_tolerance: float = 1e-8
+) -> int:
+    """Index of the largest gain; gains within ``tie_tolerance`` nats of the largest tie, broken by
+    one draw from the generator ``tie_break()`` makes. It is made only when there is a tie:
+    building a seeded generator costs more than the rest of the choice, and one made for this draw
+    is used for nothing else."""
     best = gains.max()
     ties = np.flatnonzero(gains >= best - tie_tolerance)
     if len(ties) == 1:
@@ -281,8 +366,9 @@ def choose(gains: np.ndarray, tie_break: Callable[[], np.random.Generator], tie_
 
 
 class WarmStarts:
-    """The last converged source of E^T(s) per (state, horizon): warm starts for the next request there.
-    Only speed depends on it: under the ``gap`` rule every answer is certified whatever the start."""
+    """The last converged source of E^T(s) per (state, horizon): warm starts for the next request
+    there. Only speed depends on it: under the ``gap`` rule every answer is certified whatever the
+    start."""
 
     def __init__(self) -> None:
         self._sources: dict[tuple[int, int], np.ndarray] = {}
@@ -292,13 +378,18 @@ class WarmStarts:
 
     def put(self, state: int, horizon: int, result: GainResult) -> None:
         if result.source is not None:
-            self._sources[(state, horizon)] = result.source
+            self._sources[state, horizon] = result.source
 
 
 def compile_kernels() -> None:
-    """Compile (or load from numba's cache beside the sources) every numba kernel a gains request uses, so
-    that no request pays for it: compiling takes tens of seconds, loading the cache well under one. Set-up
-    runs this once after the build, and the empowerment node before it serves."""
+    """Compile (or load from numba's cache beside the sources) every numba kernel a gains request
+    uses, so that no request pays for it: compiling takes tens of seconds, loading the cache well
+    under one. Set-up runs this once after the build, and the empowerment node before it serves."""
     compile_ba_kernels()
-    compose_channels(np.full((5, 2, 2), 0.5), 0, 1, 2, RowChanges(np.array([0]), np.array([0]), np.array([0]),
-                                                                  np.array([[0.1, -0.1]])))
+    compose_channels(
+        np.full((5, 2, 2), 0.5),
+        0,
+        1,
+        2,
+        RowChanges(np.array([0]), np.array([0]), np.array([0]), np.array([[0.1, -0.1]])),
+    )

@@ -1,28 +1,30 @@
-"""The Bayesian forward model: per (state, action) a Categorical over next states with a Dirichlet prior.
+"""The Bayesian forward model: per (state, action) a Categorical over next states with a Dirichlet
+prior.
 
-The support (which next states s' the Categorical of (s, a) may put mass on) is a choice the paper does
-not state; two are offered, and every result names the one it used:
+The support (which next states s' the Categorical of (s, a) may put mass on) is a choice the paper
+does not state; two are offered, and every result names the one it used:
 
 - ``all`` (default): every state of the map (all free cells, lava included). The agent knows which
   states exist (its observation space) but nothing of the geometry, so it rules out no next state a
   priori. An unvisited (s, a) predicts all S states equally.
-- ``neighbours``: s itself and the free cells next to it. The agent knows that one action moves it by
-  at most one cell (true of every world here: noise replaces the action, lava keeps the agent, and the
-  lava reset is never observed) but not where the walls are or what an action does. An unvisited (s, a)
-  predicts its at most five neighbours equally, and the T-step channel lives on the cells within T steps.
+- ``neighbours``: s itself and the free cells next to it. The agent knows that one action moves it
+  by at most one cell (true of every world here: noise replaces the action, lava keeps the agent,
+  and the lava reset is never observed) but not where the walls are or what an action does. An
+  unvisited (s, a) predicts its at most five neighbours equally, and the T-step channel lives on
+  the cells within T steps.
 
 Neither generalises between cells, as in the paper. With alpha = 0.01 a few observations make a row
 nearly certain.
 
-Counts are stored as ``counts[a, s, s']`` so that ``mean()[a]`` is the row-stochastic matrix of action a.
-"""
+Counts are stored as ``counts[a, s, s']`` so that ``mean()[a]`` is the row-stochastic matrix of
+action a."""
 
 from __future__ import annotations
 
 import numpy as np
 from scipy.special import digamma, gammaln
 
-from eg_ros.settings import SUPPORTS, check, default  # noqa: F401
+from eg_ros.settings import check, default
 
 
 def check_alpha(alpha: float) -> float:
@@ -31,61 +33,83 @@ def check_alpha(alpha: float) -> float:
 
 
 def support_mask(grid, support: str) -> np.ndarray | None:
-    """(S, S) bool support of the model of ``grid`` (a GridMap), or None for ``all`` (every state)."""
+    """(S, S) bool support of the model of ``grid`` (a GridMap), or None for ``all`` (every
+    state)."""
     return None if check("support", support) == "all" else grid.neighbourhood()
 
 
 def dirichlet_kl(posterior: np.ndarray, prior: np.ndarray) -> np.ndarray:
-    """KL(Dir(posterior) || Dir(prior)) in nats over the last axis; arrays (..., K) of non-negative parameters.
+    """KL(Dir(posterior) || Dir(prior)) in nats over the last axis; arrays (..., K) of non-negative
+    parameters.
 
-    An entry that is 0 in the prior lies outside the support and must be 0 in the posterior too; it is
-    left out (the Dirichlet lives on the other entries)."""
+    An entry that is 0 in the prior lies outside the support and must be 0 in the posterior too; it
+    is left out (the Dirichlet lives on the other entries)."""
     present = prior > 0
     if (posterior[~present] != 0).any():
         raise ValueError("posterior has mass outside the prior's support")
     post0, prior0 = posterior.sum(-1), prior.sum(-1)
     # Absent entries become 1 (finite gamma functions) and are masked out of the sum.
     posterior, prior = np.where(present, posterior, 1.0), np.where(present, prior, 1.0)
-    terms = (gammaln(prior) - gammaln(posterior)
-             + (posterior - prior) * (digamma(posterior) - digamma(post0)[..., None]))
+    terms = (
+        gammaln(prior)
+        - gammaln(posterior)
+        + (posterior - prior) * (digamma(posterior) - digamma(post0)[..., None])
+    )
     return gammaln(post0) - gammaln(prior0) + np.where(present, terms, 0.0).sum(-1)
 
 
 class DirichletModel:
-    """Dirichlet(alpha) posteriors of the one-step forward model, updated one transition at a time."""
+    """Dirichlet(alpha) posteriors of the one-step forward model, updated one transition at a
+    time."""
 
-    def __init__(self, n_states: int, n_actions: int, alpha: float = default("alpha"), support: np.ndarray | None = None):
-        """``support``: (S, S) bool, True where s' is possible after s (see :func:`support_mask`); None: all."""
+    def __init__(
+        self,
+        n_states: int,
+        n_actions: int,
+        alpha: float = default("alpha"),
+        support: np.ndarray | None = None,
+    ):
+        """``support``: (S, S) bool, True where s' is possible after s (see :func:`support_mask`);
+        None: all."""
         self.n_states, self.n_actions = int(n_states), int(n_actions)
         self.alpha = check_alpha(alpha)
         if support is None:
             support = np.ones((self.n_states, self.n_states), dtype=bool)
         support = np.asarray(support, dtype=bool)
         if support.shape != (self.n_states, self.n_states) or not support.any(axis=1).all():
-            raise ValueError(f"support must be an (S, S) = ({self.n_states}, {self.n_states}) bool array with "
-                             "at least one possible next state per state")
+            raise ValueError(
+                f"support must be an (S, S) = ({self.n_states}, {self.n_states}) bool array with "
+                "at least one possible next state per state"
+            )
         self.support = support
         self.full_support = bool(support.all())
         #: (S, S) Dirichlet prior of every row (a, s): alpha on the support of s, 0 elsewhere.
         self.prior = np.where(support, self.alpha, 0.0)
         self.counts = np.zeros((self.n_actions, self.n_states, self.n_states))
         self.row_totals = np.zeros((self.n_actions, self.n_states))
-        self._mean = np.broadcast_to(self.prior / self.prior.sum(1, keepdims=True), self.counts.shape).copy()
+        self._mean = np.broadcast_to(
+            self.prior / self.prior.sum(1, keepdims=True), self.counts.shape
+        ).copy()
         self.n_updates = 0
 
     @classmethod
-    def from_counts(cls, counts: np.ndarray, alpha: float = default("alpha"), support: np.ndarray | None = None
-                    ) -> "DirichletModel":
+    def from_counts(
+        cls, counts: np.ndarray, alpha: float = default("alpha"), support: np.ndarray | None = None
+    ) -> "DirichletModel":
         """A model holding given (A, S, S) counts (a snapshot)."""
         counts = np.asarray(counts, dtype=float)
         if counts.ndim != 3 or counts.shape[1] != counts.shape[2] or (counts < 0).any():
-            raise ValueError(f"counts must be a non-negative (A, S, S) array, got shape {counts.shape}")
+            raise ValueError(
+                f"counts must be a non-negative (A, S, S) array, got shape {counts.shape}"
+            )
         model = cls(counts.shape[1], counts.shape[0], alpha, support)
         if (counts[:, ~model.support] != 0).any():
             raise ValueError("counts have transitions outside the model's support")
         model.counts = counts.copy()
         model.row_totals = counts.sum(-1)
-        model._mean = (counts + model.prior) / (model.row_totals[..., None] + model.prior.sum(1)[:, None])
+        model._mean = (counts + model.prior) / (
+            model.row_totals[..., None] + model.prior.sum(1)[:, None]
+        )
         model.n_updates = int(round(counts.sum()))
         return model
 
@@ -100,12 +124,15 @@ class DirichletModel:
         return int(action)
 
     def update(self, state: int, action: int, next_state: int, count: float = 1.0) -> None:
-        """Add ``count`` observations of state --action--> next_state; only that mean row is recomputed."""
+        """Add ``count`` observations of state --action--> next_state; only that mean row is
+        recomputed."""
         s, a = self.check_state(state), self.check_action(action)
         s_next = self.check_state(next_state, "next state")
         if not self.support[s, s_next]:
-            raise ValueError(f"transition {s} -> {s_next} lies outside the model's support (state {s_next} is "
-                             f"not next to state {s}); use the support 'all' for this world")
+            raise ValueError(
+                f"transition {s} -> {s_next} lies outside the model's support (state {s_next} is "
+                f"not next to state {s}); use the support 'all' for this world"
+            )
         self.counts[a, s, s_next] += count
         self.row_totals[a, s] += count
         self._mean[a, s] = self.mean_row(s, a, None)
@@ -115,7 +142,10 @@ class DirichletModel:
         """Add one observation of state --action--> s' for every s' of ``next_states`` (n,)."""
         next_states = np.asarray(next_states, dtype=np.int64)
         if next_states.ndim != 1 or not len(next_states):
-            raise ValueError(f"next_states must be a non-empty 1-D array of states, got shape {next_states.shape}")
+            raise ValueError(
+                "next_states must be a non-empty 1-D array of states, got shape"
+                f" {next_states.shape}"
+            )
         for s_next in np.unique(next_states):
             self.update(state, action, int(s_next), float((next_states == s_next).sum()))
 
@@ -124,7 +154,8 @@ class DirichletModel:
         return self._mean
 
     def mean_row(self, state: int, action: int, added: np.ndarray | None) -> np.ndarray:
-        """(S,) posterior mean of p(. | state, action) after adding ``added`` (S,) counts (None: nothing)."""
+        """(S,) posterior mean of p(. | state, action) after adding ``added`` (S,) counts (None:
+        nothing)."""
         counts = self.counts[action, state]
         total = self.row_totals[action, state]
         if added is not None:
@@ -138,7 +169,8 @@ class DirichletModel:
         return self.counts[actions, states] + self.prior[states]
 
     def information_gain(self, state: int, action: int, added: np.ndarray) -> float:
-        """KL(posterior after adding ``added`` (S,) counts || current posterior) at (state, action), nats."""
+        """KL(posterior after adding ``added`` (S,) counts || current posterior) at (state,
+        action), nats."""
         current = self.posterior(state, action)
         return float(dirichlet_kl(current + added, current))
 
@@ -146,25 +178,31 @@ class DirichletModel:
         """(S,) theta ~ Dir(posterior of (state, action)), 0 outside the support."""
         return self.draw_rows(np.array([state]), np.array([action]), rng)[0]
 
-    def draw_rows(self, states: np.ndarray, actions: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """(K, S) theta ~ Dir(posterior of (states[k], actions[k])) per row, 0 outside the support: normalised
-        gamma variates, one generator call for all rows."""
+    def draw_rows(
+        self, states: np.ndarray, actions: np.ndarray, rng: np.random.Generator
+    ) -> np.ndarray:
+        """(K, S) theta ~ Dir(posterior of (states[k], actions[k])) per row, 0 outside the support:
+        normalised gamma variates, one generator call for all rows."""
         parameters = self.posterior(states, actions)
         gammas = rng.standard_gamma(parameters)
         totals = gammas.sum(axis=1, keepdims=True)
         for row in np.flatnonzero(totals[:, 0] == 0):
-            # Every variate underflowed (all parameters tiny): numpy's dirichlet draws such rows stably.
+            # Every variate underflowed (all parameters tiny): numpy's dirichlet draws such rows
+            # stably.
             positive = parameters[row] > 0
             gammas[row, positive], totals[row] = rng.dirichlet(parameters[row, positive]), 1.0
         return gammas / totals
 
     def surprise(self, state: int, action: int, next_states: np.ndarray) -> np.ndarray:
-        """-log p(next_state | state, action) under the posterior predictive (= posterior mean), nats."""
+        """-log p(next_state | state, action) under the posterior predictive (= posterior mean),
+        nats."""
         return -np.log(self._mean[action, state, next_states])
 
-    def sample_predictive(self, state: int, action: int, n_samples: int, rng: np.random.Generator) -> np.ndarray:
-        """(n,) next states from the Dirichlet-multinomial posterior predictive: theta ~ Dir(posterior) once,
-        then n draws from Categorical(theta)."""
+    def sample_predictive(
+        self, state: int, action: int, n_samples: int, rng: np.random.Generator
+    ) -> np.ndarray:
+        """(n,) next states from the Dirichlet-multinomial posterior predictive: theta ~
+        Dir(posterior) once, then n draws from Categorical(theta)."""
         theta = self.draw_row(state, action, rng)
         return rng.choice(self.n_states, size=n_samples, p=theta)
 

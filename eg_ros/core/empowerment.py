@@ -10,22 +10,33 @@ from .blahut_arimoto import CapacityResult, blahut_arimoto
 from .channel import channel_bytes, check_channel_fits, compose_channels
 
 
-def empowerment(transitions: np.ndarray, state: int, horizon: int, tolerance: float = default("tolerance"),
-                max_iterations: int = default("max_iterations"),
-                max_channel_bytes: int = default("max_channel_bytes"),
-                stopping: str = default("stopping")) -> CapacityResult:
-    """Empowerment E^T(state) of (A, S, S) row-stochastic ``transitions``: a CapacityResult of one channel."""
+def empowerment(
+    transitions: np.ndarray,
+    state: int,
+    horizon: int,
+    tolerance: float = default("tolerance"),
+    max_iterations: int = default("max_iterations"),
+    max_channel_bytes: int = default("max_channel_bytes"),
+    stopping: str = default("stopping"),
+) -> CapacityResult:
+    """Empowerment E^T(state) of (A, S, S) row-stochastic ``transitions``: a CapacityResult of one
+    channel."""
     n_actions, n_states, _ = transitions.shape
     check_channel_fits(n_actions, n_states, horizon, 1, max_channel_bytes)
     channel = compose_channels(transitions, state, horizon, 1)
     return blahut_arimoto(channel, tolerance, max_iterations, stopping=stopping)
 
 
-def empowerment_landscape(transitions: np.ndarray, horizon: int, tolerance: float = default("tolerance"),
-                          max_iterations: int = default("max_iterations"),
-                          max_channel_bytes: int = default("max_channel_bytes"),
-                          stopping: str = default("stopping")) -> CapacityResult:
-    """Empowerment of every state, (S,) arrays in a CapacityResult; states are batched to fit memory."""
+def empowerment_landscape(
+    transitions: np.ndarray,
+    horizon: int,
+    tolerance: float = default("tolerance"),
+    max_iterations: int = default("max_iterations"),
+    max_channel_bytes: int = default("max_channel_bytes"),
+    stopping: str = default("stopping"),
+) -> CapacityResult:
+    """Empowerment of every state, (S,) arrays in a CapacityResult; states are batched to fit
+    memory."""
     n_actions, n_states, _ = transitions.shape
     check_channel_fits(n_actions, n_states, horizon, 1, max_channel_bytes)
     batch = max(1, min(n_states, max_channel_bytes // channel_bytes(n_actions, n_states, horizon)))
@@ -34,5 +45,7 @@ def empowerment_landscape(transitions: np.ndarray, horizon: int, tolerance: floa
         starts = np.arange(first, min(first + batch, n_states))
         channels = compose_channels(transitions, starts, horizon, len(starts))
         parts.append(blahut_arimoto(channels, tolerance, max_iterations, stopping=stopping))
-    return CapacityResult(*(np.concatenate([getattr(p, f) for p in parts])
-                            for f in ("capacity", "gap", "iterations", "source")))
+    return CapacityResult(*(
+        np.concatenate([getattr(p, f) for p in parts])
+        for f in ("capacity", "gap", "iterations", "source")
+    ))

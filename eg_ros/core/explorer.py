@@ -1,11 +1,11 @@
 """The exploration loop of Algorithm 1 (one long rollout), in process.
 
-Per step: observe the state, get hypothetical experience for every candidate (oracle probe of the world
-or the model's predictive), compute the criterion's gains, choose the best with a seeded tie-break,
-execute, and update the model with the executed transition only. With the sequence objective the
-explorer chooses a whole action sequence; ``sequence_execution='whole'`` executes all of it before
-choosing again (a lava reset cuts it short), ``'first'`` executes its first action and chooses again.
-"""
+Per step: observe the state, get hypothetical experience for every candidate (oracle probe of the
+world or the model's predictive), compute the criterion's gains, choose the best with a seeded
+tie-break, execute, and update the model with the executed transition only. With the sequence
+objective the explorer chooses a whole action sequence; ``sequence_execution='whole'`` executes all
+of it before choosing again (a lava reset cuts it short), ``'first'`` executes its first action and
+chooses again."""
 
 from __future__ import annotations
 
@@ -15,18 +15,25 @@ from typing import Callable
 
 import numpy as np
 
-from eg_ros.settings import SEQUENCE_EXECUTIONS, UPDATES, check, default  # noqa: F401
+from eg_ros.settings import check, default
 
 from .allocator import reuse_freed_memory
 from .blahut_arimoto import PAPER_MAX_ITERATIONS
-from .criteria import GainResult, GainSettings, WarmStarts, choose, compute_gains, predictive_samples
+from .criteria import (
+    GainResult,
+    GainSettings,
+    WarmStarts,
+    choose,
+    compute_gains,
+    predictive_samples,
+)
 from .dirichlet import DirichletModel, support_mask
 from .empowerment import empowerment_landscape
 from .rng import Stream, generator
 from .world import N_ACTIONS, GridWorld, Transition
 
-#: The landscape is for display: the paper's budget per state, so that the flat channels of unvisited
-#: states do not take the whole max_iterations.
+#: The landscape is for display: the paper's budget per state, so that the flat channels of
+#: unvisited states do not take the whole max_iterations.
 LANDSCAPE_MAX_ITERATIONS = PAPER_MAX_ITERATIONS
 
 
@@ -55,17 +62,29 @@ class ExplorerConfig:
             check(name, getattr(self, name))
 
     def gain_settings(self) -> GainSettings:
-        return GainSettings(self.criterion, self.horizon, self.objective, self.samples, self.gain_mode,
-                            self.tolerance, self.max_iterations, self.stopping, self.tie_tolerance)
+        return GainSettings(
+            self.criterion,
+            self.horizon,
+            self.objective,
+            self.samples,
+            self.gain_mode,
+            self.tolerance,
+            self.max_iterations,
+            self.stopping,
+            self.tie_tolerance,
+        )
 
     def to_dict(self) -> dict:
         return asdict(self)
 
     @property
     def learns_try_outs(self) -> bool:
-        """Whether executed steps teach the model their try-outs: only where the explorer tried its actions
-        out in the world (the oracle mode of a criterion with samples); otherwise it learns the transition."""
-        return self.update == "try_outs" and self.gain_mode == "oracle" and self.criterion != "random"
+        """Whether executed steps teach the model their try-outs: only where the explorer tried its
+        actions out in the world (the oracle mode of a criterion with samples); otherwise it learns
+        the transition."""
+        return (
+            self.update == "try_outs" and self.gain_mode == "oracle" and self.criterion != "random"
+        )
 
 
 def plan_from_gains(config: ExplorerConfig, gains: np.ndarray, step: int) -> list[int]:
@@ -75,12 +94,18 @@ def plan_from_gains(config: ExplorerConfig, gains: np.ndarray, step: int) -> lis
 
 def choice_at(config: ExplorerConfig, gains: np.ndarray, step: int) -> int:
     """The candidate chosen at ``step``: the best gain, ties broken by the step's seeded draw."""
-    return choose(gains, lambda: generator(config.seed, Stream.TIE_BREAK, step), config.tie_tolerance)
+    return choose(
+        gains, lambda: generator(config.seed, Stream.TIE_BREAK, step), config.tie_tolerance
+    )
 
 
 def plan_of_choice(config: ExplorerConfig, choice: int) -> list[int]:
     """The actions to execute for candidate ``choice``."""
-    sequence = config.gain_settings().candidates(N_ACTIONS)[choice] if config.objective == "sequence" else [choice]
+    sequence = (
+        config.gain_settings().candidates(N_ACTIONS)[choice]
+        if config.objective == "sequence"
+        else [choice]
+    )
     if config.objective == "sequence" and config.sequence_execution == "first":
         sequence = sequence[:1]
     return [int(a) for a in sequence]
@@ -89,9 +114,9 @@ def plan_of_choice(config: ExplorerConfig, choice: int) -> list[int]:
 @dataclass
 class ExplorationResult:
     """What a run records. Arrays: visits (S,) steps started in each state; action_counts (A,);
-    state_action_counts (S, A); states and actions (steps,) per step; novelty and progress (steps,) the
-    eq. (11) and (12) terms of the chosen candidate's EG at each decision (NaN where no EG decision was
-    made), nats; landscape (S,) nats or None."""
+    state_action_counts (S, A); states and actions (steps,) per step; novelty and progress (steps,)
+    the eq. (11) and (12) terms of the chosen candidate's EG at each decision (NaN where no EG
+    decision was made), nats; landscape (S,) nats or None."""
 
     config: dict
     world: str
@@ -114,30 +139,40 @@ class Explorer:
     """Runs Algorithm 1 over a GridWorld with a DirichletModel, step by step."""
 
     def __init__(self, world: GridWorld, config: ExplorerConfig):
-        reuse_freed_memory()          # a long loop of large temporaries: see eg_ros.core.allocator
+        reuse_freed_memory()  # a long loop of large temporaries: see eg_ros.core.allocator
         self.world, self.config = world, config
         self.settings = config.gain_settings()
         self.settings.check_fits(world.n_actions, world.n_states)
-        self.model = DirichletModel(world.n_states, world.n_actions, config.alpha,
-                                    support_mask(world.grid, config.support))
+        self.model = DirichletModel(
+            world.n_states, world.n_actions, config.alpha, support_mask(world.grid, config.support)
+        )
         self.plan: list[int] = []
         self.last_choice = -1
         self.last_gains: GainResult | None = None
         self.warm_starts = WarmStarts()
-        self.result = ExplorationResult(config.to_dict(), world.grid.name, world.n_states,
-                                        visits=np.zeros(world.n_states, dtype=np.int64),
-                                        action_counts=np.zeros(world.n_actions, dtype=np.int64),
-                                        state_action_counts=np.zeros((world.n_states, world.n_actions),
-                                                                     dtype=np.int64))
+        self.result = ExplorationResult(
+            config.to_dict(),
+            world.grid.name,
+            world.n_states,
+            visits=np.zeros(world.n_states, dtype=np.int64),
+            action_counts=np.zeros(world.n_actions, dtype=np.int64),
+            state_action_counts=np.zeros((world.n_states, world.n_actions), dtype=np.int64),
+        )
 
     def hypothetical_samples(self, step: int) -> np.ndarray | None:
-        """(C, n, L) experience for the candidates at the current state, or None if the criterion needs none."""
+        """(C, n, L) experience for the candidates at the current state, or None if the criterion
+        needs none."""
         settings = self.settings
         if not settings.needs_samples():
             return None
         if settings.gain_mode == "predictive":
-            return predictive_samples(self.model, self.world.state, settings.candidates(self.world.n_actions),
-                                      settings.samples, generator(self.config.seed, Stream.PREDICTIVE, step))
+            return predictive_samples(
+                self.model,
+                self.world.state,
+                settings.candidates(self.world.n_actions),
+                settings.samples,
+                generator(self.config.seed, Stream.PREDICTIVE, step),
+            )
         if settings.objective == "sequence":
             return self.world.probe_sequences(settings.horizon, settings.samples)
         return self.world.probe(settings.samples)[:, :, None]
@@ -149,7 +184,11 @@ class Explorer:
         decided = not self.plan
         if decided:
             samples = self.hypothetical_samples(step)
-            warm = self.warm_starts.get(state, self.settings.horizon) if self.config.warm_start else None
+            warm = (
+                self.warm_starts.get(state, self.settings.horizon)
+                if self.config.warm_start
+                else None
+            )
             self.last_gains = compute_gains(self.model, state, self.settings, samples, warm)
             self.warm_starts.put(state, self.settings.horizon, self.last_gains)
             self.last_choice = choice_at(self.config, self.last_gains.gains, step)
@@ -157,9 +196,12 @@ class Explorer:
         action = self.plan.pop(0)
         try_outs = None
         if self.config.learns_try_outs:
-            # The step's probe is the same draw whenever it is taken: reuse the one the decision used.
+            # The step's probe is the same draw whenever it is taken: reuse the one the decision
+            # used.
             reuse = decided and self.config.objective == "action"
-            try_outs = samples[action, :, 0] if reuse else self.world.probe(self.settings.samples)[action]
+            try_outs = (
+                samples[action, :, 0] if reuse else self.world.probe(self.settings.samples)[action]
+            )
         transition = world.step(action)
         learn(self.model, transition, try_outs)
         self._record(transition, self.last_gains if decided else None)
@@ -182,12 +224,19 @@ class Explorer:
         result.state_action_counts[transition.state, transition.action] += 1
         result.states.append(transition.state)
         result.actions.append(transition.action)
-        result.lava_entries += self.world.grid.lava_entries(transition.state, transition.next_state)
+        result.lava_entries += self.world.grid.lava_entries(
+            transition.state, transition.next_state
+        )
         result.resets += int(transition.reset_to >= 0)
 
-    def run(self, steps: int, landscape: bool = False,
-            progress: Callable[[int, int], None] | None = None) -> ExplorationResult:
-        """Run ``steps`` steps; ``landscape`` adds the empowerment of every state under the final model."""
+    def run(
+        self,
+        steps: int,
+        landscape: bool = False,
+        progress: Callable[[int, int], None] | None = None,
+    ) -> ExplorationResult:
+        """Run ``steps`` steps; ``landscape`` adds the empowerment of every state under the final
+        model."""
         check("steps", steps)
         started = time.perf_counter()
         for done in range(1, int(steps) + 1):
@@ -196,21 +245,34 @@ class Explorer:
                 progress(done, int(steps))
         if landscape:
             self.result.landscape = empowerment_landscape(
-                self.model.mean(), self.config.horizon, self.config.tolerance,
-                min(self.config.max_iterations, LANDSCAPE_MAX_ITERATIONS), stopping=self.config.stopping).capacity
+                self.model.mean(),
+                self.config.horizon,
+                self.config.tolerance,
+                min(self.config.max_iterations, LANDSCAPE_MAX_ITERATIONS),
+                stopping=self.config.stopping,
+            ).capacity
         self.result.seconds += time.perf_counter() - started
         return self.result
 
 
-def learn(model: DirichletModel, transition: Transition, try_outs: np.ndarray | None = None) -> None:
-    """Teach ``model`` one executed step: its transition, or the (n,) next states of its try-outs."""
+def learn(
+    model: DirichletModel, transition: Transition, try_outs: np.ndarray | None = None
+) -> None:
+    """Teach ``model`` one executed step: its transition, or the (n,) next states of its
+    try-outs."""
     if try_outs is None:
         model.update(transition.state, transition.action, transition.next_state)
     else:
         model.update_many(transition.state, transition.action, try_outs)
 
 
-def explore(world: GridWorld, config: ExplorerConfig, steps: int = 50_000, landscape: bool = False,
-            progress: Callable[[int, int], None] | None = None) -> ExplorationResult:
-    """One run of Algorithm 1: ``steps`` steps of ``config`` in ``world`` (50,000 as in the paper)."""
+def explore(
+    world: GridWorld,
+    config: ExplorerConfig,
+    steps: int = 50_000,
+    landscape: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+) -> ExplorationResult:
+    """One run of Algorithm 1: ``steps`` steps of ``config`` in ``world`` (50,000 as in the
+    paper)."""
     return Explorer(world, config).run(steps, landscape, progress)

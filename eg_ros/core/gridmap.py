@@ -9,9 +9,8 @@ Map format (one character per cell, every row the same length):
 
 Lines starting with ``;`` are comments; blank lines are ignored. The grid must be enclosed by walls
 or the agent could step off it, so the parser pads nothing: a free cell on the border is an error.
-Cell coordinates are (x, y) with x the column and y the row counted from the top line; "up" is y - 1.
-States are the free cells (lava included) numbered row by row, left to right.
-"""
+Cell coordinates are (x, y) with x the column and y the row counted from the top line; "up" is y -
+1. States are the free cells (lava included) numbered row by row, left to right."""
 
 from __future__ import annotations
 
@@ -64,9 +63,10 @@ class GridMap:
         return len(self.cells)
 
     def state_of(self, x: int, y: int) -> int:
-        """State index of cell (x, y); raises KeyError naming the cell if it is a wall or off the map."""
+        """State index of cell (x, y); raises KeyError naming the cell if it is a wall or off the
+        map."""
         try:
-            return self._index[(x, y)]
+            return self._index[x, y]
         except KeyError:
             raise KeyError(f"cell ({x}, {y}) is not a free cell of map '{self.name}'") from None
 
@@ -74,7 +74,8 @@ class GridMap:
         return (x, y) in self._index
 
     def neighbourhood(self) -> np.ndarray:
-        """(S, S) bool: True where s' is s itself or a free cell next to s (left, right, up, down)."""
+        """(S, S) bool: True where s' is s itself or a free cell next to s (left, right, up,
+        down)."""
         near = np.eye(self.n_states, dtype=bool)
         for s, (x, y) in enumerate(self.cells):
             for dx, dy in ((-1, 0), (1, 0), (0, -1), (0, 1)):
@@ -84,7 +85,8 @@ class GridMap:
         return near
 
     def lava_entries(self, states: np.ndarray | int, next_states: np.ndarray | int) -> int:
-        """How many of the steps ``states`` -> ``next_states`` (arrays or single states) entered lava."""
+        """How many of the steps ``states`` -> ``next_states`` (arrays or single states) entered
+        lava."""
         return int(np.count_nonzero(self.lava[next_states] & ~self.lava[states]))
 
 
@@ -99,18 +101,23 @@ def parse_map(text: str, name: str = "<text>", max_free_cells: int = MAX_FREE_CE
         rows.append(line)
         line_numbers.append(number)
     if not rows:
-        raise MapError(f"map '{name}' has no rows: write one line per grid row using {sorted(KNOWN_CHARACTERS)}")
+        raise MapError(
+            f"map '{name}' has no rows: write one line per grid row using"
+            f" {sorted(KNOWN_CHARACTERS)}"
+        )
     width = len(rows[0])
     for row, number in zip(rows, line_numbers):
         if len(row) != width:
             raise MapError(
-                f"map '{name}' line {number}: ragged row of length {len(row)}, expected {width} like the first "
-                "row; every row must have the same number of cells")
+                f"map '{name}' line {number}: ragged row of length {len(row)}, expected {width}"
+                " like the first row; every row must have the same number of cells"
+            )
         for column, ch in enumerate(row):
             if ch not in KNOWN_CHARACTERS:
                 raise MapError(
-                    f"map '{name}' line {number} column {column + 1}: unknown character {ch!r}; use '#' wall, "
-                    "'.' free, 'L' lava, 'S' start")
+                    f"map '{name}' line {number} column {column + 1}: unknown character {ch!r};"
+                    " use '#' wall, '.' free, 'L' lava, 'S' start"
+                )
     cells: list[tuple[int, int]] = []
     lava: list[bool] = []
     start: int | None = None
@@ -121,45 +128,66 @@ def parse_map(text: str, name: str = "<text>", max_free_cells: int = MAX_FREE_CE
                 continue
             if x in (0, width - 1) or y in (0, height - 1):
                 raise MapError(
-                    f"map '{name}' line {number} column {x + 1}: free cell {ch!r} on the border; enclose the "
-                    "map with walls '#'")
+                    f"map '{name}' line {number} column {x + 1}: free cell {ch!r} on the border;"
+                    " enclose the map with walls '#'"
+                )
             if ch == START:
                 if start is not None:
-                    raise MapError(f"map '{name}' line {number}: a second start cell 'S'; a map has at most one")
+                    raise MapError(
+                        f"map '{name}' line {number}: a second start cell 'S'; a map has at"
+                        " most one"
+                    )
                 start = len(cells)
             cells.append((x, y))
             lava.append(ch == LAVA)
     if not cells:
         raise MapError(f"map '{name}' has no free cell: mark at least one cell '.'")
     if all(lava):
-        raise MapError(f"map '{name}' has only lava cells: mark at least one cell '.' the agent can be reset to")
+        raise MapError(
+            f"map '{name}' has only lava cells: mark at least one cell '.' the agent can be"
+            " reset to"
+        )
     if len(cells) > max_free_cells:
         raise MapError(
-            f"map '{name}' has {len(cells)} free cells, more than the limit of {max_free_cells} (the dense "
-            "forward model needs |S|^2 x 5 x 8 bytes); use a smaller map")
-    return GridMap(name=name, rows=tuple(rows), cells=np.array(cells, dtype=np.int64).reshape(-1, 2),
-                   lava=np.array(lava, dtype=bool), start=start,
-                   _index={cell: i for i, cell in enumerate(cells)})
+            f"map '{name}' has {len(cells)} free cells, more than the limit of {max_free_cells}"
+            " (the dense forward model needs |S|^2 x 5 x 8 bytes); use a smaller map"
+        )
+    return GridMap(
+        name=name,
+        rows=tuple(rows),
+        cells=np.array(cells, dtype=np.int64).reshape(-1, 2),
+        lava=np.array(lava, dtype=bool),
+        start=start,
+        _index={cell: i for i, cell in enumerate(cells)},
+    )
 
 
 def with_start(grid: GridMap, x: int, y: int) -> GridMap:
-    """The same map with its start moved to cell (x, y); MapError if that cell is a wall or lava."""
+    """The same map with its start moved to cell (x, y); MapError if that cell is a wall or
+    lava."""
     if not grid.is_free(x, y):
-        raise MapError(f"start ({x}, {y}) is inside a wall or off map '{grid.name}'; choose a free cell")
+        raise MapError(
+            f"start ({x}, {y}) is inside a wall or off map '{grid.name}'; choose a free cell"
+        )
     state = grid.state_of(x, y)
     if grid.lava[state]:
-        raise MapError(f"start ({x}, {y}) is a lava cell of map '{grid.name}'; choose a cell that is not lava")
+        raise MapError(
+            f"start ({x}, {y}) is a lava cell of map '{grid.name}'; choose a cell that is not lava"
+        )
     return GridMap(grid.name, grid.rows, grid.cells, grid.lava, state, grid._index)
 
 
 def builtin_map_names() -> list[str]:
     """Names of the maps shipped in ``eg_ros/core/maps`` (file stem of each ``.txt``)."""
     folder = resources.files("eg_ros.core") / "maps"
-    return sorted(Path(str(entry)).stem for entry in folder.iterdir() if str(entry).endswith(".txt"))
+    return sorted(
+        Path(str(entry)).stem for entry in folder.iterdir() if str(entry).endswith(".txt")
+    )
 
 
 def load_map(name_or_path: str) -> GridMap:
-    """A built-in map by name, or a map file by path; MapError naming the choices when neither exists."""
+    """A built-in map by name, or a map file by path; MapError naming the choices when neither
+    exists."""
     if name_or_path in builtin_map_names():
         text = (resources.files("eg_ros.core") / "maps" / f"{name_or_path}.txt").read_text()
         return parse_map(text, name=name_or_path)
@@ -167,5 +195,6 @@ def load_map(name_or_path: str) -> GridMap:
     if path.is_file():
         return parse_map(path.read_text(), name=str(path))
     raise MapError(
-        f"no built-in map or file named '{name_or_path}'; built-in maps: {', '.join(builtin_map_names())}, "
-        "or give the path of a map file")
+        f"no built-in map or file named '{name_or_path}'; built-in maps:"
+        f" {', '.join(builtin_map_names())}, or give the path of a map file"
+    )

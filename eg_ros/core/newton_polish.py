@@ -1,44 +1,50 @@
-"""Newton's method on an active set: a capacity-achieving source refined from a Blahut-Arimoto iterate.
+"""Newton's method on an active set: a capacity-achieving source refined from a Blahut-Arimoto
+iterate.
 
-BA converges linearly at a rate set by how close the best unused input comes to the capacity, which on
-the near-degenerate channels of a learnt model means thousands of iterations. The polish here takes the
-inputs holding at least ``mass_share`` of the largest mass as an active set, removes affinely dependent
-rows (along which I is linear), solves the capacity problem on the set by Newton's method, and lets inputs
-whose divergence exceeds the capacity join until the KKT conditions hold. The caller keeps whichever source
-has the better bounds, so an answer stays certified either way.
+BA converges linearly at a rate set by how close the best unused input comes to the capacity, which
+on the near-degenerate channels of a learnt model means thousands of iterations. The polish here
+takes the inputs holding at least ``mass_share`` of the largest mass as an active set, removes
+affinely dependent rows (along which I is linear), solves the capacity problem on the set by
+Newton's method, and lets inputs whose divergence exceeds the capacity join until the KKT
+conditions hold. The caller keeps whichever source has the better bounds, so an answer stays
+certified either way.
 
-Compiled with numba: the channels are small (up to 5^T x S) and a polish runs dozens of Newton steps of
-a few small-matrix operations each, so in numpy the per-call cost, not the arithmetic, set its price (a
-polish took 1-2 ms, the largest share of the lava and state-noise runs' time). The first call in a fresh
-checkout compiles the functions and caches the machine code beside this file; set-up does that once, with
-the core's other kernels (:func:`eg_ros.core.criteria.compile_kernels`, about 25 s).
-"""
+Compiled with numba: the channels are small (up to 5^T x S) and a polish runs dozens of Newton
+steps of a few small-matrix operations each, so in numpy the per-call cost, not the arithmetic, set
+its price (a polish took 1-2 ms, the largest share of the lava and state-noise runs' time). The
+first call in a fresh checkout compiles the functions and caches the machine code beside this file;
+set-up does that once, with the core's other kernels (:func:`eg_ros.core.criteria.compile_kernels`,
+about 25 s)."""
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
 
-#: Levenberg-Marquardt damping of the Newton step, relative to the Hessian's largest diagonal entry: where
-#: it starts, and where it gives up (the step is then the gradient's, scaled by 1/damping).
+#: Levenberg-Marquardt damping of the Newton step, relative to the Hessian's largest diagonal
+#: entry: where it starts, and where it gives up (the step is then the gradient's, scaled by
+#: 1/damping).
 DAMPING_START, DAMPING_CAP = 1e-8, 1e4
-#: Newton stops once the active inputs' divergences agree to this many nats (KKT on the active set: each
-#: equals the capacity there). Rounding keeps the steps near 1e-13 for ever on some channels, so waiting
-#: for a 1e-14 step alone ran all 50 steps on most of them.
+#: Newton stops once the active inputs' divergences agree to this many nats (KKT on the active set:
+#: each equals the capacity there). Rounding keeps the steps near 1e-13 for ever on some channels,
+#: so waiting for a 1e-14 step alone ran all 50 steps on most of them.
 KKT_SPREAD = 1e-13
-#: The rows are taken as affinely dependent where a singular value is below RANK_TOLERANCE times the largest.
-#: FULL_RANK_MARGIN: the ratio a cheap bound must prove before that SVD is skipped (far above the tolerance
-#: and above the Gram matrix's rounding, so the SVD could only have agreed).
+#: The rows are taken as affinely dependent where a singular value is below RANK_TOLERANCE times
+#: the largest. FULL_RANK_MARGIN: the ratio a cheap bound must prove before that SVD is skipped
+#: (far above the tolerance and above the Gram matrix's rounding, so the SVD could only have
+#: agreed).
 RANK_TOLERANCE, FULL_RANK_MARGIN = 1e-12, 1e-5
 
 
 @njit(cache=True)
-def _information(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray) -> tuple[float, np.ndarray]:
-    """I(source) in nats and the (X,) divergences KL(p(.|x) || q) of one (X, Y) channel; ``neg_entropy`` (X,)
-    holds sum_y p log p of each row. The divergence of an unused input that reaches an output with q = 0 is
-    infinite (see :func:`_unreached_outputs_diverge`)."""
-    # BLAS products, as numpy's: a plain loop's sums round differently, and the line search below compares
-    # values of I to 1e-15.
+def _information(
+    channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray
+) -> tuple[float, np.ndarray]:
+    """I(source) in nats and the (X,) divergences KL(p(.|x) || q) of one (X, Y) channel;
+    ``neg_entropy`` (X,) holds sum_y p log p of each row. The divergence of an unused input that
+    reaches an output with q = 0 is infinite (see :func:`_unreached_outputs_diverge`)."""
+    # BLAS products, as numpy's: a plain loop's sums round differently, and the line search below
+    # compares values of I to 1e-15.
     output = source @ channel
     log_output = np.zeros(len(output))
     for y in range(len(output)):
@@ -51,13 +57,16 @@ def _information(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndarra
 
 
 @njit(cache=True)
-def _unreached_outputs_diverge(channel: np.ndarray, output: np.ndarray, divergence: np.ndarray) -> None:
+def _unreached_outputs_diverge(
+    channel: np.ndarray, output: np.ndarray, divergence: np.ndarray
+) -> None:
     """Set to +inf, in place, the divergence of every input that reaches an output y with q(y) = 0.
 
-    Such an input is unused (a used one would give q(y) > 0), so I, which the caller has computed with 0 for
-    these outputs, is right; but max_x KL is an upper bound of the capacity only with these terms. Without
-    them a source with exact zeros (a polish's, on a channel with zeros) was certified below the capacity:
-    ln 2 for two perfect symbols and an input (0.45, 0.45, 0.1), whose capacity is 0.693185."""
+    Such an input is unused (a used one would give q(y) > 0), so I, which the caller has computed
+    with 0 for these outputs, is right; but max_x KL is an upper bound of the capacity only with
+    these terms. Without them a source with exact zeros (a polish's, on a channel with zeros) was
+    certified below the capacity: ln 2 for two perfect symbols and an input (0.45, 0.45, 0.1),
+    whose capacity is 0.693185."""
     for y in range(len(output)):
         if output[y] == 0.0:
             for x in range(len(divergence)):
@@ -67,8 +76,9 @@ def _unreached_outputs_diverge(channel: np.ndarray, output: np.ndarray, divergen
 
 @njit(cache=True)
 def _distinct_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(first index of each distinct row, (n,) group of every row) of an (n, Y) array, groups numbered in
-    order of first appearance. Rows are compared by a fixed projection first, then exactly."""
+    """(first index of each distinct row, (n,) group of every row) of an (n, Y) array, groups
+    numbered in order of first appearance. Rows are compared by a fixed projection first, then
+    exactly."""
     n_rows, width = rows.shape
     projection = np.empty(width)
     for y in range(width):
@@ -125,10 +135,11 @@ def _drop(values, index: int):
 
 @njit(cache=True)
 def _surely_independent(matrix: np.ndarray) -> bool:
-    """Whether the n columns of an (m, n) matrix, m >= n, are proven independent with a wide margin: its
-    smallest singular value above FULL_RANK_MARGIN times its largest. The proof: sigma_min^2 = lambda_min(G) >=
-    1 / ||L^-1||_F^2 for the Cholesky factor L of G = M^T M, and sigma_max^2 <= trace G. False means "not
-    proven", not "dependent". About n^3 / 3 operations on the (n, n) Gram matrix, with no LAPACK call."""
+    """Whether the n columns of an (m, n) matrix, m >= n, are proven independent with a wide
+    margin: its smallest singular value above FULL_RANK_MARGIN times its largest. The proof:
+    sigma_min^2 = lambda_min(G) >= 1 / ||L^-1||_F^2 for the Cholesky factor L of G = M^T M, and
+    sigma_max^2 <= trace G. False means "not proven", not "dependent". About n^3 / 3 operations on
+    the (n, n) Gram matrix, with no LAPACK call."""
     gram = matrix.T @ matrix
     n = len(gram)
     floor = FULL_RANK_MARGIN**2 * np.trace(gram)
@@ -137,7 +148,7 @@ def _surely_independent(matrix: np.ndarray) -> bool:
         pivot = gram[j, j]
         for k in range(j):
             pivot -= factor[j, k] ** 2
-        if not pivot > floor:                    # a pivot bounds lambda_min from above: not provable
+        if not pivot > floor:  # a pivot bounds lambda_min from above: not provable
             return False
         factor[j, j] = np.sqrt(pivot)
         for i in range(j + 1, n):
@@ -159,13 +170,16 @@ def _surely_independent(matrix: np.ndarray) -> bool:
 
 
 @njit(cache=True)
-def _without_dependent_rows(channel: np.ndarray, neg_entropy: np.ndarray, active: np.ndarray,
-                           source: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """While the active rows are affinely dependent, move the source along a direction that keeps the output
-    (hence every divergence) fixed and does not lower I, until an input's mass reaches 0, and drop it.
+def _without_dependent_rows(
+    channel: np.ndarray, neg_entropy: np.ndarray, active: np.ndarray, source: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """While the active rows are affinely dependent, move the source along a direction that keeps
+    the output (hence every divergence) fixed and does not lower I, until an input's mass reaches
+    0, and drop it.
 
-    One SVD finds the null space {n : n W_A = 0, sum n = 0}; each drop then removes one dimension from it by
-    elimination, so k dependent rows cost one SVD and k small updates. Returns (active, source)."""
+    One SVD finds the null space {n : n W_A = 0, sum n = 0}; each drop then removes one dimension
+    from it by elimination, so k dependent rows cost one SVD and k small updates. Returns (active,
+    source)."""
     n = len(active)
     if n < 2:
         return active, source
@@ -174,23 +188,24 @@ def _without_dependent_rows(channel: np.ndarray, neg_entropy: np.ndarray, active
     constraints = np.ones((n_outputs + 1, n))
     constraints[:n_outputs] = rows.T
     if n <= n_outputs + 1 and _surely_independent(constraints):
-        # The usual case (well-conditioned constraints): the SVD below would find no null space, and costs
-        # far more than this test.
+        # The usual case (well-conditioned constraints): the SVD below would find no null space,
+        # and costs far more than this test.
         return active, source / source.sum()
-    # vt is (n, n) either way while there are at least n constraints; the thin SVD skips the (Y+1, Y+1) U.
+    # vt is (n, n) either way while there are at least n constraints; the thin SVD skips the (Y+1,
+    # Y+1) U.
     _, singular, vt = np.linalg.svd(constraints, n > n_outputs + 1)
     rank = 0
     for value in singular:
         if value > RANK_TOLERANCE * singular[0]:
             rank += 1
-    null = np.ascontiguousarray(vt[rank:])                 # (k, n), orthonormal rows
+    null = np.ascontiguousarray(vt[rank:])  # (k, n), orthonormal rows
     # Along the null space the output is fixed, so the divergences are too: I is linear there.
     _, divergence = _information(rows, neg_entropy[active], source)
     source = source.copy()
     while null.shape[0] > 0:
         direction = null.T @ (null @ divergence)
         if np.abs(direction).max() < 1e-14:
-            direction = null[0].copy()                     # I is flat here: any dependent input may go
+            direction = null[0].copy()  # I is flat here: any dependent input may go
         if not (direction < 0).any():
             direction = -direction
         hit, ratio = -1, np.inf
@@ -199,7 +214,8 @@ def _without_dependent_rows(channel: np.ndarray, neg_entropy: np.ndarray, active
                 hit, ratio = i, -source[i] / direction[i]
         source = np.maximum(source + ratio * direction, 0.0)
         source[hit] = 0.0
-        # The null space of the remaining inputs: combinations of the rows with no weight on ``hit``.
+        # The null space of the remaining inputs: combinations of the rows with no weight on
+        # ``hit``.
         column = null[:, hit].copy()
         pivot = int(np.argmax(np.abs(column)))
         if abs(column[pivot]) > 1e-14:
@@ -208,15 +224,22 @@ def _without_dependent_rows(channel: np.ndarray, neg_entropy: np.ndarray, active
         active, source, divergence = _drop(active, hit), _drop(source, hit), _drop(divergence, hit)
         if null.shape[0] > 0:
             q, _ = np.linalg.qr(np.ascontiguousarray(null.T))
-            null = np.ascontiguousarray(q.T)               # orthonormal again
+            null = np.ascontiguousarray(q.T)  # orthonormal again
     return active, source / source.sum()
 
 
 @njit(cache=True)
-def _polish_source(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray, mass_share: float = 0.01,
-                  rounds: int = 8, newton_steps: int = 50) -> np.ndarray:
-    """A capacity-achieving source (X,) of one (X, Y) channel, refined from a Blahut-Arimoto iterate (X,)
-    (see the module docstring); ``neg_entropy`` (X,) holds sum_y p log p of each row."""
+def _polish_source(
+    channel: np.ndarray,
+    neg_entropy: np.ndarray,
+    source: np.ndarray,
+    mass_share: float = 0.01,
+    rounds: int = 8,
+    newton_steps: int = 50,
+) -> np.ndarray:
+    """A capacity-achieving source (X,) of one (X, Y) channel, refined from a Blahut-Arimoto
+    iterate (X,) (see the module docstring); ``neg_entropy`` (X,) holds sum_y p log p of each row.
+    """
     peak = source.max()
     active = np.flatnonzero(source >= mass_share * peak)
     # Identical rows are one input: keep the first of each, holding their mass.
@@ -226,13 +249,15 @@ def _polish_source(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndar
         p[group[i]] += source[active[i]]
     active, p = active[first], p / p.sum()
     polished = source.copy()
-    joining = -1                                  # the input that joined this round (a state index)
+    joining = -1  # the input that joined this round (a state index)
     for _ in range(rounds):
-        # Independent rows stay independent as inputs leave; only a joining input can make them dependent.
+        # Independent rows stay independent as inputs leave; only a joining input can make them
+        # dependent.
         active, p = _without_dependent_rows(channel, neg_entropy, active, p)
         damping = 0.0
-        # The rows, I and divergences of the current iterate, carried from one Newton step to the next (an
-        # input whose mass reaches 0 leaves the output, hence every other divergence, unchanged).
+        # The rows, I and divergences of the current iterate, carried from one Newton step to the
+        # next (an input whose mass reaches 0 leaves the output, hence every other divergence,
+        # unchanged).
         rows, negative = channel[active], neg_entropy[active]
         value, divergence = _information(rows, negative, p)
         for _ in range(newton_steps):
@@ -259,7 +284,8 @@ def _polish_source(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndar
                 return polished
             if not np.isfinite(step).all():
                 return polished
-            # The longest step (at most Newton's) that keeps every mass >= 0; then halve while I falls.
+            # The longest step (at most Newton's) that keeps every mass >= 0; then halve while I
+            # falls.
             size, hit = 1.0, -1
             ratio = np.inf
             for i in range(n):
@@ -270,10 +296,11 @@ def _polish_source(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndar
             elif hit >= 0:
                 size = ratio
             if hit >= 0 and active[hit] == joining:
-                # Near-dependent rows make Newton's step huge along an almost flat direction, and it would
-                # throw the input that just joined straight out again (the late-run stall: the same join
-                # repeated every round). Damping turns the step towards the gradient, which raises the mass
-                # of an input whose divergence exceeds the capacity (Levenberg-Marquardt).
+                # Near-dependent rows make Newton's step huge along an almost flat direction, and
+                # it would throw the input that just joined straight out again (the late-run stall:
+                # the same join repeated every round). Damping turns the step towards the gradient,
+                # which raises the mass of an input whose divergence exceeds the capacity
+                # (Levenberg-Marquardt).
                 scale = np.abs(np.diag(hessian)).max()
                 if damping < DAMPING_CAP * scale:
                     damping = max(10.0 * damping, DAMPING_START * scale)
@@ -295,8 +322,10 @@ def _polish_source(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndar
             else:
                 active, rows, negative = active[keep], rows[keep], negative[keep]
                 p, value, divergence = trial[keep], trial_value, trial_divergence[keep]
-            if hit < 0 and (np.abs(size * step).max() < 1e-14
-                            or divergence.max() - divergence.min() <= KKT_SPREAD):
+            if hit < 0 and (
+                np.abs(size * step).max() < 1e-14
+                or divergence.max() - divergence.min() <= KKT_SPREAD
+            ):
                 break
         polished = np.zeros(len(source))
         polished[active] = p
@@ -318,22 +347,39 @@ def _polish_source(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndar
 
 
 def _float_array(values: np.ndarray) -> np.ndarray:
-    # One compiled version serves every call: numba compiles anew (seconds) for each array layout and dtype.
+    # One compiled version serves every call: numba compiles anew (seconds) for each array layout
+    # and dtype.
     return np.ascontiguousarray(values, dtype=np.float64)
 
 
-def information(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray) -> tuple[float, np.ndarray]:
-    """I(source) in nats and the (X,) divergences KL(p(.|x) || q) of one (X, Y) channel; ``neg_entropy`` (X,)
-    holds sum_y p log p of each row."""
-    value, divergence = _information(_float_array(channel), _float_array(neg_entropy), _float_array(source))
+def information(
+    channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray
+) -> tuple[float, np.ndarray]:
+    """I(source) in nats and the (X,) divergences KL(p(.|x) || q) of one (X, Y) channel;
+    ``neg_entropy`` (X,) holds sum_y p log p of each row."""
+    value, divergence = _information(
+        _float_array(channel), _float_array(neg_entropy), _float_array(source)
+    )
     return float(value), divergence
 
 
-def polish_source(channel: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray, mass_share: float = 0.01,
-                  rounds: int = 8, newton_steps: int = 50) -> np.ndarray:
-    """A capacity-achieving source (X,) of one (X, Y) channel, refined from a Blahut-Arimoto iterate ``source``
-    (X,) by Newton's method on an active set (see the module docstring); ``neg_entropy`` (X,) holds
-    sum_y p log p of each row. ``rounds`` bounds the inputs that may join, ``newton_steps`` the steps per round."""
-    return _polish_source(_float_array(channel), _float_array(neg_entropy), _float_array(source), float(mass_share),
-                          int(rounds), int(newton_steps))
-
+def polish_source(
+    channel: np.ndarray,
+    neg_entropy: np.ndarray,
+    source: np.ndarray,
+    mass_share: float = 0.01,
+    rounds: int = 8,
+    newton_steps: int = 50,
+) -> np.ndarray:
+    """A capacity-achieving source (X,) of one (X, Y) channel, refined from a Blahut-Arimoto
+    iterate ``source`` (X,) by Newton's method on an active set (see the module docstring);
+    ``neg_entropy`` (X,) holds sum_y p log p of each row. ``rounds`` bounds the inputs that may
+    join, ``newton_steps`` the steps per round."""
+    return _polish_source(
+        _float_array(channel),
+        _float_array(neg_entropy),
+        _float_array(source),
+        float(mass_share),
+        int(rounds),
+        int(newton_steps),
+    )

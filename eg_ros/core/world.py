@@ -1,15 +1,14 @@
 """The grid world: five actions, walls, action noise, lava sinks with an unobserved reset.
 
-Action noise: with probability ``p[s, a]`` the chosen action ``a`` is replaced by one drawn uniformly from
-all five actions, which may be ``a`` itself; the effective probability of a different action is
-``p * 4 / 5``. A move into a wall leaves the agent where it is. Lava is a perfect sink: every action keeps
-the agent there. After ``lava_reset_after`` actions taken inside lava (each observed as a lava -> lava
-transition) the agent is moved to a uniformly random non-lava cell; that jump is reported as
-``reset_to`` and is never a transition of the forward model.
+Action noise: with probability ``p[s, a]`` the chosen action ``a`` is replaced by one drawn
+uniformly from all five actions, which may be ``a`` itself; the effective probability of a
+different action is ``p * 4 / 5``. A move into a wall leaves the agent where it is. Lava is a
+perfect sink: every action keeps the agent there. After ``lava_reset_after`` actions taken inside
+lava (each observed as a lava -> lava transition) the agent is moved to a uniformly random non-lava
+cell; that jump is reported as ``reset_to`` and is never a transition of the forward model.
 
 All randomness comes from :func:`eg_ros.core.rng.generator` at the world's step counter, so a world
-rebuilt from (map, noise, seed, step, state) continues exactly as the original.
-"""
+rebuilt from (map, noise, seed, step, state) continues exactly as the original."""
 
 from __future__ import annotations
 
@@ -27,7 +26,8 @@ ACTIONS: tuple[str, ...] = ("left", "right", "up", "down", "stay")
 N_ACTIONS = len(ACTIONS)
 _DELTAS = ((-1, 0), (1, 0), (0, -1), (0, 1), (0, 0))
 
-#: The paper's action-noise levels p_a (Appendix A): noise on "up" with p_a and on "left" with 2 p_a.
+#: The paper's action-noise levels p_a (Appendix A): noise on "up" with p_a and on "left" with 2
+#: p_a.
 ACTION_NOISE_LEVELS = {"action_small": 0.05, "action_medium": 0.1, "action_large": 0.2}
 NOISE_PRESETS = ("none", *ACTION_NOISE_LEVELS, "state_dependent")
 
@@ -52,7 +52,10 @@ def action_index(action: int | str) -> int:
             raise ValueError(f"unknown action '{action}'; actions are {', '.join(ACTIONS)}")
         return ACTIONS.index(action)
     if not 0 <= int(action) < N_ACTIONS:
-        raise ValueError(f"action index {action} out of range; actions are 0..{N_ACTIONS - 1} ({', '.join(ACTIONS)})")
+        raise ValueError(
+            f"action index {action} out of range; actions are 0..{N_ACTIONS - 1}"
+            f" ({', '.join(ACTIONS)})"
+        )
     return int(action)
 
 
@@ -63,14 +66,17 @@ def _check_probability(value: float, what: str) -> float:
     return value
 
 
-def noise_matrix(grid: GridMap, noise: str | Mapping[str, float] | np.ndarray | None = "none") -> np.ndarray:
-    """The (S, A) replacement probabilities p[s, a] of a noise preset, a per-action mapping or an array.
+def noise_matrix(
+    grid: GridMap, noise: str | Mapping[str, float] | np.ndarray | None = "none"
+) -> np.ndarray:
+    """The (S, A) replacement probabilities p[s, a] of a noise preset, a per-action mapping or an
+    array.
 
-    Presets: ``none``; ``action_small`` / ``action_medium`` / ``action_large`` (up: p_a, left: 2 p_a, with
-    p_a = 0.05 / 0.1 / 0.2); ``state_dependent`` (columns left of or on the centre line noiseless, the
-    columns right of it from 0.1 rising linearly to 0.4 in the rightmost column, for every action).
-    A mapping such as ``{"up": 0.1, "left": 0.2}`` sets per-action probabilities in every state.
-    """
+    Presets: ``none``; ``action_small`` / ``action_medium`` / ``action_large`` (up: p_a, left: 2
+    p_a, with p_a = 0.05 / 0.1 / 0.2); ``state_dependent`` (columns left of or on the centre line
+    noiseless, the columns right of it from 0.1 rising linearly to 0.4 in the rightmost column, for
+    every action). A mapping such as ``{"up": 0.1, "left": 0.2}`` sets per-action probabilities in
+    every state."""
     n_states = grid.n_states
     if noise is None or (isinstance(noise, str) and noise == "none"):
         return np.zeros((n_states, N_ACTIONS))
@@ -82,21 +88,32 @@ def noise_matrix(grid: GridMap, noise: str | Mapping[str, float] | np.ndarray | 
             xs = grid.cells[:, 0]
             centre = (xs.min() + xs.max()) / 2.0
             noisy_columns = np.unique(xs[xs > centre])
-            levels = np.linspace(0.1, 0.4, len(noisy_columns)) if len(noisy_columns) > 1 else np.array([0.4])
+            levels = (
+                np.linspace(0.1, 0.4, len(noisy_columns))
+                if len(noisy_columns) > 1
+                else np.array([0.4])
+            )
             per_state = np.zeros(n_states)
             for column, level in zip(noisy_columns, levels):
                 per_state[xs == column] = level
             return np.repeat(per_state[:, None], N_ACTIONS, axis=1)
-        raise ValueError(f"unknown noise preset '{noise}'; presets are {', '.join(NOISE_PRESETS)}, or give "
-                         "per-action probabilities such as {'up': 0.1, 'left': 0.2}")
+        raise ValueError(
+            f"unknown noise preset '{noise}'; presets are {', '.join(NOISE_PRESETS)}, or give "
+            "per-action probabilities such as {'up': 0.1, 'left': 0.2}"
+        )
     if isinstance(noise, Mapping):
         matrix = np.zeros((n_states, N_ACTIONS))
         for name, value in noise.items():
-            matrix[:, action_index(name)] = _check_probability(value, f"noise probability of '{name}'")
+            matrix[:, action_index(name)] = _check_probability(
+                value, f"noise probability of '{name}'"
+            )
         return matrix
     matrix = np.asarray(noise, dtype=float)
     if matrix.shape != (n_states, N_ACTIONS):
-        raise ValueError(f"noise array has shape {matrix.shape}, expected (states, actions) = ({n_states}, {N_ACTIONS})")
+        raise ValueError(
+            f"noise array has shape {matrix.shape}, expected (states, actions) = ({n_states},"
+            f" {N_ACTIONS})"
+        )
     if np.isnan(matrix).any() or (matrix < 0).any() or (matrix > 1).any():
         raise ValueError("noise array has entries outside [0, 1]; every entry is a probability")
     return matrix
@@ -104,8 +121,8 @@ def noise_matrix(grid: GridMap, noise: str | Mapping[str, float] | np.ndarray | 
 
 @dataclass(frozen=True)
 class Transition:
-    """One executed step. ``next_state`` is what the model observes; ``reset_to`` is -1 or the cell the
-    agent was moved to out of lava afterwards (not a transition of the model)."""
+    """One executed step. ``next_state`` is what the model observes; ``reset_to`` is -1 or the cell
+    the agent was moved to out of lava afterwards (not a transition of the model)."""
 
     step: int
     state: int
@@ -121,8 +138,13 @@ class Transition:
 class GridWorld:
     """The true world. Stateful: current cell, step counter, steps spent inside lava."""
 
-    def __init__(self, grid: GridMap, noise: str | Mapping[str, float] | np.ndarray | None = "none",
-                 lava_reset_after: int = default("lava_reset_after"), seed: int = default("seed")):
+    def __init__(
+        self,
+        grid: GridMap,
+        noise: str | Mapping[str, float] | np.ndarray | None = "none",
+        lava_reset_after: int = default("lava_reset_after"),
+        seed: int = default("seed"),
+    ):
         check("lava_reset_after", lava_reset_after)
         check("seed", seed)
         self.grid = grid
@@ -133,8 +155,9 @@ class GridWorld:
         self.n_actions = N_ACTIONS
         self.next_state_table = self._deterministic_moves()
         self._resettable = np.flatnonzero(~grid.lava)
-        # A world without noise draws nothing when it samples moves, and one without lava needs no reset
-        # pick either: its steps and probes then skip building a generator, which costs more than the step.
+        # A world without noise draws nothing when it samples moves, and one without lava needs no
+        # reset pick either: its steps and probes then skip building a generator, which costs more
+        # than the step.
         self._noisy = bool(self.noise.any())
         self._random_steps = self._noisy or bool(grid.lava.any())
         self.step_count = 0
@@ -142,9 +165,11 @@ class GridWorld:
         self.state = self._start_state()
 
     @classmethod
-    def from_preset(cls, name: str, noise: str | Mapping[str, float] | None = None, **kwargs) -> "GridWorld":
-        """A built-in world (see WORLD_PRESETS), a built-in map or a map file, with its preset noise
-        unless ``noise`` is given."""
+    def from_preset(
+        cls, name: str, noise: str | Mapping[str, float] | None = None, **kwargs
+    ) -> "GridWorld":
+        """A built-in world (see WORLD_PRESETS), a built-in map or a map file, with its preset
+        noise unless ``noise`` is given."""
         map_name, preset_noise = WORLD_PRESETS.get(name, (name, "none"))
         return cls(load_map(map_name), noise=preset_noise if noise is None else noise, **kwargs)
 
@@ -168,16 +193,23 @@ class GridWorld:
         """Continue from a known point of a run (after a restart)."""
         if not 0 <= state < self.n_states:
             raise ValueError(f"state {state} out of range 0..{self.n_states - 1}")
-        self.state, self.step_count, self.steps_in_lava = int(state), int(step_count), int(steps_in_lava)
+        self.state, self.step_count, self.steps_in_lava = (
+            int(state),
+            int(step_count),
+            int(steps_in_lava),
+        )
 
     def resume(self, transitions: list[Transition]) -> None:
-        """Continue a run after its recorded ``transitions`` (steps 0..n-1, in order), e.g. after a restart:
-        the cell, the step counter and the time spent in lava are as if the steps had just been executed."""
+        """Continue a run after its recorded ``transitions`` (steps 0..n-1, in order), e.g. after a
+        restart: the cell, the step counter and the time spent in lava are as if the steps had just
+        been executed."""
         state, steps_in_lava = self._start_state(), 0
         for k, transition in enumerate(transitions):
             if transition.step != k or transition.state != state:
-                raise ValueError(f"recorded step {transition.step} (from state {transition.state}) does not follow "
-                                 f"step {k - 1}, which left the agent in state {state}")
+                raise ValueError(
+                    f"recorded step {transition.step} (from state {transition.state}) does not"
+                    f" follow step {k - 1}, which left the agent in state {state}"
+                )
             if self.grid.lava[transition.next_state]:
                 steps_in_lava = steps_in_lava + 1 if self.grid.lava[transition.state] else 0
             if transition.reset_to >= 0:
@@ -193,12 +225,16 @@ class GridWorld:
             keep = 1.0 - self.noise[:, a] * np.where(self.grid.lava, 0.0, 1.0)
             np.add.at(matrices[a], (states, self.next_state_table[:, a]), keep)
             for b in range(N_ACTIONS):
-                np.add.at(matrices[a], (states, self.next_state_table[:, b]), (1.0 - keep) / N_ACTIONS)
+                np.add.at(
+                    matrices[a], (states, self.next_state_table[:, b]), (1.0 - keep) / N_ACTIONS
+                )
         return matrices
 
-    def _sample(self, states: np.ndarray, actions: np.ndarray, rng: np.random.Generator | None) -> np.ndarray:
-        """Next states for arrays of states and chosen actions (same shape); draws a fixed amount (nothing
-        when ``rng`` is None, which only a noiseless world passes)."""
+    def _sample(
+        self, states: np.ndarray, actions: np.ndarray, rng: np.random.Generator | None
+    ) -> np.ndarray:
+        """Next states for arrays of states and chosen actions (same shape); draws a fixed amount
+        (nothing when ``rng`` is None, which only a noiseless world passes)."""
         if rng is None:
             return self.next_state_table[states, actions]
         replace = rng.random(states.shape) < self.noise[states, actions]
@@ -207,15 +243,16 @@ class GridWorld:
         return self.next_state_table[states, executed]
 
     def probe(self, n_samples: int) -> np.ndarray:
-        """(A, n) next states of trying each action n times from the current cell, without moving."""
+        """(A, n) next states of trying each action n times from the current cell, without
+        moving."""
         rng = generator(self.seed, Stream.WORLD_PROBE, self.step_count) if self._noisy else None
         states = np.full((N_ACTIONS, n_samples), self.state)
         actions = np.repeat(np.arange(N_ACTIONS)[:, None], n_samples, axis=1)
         return self._sample(states, actions, rng)
 
     def probe_sequences(self, horizon: int, n_samples: int) -> np.ndarray:
-        """(A**T, n, T) cells visited by n trajectories of every action sequence of length T from the
-        current cell, without moving; sequences in the order of :func:`action_sequences`."""
+        """(A**T, n, T) cells visited by n trajectories of every action sequence of length T from
+        the current cell, without moving; sequences in the order of :func:`action_sequences`."""
         rng = generator(self.seed, Stream.WORLD_PROBE, self.step_count) if self._noisy else None
         sequences = action_sequences(horizon)
         states = np.full((len(sequences), n_samples), self.state)
@@ -230,7 +267,7 @@ class GridWorld:
         """Execute an action: returns the transition and advances the step counter."""
         action = action_index(action)
         state, reset_to = self.state, -1
-        if not self._random_steps:                        # noiseless and lava-free: nothing to draw
+        if not self._random_steps:  # noiseless and lava-free: nothing to draw
             next_state = int(self.next_state_table[state, action])
         else:
             rng = generator(self.seed, Stream.WORLD_STEP, self.step_count)
@@ -247,8 +284,9 @@ class GridWorld:
 
 
 def action_sequences(horizon: int) -> np.ndarray:
-    """(A**T, T) every action sequence of length T, in the order of the composed channel's rows: row
-    ``sum_k a_k * A**(k-1)`` is (a_1, ..., a_T), the first action the least significant digit."""
+    """(A**T, T) every action sequence of length T, in the order of the composed channel's rows:
+    row ``sum_k a_k * A**(k-1)`` is (a_1, ..., a_T), the first action the least significant digit.
+    """
     if horizon < 1:
         raise ValueError(f"horizon = {horizon} must be at least 1")
     index = np.arange(N_ACTIONS**horizon)

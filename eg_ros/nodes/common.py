@@ -1,4 +1,5 @@
-"""What the four nodes share: message conversions, QoS profiles, parameter helpers and the main loop."""
+"""What the four nodes share: message conversions, QoS profiles, parameter helpers and the main
+loop."""
 
 from __future__ import annotations
 
@@ -35,21 +36,30 @@ SHUTDOWN_CHECK_PERIOD = 0.25
 #: Every transition must arrive: reliable, and nothing dropped from history while a reader is slow.
 STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
 #: Grids for RViz and late subscribers: the latest one is kept for whoever joins.
-LATCHED_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: Every service and service client of the graph. Fast DDS sends each response of a service to every client
-#: of it, and each client discards the others' (ros2/rmw_fastrtps#559). With the services default history
-#: (KEEP_LAST 10), a client whose process is not scheduled while another client of the same service gets ten
-#: answers finds its own answer pushed out of its reader's history: lost, with no error on either side
-#: (bench/service_loss.py shows it in two processes). A sample leaves the history once it is taken (reader)
-#: or acknowledged (writer), so the depth costs memory only while a reader lags.
-SERVICE_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE)
+LATCHED_QOS = QoSProfile(
+    depth=1,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+#: Every service and service client of the graph. Fast DDS sends each response of a service to
+#: every client of it, and each client discards the others' (ros2/rmw_fastrtps#559). With the
+#: services default history (KEEP_LAST 10), a client whose process is not scheduled while another
+#: client of the same service gets ten answers finds its own answer pushed out of its reader's
+#: history: lost, with no error on either side (bench/service_loss.py shows it in two processes). A
+#: sample leaves the history once it is taken (reader) or acknowledged (writer), so the depth costs
+#: memory only while a reader lags.
+SERVICE_QOS = QoSProfile(
+    depth=1000,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
 
 
 def make_world(world: str, noise: str, lava_reset_after: int, seed: int) -> GridWorld:
-    """A GridWorld from node parameters; ``noise`` is '' (the world's preset), a preset name, or JSON such
-    as '{"up": 0.1, "left": 0.2}'."""
+    """A GridWorld from node parameters; ``noise`` is '' (the world's preset), a preset name, or
+    JSON such as '{"up": 0.1, "left": 0.2}'."""
     noise_spec: str | dict | None = None
     if noise.strip().startswith("{"):
         try:
@@ -58,7 +68,9 @@ def make_world(world: str, noise: str, lava_reset_after: int, seed: int) -> Grid
             raise ValueError(f"noise '{noise}' is not valid JSON: {error.msg}") from None
     elif noise.strip():
         noise_spec = noise.strip()
-    return GridWorld.from_preset(world, noise=noise_spec, lava_reset_after=lava_reset_after, seed=seed)
+    return GridWorld.from_preset(
+        world, noise=noise_spec, lava_reset_after=lava_reset_after, seed=seed
+    )
 
 
 def transition_to_msg(transition: Transition, stamp: Time) -> TransitionMsg:
@@ -71,8 +83,14 @@ def transition_to_msg(transition: Transition, stamp: Time) -> TransitionMsg:
 
 
 def transition_from_msg(msg: TransitionMsg) -> Step:
-    return Step(int(msg.step), int(msg.state), int(msg.action), int(msg.next_state), int(msg.reset_to),
-                tuple(int(s) for s in msg.try_outs))
+    return Step(
+        int(msg.step),
+        int(msg.state),
+        int(msg.action),
+        int(msg.next_state),
+        int(msg.reset_to),
+        tuple(int(s) for s in msg.try_outs),
+    )
 
 
 def probe_to_msg(samples: np.ndarray, step: int, state: int) -> ProbeResult:
@@ -89,22 +107,30 @@ def probe_from_msg(msg: ProbeResult) -> np.ndarray:
     shape = (int(msg.candidates), int(msg.samples), int(msg.length))
     data = np.asarray(msg.next_states, dtype=np.int64)
     if data.size != shape[0] * shape[1] * shape[2]:
-        raise ValueError(f"probe holds {data.size} states, but candidates x samples x length = {shape}")
+        raise ValueError(
+            f"probe holds {data.size} states, but candidates x samples x length = {shape}"
+        )
     return data.reshape(shape)
 
 
 def request_samples(model: DirichletModel, request, settings: GainSettings) -> np.ndarray:
-    """(C, n, L) hypothetical samples of a ComputeGains request: drawn from the posterior (predictive mode,
-    seeded by the request's seed and step, as the in-process explorer draws them) or carried in its probe."""
+    """(C, n, L) hypothetical samples of a ComputeGains request: drawn from the posterior
+    (predictive mode, seeded by the request's seed and step, as the in-process explorer draws them)
+    or carried in its probe."""
     if settings.gain_mode == "predictive":
-        return predictive_samples(model, int(request.state), settings.candidates(N_ACTIONS), settings.samples,
-                                  generator(int(request.seed), Stream.PREDICTIVE, int(request.step)))
+        return predictive_samples(
+            model,
+            int(request.state),
+            settings.candidates(N_ACTIONS),
+            settings.samples,
+            generator(int(request.seed), Stream.PREDICTIVE, int(request.step)),
+        )
     return probe_from_msg(request.probe)
 
 
 def refuse(node: Node, response, error: Exception, what: str):
-    """Answer a failed request with its reason (the node goes on serving); unexpected errors are logged with
-    their traceback."""
+    """Answer a failed request with its reason (the node goes on serving); unexpected errors are
+    logged with their traceback."""
     response.success = False
     if isinstance(error, (ValueError, MemoryError)):
         response.message = str(error)
@@ -116,8 +142,9 @@ def refuse(node: Node, response, error: Exception, what: str):
 
 
 def grid_message(grid: GridMap, values: np.ndarray | None, stamp: Time) -> OccupancyGrid:
-    """An OccupancyGrid of the map (``values`` None: walls 100, lava 50, free 0) or of per-state values scaled
-    to 0..100 over their range (walls -1). Row 0 of the message is the bottom line of the map text."""
+    """An OccupancyGrid of the map (``values`` None: walls 100, lava 50, free 0) or of per-state
+    values scaled to 0..100 over their range (walls -1). Row 0 of the message is the bottom line of
+    the map text."""
     msg = OccupancyGrid()
     msg.header.stamp, msg.header.frame_id = stamp, FRAME
     msg.info.resolution = 1.0
@@ -143,12 +170,14 @@ def cell_centre(grid: GridMap, state: int) -> tuple[float, float]:
 def spin(node_factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """Create the node and spin it until Ctrl-C or shutdown; the exit code.
 
-    One thread: callbacks that must wait are coroutines awaiting futures (see SequenceGate), so nothing
-    blocks the executor and the node's state needs no locks. A node with a ``drive(executor)`` method (the
-    explorer) runs it first: a loop that spins the executor while it waits for its own requests.
+    One thread: callbacks that must wait are coroutines awaiting futures (see SequenceGate), so
+    nothing blocks the executor and the node's state needs no locks. A node with a
+    ``drive(executor)`` method (the explorer) runs it first: a loop that spins the executor while
+    it waits for its own requests.
 
     The executor comes from make_executor()."""
-    reuse_freed_memory()              # every request allocates and frees MB-sized arrays: see eg_ros.core.allocator
+    # Every request allocates and frees MB-sized arrays: see eg_ros.core.allocator.
+    reuse_freed_memory()
     context = rclpy.init(args=args).context
     node = None
     try:
@@ -156,21 +185,28 @@ def spin(node_factory: Callable[[], Node], args: list[str] | None = None) -> int
         executor = make_executor(context)
         executor.add_node(node)
         if hasattr(node, "drive"):
-            node.drive(executor)       # a script-style node (the explorer) runs its loop in this thread first
+            node.drive(
+                executor
+            )  # a script-style node (the explorer) runs its loop in this thread first
         serve(executor, context)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as error:
         if not context.ok():
-            # A signal during start-up shut the context down under the node being built (rclpy then raises
-            # "context is invalid" from whatever it was creating): that is a stop, not a failure.
+            # A signal during start-up shut the context down under the node being built (rclpy then
+            # raises "context is invalid" from whatever it was creating): that is a stop, not a
+            # failure.
             return 0
         if not isinstance(error, (ValueError, TypeError, MemoryError, ParameterException)):
             raise
-        # Bad parameters at start (a value out of range, of the wrong type, a map that cannot be used, a
-        # horizon too large for memory): say what is wrong and exit non-zero instead of a traceback.
-        name = (node.get_name() if node is not None
-                else getattr(node_factory, "__name__", "eg_ros").removesuffix("Node").lower())
+        # Bad parameters at start (a value out of range, of the wrong type, a map that cannot be
+        # used, a horizon too large for memory): say what is wrong and exit non-zero instead of a
+        # traceback.
+        name = (
+            node.get_name()
+            if node is not None
+            else getattr(node_factory, "__name__", "eg_ros").removesuffix("Node").lower()
+        )
         print(f"[{name}] cannot start: {error}", flush=True)
         return 2
     finally:
@@ -180,17 +216,19 @@ def spin(node_factory: Callable[[], Node], args: list[str] | None = None) -> int
     return 0
 
 
-#: Environment variable choosing the nodes' executor: "events" (the default where rclpy has it) or "single".
+#: Environment variable choosing the nodes' executor: "events" (the default where rclpy has it) or
+#: "single".
 EXECUTOR_VARIABLE = "EG_ROS_EXECUTOR"
 
 
 def make_executor(context: Context) -> Executor:
-    """rclpy's EventsExecutor where it exists, else (or with EG_ROS_EXECUTOR=single) the SingleThreadedExecutor.
+    """rclpy's EventsExecutor where it exists, else (or with EG_ROS_EXECUTOR=single) the
+    SingleThreadedExecutor.
 
-    The SingleThreadedExecutor rebuilds its wait set in Python for every callback, a large share of each
-    node's CPU (compare with bench/benchmark_graph_floor.py --executor single / events). EventsExecutor is
-    experimental in rclpy (ROS 2 distributions before Kilted may lack it), hence the switch. Every wait on
-    it must have a timeout: see serve()."""
+    The SingleThreadedExecutor rebuilds its wait set in Python for every callback, a large share of
+    each node's CPU (compare with bench/benchmark_graph_floor.py --executor single / events).
+    EventsExecutor is experimental in rclpy (ROS 2 distributions before Kilted may lack it), hence
+    the switch. Every wait on it must have a timeout: see serve()."""
     choice = os.environ.get(EXECUTOR_VARIABLE, "events").strip().lower()
     if choice not in ("events", "single"):
         raise ValueError(f"{EXECUTOR_VARIABLE}={choice!r}: use 'events' or 'single'")
@@ -205,12 +243,14 @@ def make_executor(context: Context) -> Executor:
 
 
 def serve(executor: Executor, context: Context) -> None:
-    """Run callbacks until ``context`` is shut down, looking at it at least every SHUTDOWN_CHECK_PERIOD.
+    """Run callbacks until ``context`` is shut down, looking at it at least every
+    SHUTDOWN_CHECK_PERIOD.
 
-    Two reasons for the slices. EventsExecutor.spin() (rclpy 9.1.2) never serves: it takes a whole core
-    inside clock_gettime and answers no request, while spin_once() with a timeout works. And rclpy's signal
-    handler shuts contexts down at the C level, which wakes no executor: an executor waiting without a
-    timeout would wait for ever after SIGTERM (3 SIGTERMs in 390 hung the gridworld on a loaded machine)."""
+    Two reasons for the slices. EventsExecutor.spin() (rclpy 9.1.2) never serves: it takes a whole
+    core inside clock_gettime and answers no request, while spin_once() with a timeout works. And
+    rclpy's signal handler shuts contexts down at the C level, which wakes no executor: an executor
+    waiting without a timeout would wait for ever after SIGTERM (3 SIGTERMs in 390 hung the
+    gridworld on a loaded machine)."""
     while context.ok():
         executor.spin_once(timeout_sec=SHUTDOWN_CHECK_PERIOD)
 
@@ -225,32 +265,45 @@ class CallTimes:
         self.rows.append((service, seconds, sends))
 
     def summary(self) -> str:
-        """One line: calls, resent calls, and the 50th, 99th and 100th percentiles of the latency in ms."""
+        """One line: calls, resent calls, and the 50th, 99th and 100th percentiles of the latency
+        in ms."""
         if not self.rows:
             return "no service calls"
         seconds = np.array([row[1] for row in self.rows])
         p50, p99, worst = np.percentile(seconds, [50, 99, 100]) * 1e3
         resent = sum(row[2] > 1 for row in self.rows)
-        return (f"{len(self.rows)} service calls, {resent} resent; latency p50 {p50:.1f} ms, p99 {p99:.1f} ms, "
-                f"max {worst:.1f} ms")
+        return (
+            f"{len(self.rows)} service calls, {resent} resent; latency p50 {p50:.1f} ms, p99"
+            f" {p99:.1f} ms, max {worst:.1f} ms"
+        )
 
     def write(self, path: str) -> None:
-        """The rows as CSV (service, seconds, sends), in one rename: a reader never sees half a file."""
+        """The rows as CSV (service, seconds, sends), in one rename: a reader never sees half a
+        file."""
         partial = f"{path}.partial"
         with open(partial, "w") as handle:
             handle.write("service,seconds,sends\n")
-            handle.writelines(f"{name},{seconds:.6f},{sends}\n" for name, seconds, sends in self.rows)
+            handle.writelines(
+                f"{name},{seconds:.6f},{sends}\n" for name, seconds, sends in self.rows
+            )
         os.replace(partial, path)
 
 
-def call_until_answered(client: Client, request, spin: Callable[[Future, float], None], resend_after: float,
-                        deadline: float, alive: Callable[[], bool] = lambda: True):
+def call_until_answered(
+    client: Client,
+    request,
+    spin: Callable[[Future, float], None],
+    resend_after: float,
+    deadline: float,
+    alive: Callable[[], bool] = lambda: True,
+):
     """Send ``request`` and spin until any copy of it is answered; (response or None, sends).
 
-    The request is sent again each time ``resend_after`` seconds (doubling per send) pass without an answer,
-    until the monotonic ``deadline`` or until ``alive()`` turns false. Only for idempotent requests: every
-    request of this graph is (a step is executed once; gains and probes are functions of step and sequence).
-    Earlier copies stay pending, so a slow answer is still taken; a lost one costs ``resend_after``."""
+    The request is sent again each time ``resend_after`` seconds (doubling per send) pass without
+    an answer, until the monotonic ``deadline`` or until ``alive()`` turns false. Only for
+    idempotent requests: every request of this graph is (a step is executed once; gains and probes
+    are functions of step and sequence). Earlier copies stay pending, so a slow answer is still
+    taken; a lost one costs ``resend_after``."""
     answered = Future()
     futures: list[Future] = []
 
@@ -277,10 +330,12 @@ def call_until_answered(client: Client, request, spin: Callable[[Future, float],
 
 
 class SequenceGate:
-    """How many transitions a node has applied, and futures for callers waiting to see a given number.
+    """How many transitions a node has applied, and futures for callers waiting to see a given
+    number.
 
-    Waits expire through ``expire()``, which the node calls from one periodic timer: creating and destroying
-    timers per request (or inside their own callbacks) left rclpy's executor unable to dispatch services."""
+    Waits expire through ``expire()``, which the node calls from one periodic timer: creating and
+    destroying timers per request (or inside their own callbacks) left rclpy's executor unable to
+    dispatch services."""
 
     def __init__(self, value: int = 0) -> None:
         self.value = value
@@ -307,7 +362,8 @@ class SequenceGate:
         self._waiting = still
 
     async def reached(self, target: int, timeout: float) -> bool:
-        """Wait until ``value >= target`` or about ``timeout`` seconds pass, without blocking the executor."""
+        """Wait until ``value >= target`` or about ``timeout`` seconds pass, without blocking the
+        executor."""
         if self.value >= target:
             return True
         future = Future()

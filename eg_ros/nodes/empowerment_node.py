@@ -1,5 +1,5 @@
-"""empowerment: a mirror of the model's posterior (snapshot, then the update stream) that serves empowerment
-gains (eg) by Blahut-Arimoto, and the empowerment landscape of all states."""
+"""empowerment: a mirror of the model's posterior (snapshot, then the update stream) that serves
+empowerment gains (eg) by Blahut-Arimoto, and the empowerment landscape of all states."""
 
 from __future__ import annotations
 
@@ -18,8 +18,18 @@ from eg_ros.core.explorer import LANDSCAPE_MAX_ITERATIONS, learn
 from eg_ros.core.empowerment import empowerment_landscape
 from eg_ros.nodes.parameters import declare_settings
 from eg_ros.settings import NODE_SETTINGS, default
-from eg_ros.nodes.common import (LATCHED_QOS, SERVICE_QOS, STREAM_QOS, SequenceGate, grid_message, make_world,
-                                 refuse, request_samples, spin, transition_from_msg)
+from eg_ros.nodes.common import (
+    LATCHED_QOS,
+    SERVICE_QOS,
+    STREAM_QOS,
+    SequenceGate,
+    grid_message,
+    make_world,
+    refuse,
+    request_samples,
+    spin,
+    transition_from_msg,
+)
 from eg_ros_interfaces.msg import ModelUpdate
 from eg_ros_interfaces.srv import ComputeGains, GetLandscape, GetSnapshot
 
@@ -36,59 +46,92 @@ class EmpowermentNode(Node):
         self.add_post_set_parameters_callback(lambda _: self.refresh())
         self.refresh()
         self.grid = make_world(self.get_parameter("world").value, "", 1, 0).grid
-        # Before serving: the first gains request would otherwise compile numba's kernels (tens of seconds
-        # without numba's cache, which set-up fills; well under one to load it).
+        # Before serving: the first gains request would otherwise compile numba's kernels (tens of
+        # seconds without numba's cache, which set-up fills; well under one to load it).
         started = time.monotonic()
         compile_kernels()
         if time.monotonic() - started > 2.0:
-            self.get_logger().info(f"compiled the numba kernels in {time.monotonic() - started:.1f} s")
+            self.get_logger().info(
+                f"compiled the numba kernels in {time.monotonic() - started:.1f} s"
+            )
         self.model: DirichletModel | None = None
-        self.mirrored = SequenceGate(NO_SNAPSHOT)      # every request waits for the first snapshot
+        self.mirrored = SequenceGate(NO_SNAPSHOT)  # every request waits for the first snapshot
         self.warm_starts = WarmStarts()
         self._resyncing = False
         self._since_landscape = 0
-        self.landscape_pub = self.create_publisher(OccupancyGrid, "empowerment_landscape", LATCHED_QOS)
-        # Reentrant: a gains request awaiting the update stream must not hold the node's (mutually exclusive)
-        # default group, or the subscription that would wake it could never run. One thread runs them all.
+        self.landscape_pub = self.create_publisher(
+            OccupancyGrid, "empowerment_landscape", LATCHED_QOS
+        )
+        # Reentrant: a gains request awaiting the update stream must not hold the node's (mutually
+        # exclusive) default group, or the subscription that would wake it could never run. One
+        # thread runs them all.
         group = ReentrantCallbackGroup()
-        self.snapshot_client = self.create_client(GetSnapshot, "model/snapshot", qos_profile=SERVICE_QOS,
-                                                  callback_group=group)
-        self.create_subscription(ModelUpdate, "model_update", self.on_update, STREAM_QOS, callback_group=group)
-        self.create_service(ComputeGains, "~/compute_gains", self.compute_gains, qos_profile=SERVICE_QOS,
-                            callback_group=group)
-        self.create_service(GetLandscape, "~/landscape", self.landscape, qos_profile=SERVICE_QOS,
-                            callback_group=group)
+        self.snapshot_client = self.create_client(
+            GetSnapshot, "model/snapshot", qos_profile=SERVICE_QOS, callback_group=group
+        )
+        self.create_subscription(
+            ModelUpdate, "model_update", self.on_update, STREAM_QOS, callback_group=group
+        )
+        self.create_service(
+            ComputeGains,
+            "~/compute_gains",
+            self.compute_gains,
+            qos_profile=SERVICE_QOS,
+            callback_group=group,
+        )
+        self.create_service(
+            GetLandscape,
+            "~/landscape",
+            self.landscape,
+            qos_profile=SERVICE_QOS,
+            callback_group=group,
+        )
         self._snapshot_request: Future | None = None
         self._snapshot_sent = 0.0
         self.create_timer(0.1, self.housekeeping, callback_group=group)
         self.resync("start")
 
     def refresh(self) -> None:
-        """Read the parameters into ``self.values`` and forget the settings built from them: at start and after
-        every accepted change, not per request (parameter look-ups and a validated GainSettings would cost each
-        gains request more than its bookkeeping)."""
-        self.values = {name: self.get_parameter(name).value for name in NODE_SETTINGS["empowerment"]}
+        """Read the parameters into ``self.values`` and forget the settings built from them: at
+        start and after every accepted change, not per request (parameter look-ups and a validated
+        GainSettings would cost each gains request more than its bookkeeping)."""
+        self.values = {
+            name: self.get_parameter(name).value for name in NODE_SETTINGS["empowerment"]
+        }
         self._settings: dict[tuple, GainSettings] = {}
 
     def settings_for(self, request: ComputeGains.Request) -> GainSettings:
-        """The GainSettings of a gains request (ValueError naming a bad field), reused across requests."""
-        key = (int(request.horizon), request.objective or default("objective"), max(1, request.samples),
-               request.gain_mode or default("gain_mode"))
+        """The GainSettings of a gains request (ValueError naming a bad field), reused across
+        requests."""
+        key = (
+            int(request.horizon),
+            request.objective or default("objective"),
+            max(1, request.samples),
+            request.gain_mode or default("gain_mode"),
+        )
         if key not in self._settings:
             if len(self._settings) >= 64:
-                self._settings.clear()                   # a bound for a client that keeps changing its requests
+                self._settings.clear()  # a bound for a client that keeps changing its requests
             horizon, objective, samples, gain_mode = key
             get = self.values.get
             self._settings[key] = GainSettings(
-                criterion="eg", horizon=horizon, objective=objective, samples=samples, gain_mode=gain_mode,
-                tolerance=get("tolerance"), max_iterations=get("max_iterations"), stopping=get("stopping"),
-                tie_tolerance=get("tie_tolerance"))
+                criterion="eg",
+                horizon=horizon,
+                objective=objective,
+                samples=samples,
+                gain_mode=gain_mode,
+                tolerance=get("tolerance"),
+                max_iterations=get("max_iterations"),
+                stopping=get("stopping"),
+                tie_tolerance=get("tie_tolerance"),
+            )
         return self._settings[key]
 
-    # -- mirroring ------------------------------------------------------------------------------------
+    # -- mirroring
+    # ------------------------------------------------------------------------------------
     def resync(self, why: str) -> None:
-        """Ask for the model's whole posterior (sent by housekeeping once the model serves); updates that
-        arrive meanwhile are covered by the snapshot or re-applied after it."""
+        """Ask for the model's whole posterior (sent by housekeeping once the model serves);
+        updates that arrive meanwhile are covered by the snapshot or re-applied after it."""
         if not self._resyncing:
             self._resyncing, self._snapshot_request = True, None
             self.get_logger().info(f"resynchronising from the model's snapshot ({why})")
@@ -97,7 +140,10 @@ class EmpowermentNode(Node):
         self.mirrored.expire()
         if not self._resyncing or not self.snapshot_client.service_is_ready():
             return
-        if self._snapshot_request is not None and time.monotonic() - self._snapshot_sent > SNAPSHOT_RESEND_AFTER:
+        if (
+            self._snapshot_request is not None
+            and time.monotonic() - self._snapshot_sent > SNAPSHOT_RESEND_AFTER
+        ):
             # A lost answer must not leave the mirror waiting for ever: ask again.
             self.snapshot_client.remove_pending_request(self._snapshot_request)
             self._snapshot_request = None
@@ -110,11 +156,14 @@ class EmpowermentNode(Node):
         self._snapshot_request = None
         response = future.result()
         if response is None:
-            return                                       # asked again at the next housekeeping
+            return  # asked again at the next housekeeping
         counts = np.zeros(response.n_actions * response.n_states * response.n_states)
         counts[np.asarray(response.indices, dtype=np.int64)] = response.counts
-        model = DirichletModel.from_counts(counts.reshape(response.n_actions, response.n_states, response.n_states),
-                                           response.alpha, support_mask(self.grid, response.support))
+        model = DirichletModel.from_counts(
+            counts.reshape(response.n_actions, response.n_states, response.n_states),
+            response.alpha,
+            support_mask(self.grid, response.support),
+        )
         self.model = model
         self._resyncing = False
         self.mirrored.set(int(response.sequence))
@@ -122,12 +171,14 @@ class EmpowermentNode(Node):
 
     def on_update(self, msg: ModelUpdate) -> None:
         if self.model is None or self._resyncing:
-            return                                       # the coming snapshot includes it or later ones
+            return  # the coming snapshot includes it or later ones
         sequence = int(msg.sequence)
         if sequence <= self.mirrored.value:
             return
         if sequence != self.mirrored.value + 1:
-            self.get_logger().error(f"gap in the model updates: mirror at {self.mirrored.value}, received {sequence}")
+            self.get_logger().error(
+                f"gap in the model updates: mirror at {self.mirrored.value}, received {sequence}"
+            )
             self.resync("gap")
             return
         step = transition_from_msg(msg.transition)
@@ -139,23 +190,32 @@ class EmpowermentNode(Node):
             self._since_landscape = 0
             self.publish_landscape(self.values["landscape_horizon"])
 
-    # -- services -------------------------------------------------------------------------------------
+    # -- services
+    # -------------------------------------------------------------------------------------
     async def _wait_for(self, expected: int) -> None:
         timeout = self.values["wait_timeout"]
         if not await self.mirrored.reached(expected, timeout):
             if self.model is None:
-                raise ValueError(f"no snapshot of the model after {timeout} s (is model/snapshot served?); retry")
-            raise ValueError(f"the mirror has {self.mirrored.value} transitions, the request expects {expected}; "
-                             f"still waiting after {timeout} s, retry")
+                raise ValueError(
+                    f"no snapshot of the model after {timeout} s (is model/snapshot served?);"
+                    " retry"
+                )
+            raise ValueError(
+                f"the mirror has {self.mirrored.value} transitions, the request expects"
+                f" {expected}; still waiting after {timeout} s, retry"
+            )
 
-    async def compute_gains(self, request: ComputeGains.Request,
-                            response: ComputeGains.Response) -> ComputeGains.Response:
+    async def compute_gains(
+        self, request: ComputeGains.Request, response: ComputeGains.Response
+    ) -> ComputeGains.Response:
         units = self.values["units"]
         response.units = units
         try:
             if request.criterion != "eg":
-                raise ValueError(f"criterion '{request.criterion}' is not served here; the empowerment node serves "
-                                 "eg (ig, pe, novelty: model/compute_gains)")
+                raise ValueError(
+                    f"criterion '{request.criterion}' is not served here; the empowerment node"
+                    " serves eg (ig, pe, novelty: model/compute_gains)"
+                )
             settings = self.settings_for(request)
             await self._wait_for(int(request.expected_sequence))
             self.model.check_state(request.state)
@@ -175,7 +235,9 @@ class EmpowermentNode(Node):
                 response.novelty = np.asarray(to_units(parts.novelty, units)).tolist()
                 response.progress = np.asarray(to_units(parts.progress, units)).tolist()
             response.success = True
-        except Exception as error:  # noqa: BLE001 - every request is answered, and the node keeps serving
+        except (
+            Exception
+        ) as error:  # noqa: BLE001 - every request is answered, and the node keeps serving
             return refuse(self, response, error, "compute_gains")
         return response
 
@@ -184,16 +246,24 @@ class EmpowermentNode(Node):
             raise ValueError("no posterior mirrored yet; the model node is not reachable")
         mean, sequence = self.model.mean(), self.mirrored.value
         get = self.values.get
-        result = empowerment_landscape(mean, horizon, get("tolerance"),
-                                       min(get("max_iterations"), LANDSCAPE_MAX_ITERATIONS),
-                                       stopping=get("stopping"))
+        result = empowerment_landscape(
+            mean,
+            horizon,
+            get("tolerance"),
+            min(get("max_iterations"), LANDSCAPE_MAX_ITERATIONS),
+            stopping=get("stopping"),
+        )
         return result, sequence
 
     def publish_landscape(self, horizon: int) -> None:
         result, _ = self._landscape(horizon)
-        self.landscape_pub.publish(grid_message(self.grid, result.capacity, self.get_clock().now().to_msg()))
+        self.landscape_pub.publish(
+            grid_message(self.grid, result.capacity, self.get_clock().now().to_msg())
+        )
 
-    def landscape(self, request: GetLandscape.Request, response: GetLandscape.Response) -> GetLandscape.Response:
+    def landscape(
+        self, request: GetLandscape.Request, response: GetLandscape.Response
+    ) -> GetLandscape.Response:
         units = self.values["units"]
         response.units = units
         try:
@@ -201,7 +271,9 @@ class EmpowermentNode(Node):
             result, response.sequence = self._landscape(horizon)
             response.empowerment = np.asarray(to_units(result.capacity, units)).tolist()
             response.gaps = np.asarray(to_units(result.gap, units)).tolist()
-            self.landscape_pub.publish(grid_message(self.grid, result.capacity, self.get_clock().now().to_msg()))
+            self.landscape_pub.publish(
+                grid_message(self.grid, result.capacity, self.get_clock().now().to_msg())
+            )
             response.success = True
         except (ValueError, MemoryError) as error:
             response.success, response.message = False, str(error)

@@ -1,10 +1,10 @@
 """explorer: the loop of Algorithm 1 over the graph. Criterion, horizon and objective swap live.
 
-The loop is a script-style client as in nav2_simple_commander: it sends a request and spins the node's
-executor until the future completes, so parameter requests and subscriptions are served while it waits and
-no callback ever blocks. It runs in the executor's own thread: handing each answer from an executor thread
-to a loop thread would cost a GIL hand-off per request (bench/benchmark_ros_floor.py measures both).
-"""
+The loop is a script-style client as in nav2_simple_commander: it sends a request and spins the
+node's executor until the future completes, so parameter requests and subscriptions are served
+while it waits and no callback ever blocks. It runs in the executor's own thread: handing each
+answer from an executor thread to a loop thread would cost a GIL hand-off per request
+(bench/benchmark_ros_floor.py measures both)."""
 
 from __future__ import annotations
 
@@ -20,13 +20,24 @@ from eg_ros.core.explorer import ExplorerConfig, plan_from_gains
 from eg_ros.core.world import N_ACTIONS, Transition
 from eg_ros.nodes.parameters import declare_settings
 from eg_ros.settings import NODE_SETTINGS
-from eg_ros.nodes.common import (LATCHED_QOS, SERVICE_QOS, CallTimes, call_until_answered, grid_message,
-                                 make_world, probe_from_msg, spin, transition_from_msg)
+from eg_ros.nodes.common import (
+    LATCHED_QOS,
+    SERVICE_QOS,
+    CallTimes,
+    call_until_answered,
+    grid_message,
+    make_world,
+    probe_from_msg,
+    spin,
+    transition_from_msg,
+)
 from eg_ros_interfaces.msg import Progress, State
 from eg_ros_interfaces.srv import ComputeGains, Execute, GetTransitions, Probe
 
 #: The explorer's parameters that are fields of the core's ExplorerConfig.
-CONFIG_PARAMETERS = tuple(name for name in NODE_SETTINGS["explorer"] if name in ExplorerConfig.__dataclass_fields__)
+CONFIG_PARAMETERS = tuple(
+    name for name in NODE_SETTINGS["explorer"] if name in ExplorerConfig.__dataclass_fields__
+)
 
 
 class ServiceUnavailable(RuntimeError):
@@ -41,33 +52,45 @@ class ExplorerNode(Node):
         self.add_on_set_parameters_callback(self.validate)
         self.add_post_set_parameters_callback(self.announce)
         self.refresh()
-        self.config.gain_settings().check_fits(N_ACTIONS, self.grid.n_states)     # a horizon too large for memory
+        self.config.gain_settings().check_fits(
+            N_ACTIONS, self.grid.n_states
+        )  # a horizon too large for memory
         self.call_times = CallTimes()
         self.execute_client = self.create_client(Execute, "execute", qos_profile=SERVICE_QOS)
         self.probe_client = self.create_client(Probe, "probe", qos_profile=SERVICE_QOS)
-        self.history_client = self.create_client(GetTransitions, "gridworld/transitions", qos_profile=SERVICE_QOS)
-        self.gain_clients = {name: self.create_client(ComputeGains, f"{name}/compute_gains",
-                                                      qos_profile=SERVICE_QOS)
-                             for name in ("model", "empowerment")}
+        self.history_client = self.create_client(
+            GetTransitions, "gridworld/transitions", qos_profile=SERVICE_QOS
+        )
+        self.gain_clients = {
+            name: self.create_client(
+                ComputeGains, f"{name}/compute_gains", qos_profile=SERVICE_QOS
+            )
+            for name in ("model", "empowerment")
+        }
         self.progress_pub = self.create_publisher(Progress, "progress", LATCHED_QOS)
         self.visitation_pub = self.create_publisher(OccupancyGrid, "visitation", LATCHED_QOS)
         self._first_state: State | None = None
-        # Only the first state is needed (the step to start or resume at); later ones come with each answer.
-        self._state_subscription = self.create_subscription(State, "state", self.on_state, LATCHED_QOS)
+        # Only the first state is needed (the step to start or resume at); later ones come with
+        # each answer.
+        self._state_subscription = self.create_subscription(
+            State, "state", self.on_state, LATCHED_QOS
+        )
         self.executor_: Executor | None = None
         n_states = self.grid.n_states
         self.visits = np.zeros(n_states, dtype=np.int64)
         self.action_counts = np.zeros(N_ACTIONS, dtype=np.int64)
         self.lava_entries = self.resets = 0
 
-    # -- parameters -----------------------------------------------------------------------------------
+    # -- parameters
+    # -----------------------------------------------------------------------------------
     def current_config(self, overrides: dict | None = None) -> ExplorerConfig:
         values = {name: self.get_parameter(name).value for name in CONFIG_PARAMETERS}
         values.update(overrides or {})
         return ExplorerConfig(**values)
 
     def validate(self, parameters) -> SetParametersResult:
-        """Refuse a value that makes no valid configuration, with the reason; the run goes on unchanged."""
+        """Refuse a value that makes no valid configuration, with the reason; the run goes on
+        unchanged."""
         changes = {p.name: p.value for p in parameters if p.name in CONFIG_PARAMETERS}
         try:
             config = self.current_config(changes)
@@ -77,12 +100,19 @@ class ExplorerNode(Node):
         return SetParametersResult(successful=True)
 
     def refresh(self) -> None:
-        """Read the parameters the loop uses into attributes: at start and after every accepted change, not
-        at every step (a dozen parameter look-ups and a validated configuration per step are not free)."""
+        """Read the parameters the loop uses into attributes: at start and after every accepted
+        change, not at every step (a dozen parameter look-ups and a validated configuration per
+        step are not free)."""
         self.config = self.current_config()
         get = self.get_parameter
-        self.progress_every, self.max_attempts = get("progress_every").value, get("max_attempts").value
-        self.service_timeout, self.max_backoff = get("service_timeout").value, get("max_backoff").value
+        self.progress_every, self.max_attempts = (
+            get("progress_every").value,
+            get("max_attempts").value,
+        )
+        self.service_timeout, self.max_backoff = (
+            get("service_timeout").value,
+            get("max_backoff").value,
+        )
         self.resend_after = get("resend_after").value
 
     def announce(self, parameters) -> None:
@@ -91,25 +121,35 @@ class ExplorerNode(Node):
         if changed:
             self.get_logger().info(f"now {', '.join(changed)}: takes effect at the next decision")
 
-    # -- calls with bounded retries ---------------------------------------------------------------------
+    # -- calls with bounded retries
+    # ---------------------------------------------------------------------
     def call(self, client, request, what: str):
-        """The answer to ``request``: a lost answer is made up for by sending the request again after
-        ``resend_after`` s, a server's "retry" or absence by waiting ``max_backoff``-bounded backoffs."""
+        """The answer to ``request``: a lost answer is made up for by sending the request again
+        after ``resend_after`` s, a server's "retry" or absence by waiting ``max_backoff``-bounded
+        backoffs."""
         backoff, started, sends = 0.1, time.monotonic(), 0
         for attempt in range(1, self.max_attempts + 1):
             if client.wait_for_service(timeout_sec=backoff if attempt > 1 else 1.0):
                 response, sent = call_until_answered(
-                    client, request, self.executor_.spin_until_future_complete, self.resend_after,
-                    time.monotonic() + self.service_timeout, client.service_is_ready)
+                    client,
+                    request,
+                    self.executor_.spin_until_future_complete,
+                    self.resend_after,
+                    time.monotonic() + self.service_timeout,
+                    client.service_is_ready,
+                )
                 sends += sent
                 if response is not None and (response.success or "retry" not in response.message):
                     self.call_times.add(client.srv_name, time.monotonic() - started, sends)
                     return response
-                # No answer: the server is gone (its respawned successor gets the request again) or stuck.
+                # No answer: the server is gone (its respawned successor gets the request again) or
+                # stuck.
                 reason = response.message if response is not None else f"no answer in {sent} sends"
             else:
                 reason = f"service {client.srv_name} unavailable"
-            self.get_logger().warning(f"{what}: {reason}; retrying in {backoff:.1f} s (attempt {attempt})")
+            self.get_logger().warning(
+                f"{what}: {reason}; retrying in {backoff:.1f} s (attempt {attempt})"
+            )
             self._spin_for(backoff)
             backoff = min(backoff * 2, self.max_backoff)
         raise ServiceUnavailable(f"{what}: no answer after {self.max_attempts} attempts")
@@ -120,7 +160,8 @@ class ExplorerNode(Node):
         while (left := deadline - time.monotonic()) > 0:
             self.executor_.spin_once(timeout_sec=left)
 
-    # -- the loop ---------------------------------------------------------------------------------------
+    # -- the loop
+    # ---------------------------------------------------------------------------------------
     def on_state(self, msg: State) -> None:
         if self._first_state is None:
             self._first_state = msg
@@ -130,14 +171,30 @@ class ExplorerNode(Node):
         n_candidates = len(settings.candidates(N_ACTIONS))
         if config.criterion == "random":
             return np.zeros(n_candidates)
-        request = ComputeGains.Request(criterion=config.criterion, state=state, horizon=config.horizon,
-                                       objective=config.objective, gain_mode=config.gain_mode, samples=config.samples,
-                                       seed=config.seed, step=step, expected_sequence=step)
+        request = ComputeGains.Request(
+            criterion=config.criterion,
+            state=state,
+            horizon=config.horizon,
+            objective=config.objective,
+            gain_mode=config.gain_mode,
+            samples=config.samples,
+            seed=config.seed,
+            step=step,
+            expected_sequence=step,
+        )
         if config.gain_mode == "oracle":
-            if probe is None or probe_from_msg(probe).shape != (n_candidates, config.samples,
-                                                                settings.trajectory_length):
-                response = self.call(self.probe_client, Probe.Request(
-                    step=step, samples=config.samples, horizon=settings.trajectory_length), "probe")
+            if probe is None or probe_from_msg(probe).shape != (
+                n_candidates,
+                config.samples,
+                settings.trajectory_length,
+            ):
+                response = self.call(
+                    self.probe_client,
+                    Probe.Request(
+                        step=step, samples=config.samples, horizon=settings.trajectory_length
+                    ),
+                    "probe",
+                )
                 if not response.success:
                     raise RuntimeError(f"probe refused: {response.message}")
                 probe = response.probe
@@ -156,23 +213,35 @@ class ExplorerNode(Node):
         self.resets += int(transition.reset_to >= 0)
 
     def recount(self, steps: int) -> None:
-        """Resuming a run (after a restart): count the steps already executed from the gridworld's history."""
+        """Resuming a run (after a restart): count the steps already executed from the gridworld's
+        history."""
         while int(self.visits.sum()) < steps:
             done = int(self.visits.sum())
-            response = self.call(self.history_client, GetTransitions.Request(first_step=done, count=steps - done),
-                                 "gridworld/transitions")
+            response = self.call(
+                self.history_client,
+                GetTransitions.Request(first_step=done, count=steps - done),
+                "gridworld/transitions",
+            )
             if not response.success or not response.transitions:
-                raise RuntimeError(f"cannot resume: gridworld/transitions answered '{response.message}'")
-            for msg in response.transitions[:steps - done]:
+                raise RuntimeError(
+                    f"cannot resume: gridworld/transitions answered '{response.message}'"
+                )
+            for msg in response.transitions[: steps - done]:
                 self.count(transition_from_msg(msg))
-        self.get_logger().info(f"resumed a run at step {steps}: counts rebuilt from the gridworld's history")
+        self.get_logger().info(
+            f"resumed a run at step {steps}: counts rebuilt from the gridworld's history"
+        )
 
     def publish_progress(self, done: int, total: int, rate: float) -> None:
         msg = Progress()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.steps_done, msg.steps_total, msg.steps_per_second = done, total, rate
         config = self.config
-        msg.criterion, msg.horizon, msg.objective = config.criterion, config.horizon, config.objective
+        msg.criterion, msg.horizon, msg.objective = (
+            config.criterion,
+            config.horizon,
+            config.objective,
+        )
         msg.visits = self.visits.astype(np.uint64).tolist()
         msg.action_counts = self.action_counts.astype(np.uint64).tolist()
         msg.lava_entries, msg.resets = self.lava_entries, self.resets
@@ -180,12 +249,13 @@ class ExplorerNode(Node):
         self.visitation_pub.publish(grid_message(self.grid, self.visits, msg.header.stamp))
 
     def drive(self, executor: Executor) -> None:
-        """Run the exploration in ``executor``'s thread (common.spin calls this, then keeps spinning so the
-        node still serves its parameters and latched topics after the run).
+        """Run the exploration in ``executor``'s thread (common.spin calls this, then keeps
+        spinning so the node still serves its parameters and latched topics after the run).
 
-        A run that cannot go on (a service gone past every retry, a refused request) ends the process with
-        exit code 1: a node that stayed up without exploring left its supervisor waiting for ever, while a
-        dead one is named, and respawned to resume from the gridworld's step, by the orchestration script."""
+        A run that cannot go on (a service gone past every retry, a refused request) ends the
+        process with exit code 1: a node that stayed up without exploring left its supervisor
+        waiting for ever, while a dead one is named, and respawned to resume from the gridworld's
+        step, by the orchestration script."""
         self.executor_ = executor
         try:
             self._run()
@@ -214,9 +284,17 @@ class ExplorerNode(Node):
             action = plan.pop(0)
             probe_next = not plan and config.criterion != "random" and config.gain_mode == "oracle"
             length = config.horizon if config.objective == "sequence" else 1
-            response = self.call(self.execute_client, Execute.Request(
-                step=step, action=action, probe_samples=config.samples if probe_next else 0,
-                probe_horizon=length, try_outs=config.samples if config.learns_try_outs else 0), "execute")
+            response = self.call(
+                self.execute_client,
+                Execute.Request(
+                    step=step,
+                    action=action,
+                    probe_samples=config.samples if probe_next else 0,
+                    probe_horizon=length,
+                    try_outs=config.samples if config.learns_try_outs else 0,
+                ),
+                "execute",
+            )
             if not response.success:
                 raise RuntimeError(f"execute refused: {response.message}")
             transition = transition_from_msg(response.transition)
@@ -224,9 +302,11 @@ class ExplorerNode(Node):
             step, state = step + 1, transition.state_after
             probe = response.probe if probe_next else None
             if transition.reset_to >= 0 and plan:
-                plan, probe = [], None            # a lava reset cuts a sequence short; probe the new cell
+                plan, probe = [], None  # a lava reset cuts a sequence short; probe the new cell
             if step % self.progress_every == 0 or step == total:
-                self.publish_progress(step, total, (step - first) / max(time.monotonic() - started, 1e-9))
+                self.publish_progress(
+                    step, total, (step - first) / max(time.monotonic() - started, 1e-9)
+                )
         self.publish_progress(step, total, (step - first) / max(time.monotonic() - started, 1e-9))
         self.get_logger().info(f"done: {step} steps")
 

@@ -7,10 +7,21 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid
 from rclpy.node import Node
 
-from eg_ros.core.world import Transition, action_index
+from eg_ros.core.world import action_index
 from eg_ros.transition_record import Step, TransitionLog, TransitionRecord
-from eg_ros.nodes.common import (FRAME, LATCHED_QOS, SERVICE_QOS, STREAM_QOS, cell_centre, grid_message,
-                                 make_world, probe_to_msg, refuse, spin, transition_to_msg)
+from eg_ros.nodes.common import (
+    FRAME,
+    LATCHED_QOS,
+    SERVICE_QOS,
+    STREAM_QOS,
+    cell_centre,
+    grid_message,
+    make_world,
+    probe_to_msg,
+    refuse,
+    spin,
+    transition_to_msg,
+)
 from eg_ros.nodes.parameters import declare_settings
 from eg_ros.settings import check
 from eg_ros_interfaces.msg import State, Transition as TransitionMsg
@@ -24,14 +35,18 @@ class GridworldNode(Node):
     def __init__(self, **node_options) -> None:
         super().__init__("gridworld", **node_options)
         values = declare_settings(self, "gridworld")
-        self.world = make_world(values["world"], values["noise"], values["lava_reset_after"], values["seed"])
+        self.world = make_world(
+            values["world"], values["noise"], values["lava_reset_after"], values["seed"]
+        )
         self.grid = self.world.grid
         # The executed steps: the record when there is one (nothing in memory), else a compact log.
         self.record = None
         self.history: TransitionLog | TransitionRecord = TransitionLog()
         if values["world_record"]:
-            self.record = TransitionRecord(values["world_record"], {
-                name: values[name] for name in ("world", "noise", "lava_reset_after", "seed")})
+            self.record = TransitionRecord(
+                values["world_record"],
+                {name: values[name] for name in ("world", "noise", "lava_reset_after", "seed")},
+            )
             self.world.resume(self.record.transitions())
             self.history = self.record
         self.state_pub = self.create_publisher(State, "state", LATCHED_QOS)
@@ -40,17 +55,23 @@ class GridworldNode(Node):
         self.map_pub = self.create_publisher(OccupancyGrid, "map", LATCHED_QOS)
         self.create_service(Execute, "execute", self.execute, qos_profile=SERVICE_QOS)
         self.create_service(Probe, "probe", self.probe, qos_profile=SERVICE_QOS)
-        self.create_service(GetTransitions, "~/transitions", self.transitions, qos_profile=SERVICE_QOS)
+        self.create_service(
+            GetTransitions, "~/transitions", self.transitions, qos_profile=SERVICE_QOS
+        )
         self.map_pub.publish(grid_message(self.grid, None, self.get_clock().now().to_msg()))
         self.publish_state(reset=False)
-        self.get_logger().info(f"world '{values['world']}' with {self.world.n_states} states, agent at state "
-                               f"{self.world.state}, seed {self.world.seed}")
+        self.get_logger().info(
+            f"world '{values['world']}' with {self.world.n_states} states, agent at state "
+            f"{self.world.state}, seed {self.world.seed}"
+        )
         if self.history:
-            self.get_logger().info(f"resumed from the record {self.record.path} after {len(self.history)} steps")
+            self.get_logger().info(
+                f"resumed from the record {self.record.path} after {len(self.history)} steps"
+            )
 
     def destroy_node(self) -> None:
         if self.record is not None:
-            self.record.close()        # checkpoints the WAL into the one file a user copies
+            self.record.close()  # checkpoints the WAL into the one file a user copies
         super().destroy_node()
 
     def publish_state(self, reset: bool, stamp: Time | None = None) -> None:
@@ -61,7 +82,7 @@ class GridworldNode(Node):
         msg.x, msg.y = (int(v) for v in self.grid.cells[self.world.state])
         self.state_pub.publish(msg)
         if self.pose_pub.get_subscription_count() == 0:
-            return                     # a volatile topic: a pose nobody receives is lost anyway, so skip the work
+            return  # a volatile topic: a pose nobody receives is lost anyway, so skip the work
         pose = PoseStamped()
         pose.header = msg.header
         pose.pose.position.x, pose.pose.position.y = cell_centre(self.grid, self.world.state)
@@ -72,58 +93,88 @@ class GridworldNode(Node):
         check("samples", samples)
         if not 1 <= horizon <= MAX_PROBE_HORIZON:
             raise ValueError(f"horizon = {horizon} must be from 1 to {MAX_PROBE_HORIZON}")
-        data = (self.world.probe(samples)[:, :, None] if horizon == 1
-                else self.world.probe_sequences(horizon, samples))
+        data = (
+            self.world.probe(samples)[:, :, None]
+            if horizon == 1
+            else self.world.probe_sequences(horizon, samples)
+        )
         return probe_to_msg(data, self.world.step_count, self.world.state)
 
     def execute(self, request: Execute.Request, response: Execute.Response) -> Execute.Response:
         step = int(request.step)
         try:
-            action_index(int(request.action))              # ValueError naming the valid actions
+            action_index(int(request.action))  # ValueError naming the valid actions
             if step < self.world.step_count:
                 # A retried request: answer with what happened, never step twice.
                 transition = self.history[step]
                 if transition.action != request.action:
-                    raise ValueError(f"step {step} was already executed with action {transition.action}, "
-                                     f"not {request.action}")
-                response.transition = transition_to_msg(transition, self.get_clock().now().to_msg())
+                    raise ValueError(
+                        f"step {step} was already executed with action {transition.action}, "
+                        f"not {request.action}"
+                    )
+                response.transition = transition_to_msg(
+                    transition, self.get_clock().now().to_msg()
+                )
                 response.message = f"step {step} was already executed; returning its transition"
             elif step > self.world.step_count:
-                raise ValueError(f"step {step} is ahead of the world, which has executed {self.world.step_count} "
-                                 "steps; execute steps in order")
+                raise ValueError(
+                    f"step {step} is ahead of the world, which has executed"
+                    f" {self.world.step_count} steps; execute steps in order"
+                )
             else:
                 try_outs = ()
                 if request.try_outs > 0:
                     check("samples", int(request.try_outs))
                     try_outs = self.world.probe(int(request.try_outs))[int(request.action)]
                 transition = Step.of(self.world.step(int(request.action)), try_outs)
-                self.history.append(transition)         # durable (with a record) before the step is announced
+                self.history.append(
+                    transition
+                )  # durable (with a record) before the step is announced
                 # One message and one stamp for the stream, the answer and the state.
-                response.transition = transition_to_msg(transition, self.get_clock().now().to_msg())
+                response.transition = transition_to_msg(
+                    transition, self.get_clock().now().to_msg()
+                )
                 self.transition_pub.publish(response.transition)
-                self.publish_state(reset=transition.reset_to >= 0, stamp=response.transition.header.stamp)
+                self.publish_state(
+                    reset=transition.reset_to >= 0, stamp=response.transition.header.stamp
+                )
             if request.probe_samples > 0 and step + 1 == self.world.step_count:
-                response.probe = self._probe(int(request.probe_samples), max(1, int(request.probe_horizon)))
+                response.probe = self._probe(
+                    int(request.probe_samples), max(1, int(request.probe_horizon))
+                )
             response.success = True
-        except Exception as error:  # noqa: BLE001 - every request is answered, and the node keeps serving
+        except (
+            Exception
+        ) as error:  # noqa: BLE001 - every request is answered, and the node keeps serving
             return refuse(self, response, error, "execute")
         return response
 
     def probe(self, request: Probe.Request, response: Probe.Response) -> Probe.Response:
         try:
             if request.step != self.world.step_count:
-                raise ValueError(f"probe for step {request.step}, but the world is at step {self.world.step_count}")
+                raise ValueError(
+                    f"probe for step {request.step}, but the world is at step"
+                    f" {self.world.step_count}"
+                )
             response.probe = self._probe(int(request.samples), max(1, int(request.horizon)))
             response.success = True
-        except Exception as error:  # noqa: BLE001 - every request is answered, and the node keeps serving
+        except (
+            Exception
+        ) as error:  # noqa: BLE001 - every request is answered, and the node keeps serving
             return refuse(self, response, error, "probe")
         return response
 
-    def transitions(self, request: GetTransitions.Request,
-                    response: GetTransitions.Response) -> GetTransitions.Response:
-        first, count = int(request.first_step), min(int(request.count), MAX_TRANSITIONS_PER_REQUEST)
+    def transitions(
+        self, request: GetTransitions.Request, response: GetTransitions.Response
+    ) -> GetTransitions.Response:
+        first, count = int(request.first_step), min(
+            int(request.count), MAX_TRANSITIONS_PER_REQUEST
+        )
         if first > len(self.history):
-            response.success, response.message = False, f"first_step {first} beyond the {len(self.history)} executed"
+            response.success, response.message = (
+                False,
+                f"first_step {first} beyond the {len(self.history)} executed",
+            )
             return response
         chosen = self.history[first:first + count]
         stamp = self.get_clock().now().to_msg()

@@ -1,5 +1,5 @@
-"""model: the Dirichlet posteriors. Applies every transition exactly once and in order, serves the posterior
-and the gains of ig, pe and novelty."""
+"""model: the Dirichlet posteriors. Applies every transition exactly once and in order, serves the
+posterior and the gains of ig, pe and novelty."""
 
 from __future__ import annotations
 
@@ -16,8 +16,17 @@ from eg_ros.core.world import N_ACTIONS, Transition
 from eg_ros.transition_record import Step, TransitionRecord
 from eg_ros.nodes.parameters import declare_settings
 from eg_ros.settings import default
-from eg_ros.nodes.common import (SERVICE_QOS, STREAM_QOS, SequenceGate, make_world, refuse, request_samples,
-                                 spin, transition_from_msg, transition_to_msg)
+from eg_ros.nodes.common import (
+    SERVICE_QOS,
+    STREAM_QOS,
+    SequenceGate,
+    make_world,
+    refuse,
+    request_samples,
+    spin,
+    transition_from_msg,
+    transition_to_msg,
+)
 from eg_ros_interfaces.msg import ModelUpdate, Transition as TransitionMsg
 from eg_ros_interfaces.srv import ComputeGains, GetSnapshot, GetTransitions
 
@@ -35,8 +44,9 @@ class ModelNode(Node):
         values = declare_settings(self, "model")
         world = make_world(values["world"], "", 1, 0)
         support = values["support"]
-        self.model = DirichletModel(world.n_states, world.n_actions, values["alpha"],
-                                    support_mask(world.grid, support))
+        self.model = DirichletModel(
+            world.n_states, world.n_actions, values["alpha"], support_mask(world.grid, support)
+        )
         self.support = support
         self.applied = SequenceGate()
         self._pending: dict[int, Transition] = {}
@@ -45,42 +55,59 @@ class ModelNode(Node):
         self._repair_sent = 0.0
         self.record = None
         if values["model_record"]:
-            self.record = TransitionRecord(values["model_record"], {
-                "world": values["world"], "alpha": self.model.alpha, "support": support})
+            self.record = TransitionRecord(
+                values["model_record"],
+                {"world": values["world"], "alpha": self.model.alpha, "support": support},
+            )
             for step in self.record.transitions():
                 learn(self.model, step, step.learnt)
             self.applied.set(self.record.count)
-        # Reentrant: a gains request awaiting a transition must not block the subscription that brings it.
+        # Reentrant: a gains request awaiting a transition must not block the subscription that
+        # brings it.
         group = ReentrantCallbackGroup()
         self.update_pub = self.create_publisher(ModelUpdate, "model_update", STREAM_QOS)
-        self.create_subscription(TransitionMsg, "transition", self.on_transition, STREAM_QOS, callback_group=group)
-        self.history_client = self.create_client(GetTransitions, "gridworld/transitions", qos_profile=SERVICE_QOS,
-                                                 callback_group=group)
-        self.create_service(GetSnapshot, "~/snapshot", self.snapshot, qos_profile=SERVICE_QOS,
-                            callback_group=group)
-        self.create_service(ComputeGains, "~/compute_gains", self.compute_gains, qos_profile=SERVICE_QOS,
-                            callback_group=group)
+        self.create_subscription(
+            TransitionMsg, "transition", self.on_transition, STREAM_QOS, callback_group=group
+        )
+        self.history_client = self.create_client(
+            GetTransitions, "gridworld/transitions", qos_profile=SERVICE_QOS, callback_group=group
+        )
+        self.create_service(
+            GetSnapshot, "~/snapshot", self.snapshot, qos_profile=SERVICE_QOS, callback_group=group
+        )
+        self.create_service(
+            ComputeGains,
+            "~/compute_gains",
+            self.compute_gains,
+            qos_profile=SERVICE_QOS,
+            callback_group=group,
+        )
         self.create_timer(0.1, self.applied.expire, callback_group=group)
-        self.get_logger().info(f"Dirichlet model over {world.n_states} states, alpha {self.model.alpha}, "
-                               f"support {support}")
+        self.get_logger().info(
+            f"Dirichlet model over {world.n_states} states, alpha {self.model.alpha}, "
+            f"support {support}"
+        )
         if self.applied.value:
-            self.get_logger().info(f"rebuilt from the record {self.record.path}: {self.applied.value} transitions")
-        # Whatever the gridworld executed while this node was down, or announced while it was not listening,
-        # arrives through the repair path: asking costs one small request per period.
+            self.get_logger().info(
+                f"rebuilt from the record {self.record.path}: {self.applied.value} transitions"
+            )
+        # Whatever the gridworld executed while this node was down, or announced while it was not
+        # listening, arrives through the repair path: asking costs one small request per period.
         self.create_timer(CATCH_UP_PERIOD, self._ask_for_missed, callback_group=group)
 
     def destroy_node(self) -> None:
         if self.record is not None:
-            self.record.close()        # checkpoints the WAL into the one file a user copies
+            self.record.close()  # checkpoints the WAL into the one file a user copies
         super().destroy_node()
 
-    # -- the transition stream -------------------------------------------------------------------------
+    # -- the transition stream
+    # -------------------------------------------------------------------------
     def on_transition(self, msg: TransitionMsg) -> None:
         self.receive(transition_from_msg(msg))
 
     def receive(self, transition: Transition) -> None:
         if transition.step < self.applied.value:
-            return                                       # a duplicate: already applied
+            return  # a duplicate: already applied
         if not self.fits(transition):
             return
         self._pending[transition.step] = transition
@@ -89,22 +116,26 @@ class ModelNode(Node):
             missing = self.applied.value
             self.get_logger().error(
                 f"gap in the transition stream: expected step {missing}, received up to step "
-                f"{max(self._pending)}; requesting the missing steps from the gridworld")
+                f"{max(self._pending)}; requesting the missing steps from the gridworld"
+            )
             self._repairing = True
             self._request_repair(missing, min(self._pending) - missing)
 
     def fits(self, transition: Step) -> bool:
         """Whether this model can learn ``transition``; if not, say so once for its step.
 
-        A transition that does not fit is neither applied nor queued: the gridworld keeps the step, and gains
-        requests expecting it are refused with "retry" until the explorer gives up and names the reason."""
+        A transition that does not fit is neither applied nor queued: the gridworld keeps the step,
+        and gains requests expecting it are refused with "retry" until the explorer gives up and
+        names the reason."""
         states = (transition.state, transition.next_state, *transition.try_outs)
         if max(states) < self.model.n_states and 0 <= transition.action < N_ACTIONS:
             return True
         if transition.step != self._unfit_step:
             self._unfit_step = transition.step
-            self.get_logger().error(f"transition {transition} does not fit this model of {self.model.n_states} "
-                                    "states; is the model's world the gridworld's? It is not applied")
+            self.get_logger().error(
+                f"transition {transition} does not fit this model of {self.model.n_states} "
+                "states; is the model's world the gridworld's? It is not applied"
+            )
         return False
 
     def _apply_pending(self) -> None:
@@ -112,7 +143,7 @@ class ModelNode(Node):
             transition = self._pending.pop(self.applied.value)
             learn(self.model, transition, transition.learnt)
             if self.record is not None:
-                self.record.append(transition)          # durable before anyone is told
+                self.record.append(transition)  # durable before anyone is told
             update = ModelUpdate()
             update.header.stamp = self.get_clock().now().to_msg()
             update.sequence = self.applied.value + 1
@@ -123,7 +154,9 @@ class ModelNode(Node):
     def _ask_for_missed(self) -> None:
         """Fetch every transition the gridworld executed from our sequence on (usually none)."""
         if self._repairing and time.monotonic() - self._repair_sent > REPAIR_TIMEOUT:
-            self.get_logger().warning(f"no answer from gridworld/transitions in {REPAIR_TIMEOUT} s; asking again")
+            self.get_logger().warning(
+                f"no answer from gridworld/transitions in {REPAIR_TIMEOUT} s; asking again"
+            )
             self._repairing = False
         if self.history_client.service_is_ready() and not self._repairing:
             self._repairing = True
@@ -139,7 +172,9 @@ class ModelNode(Node):
         response = future.result()
         self._repairing = False
         if response is None or not response.success:
-            self.get_logger().error(f"repair failed: {getattr(response, 'message', 'no response')}")
+            self.get_logger().error(
+                f"repair failed: {getattr(response, 'message', 'no response')}"
+            )
             return
         before = self.applied.value
         for msg in response.transitions:
@@ -148,13 +183,18 @@ class ModelNode(Node):
                 self._pending.setdefault(transition.step, transition)
         self._apply_pending()
         if self.applied.value > before:
-            self.get_logger().info(f"caught up from the gridworld: model at sequence {self.applied.value}")
+            self.get_logger().info(
+                f"caught up from the gridworld: model at sequence {self.applied.value}"
+            )
         if len(response.transitions) == MAX_CATCH_UP:
             self._repairing = True
             self._request_repair(self.applied.value, MAX_CATCH_UP)
 
-    # -- services ----------------------------------------------------------------------------------------
-    def snapshot(self, request: GetSnapshot.Request, response: GetSnapshot.Response) -> GetSnapshot.Response:
+    # -- services
+    # ----------------------------------------------------------------------------------------
+    def snapshot(
+        self, request: GetSnapshot.Request, response: GetSnapshot.Response
+    ) -> GetSnapshot.Response:
         flat = self.model.counts.ravel()
         nonzero = np.flatnonzero(flat)
         response.sequence = self.applied.value
@@ -165,25 +205,39 @@ class ModelNode(Node):
         response.counts = flat[nonzero].tolist()
         return response
 
-    async def compute_gains(self, request: ComputeGains.Request,
-                            response: ComputeGains.Response) -> ComputeGains.Response:
+    async def compute_gains(
+        self, request: ComputeGains.Request, response: ComputeGains.Response
+    ) -> ComputeGains.Response:
         response.units = "nats"
         try:
             if request.criterion not in MODEL_CRITERIA:
-                raise ValueError(f"criterion '{request.criterion}' is not served here; the model serves "
-                                 f"{', '.join(MODEL_CRITERIA)} (eg: empowerment/compute_gains)")
-            settings = GainSettings(criterion=request.criterion, horizon=max(1, request.horizon),
-                                    objective=request.objective or default("objective"), samples=max(1, request.samples),
-                                    gain_mode=request.gain_mode or default("gain_mode"))
+                raise ValueError(
+                    f"criterion '{request.criterion}' is not served here; the model serves "
+                    f"{', '.join(MODEL_CRITERIA)} (eg: empowerment/compute_gains)"
+                )
+            settings = GainSettings(
+                criterion=request.criterion,
+                horizon=max(1, request.horizon),
+                objective=request.objective or default("objective"),
+                samples=max(1, request.samples),
+                gain_mode=request.gain_mode or default("gain_mode"),
+            )
             timeout = self.get_parameter("wait_timeout").value
             expected = int(request.expected_sequence)
-            if expected > self.applied.value and not self._repairing and self.history_client.service_is_ready():
-                # The caller has seen transitions this node has not (lost messages, or a restart): fetch them.
+            if (
+                expected > self.applied.value
+                and not self._repairing
+                and self.history_client.service_is_ready()
+            ):
+                # The caller has seen transitions this node has not (lost messages, or a restart):
+                # fetch them.
                 self._repairing = True
                 self._request_repair(self.applied.value, expected - self.applied.value)
             if not await self.applied.reached(expected, timeout):
-                raise ValueError(f"the model has applied {self.applied.value} transitions, the request expects "
-                                 f"{request.expected_sequence}; still waiting after {timeout} s, retry")
+                raise ValueError(
+                    f"the model has applied {self.applied.value} transitions, the request expects "
+                    f"{request.expected_sequence}; still waiting after {timeout} s, retry"
+                )
             self.model.check_state(request.state)
             samples = request_samples(self.model, request, settings)
             result = compute_gains(self.model, int(request.state), settings, samples)
@@ -191,7 +245,9 @@ class ModelNode(Node):
             response.gains = result.gains.tolist()
             response.gaps = [0.0] * len(result.gains)
             response.success, response.certified = True, True
-        except Exception as error:  # noqa: BLE001 - every request is answered, and the node keeps serving
+        except (
+            Exception
+        ) as error:  # noqa: BLE001 - every request is answered, and the node keeps serving
             return refuse(self, response, error, "compute_gains")
         return response
 

@@ -9,16 +9,21 @@ from eg_ros.settings import NODE_SETTINGS, SETTINGS, Setting, Value
 
 
 def descriptor(setting: Setting) -> ParameterDescriptor:
-    """The setting's ROS descriptor: description, allowed values in words, read-only unless live. Ranges
-    stay out of it: the setting's own check refuses a value with a message that says what it must be."""
+    """The setting's ROS descriptor: description, allowed values in words, read-only unless live.
+    Ranges stay out of it: the setting's own check refuses a value with a message that says what it
+    must be."""
     unit = f" ({setting.unit})" if setting.unit else ""
-    return ParameterDescriptor(description=setting.description + unit, read_only=not setting.live,
-                               additional_constraints=setting.rule())
+    return ParameterDescriptor(
+        description=setting.description + unit,
+        read_only=not setting.live,
+        additional_constraints=setting.rule(),
+    )
 
 
 def declare_settings(node: Node, node_name: str | None = None) -> dict[str, Value]:
-    """Declare the node's parameters and check their values; returns them by name. ValueError at start
-    (naming the parameter and what it must be); at run time a bad value is refused with that reason."""
+    """Declare the node's parameters and check their values; returns them by name. ValueError at
+    start (naming the parameter and what it must be); at run time a bad value is refused with that
+    reason."""
     names = NODE_SETTINGS[node_name or node.get_name()]
     for name in names:
         node.declare_parameter(name, SETTINGS[name].default, descriptor(SETTINGS[name]))

@@ -1,1 +1,2 @@
-"""Reproduction of "Exploration via Empowerment Gain": experiment definitions, cached parallel runs, report."""
+"""Reproduction of "Exploration via Empowerment Gain": experiment definitions, cached parallel
+runs, report."""

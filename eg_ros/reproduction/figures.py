@@ -1,4 +1,5 @@
-"""The report's figures (matplotlib, no display): heat maps over the map, action bars, lava ratio, halves."""
+"""The report's figures (matplotlib, no display): heat maps over the map, action bars, lava ratio,
+halves."""
 
 from __future__ import annotations
 
@@ -14,10 +15,15 @@ from eg_ros.core.world import ACTIONS  # noqa: E402
 from eg_ros.results import draw_heat_map  # noqa: E402
 
 
-def heat_map_figure(panels: list[list[tuple[str, object, np.ndarray] | None]], path: Path, title: str) -> None:
-    """Rows of (title, GridMap, (S,) mean visitation frequency) panels on one shared colour scale."""
+def heat_map_figure(
+    panels: list[list[tuple[str, object, np.ndarray] | None]], path: Path, title: str
+) -> None:
+    """Rows of (title, GridMap, (S,) mean visitation frequency) panels on one shared colour
+    scale."""
     n_rows, n_columns = len(panels), max(len(row) for row in panels)
-    figure, axes = plt.subplots(n_rows, n_columns, figsize=(2.3 * n_columns, 2.5 * n_rows + 0.8), squeeze=False)
+    figure, axes = plt.subplots(
+        n_rows, n_columns, figsize=(2.3 * n_columns, 2.5 * n_rows + 0.8), squeeze=False
+    )
     vmax = max(float(panel[2].max()) for row in panels for panel in row if panel)
     image = None
     for r, row in enumerate(panels):
@@ -31,21 +37,31 @@ def heat_map_figure(panels: list[list[tuple[str, object, np.ndarray] | None]], p
             image = draw_heat_map(ax, grid, values, vmin=0.0, vmax=vmax)
             ax.set_title(label, fontsize=8)
     figure.suptitle(title, fontsize=10)
-    figure.colorbar(image, ax=axes, fraction=0.025, pad=0.02, label="visitation frequency (mean over runs)")
+    figure.colorbar(
+        image, ax=axes, fraction=0.025, pad=0.02, label="visitation frequency (mean over runs)"
+    )
     figure.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(figure)
 
 
 def action_bars(groups: dict[str, dict[str, np.ndarray]], path: Path, title: str) -> None:
-    """Per panel (noise level) and explorer, the share of each action: bars = mean, error bars = sd.
-    ``groups[panel][label]`` is (runs, A) per-run shares."""
-    figure, axes = plt.subplots(1, len(groups), figsize=(4.2 * len(groups), 3.4), squeeze=False, sharey=True)
+    """Per panel (noise level) and explorer, the share of each action: bars = mean, error bars =
+    sd. ``groups[panel][label]`` is (runs, A) per-run shares."""
+    figure, axes = plt.subplots(
+        1, len(groups), figsize=(4.2 * len(groups), 3.4), squeeze=False, sharey=True
+    )
     for ax, (panel, by_label) in zip(axes[0], groups.items()):
         width = 0.8 / max(len(by_label), 1)
         for k, (label, shares) in enumerate(by_label.items()):
             positions = np.arange(len(ACTIONS)) + (k - (len(by_label) - 1) / 2) * width
-            ax.bar(positions, shares.mean(axis=0), width, yerr=shares.std(axis=0, ddof=1) if len(shares) > 1 else None,
-                   label=label, capsize=2)
+            ax.bar(
+                positions,
+                shares.mean(axis=0),
+                width,
+                yerr=shares.std(axis=0, ddof=1) if len(shares) > 1 else None,
+                label=label,
+                capsize=2,
+            )
         ax.set_xticks(np.arange(len(ACTIONS)), ACTIONS)
         ax.axhline(1 / len(ACTIONS), color="grey", linewidth=0.8, linestyle=":")
         ax.set_title(panel, fontsize=9)
@@ -57,8 +73,11 @@ def action_bars(groups: dict[str, dict[str, np.ndarray]], path: Path, title: str
     plt.close(figure)
 
 
-def lava_ratio_plot(horizons: list[int], ratios: list[np.ndarray], baselines: dict[str, np.ndarray], path: Path) -> None:
-    """Fig. 2d: lava visits relative to other states, normalised by IG, against EG's horizon (mean +- sd)."""
+def lava_ratio_plot(
+    horizons: list[int], ratios: list[np.ndarray], baselines: dict[str, np.ndarray], path: Path
+) -> None:
+    """Fig. 2d: lava visits relative to other states, normalised by IG, against EG's horizon (mean
+    +- sd)."""
     figure, ax = plt.subplots(figsize=(4.5, 3.4))
     means = [r.mean() for r in ratios]
     sds = [r.std(ddof=1) if len(r) > 1 else 0.0 for r in ratios]
@@ -75,7 +94,8 @@ def lava_ratio_plot(horizons: list[int], ratios: list[np.ndarray], baselines: di
 
 
 def halves_plot(shares: dict[str, np.ndarray], path: Path) -> None:
-    """Fig. 4: share of visits in the noiseless left half per explorer (mean +- sd), 0.5 = no preference."""
+    """Fig. 4: share of visits in the noiseless left half per explorer (mean +- sd), 0.5 = no
+    preference."""
     figure, ax = plt.subplots(figsize=(1.1 * len(shares) + 2, 3.4))
     labels = list(shares)
     means = [shares[k].mean() for k in labels]

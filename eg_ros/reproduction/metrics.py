@@ -1,9 +1,8 @@
 """Per-run measures of a visitation record, and the paper's claims checked against them.
 
 Every measure is computed per run, then summarised as mean +- standard deviation over runs. A claim
-holds when a one-sided Welch t-test (or a one-sample t-test) on the per-run values gives p < 0.05; with
-fewer than two runs per group it cannot be tested and says so.
-"""
+holds when a one-sided Welch t-test (or a one-sample t-test) on the per-run values gives p < 0.05;
+with fewer than two runs per group it cannot be tested and says so."""
 
 from __future__ import annotations
 
@@ -36,7 +35,8 @@ def coverage(visits: np.ndarray) -> float:
 
 
 def variation(visits: np.ndarray) -> float:
-    """Coefficient of variation, std / mean, of the visits over states: 0 for a uniform visitation."""
+    """Coefficient of variation, std / mean, of the visits over states: 0 for a uniform
+    visitation."""
     return float(np.std(visits) / max(np.mean(visits), 1e-12))
 
 
@@ -54,11 +54,14 @@ def inner_to_wall_ratio(world: GridWorld, visits: np.ndarray) -> float:
 
 def true_empowerment(world: GridWorld, horizon: int = 1) -> np.ndarray:
     """(S,) empowerment E^T of every state under the world's true dynamics, nats."""
-    return empowerment_landscape(world.transition_matrices(), horizon, max_iterations=2000).capacity
+    return empowerment_landscape(
+        world.transition_matrices(), horizon, max_iterations=2000
+    ).capacity
 
 
 def empowerment_correlation(world: GridWorld, visits: np.ndarray, landscape: np.ndarray) -> float:
-    """Spearman correlation of the visits with the true one-step empowerment (over non-lava states)."""
+    """Spearman correlation of the visits with the true one-step empowerment (over non-lava
+    states)."""
     keep = ~world.grid.lava
     return float(stats.spearmanr(visits[keep], landscape[keep]).statistic)
 
@@ -92,7 +95,8 @@ def left_half_share(world: GridWorld, visits: np.ndarray) -> float:
 class Summary:
     values: np.ndarray
 
-    """Mean and standard deviation over runs; runs where a measure is undefined (NaN) are left out."""
+    """Mean and standard deviation over runs; runs where a measure is undefined (NaN) are left
+    out."""
 
     @property
     def finite(self) -> np.ndarray:
@@ -113,7 +117,8 @@ class Summary:
 
 
 def greater(first: np.ndarray, second: np.ndarray | float) -> float | None:
-    """One-sided p-value that ``first`` is larger (than ``second``'s runs, or a constant); None if untestable."""
+    """One-sided p-value that ``first`` is larger (than ``second``'s runs, or a constant); None if
+    untestable."""
     first = np.asarray(first, dtype=float)
     first = first[np.isfinite(first)]
     if len(first) < 2:

@@ -1,9 +1,9 @@
-"""Runs of the reproduction: one per (experiment, variant, seed), cached on disk, in worker processes.
+"""Runs of the reproduction: one per (experiment, variant, seed), cached on disk, in worker
+processes.
 
-A run's cache file is named by a hash of everything that decides it: world, explorer settings, seed,
-steps, engine (core or ROS graph) and the source of the science core, so an interrupted reproduction
-resumes where it stopped and a changed core never serves stale results.
-"""
+A run's cache file is named by a hash of everything that decides it: world, explorer settings,
+seed, steps, engine (core or ROS graph) and the source of the science core, so an interrupted
+reproduction resumes where it stopped and a changed core never serves stale results."""
 
 from __future__ import annotations
 
@@ -33,16 +33,20 @@ def _code_of(source: str) -> str:
     tree = ast.parse(source)
     for node in ast.walk(tree):
         body = getattr(node, "body", None)
-        if (isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and body
-                and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant)
-                and isinstance(body[0].value.value, str)):
+        if (
+            isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))
+            and body
+            and isinstance(body[0], ast.Expr)
+            and isinstance(body[0].value, ast.Constant)
+            and isinstance(body[0].value.value, str)
+        ):
             node.body = body[1:] or [ast.Pass()]
     return ast.dump(tree)
 
 
 def core_version() -> str:
-    """Hash of the science core's code and built-in maps: part of every cache key. Docstrings and comments
-    are left out, so documenting the core keeps its cached runs."""
+    """Hash of the science core's code and built-in maps: part of every cache key. Docstrings and
+    comments are left out, so documenting the core keeps its cached runs."""
     core = Path(__file__).resolve().parents[1] / "core"
     digest = hashlib.sha256()
     for path in sorted(core.glob("*.py")):
@@ -68,16 +72,22 @@ class RunSpec:
         return ExplorerConfig(**self.settings, seed=self.seed)
 
     def key(self, version: str) -> str:
-        identity = {"world": self.world, "config": self.config().to_dict(), "steps": self.steps,
-                    "engine": self.engine, "core": version}
+        identity = {
+            "world": self.world,
+            "config": self.config().to_dict(),
+            "steps": self.steps,
+            "engine": self.engine,
+            "core": version,
+        }
         return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:20]
 
 
 @dataclass
 class RunRecord:
-    """What the reports need of a run: visits (S,), action_counts (A,), counts of events, seconds; for core
-    runs also the states and actions of every step (steps,) and the chosen candidate's EG decomposition
-    (steps,) novelty and progress in nats (NaN without an EG decision), for time-resolved measures."""
+    """What the reports need of a run: visits (S,), action_counts (A,), counts of events, seconds;
+    for core runs also the states and actions of every step (steps,) and the chosen candidate's EG
+    decomposition (steps,) novelty and progress in nats (NaN without an EG decision), for
+    time-resolved measures."""
 
     spec: RunSpec
     visits: np.ndarray
@@ -96,37 +106,76 @@ def _run_core(spec: RunSpec) -> dict:
     world = GridWorld.from_preset(spec.world, seed=spec.seed)
     started = time.perf_counter()
     result = explore(world, spec.config(), spec.steps)
-    return {"visits": result.visits, "action_counts": result.action_counts, "lava_entries": result.lava_entries,
-            "resets": result.resets, "seconds": time.perf_counter() - started,
-            "states": np.asarray(result.states, dtype=np.int32), "actions": np.asarray(result.actions, dtype=np.int8),
-            "novelty": np.asarray(result.novelty, dtype=np.float32),
-            "progress": np.asarray(result.progress, dtype=np.float32)}
+    return {
+        "visits": result.visits,
+        "action_counts": result.action_counts,
+        "lava_entries": result.lava_entries,
+        "resets": result.resets,
+        "seconds": time.perf_counter() - started,
+        "states": np.asarray(result.states, dtype=np.int32),
+        "actions": np.asarray(result.actions, dtype=np.int8),
+        "novelty": np.asarray(result.novelty, dtype=np.float32),
+        "progress": np.asarray(result.progress, dtype=np.float32),
+    }
 
 
 def _run_graph(spec: RunSpec) -> dict:
-    """The same run through the ROS 2 node graph (scripts/run_experiment.py on a free domain id)."""
+    """The same run through the ROS 2 node graph (scripts/run_experiment.py on a free domain
+    id)."""
     config = spec.config()
     with tempfile.TemporaryDirectory(prefix="eg_ros_reproduce_") as scratch:
         out = Path(scratch) / "run"
-        command = [sys.executable, "-m", "eg_ros.orchestration", "--world", spec.world,
-                   "--criterion", config.criterion, "--horizon", str(config.horizon), "--objective", config.objective,
-                   "--samples", str(config.samples), "--gain-mode", config.gain_mode, "--alpha", str(config.alpha),
-                   "--support", config.support, "--update", config.update, "--steps", str(spec.steps), "--seed", str(spec.seed),
-                   "--out", str(out), "--quiet"]
+        command = [
+            sys.executable,
+            "-m",
+            "eg_ros.orchestration",
+            "--world",
+            spec.world,
+            "--criterion",
+            config.criterion,
+            "--horizon",
+            str(config.horizon),
+            "--objective",
+            config.objective,
+            "--samples",
+            str(config.samples),
+            "--gain-mode",
+            config.gain_mode,
+            "--alpha",
+            str(config.alpha),
+            "--support",
+            config.support,
+            "--update",
+            config.update,
+            "--steps",
+            str(spec.steps),
+            "--seed",
+            str(spec.seed),
+            "--out",
+            str(out),
+            "--quiet",
+        ]
         env = dict(os.environ)
         env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         finished = subprocess.run(command, capture_output=True, text=True, env=env)
         if finished.returncode != 0:
-            raise RuntimeError(f"graph run {spec.experiment}/{spec.label}/seed {spec.seed} failed "
-                               f"(exit {finished.returncode}): {finished.stderr.strip()[-2000:]}")
+            raise RuntimeError(
+                f"graph run {spec.experiment}/{spec.label}/seed {spec.seed} failed "
+                f"(exit {finished.returncode}): {finished.stderr.strip()[-2000:]}"
+            )
         summary = json.loads((out / "summary.json").read_text())
-        return {"visits": np.load(out / "visits.npy"), "action_counts": np.load(out / "action_counts.npy"),
-                "lava_entries": summary["lava_entries"], "resets": summary["resets"],
-                "seconds": summary["seconds_exploring"]}
+        return {
+            "visits": np.load(out / "visits.npy"),
+            "action_counts": np.load(out / "action_counts.npy"),
+            "lava_entries": summary["lava_entries"],
+            "resets": summary["resets"],
+            "seconds": summary["seconds_exploring"],
+        }
 
 
 def execute(spec: RunSpec, cache: Path, version: str) -> RunRecord:
-    """Run ``spec`` (or load it from ``cache``); the cache file appears atomically when the run is done."""
+    """Run ``spec`` (or load it from ``cache``); the cache file appears atomically when the run is
+    done."""
     path = cache / f"{spec.key(version)}.npz"
     if path.exists():
         return load(spec, path)
@@ -142,15 +191,31 @@ def execute(spec: RunSpec, cache: Path, version: str) -> RunRecord:
 
 def load(spec: RunSpec, path: Path, cached: bool = True) -> RunRecord:
     with np.load(path) as data:
-        steps = {name: data[name] for name in ("states", "actions", "novelty", "progress") if name in data}
-        return RunRecord(spec, data["visits"], data["action_counts"], int(data["lava_entries"]),
-                         int(data["resets"]), float(data["seconds"]), cached, **steps)
+        steps = {
+            name: data[name]
+            for name in ("states", "actions", "novelty", "progress")
+            if name in data
+        }
+        return RunRecord(
+            spec,
+            data["visits"],
+            data["action_counts"],
+            int(data["lava_entries"]),
+            int(data["resets"]),
+            float(data["seconds"]),
+            cached,
+            **steps,
+        )
 
 
-def run_all(specs: list[RunSpec], cache: Path, workers: int,
-            report: Callable[[RunRecord, int, int], None] | None = None) -> list[RunRecord]:
-    """Every run of ``specs`` (cached ones loaded, the rest on ``workers`` processes), in the order given.
-    The longest runs start first, so the workers finish together."""
+def run_all(
+    specs: list[RunSpec],
+    cache: Path,
+    workers: int,
+    report: Callable[[RunRecord, int, int], None] | None = None,
+) -> list[RunRecord]:
+    """Every run of ``specs`` (cached ones loaded, the rest on ``workers`` processes), in the order
+    given. The longest runs start first, so the workers finish together."""
     version = core_version()
     records: dict[int, RunRecord] = {}
     pending = []
@@ -187,7 +252,8 @@ def run_all(specs: list[RunSpec], cache: Path, workers: int,
 
 
 def expected_cost(spec: RunSpec) -> float:
-    """A rough relative cost of a run, only to order the queue: EG grows with the number of sequences."""
+    """A rough relative cost of a run, only to order the queue: EG grows with the number of
+    sequences."""
     settings = spec.settings
     if settings.get("criterion") != "eg":
         return spec.steps * 0.1
