@@ -1,6 +1,8 @@
-"""The one-command reproduction (--quick): report, figures, a table computed from the runs, resuming."""
+"""The one-command reproduction (--quick): report, figures, a table computed from the runs,
+resuming."""
 
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -16,8 +18,12 @@ SCRIPT = ROOT / "scripts" / "reproduce_paper.py"
 
 
 def reproduce(*arguments):
-    return subprocess.run([sys.executable, str(SCRIPT), *map(str, arguments)], capture_output=True, text=True,
-                          timeout=1200)
+    return subprocess.run(
+        [sys.executable, str(SCRIPT), *map(str, arguments)],
+        capture_output=True,
+        text=True,
+        timeout=1200,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -34,22 +40,39 @@ def cached_runs(cache: Path, experiment: str, label: str) -> list[dict]:
         with np.load(path) as data:
             spec = json.loads(str(data["spec"]))
             if spec["experiment"] == experiment and spec["label"] == label:
-                runs.append({"visits": data["visits"], "action_counts": data["action_counts"], **spec})
+                runs.append(
+                    {"visits": data["visits"], "action_counts": data["action_counts"], **spec}
+                )
     return runs
 
 
 def test_quick_reproduction_writes_the_report_and_every_figure(quick):
     folder, stdout = quick
     report = (folder / "report" / "REPORT.md").read_text()
-    for figure in ("fig1_visitation", "fig2_visitation", "fig2d_lava_ratio", "fig3_visitation", "fig3_actions",
-                   "fig4_visitation", "fig4_halves"):
+    for figure in (
+        "fig1_visitation",
+        "fig2_visitation",
+        "fig2d_lava_ratio",
+        "fig3_visitation",
+        "fig3_actions",
+        "fig4_visitation",
+        "fig4_halves",
+    ):
         png = folder / "report" / f"{figure}.png"
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", figure
         assert f"![{figure}.png]({figure}.png)" in report
     assert "| Fig. | claim | measured quantity | value | verdict |" in report
     # Every experiment family and every explorer of the paper plus the extras ran with 2 seeds.
-    for name in ("open_room", "two_rooms", "four_rooms", "lava_room", "action_noise_small", "action_noise_medium",
-                 "action_noise_large", "state_noise_room"):
+    for name in (
+        "open_room",
+        "two_rooms",
+        "four_rooms",
+        "lava_room",
+        "action_noise_small",
+        "action_noise_medium",
+        "action_noise_large",
+        "state_noise_room",
+    ):
         assert f"### {name} " in report
     assert "| EG T=4 | 2 |" in report and "| novelty *extra* | 2 |" in report
     assert "EG T=1 predictive *extra*" in report
@@ -61,10 +84,14 @@ def test_report_values_are_computed_from_the_recorded_runs(quick):
     report = (folder / "report" / "REPORT.md").read_text()
     world = GridWorld.from_preset("open_room")
     ig = cached_runs(folder / "cache", "open_room", "IG")
-    assert sorted(run["seed"] for run in ig) == [0, 1] and all(run["visits"].sum() == 100 for run in ig)
+    assert sorted(run["seed"] for run in ig) == [0, 1] and all(
+        run["visits"].sum() == 100 for run in ig
+    )
     variation = metrics.Summary(np.array([np.std(r["visits"]) / np.mean(r["visits"]) for r in ig]))
-    ratio = metrics.Summary(np.array([metrics.inner_to_wall_ratio(world, r["visits"]) for r in ig]))
-    assert f"| IG visits states about uniformly in a deterministic world | " in report
+    ratio = metrics.Summary(
+        np.array([metrics.inner_to_wall_ratio(world, r["visits"]) for r in ig])
+    )
+    assert "| IG visits states about uniformly in a deterministic world | " in report
     assert f"| {variation}; {ratio} |" in report
     lava_world = GridWorld.from_preset("lava_room")
     lava = lava_world.grid.lava
@@ -73,12 +100,18 @@ def test_report_values_are_computed_from_the_recorded_runs(quick):
         return run["visits"][lava].mean() / run["visits"][~lava].mean()
 
     ig_mean = np.nanmean([lava_ratio(r) for r in cached_runs(folder / "cache", "lava_room", "IG")])
-    eg3 = metrics.Summary(np.array([lava_ratio(r) / ig_mean for r in cached_runs(folder / "cache", "lava_room",
-                                                                                 "EG T=3")]))
+    eg3 = metrics.Summary(
+        np.array(
+            [lava_ratio(r) / ig_mean for r in cached_runs(folder / "cache", "lava_room", "EG T=3")]
+        )
+    )
     assert f"| {eg3} vs " in report
     measures = json.loads((folder / "report" / "measures.json").read_text())
     for claim in measures["claims"]:
-        assert f"| {claim['figure']} | {claim['claim']} | {claim['quantity']} | {claim['value']} |" in report
+        assert (
+            f"| {claim['figure']} | {claim['claim']} | {claim['quantity']} | {claim['value']} |"
+            in report
+        )
 
 
 def test_a_second_run_resumes_from_the_cache(quick):
@@ -86,29 +119,45 @@ def test_a_second_run_resumes_from_the_cache(quick):
     again = reproduce("--quick", "--out", folder / "report_again", "--cache", folder / "cache")
     assert again.returncode == 0, again.stderr[-3000:]
     progress = [line for line in again.stdout.splitlines() if line.startswith("[")]
-    assert len(progress) == 98 and all(line.endswith(")") and ": cached (" in line for line in progress)
+    assert len(progress) == 98 and all(
+        line.endswith(")") and ": cached (" in line for line in progress
+    )
     first = (folder / "report" / "REPORT.md").read_text().split("## Where the time goes")[0]
     second = (folder / "report_again" / "REPORT.md").read_text().split("## Where the time goes")[0]
     assert first == second
 
 
-def test_paper_only_runs_the_papers_explorers_alone(tmp_path):
-    finished = reproduce("--quick", "--paper-only", "--only", "lava_room", "--out", tmp_path / "report",
-                         "--cache", tmp_path / "cache")
+def test_paper_only_runs_the_papers_explorers_alone(quick, tmp_path):
+    # On a copy of the quick reproduction's cache: every run it needs is there, extras too.
+    shutil.copytree(quick[0] / "cache", tmp_path / "cache")
+    finished = reproduce(
+        "--quick",
+        "--paper-only",
+        "--only",
+        "lava_room",
+        "--out",
+        tmp_path / "report",
+        "--cache",
+        tmp_path / "cache",
+    )
     assert finished.returncode == 0, finished.stderr[-3000:]
-    labels = {json.loads(str(np.load(path)["spec"]))["label"] for path in (tmp_path / "cache").glob("*.npz")}
-    assert labels == {"IG", "EG T=1", "EG T=2", "EG T=3", "EG T=4"}
+    runs = [line.split(" / ") for line in finished.stdout.splitlines() if line.startswith("[")]
+    assert {label for _, label, _ in runs} == {"IG", "EG T=1", "EG T=2", "EG T=3", "EG T=4"}
+    assert len(runs) == 10 and all(": cached (" in seed for _, _, seed in runs)
     report = (tmp_path / "report" / "REPORT.md").read_text()
-    assert "**Paper only**" in report and "*extra* |" not in report          # no row of an extra explorer
+    assert "**Paper only**" in report and "*extra* |" not in report  # no row of an extra explorer
     assert "| EG T=4 | 2 |" in report
 
 
-@pytest.mark.parametrize("arguments, message", [
-    (["--runs", "0"], "--runs 0 must be at least 1"),
-    (["--steps", "-3"], "--steps -3 must be at least 1"),
-    (["--only", "moon_base"], "unknown experiment(s) moon_base; experiments are open_room"),
-    (["--support", "nearby"], "--support 'nearby' is unknown"),
-])
+@pytest.mark.parametrize(
+    "arguments, message",
+    [
+        (["--runs", "0"], "--runs 0 must be at least 1"),
+        (["--steps", "-3"], "--steps -3 must be at least 1"),
+        (["--only", "moon_base"], "unknown experiment(s) moon_base; experiments are open_room"),
+        (["--support", "nearby"], "--support 'nearby' is unknown"),
+    ],
+)
 def test_arguments_that_make_no_sense_are_refused(arguments, message):
     finished = reproduce(*arguments)
     assert finished.returncode == 2
@@ -127,9 +176,12 @@ def test_the_ros_path_reproduces_the_core_runs_exactly(tmp_path):
     for path in (tmp_path / "cache").glob("*.npz"):
         with np.load(path) as data:
             spec = json.loads(str(data["spec"]))
-            runs[(spec["label"], spec["engine"])] = {"visits": data["visits"], "actions": data["action_counts"]}
+            runs[spec["label"], spec["engine"]] = {
+                "visits": data["visits"],
+                "actions": data["action_counts"],
+            }
     labels = {label for label, _ in runs}
     assert labels == {"IG", "EG T=1", "EG T=1 predictive", "novelty", "random"}
     for label in labels:
-        assert np.array_equal(runs[(label, "ros")]["visits"], runs[(label, "core")]["visits"]), label
-        assert np.array_equal(runs[(label, "ros")]["actions"], runs[(label, "core")]["actions"]), label
+        assert np.array_equal(runs[label, "ros"]["visits"], runs[label, "core"]["visits"]), label
+        assert np.array_equal(runs[label, "ros"]["actions"], runs[label, "core"]["actions"]), label

@@ -1,0 +1,77 @@
+"""Node logic without a graph: the sequence gate, the run's progress display, lava-entry counting."""
+
+from __future__ import annotations
+
+import io
+import time
+
+import numpy as np
+import pytest
+
+from eg_ros.core.world import GridWorld
+from eg_ros.progress import Progress
+
+
+def step(coroutine):
+    """Run a coroutine until it suspends or finishes; returns (finished, result)."""
+    try:
+        coroutine.send(None)
+    except StopIteration as stop:
+        return True, stop.value
+    return False, None
+
+
+def test_the_sequence_gate_releases_a_waiter_when_reached_and_times_out_otherwise():
+    pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
+    from eg_ros.nodes.common import SequenceGate
+    gate = SequenceGate()
+    assert step(gate.reached(0, 1.0)) == (True, True)          # already there: no wait at all
+    waiting, expiring = gate.reached(3, 10.0), gate.reached(9, 0.0)
+    assert step(waiting) == (False, None) and step(expiring) == (False, None)
+    gate.set(2)                                                  # not yet 3; the zero timeout has run out
+    futures = [future for _, _, future in gate._waiting]
+    assert len(futures) == 1 and not futures[0].done()
+    gate.set(3)
+    assert futures[0].result() is True and gate._waiting == []
+    late = gate.reached(5, 0.05)
+    step(late)
+    time.sleep(0.06)
+    gate.expire()
+    assert gate._waiting == []
+
+
+class Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_progress_is_a_live_bar_on_a_terminal_and_plain_lines_elsewhere():
+    log = io.StringIO()
+    progress = Progress(1000, log, plain_every=3600)
+    for done in range(0, 1001, 100):
+        progress.update(done)
+    progress.close()
+    lines = log.getvalue().splitlines()
+    assert "\r" not in log.getvalue() and len(lines) == 1 and "1000/1000" in lines[0]
+    often = io.StringIO()
+    progress = Progress(10, often, plain_every=0.0)
+    for done in range(1, 11):
+        progress.update(done)
+    progress.close()
+    assert len(often.getvalue().splitlines()) == 11               # one per update, one at the end
+    terminal = Terminal()
+    bar = Progress(500, terminal)
+    bar.update(250)
+    bar.close()
+    assert "\r" in terminal.getvalue() and "250/500" in terminal.getvalue()
+
+
+def test_lava_entries_count_steps_into_lava_from_outside_for_single_steps_and_arrays():
+    grid = GridWorld.from_preset("lava_room").grid
+    lava, safe = int(np.flatnonzero(grid.lava)[0]), int(np.flatnonzero(~grid.lava)[0])
+    assert grid.lava_entries(safe, lava) == 1
+    assert grid.lava_entries(lava, lava) == 0 and grid.lava_entries(lava, safe) == 0
+    states, next_states = np.array([safe, lava, safe, safe]), np.array([lava, lava, safe, lava])
+    assert grid.lava_entries(states, next_states) == 2
+    assert grid.lava_entries(states, next_states) == sum(
+        grid.lava_entries(s, n) for s, n in zip(states, next_states))
