@@ -151,7 +151,7 @@ def test_default_eg_at_t1_visits_every_cell_of_two_room_sizes_drawn_per_run(caps
 
 
 def test_the_cache_key_follows_the_code_not_its_documentation():
-    from eg_ros.reproduction.runner import _code_of
+    from eg_ros.core.kernel_cache import code_of as _code_of
 
     documented = (
         '"""A module."""\n\ndef f(x):\n    """Twice x."""\n    return 2 * x  # why: doubling\n'

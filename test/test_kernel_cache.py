@@ -46,3 +46,17 @@ def test_importing_the_core_leaves_its_cache_stamped_with_its_sources():
         [sys.executable, "-c", "import eg_ros.core"], check=True, cwd=CORE.parent.parent
     )
     assert (CORE / "__pycache__" / STAMP_NAME).read_text() == sources_digest(CORE)
+
+
+def test_the_code_only_digest_ignores_docstrings_and_comments_but_not_code_or_data(tmp_path):
+    package = _package(tmp_path)
+    (package / "maps").mkdir()
+    (package / "maps" / "room.txt").write_text("###\n#.#\n###\n")
+    before = sources_digest(package, code_only=True, data="maps/*.txt")
+    (package / "a.py").write_text('"""A documented module."""\n\nx = 1  # the same code\n')
+    assert sources_digest(package, code_only=True, data="maps/*.txt") == before
+    (package / "a.py").write_text("x = 2\n")
+    assert sources_digest(package, code_only=True, data="maps/*.txt") != before
+    (package / "a.py").write_text("x = 1\n")
+    (package / "maps" / "room.txt").write_text("###\n#L#\n###\n")
+    assert sources_digest(package, code_only=True, data="maps/*.txt") != before

@@ -1,4 +1,5 @@
-"""Node logic without a graph: the sequence gate, the run's progress display, lava-entry counting."""
+"""Node logic without a graph: the sequence gate, the run's progress display, lava-entry
+counting."""
 
 from __future__ import annotations
 
@@ -25,10 +26,10 @@ def test_the_sequence_gate_releases_a_waiter_when_reached_and_times_out_otherwis
     pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
     from eg_ros.nodes.common import SequenceGate
     gate = SequenceGate()
-    assert step(gate.reached(0, 1.0)) == (True, True)          # already there: no wait at all
+    assert step(gate.reached(0, 1.0)) == (True, True)  # already there: no wait at all
     waiting, expiring = gate.reached(3, 10.0), gate.reached(9, 0.0)
     assert step(waiting) == (False, None) and step(expiring) == (False, None)
-    gate.set(2)                                                  # not yet 3; the zero timeout has run out
+    gate.set(2)  # not yet 3; the zero timeout has run out
     futures = [future for _, _, future in gate._waiting]
     assert len(futures) == 1 and not futures[0].done()
     gate.set(3)
@@ -58,7 +59,7 @@ def test_progress_is_a_live_bar_on_a_terminal_and_plain_lines_elsewhere():
     for done in range(1, 11):
         progress.update(done)
     progress.close()
-    assert len(often.getvalue().splitlines()) == 11               # one per update, one at the end
+    assert len(often.getvalue().splitlines()) == 11  # one per update, one at the end
     terminal = Terminal()
     bar = Progress(500, terminal)
     bar.update(250)

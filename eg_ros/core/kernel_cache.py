@@ -13,17 +13,39 @@ writable, numba caches elsewhere, and deleting the cache there by hand does the 
 
 from __future__ import annotations
 
+import ast
 import hashlib
 from pathlib import Path
 
 STAMP_NAME = "kernel-sources.sha256"
 
 
-def sources_digest(directory: Path) -> str:
-    """SHA-256 of the names and contents of the ``*.py`` files in ``directory``, in name order."""
+def code_of(source: str) -> str:
+    """The syntax tree of a module without its docstrings (comments never reach it): what runs."""
+    tree = ast.parse(source)
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if (
+            isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))
+            and body
+            and isinstance(body[0], ast.Expr)
+            and isinstance(body[0].value, ast.Constant)
+            and isinstance(body[0].value.value, str)
+        ):
+            node.body = body[1:] or [ast.Pass()]
+    return ast.dump(tree)
+
+
+def sources_digest(directory: Path, code_only: bool = False, data: str | None = None) -> str:
+    """SHA-256 of the names and contents of the ``*.py`` files in ``directory``, in name order;
+    with ``code_only``, of their code alone (``code_of``); ``data`` adds the files that glob
+    pattern names, byte for byte."""
     digest = hashlib.sha256()
     for source in sorted(directory.glob("*.py")):
-        digest.update(source.name.encode() + b"\0" + source.read_bytes() + b"\0")
+        content = code_of(source.read_text()).encode() if code_only else source.read_bytes()
+        digest.update(source.name.encode() + b"\0" + content + b"\0")
+    for path in sorted(directory.glob(data)) if data else []:
+        digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
     return digest.hexdigest()
 
 

@@ -7,7 +7,6 @@ reproduction resumes where it stopped and a changed core never serves stale resu
 
 from __future__ import annotations
 
-import ast
 import hashlib
 import json
 import os
@@ -23,37 +22,17 @@ from typing import Callable
 import numpy as np
 
 from eg_ros.core.explorer import ExplorerConfig, explore
+from eg_ros.core.kernel_cache import sources_digest
 from eg_ros.core.world import GridWorld
 
 ENGINES = ("core", "ros")
-
-
-def _code_of(source: str) -> str:
-    """The syntax tree of a module without its docstrings (comments never reach it): what runs."""
-    tree = ast.parse(source)
-    for node in ast.walk(tree):
-        body = getattr(node, "body", None)
-        if (
-            isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))
-            and body
-            and isinstance(body[0], ast.Expr)
-            and isinstance(body[0].value, ast.Constant)
-            and isinstance(body[0].value.value, str)
-        ):
-            node.body = body[1:] or [ast.Pass()]
-    return ast.dump(tree)
 
 
 def core_version() -> str:
     """Hash of the science core's code and built-in maps: part of every cache key. Docstrings and
     comments are left out, so documenting the core keeps its cached runs."""
     core = Path(__file__).resolve().parents[1] / "core"
-    digest = hashlib.sha256()
-    for path in sorted(core.glob("*.py")):
-        digest.update(path.name.encode() + _code_of(path.read_text()).encode())
-    for path in sorted((core / "maps").glob("*.txt")):
-        digest.update(path.name.encode() + path.read_bytes())
-    return digest.hexdigest()[:16]
+    return sources_digest(core, code_only=True, data="maps/*.txt")[:16]
 
 
 @dataclass(frozen=True)
