@@ -135,78 +135,6 @@ def test_a_node_process_with_a_bad_parameter_exits_2_and_says_why(
     assert "Traceback" not in output
 
 
-def test_every_node_refuses_bad_values_at_run_time_and_keeps_its_own(graph):  # noqa: F811
-    running, client = graph
-    cases = [
-        ("gridworld", "seed", 7, "read-only"),
-        ("model", "alpha", "0.5", "read-only"),
-        ("model", "support", "neighbours", "read-only"),
-        ("empowerment", "units", "furlongs", "unknown units 'furlongs'"),
-        ("empowerment", "stopping", "soon", "unknown stopping 'soon'"),
-        ("explorer", "horizon", "three", "Wrong parameter type"),
-        ("explorer", "samples", 0, "samples = 0"),
-        ("explorer", "steps", 5, "read-only"),
-    ]
-    for node, name, value, reason in cases:
-        result = set_parameter(client, node, name, value)
-        assert not result.successful and reason in result.reason, (node, name, result.reason)
-    assert set_parameter(client, "empowerment", "units", "bits").successful
-    from eg_ros_interfaces.srv import ComputeGains
-
-    answer = client.call(
-        "empowerment/compute_gains",
-        ComputeGains.Request(
-            criterion="eg", state=3, horizon=1, samples=3, gain_mode="predictive"
-        ),
-    )
-    assert (
-        answer.success and answer.units == "bits"
-    ), answer.message  # an accepted value takes effect
-    running.check_alive()
-
-
-def test_bad_requests_and_a_stale_sequence_are_answered_and_nodes_serve_on(graph):  # noqa: F811
-    running, client = graph
-    from eg_ros_interfaces.srv import ComputeGains, Execute, GetTransitions, Probe
-
-    assert set_parameter(client, "empowerment", "wait_timeout", 0.5).successful
-    bad = [
-        ("execute", Execute.Request(step=10**12, action=1), "is ahead of the world"),
-        (
-            "execute",
-            Execute.Request(step=0, action=9),
-            "action index 9 out of range; actions are 0..4",
-        ),
-        ("probe", Probe.Request(step=10**12, samples=10, horizon=1), "but the world is at step"),
-        (
-            "gridworld/transitions",
-            GetTransitions.Request(first_step=10**12, count=5),
-            "beyond the",
-        ),
-        (
-            "empowerment/compute_gains",
-            ComputeGains.Request(
-                criterion="eg",
-                state=3,
-                horizon=1,
-                samples=3,
-                gain_mode="predictive",
-                expected_sequence=10**12,
-            ),
-            "retry",
-        ),
-    ]
-    for service, request, message in bad:
-        response = client.call(service, request)
-        assert not response.success and message in response.message, (service, response.message)
-    wait_for_progress(
-        client, lambda p: p.steps_done >= 100, timeout=120
-    )  # the explorer may start late
-    good = client.call("gridworld/transitions", GetTransitions.Request(first_step=0, count=3))
-    assert good.success and [t.step for t in good.transitions] == [0, 1, 2]
-    running.check_alive()
-
-
 def test_an_explorer_that_cannot_go_on_exits_non_zero_and_says_why(start_env):
     # A gridworld but no model: the first ig request finds no server. After its retries the
     # explorer must end (exit 1) with the reason, not stay up idle while a supervisor waits for
@@ -286,3 +214,75 @@ def test_a_transition_that_does_not_fit_the_model_is_not_applied_and_the_model_k
         if model is not None:
             model.terminate()
             model.wait(timeout=10)
+
+
+def test_every_node_refuses_bad_values_at_run_time_and_keeps_its_own(graph):  # noqa: F811
+    running, client = graph
+    cases = [
+        ("gridworld", "seed", 7, "read-only"),
+        ("model", "alpha", "0.5", "read-only"),
+        ("model", "support", "neighbours", "read-only"),
+        ("empowerment", "units", "furlongs", "unknown units 'furlongs'"),
+        ("empowerment", "stopping", "soon", "unknown stopping 'soon'"),
+        ("explorer", "horizon", "three", "Wrong parameter type"),
+        ("explorer", "samples", 0, "samples = 0"),
+        ("explorer", "steps", 5, "read-only"),
+    ]
+    for node, name, value, reason in cases:
+        result = set_parameter(client, node, name, value)
+        assert not result.successful and reason in result.reason, (node, name, result.reason)
+    assert set_parameter(client, "empowerment", "units", "bits").successful
+    from eg_ros_interfaces.srv import ComputeGains
+
+    answer = client.call(
+        "empowerment/compute_gains",
+        ComputeGains.Request(
+            criterion="eg", state=3, horizon=1, samples=3, gain_mode="predictive"
+        ),
+    )
+    assert (
+        answer.success and answer.units == "bits"
+    ), answer.message  # an accepted value takes effect
+    running.check_alive()
+
+
+def test_bad_requests_and_a_stale_sequence_are_answered_and_nodes_serve_on(graph):  # noqa: F811
+    running, client = graph
+    from eg_ros_interfaces.srv import ComputeGains, Execute, GetTransitions, Probe
+
+    assert set_parameter(client, "empowerment", "wait_timeout", 0.5).successful
+    bad = [
+        ("execute", Execute.Request(step=10**12, action=1), "is ahead of the world"),
+        (
+            "execute",
+            Execute.Request(step=0, action=9),
+            "action index 9 out of range; actions are 0..4",
+        ),
+        ("probe", Probe.Request(step=10**12, samples=10, horizon=1), "but the world is at step"),
+        (
+            "gridworld/transitions",
+            GetTransitions.Request(first_step=10**12, count=5),
+            "beyond the",
+        ),
+        (
+            "empowerment/compute_gains",
+            ComputeGains.Request(
+                criterion="eg",
+                state=3,
+                horizon=1,
+                samples=3,
+                gain_mode="predictive",
+                expected_sequence=10**12,
+            ),
+            "retry",
+        ),
+    ]
+    for service, request, message in bad:
+        response = client.call(service, request)
+        assert not response.success and message in response.message, (service, response.message)
+    wait_for_progress(
+        client, lambda p: p.steps_done >= 100, timeout=120
+    )  # the explorer may start late
+    good = client.call("gridworld/transitions", GetTransitions.Request(first_step=0, count=3))
+    assert good.success and [t.step for t in good.transitions] == [0, 1, 2]
+    running.check_alive()

@@ -180,6 +180,42 @@ def test_orchestration_refuses_bad_arguments_and_existing_folders(tmp_path, monk
     assert list(existing.iterdir()) == [] and not (tmp_path / "results").exists()
 
 
+@pytest.mark.parametrize(
+    "signal_name, code, message", [("SIGINT", 130, "interrupted"), ("SIGTERM", 143, "terminated")]
+)
+def test_a_stopped_orchestrator_stops_every_node_and_says_so(tmp_path, signal_name, code, message):
+    """Ctrl-C or SIGTERM mid-run: the script stops its nodes, says so in one line (no traceback)
+    and exits with 128 + the signal's number."""
+    import signal
+
+    process, children = start_endless_run(tmp_path)
+    process.send_signal(getattr(signal, signal_name))
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == code, stderr
+    assert f"{message}: every node was stopped" in stderr and "Traceback" not in stderr, stderr
+    assert not [pid for pid in children if Path(f"/proc/{pid}").exists()], "nodes left running"
+
+
+def test_nodes_do_not_outlive_a_killed_orchestrator(tmp_path):
+    """SIGKILL the orchestration script mid-run: every node it started must exit by itself."""
+    import signal
+
+    process, children = start_endless_run(tmp_path)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    deadline = time.monotonic() + 20
+    alive = children
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.5)
+        alive = [
+            pid
+            for pid in children
+            if Path(f"/proc/{pid}").exists()
+            and "Z" not in Path(f"/proc/{pid}/stat").read_text().split()[2]
+        ]
+    assert not alive, f"nodes left running: {alive}"
+
+
 @pytest.fixture(scope="module")
 def graph(tmp_path_factory):
     """A running graph, a long run, and an rclpy node to talk to it, on a domain of its own."""
@@ -391,39 +427,3 @@ def start_endless_run(tmp_path: Path) -> tuple[subprocess.Popen, list[str]]:
     ).stdout.split()
     assert len(children) == 4
     return process, children
-
-
-@pytest.mark.parametrize(
-    "signal_name, code, message", [("SIGINT", 130, "interrupted"), ("SIGTERM", 143, "terminated")]
-)
-def test_a_stopped_orchestrator_stops_every_node_and_says_so(tmp_path, signal_name, code, message):
-    """Ctrl-C or SIGTERM mid-run: the script stops its nodes, says so in one line (no traceback)
-    and exits with 128 + the signal's number."""
-    import signal
-
-    process, children = start_endless_run(tmp_path)
-    process.send_signal(getattr(signal, signal_name))
-    _, stderr = process.communicate(timeout=60)
-    assert process.returncode == code, stderr
-    assert f"{message}: every node was stopped" in stderr and "Traceback" not in stderr, stderr
-    assert not [pid for pid in children if Path(f"/proc/{pid}").exists()], "nodes left running"
-
-
-def test_nodes_do_not_outlive_a_killed_orchestrator(tmp_path):
-    """SIGKILL the orchestration script mid-run: every node it started must exit by itself."""
-    import signal
-
-    process, children = start_endless_run(tmp_path)
-    process.send_signal(signal.SIGKILL)
-    process.wait()
-    deadline = time.monotonic() + 20
-    alive = children
-    while alive and time.monotonic() < deadline:
-        time.sleep(0.5)
-        alive = [
-            pid
-            for pid in children
-            if Path(f"/proc/{pid}").exists()
-            and "Z" not in Path(f"/proc/{pid}/stat").read_text().split()[2]
-        ]
-    assert not alive, f"nodes left running: {alive}"
