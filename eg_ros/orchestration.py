@@ -368,7 +368,11 @@ def run_experiment(arguments: argparse.Namespace) -> int:
     graph = Graph(folder, env, arguments.respawn, params_file)
     parameters = run_files(arguments)
     started = time.monotonic()
-    rclpy.init()
+    from rclpy.signals import SignalHandlerOptions
+
+    # Signals stay Python's (see main): with rclpy's handlers a Ctrl-C both shut the context down
+    # and raised KeyboardInterrupt, and whichever came first decided the exit code.
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     client = None
     try:
         for node in ("gridworld", "model", "empowerment"):
@@ -548,11 +552,19 @@ def write_results(
     return summary
 
 
+class Terminated(Exception):
+    """SIGTERM (a `timeout`, a job scheduler, `kill`): stop the graph on the way out, as for
+    Ctrl-C."""
+
+
+def _terminate(*_) -> None:
+    raise Terminated()
+
+
 def main(argv: list[str]) -> int:
     """The command line of scripts/run_experiment.py (also ``python -m eg_ros.orchestration`` once
     set up)."""
-    from rclpy.executors import ExternalShutdownException
-
+    signal.signal(signal.SIGTERM, _terminate)
     try:
         arguments = parse_arguments(argv)
         return run_experiment(arguments)
@@ -562,9 +574,7 @@ def main(argv: list[str]) -> int:
     except KeyboardInterrupt:
         print("\ninterrupted: every node was stopped", file=sys.stderr)
         return 130
-    except ExternalShutdownException:
-        # rclpy turns SIGTERM (a `timeout`, a job scheduler, `kill`) into a shut-down context, so
-        # the spin raises this; the graph was stopped on the way out, as for Ctrl-C.
+    except Terminated:
         print("\nterminated: every node was stopped", file=sys.stderr)
         return 128 + signal.SIGTERM
 
