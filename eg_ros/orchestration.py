@@ -370,9 +370,20 @@ def run_experiment(arguments: argparse.Namespace) -> int:
     started = time.monotonic()
     from rclpy.signals import SignalHandlerOptions
 
-    # Signals stay Python's (see main): with rclpy's handlers a Ctrl-C both shut the context down
-    # and raised KeyboardInterrupt, and whichever came first decided the exit code.
+    # While the graph runs, a signal only asks the run to stop, and the loops below act on it
+    # between spins. rclpy's handlers shut the context down and raised KeyboardInterrupt both, so
+    # the exit code depended on which came first; and an exception raised inside a spin could leave
+    # rclpy's executor waiting for ever at shutdown.
+    stop_requests: list[int] = []
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda number, _: stop_requests.append(number))
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+
+    def check_alive() -> None:
+        if stop_requests:
+            raise Stopped(stop_requests[0])
+        graph.check_alive()
+
     client = None
     try:
         for node in ("gridworld", "model", "empowerment"):
@@ -388,7 +399,7 @@ def run_experiment(arguments: argparse.Namespace) -> int:
                 "empowerment/compute_gains",
             ],
             arguments.start_timeout,
-            graph.check_alive,
+            check_alive,
         )
         if "explorer" not in arguments.remote:
             graph.start("explorer", parameters["explorer"])
@@ -397,7 +408,7 @@ def run_experiment(arguments: argparse.Namespace) -> int:
         try:
             progress = client.follow(
                 arguments.steps,
-                graph.check_alive,
+                check_alive,
                 None if display is None else lambda p: display.update(p.steps_done),
             )
         finally:
@@ -413,6 +424,10 @@ def run_experiment(arguments: argparse.Namespace) -> int:
         rclpy.try_shutdown()
         graph.stop()
         lock.close()
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGTERM, _terminate)
+    if stop_requests:
+        raise Stopped(stop_requests[0])
     world = make_core_world(arguments)
     summary = write_results(
         folder,
@@ -552,6 +567,10 @@ def write_results(
     return summary
 
 
+class Stopped(Exception):
+    """A signal asked the run to stop while the graph ran (args[0]: its number)."""
+
+
 class Terminated(Exception):
     """SIGTERM (a `timeout`, a job scheduler, `kill`): stop the graph on the way out, as for
     Ctrl-C."""
@@ -571,6 +590,10 @@ def main(argv: list[str]) -> int:
     except ExperimentError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
+    except Stopped as stopped:
+        said = "interrupted" if stopped.args[0] == signal.SIGINT else "terminated"
+        print(f"\n{said}: every node was stopped", file=sys.stderr)
+        return 128 + stopped.args[0]
     except KeyboardInterrupt:
         print("\ninterrupted: every node was stopped", file=sys.stderr)
         return 130
