@@ -4,18 +4,26 @@
 gridworld:
   ros__parameters:
     world: two_rooms
+    cell_size: 0.5
+    max_free_cells: 100000
     noise: ''
     lava_reset_after: 1
     seed: 0
 model:
   ros__parameters:
     world: two_rooms
+    cell_size: 0.5
+    max_free_cells: 100000
     alpha: 0.01
     support: neighbours
+    model_storage: auto
     wait_timeout: 10.0
 empowerment:
   ros__parameters:
     world: two_rooms
+    cell_size: 0.5
+    max_free_cells: 100000
+    model_storage: auto
     tolerance: 1.0e-10
     max_iterations: 10000
     stopping: gap
@@ -27,6 +35,8 @@ empowerment:
 explorer:
   ros__parameters:
     world: two_rooms
+    cell_size: 0.5
+    max_free_cells: 100000
     criterion: eg
     horizon: 1
     objective: action

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from eg_ros.core.channel import channel_states
 from eg_ros.core.explorer import ExplorerConfig, explore
 from eg_ros.core.world import ACTIONS, WORLD_PRESETS, GridWorld
 from eg_ros.bag import write_bag
@@ -156,7 +157,10 @@ def check_arguments(arguments: argparse.Namespace) -> None:
             if name in arguments.settings
         })
         world = make_core_world(arguments)
-        arguments.config.gain_settings().check_fits(world.n_actions, world.n_states)
+        config = arguments.config
+        config.gain_settings().check_fits(
+            world.n_actions, channel_states(world.n_states, config.support, config.horizon)
+        )
     except (ValueError, MemoryError) as error:
         raise ExperimentError(f"{error}") from None
     unknown = sorted(set(arguments.remote) - set(RESPAWNABLE))
@@ -170,8 +174,10 @@ def check_arguments(arguments: argparse.Namespace) -> None:
             f"--domain-id {arguments.domain_id} must be from 1 to {DOMAIN_IDS[-1]}"
         )
     if arguments.out is None:
-        name = (f"{Path(arguments.world).stem}_{arguments.criterion}_T{arguments.horizon}"
-                f"_seed{arguments.seed}")
+        name = (
+            f"{Path(arguments.world).stem}_{arguments.criterion}_T{arguments.horizon}"
+            f"_seed{arguments.seed}"
+        )
         arguments.out = Path("results") / f"{time.strftime('%Y%m%d-%H%M%S')}_{name}"
     if arguments.out.exists():
         raise ExperimentError(
@@ -183,7 +189,9 @@ def check_arguments(arguments: argparse.Namespace) -> None:
 def make_core_world(arguments: argparse.Namespace) -> GridWorld:
     from eg_ros.nodes.common import make_world
 
-    return make_world(arguments.world, arguments.noise, arguments.lava_reset_after, arguments.seed)
+    return make_world(
+        arguments.settings, arguments.noise, arguments.lava_reset_after, arguments.seed
+    )
 
 
 def claim_domain_id(requested: int | None):

@@ -27,6 +27,7 @@ SUPPORTS = ("all", "neighbours")
 UPDATES = ("transition", "try_outs")
 STOPPING_RULES = ("gap", "change")
 UNITS = ("nats", "bits")
+MODEL_STORAGES = ("auto", "dense", "sparse")
 #: Most hypothetical samples per candidate a request may ask for, from the world or from the model.
 MAX_SAMPLES = 10_000
 
@@ -105,7 +106,19 @@ def _settings(*settings: Setting) -> dict[str, Setting]:
 SETTINGS: dict[str, Setting] = _settings(
     # -- the world (gridworld)
     # ------------------------------------------------------------------------
-    Setting("world", "open_room", "a built-in world (run_experiment.py --help) or a map file"),
+    Setting(
+        "world",
+        "open_room",
+        "a built-in world (run_experiment.py --help), a text map file or a map_server .yaml",
+    ),
+    Setting(
+        "cell_size",
+        0.5,
+        "side of a grid cell of a map_server map; a multiple of its resolution",
+        positive=True,
+        unit="m",
+    ),
+    Setting("max_free_cells", 100_000, "largest number of free cells a world may have", low=1),
     Setting("noise", "", "'' (the world's own), a preset, or JSON per-action probabilities"),
     Setting("lava_reset_after", 1, "actions inside lava before a reset to a random cell", low=0),
     Setting("seed", 0, "seed of every random draw of the run", low=0),
@@ -177,6 +190,12 @@ SETTINGS: dict[str, Setting] = _settings(
     # -- the model and Blahut-Arimoto
     # -----------------------------------------------------------------
     Setting("alpha", 0.01, "Dirichlet prior concentration", positive=True),
+    Setting(
+        "model_storage",
+        "auto",
+        "counts as one (A, S, S) array, or per visited (s, a); auto: dense up to 4096 states",
+        choices=MODEL_STORAGES,
+    ),
     Setting(
         "tolerance",
         1e-10,
@@ -265,10 +284,30 @@ SETTINGS: dict[str, Setting] = _settings(
 
 #: Each node's parameters, in declaration order.
 NODE_SETTINGS: dict[str, tuple[str, ...]] = {
-    "gridworld": ("world", "noise", "lava_reset_after", "seed", "world_record"),
-    "model": ("world", "alpha", "support", "model_record", "wait_timeout"),
+    "gridworld": (
+        "world",
+        "cell_size",
+        "max_free_cells",
+        "noise",
+        "lava_reset_after",
+        "seed",
+        "world_record",
+    ),
+    "model": (
+        "world",
+        "cell_size",
+        "max_free_cells",
+        "alpha",
+        "support",
+        "model_storage",
+        "model_record",
+        "wait_timeout",
+    ),
     "empowerment": (
         "world",
+        "cell_size",
+        "max_free_cells",
+        "model_storage",
         "tolerance",
         "max_iterations",
         "stopping",
@@ -280,6 +319,8 @@ NODE_SETTINGS: dict[str, tuple[str, ...]] = {
     ),
     "explorer": (
         "world",
+        "cell_size",
+        "max_free_cells",
         "criterion",
         "horizon",
         "objective",

@@ -40,6 +40,9 @@ PYTHON_ONLY = [
     "flake8==7.5.0",
     "pydocstyle==6.3.0",
     "vulture==2.16",
+    "Pillow==13.0.0",
+    "dask==2026.11.0",
+    "distributed==2026.11.0",
 ]
 BUILD_INPUTS = [
     "package.xml",

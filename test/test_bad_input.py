@@ -18,7 +18,6 @@ rclpy = pytest.importorskip(
     "rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2"
 )
 
-from eg_ros.core.gridmap import MAX_FREE_CELLS  # noqa: E402
 from eg_ros.orchestration import claim_domain_id, executable, node_environment  # noqa: E402
 # The running graph fixture, shared with test_graph.
 from test_graph import graph, set_parameter, wait_for_progress  # noqa: E402,F401
@@ -34,7 +33,7 @@ def start_env():
 @pytest.fixture(scope="module")
 def maps(tmp_path_factory):
     folder = tmp_path_factory.mktemp("maps")
-    side = int(MAX_FREE_CELLS**0.5) + 3
+    side = 14  # 144 free cells
     files = {
         "ragged": "#####\n#..#\n#####\n",
         "unknown": "#####\n#.X.#\n#####\n",
@@ -48,6 +47,8 @@ def maps(tmp_path_factory):
     for name, text in files.items():
         paths[name] = folder / f"{name}.txt"
         paths[name].write_text(text)
+    paths["no_image"] = folder / "no_image.yaml"
+    paths["no_image"].write_text("image: missing.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n")
     return paths
 
 
@@ -60,7 +61,10 @@ START_CASES = [
     ("gridworld", {"world": "@ragged"}, "line 2"),
     ("gridworld", {"world": "@unknown"}, "'X'"),
     ("gridworld", {"world": "@no_free"}, "has no free cell"),
-    ("gridworld", {"world": "@huge"}, f"{MAX_FREE_CELLS}"),
+    ("gridworld", {"world": "@huge", "max_free_cells": 100}, "more than max_free_cells = 100"),
+    ("gridworld", {"world": "@no_image"}, "key 'image': no image file"),
+    ("model", {"world": "@no_image"}, "key 'image': no image file"),
+    ("gridworld", {"cell_size": -1.0}, "cell_size = -1.0 must be a number > 0"),
     ("gridworld", {"noise": '{"up": 1.5}'}, "is not a probability; give a value in [0, 1]"),
     ("gridworld", {"noise": "stormy"}, "unknown noise preset 'stormy'"),
     ("gridworld", {"seed": -4}, "seed = -4 must be a whole number >= 0"),

@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 from eg_ros.core.gridmap import (
-    MAX_FREE_CELLS,
     MapError,
     builtin_map_names,
     load_map,
@@ -45,10 +44,11 @@ def test_malformed_maps_are_refused_naming_the_problem(text, message):
 
 
 def test_maps_over_the_size_limit_are_refused():
-    side = int(np.sqrt(MAX_FREE_CELLS)) + 2
+    side = 12
     text = "\n".join(["#" * (side + 2)] + ["#" + "." * side + "#"] * side + ["#" * (side + 2)])
-    with pytest.raises(MapError, match=f"more than the limit of {MAX_FREE_CELLS}"):
-        parse_map(text)
+    with pytest.raises(MapError, match="144 free cells, more than max_free_cells = 143"):
+        parse_map(text, max_free_cells=143)
+    assert parse_map(text, max_free_cells=144).n_states == 144
 
 
 def test_start_in_a_wall_or_in_lava_is_refused():

@@ -34,7 +34,7 @@ from .blahut_arimoto import (
     certify_near_best,
 )
 from .blahut_arimoto import compile_kernels as compile_ba_kernels
-from .channel import RowChanges, check_channel_fits, compose_channels, reachable_states
+from .channel import RowChanges, check_channel_fits, compose_channels
 from .decomposition import Decomposer, GainDecomposition
 from .dirichlet import DirichletModel, dirichlet_kl
 from .world import action_sequences
@@ -262,7 +262,7 @@ def compute_gains(
             [np.full(samples.shape[:2] + (1,), state), samples[:, :, :-1]], axis=2
         )
         actions = np.broadcast_to(sequences[:, None, :], samples.shape)
-        return GainResult(_trajectory_mean(-np.log(model.mean()[actions, sources, samples])))
+        return GainResult(_trajectory_mean(-np.log(model.mean_at(actions, sources, samples))))
     if settings.criterion == "novelty":
         arrivals = model.arrival_counts()
         novelty = -np.log((arrivals + 1.0) / (arrivals.sum() + model.n_states))
@@ -274,26 +274,13 @@ def compute_gains(
     if settings.criterion == "ig":
         kl = dirichlet_kl(current + added, current)
         return GainResult(np.bincount(rows_candidate, weights=kl, minlength=n_candidates))
-    settings.check_fits(model.n_actions, model.n_states)
-    mean = model.mean()
     updated = (current + added) / (current + added).sum(axis=1, keepdims=True)
-    deltas = updated - mean[rows_action, rows_state]
-    start = state
-    if not model.full_support:
-        # Compose over the cells within T steps only: the channel has no mass anywhere else, so the
-        # capacities are the same, at a fraction of the work.
-        local = reachable_states(model.support, state, settings.horizon)
-        position = np.full(model.n_states, -1)
-        position[local] = np.arange(len(local))
-        kept = position[rows_state] >= 0
-        rows_candidate, rows_state, rows_action = (
-            rows_candidate[kept],
-            position[rows_state[kept]],
-            rows_action[kept],
-        )
-        deltas = deltas[kept][:, local]
-        mean, start = mean[:, local][:, :, local], int(position[state])
-    changes = RowChanges(rows_candidate, rows_state, rows_action, deltas)
+    deltas = updated - model.mean_rows(rows_state, rows_action)
+    mean, start, rows_state, deltas, kept = model.channel_model(
+        state, settings.horizon, np.flatnonzero(added.any(axis=0)), rows_state, deltas
+    )
+    settings.check_fits(model.n_actions, mean.shape[1])
+    changes = RowChanges(rows_candidate[kept], rows_state, rows_action[kept], deltas)
     # Candidate C (the last) is the current model, unchanged: the baseline E^T(s).
     channels = compose_channels(mean, start, settings.horizon, n_candidates + 1, changes)
     if settings.stopping == "change":

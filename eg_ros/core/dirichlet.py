@@ -26,6 +26,9 @@ from scipy.special import digamma, gammaln
 
 from eg_ros.settings import check, default
 
+from .channel import reachable_states
+from .world import N_ACTIONS
+
 
 def check_alpha(alpha: float) -> float:
     """``alpha`` as a float; ValueError unless it is a positive finite Dirichlet concentration."""
@@ -58,7 +61,36 @@ def dirichlet_kl(posterior: np.ndarray, prior: np.ndarray) -> np.ndarray:
     return gammaln(post0) - gammaln(prior0) + np.where(present, terms, 0.0).sum(-1)
 
 
-class DirichletModel:
+class ForwardModel:
+    """What both stores of the forward model share: index checks, and batched updates through
+    the store's own ``update``."""
+
+    n_states: int
+    n_actions: int
+
+    def check_state(self, state: int, what: str = "state") -> int:
+        if int(state) != state or not 0 <= state < self.n_states:
+            raise ValueError(f"{what} {state} out of range: states are 0..{self.n_states - 1}")
+        return int(state)
+
+    def check_action(self, action: int) -> int:
+        if int(action) != action or not 0 <= action < self.n_actions:
+            raise ValueError(f"action {action} out of range: actions are 0..{self.n_actions - 1}")
+        return int(action)
+
+    def update_many(self, state: int, action: int, next_states: np.ndarray) -> None:
+        """Add one observation of state --action--> s' for every s' of ``next_states`` (n,)."""
+        next_states = np.asarray(next_states, dtype=np.int64)
+        if next_states.ndim != 1 or not len(next_states):
+            raise ValueError(
+                "next_states must be a non-empty 1-D array of states, got shape"
+                f" {next_states.shape}"
+            )
+        for s_next in np.unique(next_states):
+            self.update(state, action, int(s_next), float((next_states == s_next).sum()))
+
+
+class DirichletModel(ForwardModel):
     """Dirichlet(alpha) posteriors of the one-step forward model, updated one transition at a
     time."""
 
@@ -113,16 +145,6 @@ class DirichletModel:
         model.n_updates = int(round(counts.sum()))
         return model
 
-    def check_state(self, state: int, what: str = "state") -> int:
-        if int(state) != state or not 0 <= state < self.n_states:
-            raise ValueError(f"{what} {state} out of range: states are 0..{self.n_states - 1}")
-        return int(state)
-
-    def check_action(self, action: int) -> int:
-        if int(action) != action or not 0 <= action < self.n_actions:
-            raise ValueError(f"action {action} out of range: actions are 0..{self.n_actions - 1}")
-        return int(action)
-
     def update(self, state: int, action: int, next_state: int, count: float = 1.0) -> None:
         """Add ``count`` observations of state --action--> next_state; only that mean row is
         recomputed."""
@@ -137,17 +159,6 @@ class DirichletModel:
         self.row_totals[a, s] += count
         self._mean[a, s] = self.mean_row(s, a, None)
         self.n_updates += 1
-
-    def update_many(self, state: int, action: int, next_states: np.ndarray) -> None:
-        """Add one observation of state --action--> s' for every s' of ``next_states`` (n,)."""
-        next_states = np.asarray(next_states, dtype=np.int64)
-        if next_states.ndim != 1 or not len(next_states):
-            raise ValueError(
-                "next_states must be a non-empty 1-D array of states, got shape"
-                f" {next_states.shape}"
-            )
-        for s_next in np.unique(next_states):
-            self.update(state, action, int(s_next), float((next_states == s_next).sum()))
 
     def mean(self) -> np.ndarray:
         """(A, S, S) posterior mean transition matrices (a view kept up to date; do not modify)."""
@@ -183,15 +194,7 @@ class DirichletModel:
     ) -> np.ndarray:
         """(K, S) theta ~ Dir(posterior of (states[k], actions[k])) per row, 0 outside the support:
         normalised gamma variates, one generator call for all rows."""
-        parameters = self.posterior(states, actions)
-        gammas = rng.standard_gamma(parameters)
-        totals = gammas.sum(axis=1, keepdims=True)
-        for row in np.flatnonzero(totals[:, 0] == 0):
-            # Every variate underflowed (all parameters tiny): numpy's dirichlet draws such rows
-            # stably.
-            positive = parameters[row] > 0
-            gammas[row, positive], totals[row] = rng.dirichlet(parameters[row, positive]), 1.0
-        return gammas / totals
+        return draw_dirichlet_rows(self.posterior(states, actions), rng)
 
     def surprise(self, state: int, action: int, next_states: np.ndarray) -> np.ndarray:
         """-log p(next_state | state, action) under the posterior predictive (= posterior mean),
@@ -209,3 +212,104 @@ class DirichletModel:
     def arrival_counts(self) -> np.ndarray:
         """(S,) how often each state was observed as a next state."""
         return self.counts.sum(axis=(0, 1))
+
+    def mean_rows(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """(J, S) posterior means of the rows (states[j], actions[j])."""
+        return self._mean[actions, states]
+
+    def mean_at(self, actions: np.ndarray, states: np.ndarray, next_states: np.ndarray):
+        """Posterior means p(next_states | states, actions), elementwise over equal shapes."""
+        return self._mean[actions, states, next_states]
+
+    def nonzero_counts(self) -> tuple[np.ndarray, np.ndarray]:
+        """The observed counts as flat indices into the (A, S, S) counts and their (K,)
+        values."""
+        flat = self.counts.ravel()
+        nonzero = np.flatnonzero(flat)
+        return nonzero, flat[nonzero]
+
+    def observed_rows(self) -> int:
+        """How many (s, a) have counts."""
+        return int(np.count_nonzero(self.row_totals))
+
+    def channel_model(
+        self,
+        state: int,
+        horizon: int,
+        targets: np.ndarray,
+        rows_state: np.ndarray,
+        deltas: np.ndarray,
+    ):
+        """The mean model, start and row changes to compose T-step channels from ``state``: see
+        :meth:`eg_ros.core.sparse_model.SparseDirichletModel.channel_model` (``targets`` is not
+        needed here)."""
+        if self.full_support:
+            kept = np.ones(len(rows_state), dtype=bool)
+            return self._mean, int(state), rows_state, deltas, kept
+        # Over the cells within T steps only: the channel has no mass anywhere else, so the
+        # capacities are the same, at a fraction of the work.
+        local = reachable_states(self.support, state, horizon)
+        position = np.full(self.n_states, -1)
+        position[local] = np.arange(len(local))
+        kept = position[rows_state] >= 0
+        mean = self._mean[:, local][:, :, local]
+        return mean, int(position[state]), position[rows_state[kept]], deltas[kept][:, local], kept
+
+
+def draw_dirichlet_rows(parameters: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """(K, S) theta ~ Dir(parameters[k]) per row, 0 where a parameter is 0: normalised gamma
+    variates, one generator call for all rows (a zero shape draws nothing)."""
+    gammas = rng.standard_gamma(parameters)
+    totals = gammas.sum(axis=1, keepdims=True)
+    for row in np.flatnonzero(totals[:, 0] == 0):
+        # Every variate underflowed (all parameters tiny): numpy's dirichlet draws such rows
+        # stably.
+        positive = parameters[row] > 0
+        gammas[row, positive], totals[row] = rng.dirichlet(parameters[row, positive]), 1.0
+    return gammas / totals
+
+
+def forward_model(grid, alpha: float, support: str, storage: str):
+    """The model of ``grid`` (a GridMap): a DirichletModel, or a SparseDirichletModel where
+    ``storage`` is sparse, or auto on a grid over MAX_DENSE_STATES states."""
+    from .gridmap import MAX_DENSE_STATES
+    from .sparse_model import SparseDirichletModel
+
+    storage, support = check("model_storage", storage), check("support", support)
+    if storage == "auto":
+        storage = "dense" if grid.n_states <= MAX_DENSE_STATES else "sparse"
+    if storage == "dense":
+        if grid.n_states > MAX_DENSE_STATES:
+            raise ValueError(
+                f"model_storage 'dense' holds |S|^2 x 5 counts, at most {MAX_DENSE_STATES}"
+                f" states; this world has {grid.n_states}: use model_storage 'sparse' or 'auto'"
+            )
+        return DirichletModel(grid.n_states, N_ACTIONS, alpha, support_mask(grid, support))
+    neighbours = None if support == "all" else grid.neighbours()
+    return SparseDirichletModel(grid.n_states, N_ACTIONS, alpha, neighbours)
+
+
+def model_from_counts(
+    grid,
+    n_actions: int,
+    indices: np.ndarray,
+    values: np.ndarray,
+    alpha: float,
+    support: str,
+    storage: str,
+):
+    """A model of ``grid`` holding the counts given as flat (A, S, S) indices and values (a
+    snapshot's), stored as ``storage`` says."""
+    model = forward_model(grid, alpha, support, storage)
+    if isinstance(model, DirichletModel):
+        counts = np.zeros(n_actions * grid.n_states * grid.n_states)
+        counts[indices] = values
+        return DirichletModel.from_counts(
+            counts.reshape(n_actions, grid.n_states, grid.n_states), alpha, model.support
+        )
+    for index, value in zip(np.asarray(indices, dtype=np.int64), values):
+        a, rest = divmod(int(index), grid.n_states * grid.n_states)
+        s, t = divmod(rest, grid.n_states)
+        model.update(s, a, t, float(value))
+    model.n_updates = int(round(float(np.sum(values))))
+    return model

@@ -49,3 +49,30 @@ def empowerment_landscape(
         np.concatenate([getattr(p, f) for p in parts])
         for f in ("capacity", "gap", "iterations", "source")
     ))
+
+
+def model_landscape(
+    model,
+    horizon: int,
+    tolerance: float = default("tolerance"),
+    max_iterations: int = default("max_iterations"),
+    stopping: str = default("stopping"),
+) -> CapacityResult:
+    """Empowerment of every state under a model's posterior mean, (S,) arrays: the dense model's
+    (A, S, S) mean at once, a sparse model's one state at a time over its few states."""
+    if hasattr(model, "mean"):
+        return empowerment_landscape(
+            model.mean(), horizon, tolerance, max_iterations, stopping=stopping
+        )
+    nothing = np.zeros(0, dtype=np.int64)
+    parts = []
+    for state in range(model.n_states):
+        mean, start, *_ = model.channel_model(
+            state, horizon, nothing, nothing, np.zeros((0, model.n_states))
+        )
+        channel = compose_channels(mean, start, horizon, 1)
+        parts.append(blahut_arimoto(channel, tolerance, max_iterations, stopping=stopping))
+    return CapacityResult(*(
+        np.concatenate([getattr(p, f) for p in parts])
+        for f in ("capacity", "gap", "iterations", "source")
+    ))

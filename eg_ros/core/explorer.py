@@ -27,8 +27,9 @@ from .criteria import (
     compute_gains,
     predictive_samples,
 )
-from .dirichlet import DirichletModel, support_mask
-from .empowerment import empowerment_landscape
+from .channel import channel_states
+from .dirichlet import DirichletModel, forward_model  # noqa: F401
+from .empowerment import model_landscape
 from .rng import Stream, generator
 from .world import N_ACTIONS, GridWorld, Transition
 
@@ -48,6 +49,7 @@ class ExplorerConfig:
     gain_mode: str = default("gain_mode")
     sequence_execution: str = default("sequence_execution")
     alpha: float = default("alpha")
+    model_storage: str = default("model_storage")
     support: str = default("support")
     update: str = default("update")
     tolerance: float = default("tolerance")
@@ -142,10 +144,10 @@ class Explorer:
         reuse_freed_memory()  # a long loop of large temporaries: see eg_ros.core.allocator
         self.world, self.config = world, config
         self.settings = config.gain_settings()
-        self.settings.check_fits(world.n_actions, world.n_states)
-        self.model = DirichletModel(
-            world.n_states, world.n_actions, config.alpha, support_mask(world.grid, config.support)
+        self.settings.check_fits(
+            world.n_actions, channel_states(world.n_states, config.support, config.horizon)
         )
+        self.model = forward_model(world.grid, config.alpha, config.support, config.model_storage)
         self.plan: list[int] = []
         self.last_choice = -1
         self.last_gains: GainResult | None = None
@@ -244,8 +246,8 @@ class Explorer:
             if progress is not None:
                 progress(done, int(steps))
         if landscape:
-            self.result.landscape = empowerment_landscape(
-                self.model.mean(),
+            self.result.landscape = model_landscape(
+                self.model,
                 self.config.horizon,
                 self.config.tolerance,
                 min(self.config.max_iterations, LANDSCAPE_MAX_ITERATIONS),

@@ -14,17 +14,28 @@ Cell coordinates are (x, y) with x the column and y the row counted from the top
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
+from eg_ros.settings import check, default
+
 WALL, FREE, LAVA, START = "#", ".", "L", "S"
 KNOWN_CHARACTERS = {WALL, FREE, LAVA, START}
-#: Largest number of free cells a map may have. The forward model holds |S| x |A| x |S| float64
-#: counts, so 4,096 cells already need 640 MiB; beyond that the dense model does not fit sensibly.
-MAX_FREE_CELLS = 4096
+#: Largest number of free cells the dense forward model takes: it holds |S| x |A| x |S| float64
+#: counts, so 4,096 cells already need 640 MiB. The sparse model has no such bound.
+MAX_DENSE_STATES = 4096
+
+
+#: Suffixes of map_server YAML files: such a world is read by :mod:`eg_ros.core.ros_map`.
+MAP_SUFFIXES = (".yaml", ".yml")
+
+
+def is_map_file(name: str) -> bool:
+    """Whether ``name`` names a map_server YAML file (by its suffix)."""
+    return Path(name).suffix.lower() in MAP_SUFFIXES
 
 
 class MapError(ValueError):
@@ -41,6 +52,9 @@ class GridMap:
         cells: (S, 2) int array of the (x, y) of every state.
         lava: (S,) bool array, True where the state is lava.
         start: state index of the start cell, or None for a uniformly random start.
+        resolution: metres per cell (1 for a text map).
+        origin: (x, y, yaw) of the grid's lower-left corner in the ``map`` frame (m, m, rad).
+        image: the image of a map file the grid came from, or None.
     """
 
     name: str
@@ -48,6 +62,9 @@ class GridMap:
     cells: np.ndarray
     lava: np.ndarray
     start: int | None
+    resolution: float = 1.0
+    origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    image: str | None = None
     _index: dict[tuple[int, int], int] = field(repr=False, compare=False, default_factory=dict)
 
     @property
@@ -73,6 +90,26 @@ class GridMap:
     def is_free(self, x: int, y: int) -> bool:
         return (x, y) in self._index
 
+    def placed(
+        self, resolution: float, origin: tuple[float, float, float], image: str | None
+    ) -> "GridMap":
+        """The same grid in a metric frame: cells of ``resolution`` m, lower-left corner at
+        ``origin``."""
+        return replace(self, resolution=float(resolution), origin=tuple(origin), image=image)
+
+    def neighbours(self) -> list[np.ndarray]:
+        """Per state, the sorted (k,) states of s itself and the free cells next to it: the rows
+        of :meth:`neighbourhood` without its (S, S) array."""
+        lists = []
+        for s, (x, y) in enumerate(self.cells):
+            near = [s]
+            for dx, dy in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+                neighbour = self._index.get((int(x) + dx, int(y) + dy))
+                if neighbour is not None:
+                    near.append(neighbour)
+            lists.append(np.array(sorted(near), dtype=np.int64))
+        return lists
+
     def neighbourhood(self) -> np.ndarray:
         """(S, S) bool: True where s' is s itself or a free cell next to s (left, right, up,
         down)."""
@@ -90,7 +127,7 @@ class GridMap:
         return int(np.count_nonzero(self.lava[next_states] & ~self.lava[states]))
 
 
-def parse_map(text: str, name: str = "<text>", max_free_cells: int = MAX_FREE_CELLS) -> GridMap:
+def parse_map(text: str, name: str = "<text>", max_free_cells: int | None = None) -> GridMap:
     """Parse a map in the format of this module's docstring; raise MapError naming any problem."""
     rows: list[str] = []
     line_numbers: list[int] = []
@@ -147,10 +184,11 @@ def parse_map(text: str, name: str = "<text>", max_free_cells: int = MAX_FREE_CE
             f"map '{name}' has only lava cells: mark at least one cell '.' the agent can be"
             " reset to"
         )
+    max_free_cells = default("max_free_cells") if max_free_cells is None else max_free_cells
     if len(cells) > max_free_cells:
         raise MapError(
-            f"map '{name}' has {len(cells)} free cells, more than the limit of {max_free_cells}"
-            " (the dense forward model needs |S|^2 x 5 x 8 bytes); use a smaller map"
+            f"map '{name}' has {len(cells)} free cells, more than max_free_cells ="
+            f" {max_free_cells}; raise max_free_cells or use a smaller map"
         )
     return GridMap(
         name=name,
@@ -174,7 +212,7 @@ def with_start(grid: GridMap, x: int, y: int) -> GridMap:
         raise MapError(
             f"start ({x}, {y}) is a lava cell of map '{grid.name}'; choose a cell that is not lava"
         )
-    return GridMap(grid.name, grid.rows, grid.cells, grid.lava, state, grid._index)
+    return replace(grid, start=state)
 
 
 def builtin_map_names() -> list[str]:
@@ -185,16 +223,29 @@ def builtin_map_names() -> list[str]:
     )
 
 
-def load_map(name_or_path: str) -> GridMap:
-    """A built-in map by name, or a map file by path; MapError naming the choices when neither
-    exists."""
+def load_map(
+    name_or_path: str,
+    cell_size: float | None = None,
+    max_free_cells: int | None = None,
+) -> GridMap:
+    """A built-in map by name, a text map file, or a map_server YAML file (``.yaml``, grouped into
+    cells of ``cell_size`` m) by path; MapError naming the choices when none exists."""
+    max_free_cells = default("max_free_cells") if max_free_cells is None else max_free_cells
     if name_or_path in builtin_map_names():
         text = (resources.files("eg_ros.core") / "maps" / f"{name_or_path}.txt").read_text()
-        return parse_map(text, name=name_or_path)
+        return parse_map(text, name=name_or_path, max_free_cells=max_free_cells)
     path = Path(name_or_path)
+    if is_map_file(name_or_path):
+        from .ros_map import load_ros_map  # Pillow and PyYAML only for map files
+
+        if not path.is_file():
+            raise MapError(f"no map file '{path}'; give the path of a map_server YAML file")
+        cell_size = check("cell_size", default("cell_size") if cell_size is None else cell_size)
+        return load_ros_map(path, cell_size, max_free_cells)
     if path.is_file():
-        return parse_map(path.read_text(), name=str(path))
+        return parse_map(path.read_text(), name=str(path), max_free_cells=max_free_cells)
     raise MapError(
         f"no built-in map or file named '{name_or_path}'; built-in maps:"
-        f" {', '.join(builtin_map_names())}, or give the path of a map file"
+        f" {', '.join(builtin_map_names())}, or give the path of a map file (text, or a"
+        " map_server .yaml)"
     )

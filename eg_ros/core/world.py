@@ -166,12 +166,19 @@ class GridWorld:
 
     @classmethod
     def from_preset(
-        cls, name: str, noise: str | Mapping[str, float] | None = None, **kwargs
+        cls,
+        name: str,
+        noise: str | Mapping[str, float] | None = None,
+        cell_size: float | None = None,
+        max_free_cells: int | None = None,
+        **kwargs,
     ) -> "GridWorld":
-        """A built-in world (see WORLD_PRESETS), a built-in map or a map file, with its preset
-        noise unless ``noise`` is given."""
+        """A built-in world (see WORLD_PRESETS), a built-in map or a map file (text, or a
+        map_server YAML grouped into cells of ``cell_size`` m), with its preset noise unless
+        ``noise`` is given."""
         map_name, preset_noise = WORLD_PRESETS.get(name, (name, "none"))
-        return cls(load_map(map_name), noise=preset_noise if noise is None else noise, **kwargs)
+        grid = load_map(map_name, cell_size, max_free_cells)
+        return cls(grid, noise=preset_noise if noise is None else noise, **kwargs)
 
     def _deterministic_moves(self) -> np.ndarray:
         table = np.empty((self.n_states, N_ACTIONS), dtype=np.int64)

@@ -4,6 +4,7 @@ loop."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import time
 import traceback
@@ -24,7 +25,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from eg_ros.core.allocator import reuse_freed_memory
 from eg_ros.core.criteria import GainSettings, predictive_samples
 from eg_ros.core.dirichlet import DirichletModel
-from eg_ros.core.gridmap import GridMap
+from eg_ros.core.gridmap import GridMap, is_map_file
 from eg_ros.core.rng import Stream, generator
 from eg_ros.core.world import N_ACTIONS, GridWorld, Transition
 from eg_ros.transition_record import Step
@@ -57,9 +58,12 @@ SERVICE_QOS = QoSProfile(
 )
 
 
-def make_world(world: str, noise: str, lava_reset_after: int, seed: int) -> GridWorld:
-    """A GridWorld from node parameters; ``noise`` is '' (the world's preset), a preset name, or
-    JSON such as '{"up": 0.1, "left": 0.2}'."""
+def make_world(
+    values: dict, noise: str = "", lava_reset_after: int = 1, seed: int = 0
+) -> GridWorld:
+    """A GridWorld of a node's parameter ``values`` (its world, cell_size and max_free_cells);
+    ``noise`` is '' (the world's preset), a preset name, or JSON such as '{"up": 0.1, "left":
+    0.2}'."""
     noise_spec: str | dict | None = None
     if noise.strip().startswith("{"):
         try:
@@ -69,8 +73,22 @@ def make_world(world: str, noise: str, lava_reset_after: int, seed: int) -> Grid
     elif noise.strip():
         noise_spec = noise.strip()
     return GridWorld.from_preset(
-        world, noise=noise_spec, lava_reset_after=lava_reset_after, seed=seed
+        values["world"],
+        noise=noise_spec,
+        cell_size=values["cell_size"],
+        max_free_cells=values["max_free_cells"],
+        lava_reset_after=lava_reset_after,
+        seed=seed,
     )
+
+
+def record_identity(values: dict, names: tuple[str, ...]) -> dict:
+    """What a record must match to be resumed: the named parameter values, and the cell size
+    where the world is a map file (records of other worlds stay as they were)."""
+    identity = {name: values[name] for name in names}
+    if is_map_file(values["world"]):
+        identity["cell_size"] = values["cell_size"]
+    return identity
 
 
 def transition_to_msg(transition: Transition, stamp: Time) -> TransitionMsg:
@@ -147,8 +165,14 @@ def grid_message(grid: GridMap, values: np.ndarray | None, stamp: Time) -> Occup
     the map text."""
     msg = OccupancyGrid()
     msg.header.stamp, msg.header.frame_id = stamp, FRAME
-    msg.info.resolution = 1.0
+    msg.info.resolution = float(grid.resolution)
     msg.info.width, msg.info.height = grid.width, grid.height
+    x, y, yaw = grid.origin
+    msg.info.origin.position.x, msg.info.origin.position.y = float(x), float(y)
+    msg.info.origin.orientation.z, msg.info.origin.orientation.w = (
+        math.sin(yaw / 2.0),
+        math.cos(yaw / 2.0),
+    )
     cells = np.full((grid.height, grid.width), 100 if values is None else -1, dtype=np.int8)
     if values is None:
         levels = np.where(grid.lava, 50, 0)
@@ -162,9 +186,14 @@ def grid_message(grid: GridMap, values: np.ndarray | None, stamp: Time) -> Occup
 
 
 def cell_centre(grid: GridMap, state: int) -> tuple[float, float]:
-    """(x, y) in the map frame of a state's cell centre (y up, as in the OccupancyGrid)."""
-    x, y = grid.cells[state]
-    return float(x) + 0.5, float(grid.height - 1 - y) + 0.5
+    """(x, y) in metres in the map frame of a state's cell centre (y up, as in the
+    OccupancyGrid)."""
+    column, row = grid.cells[state]
+    u, v = (float(column) + 0.5) * grid.resolution, (
+        grid.height - 0.5 - float(row)
+    ) * grid.resolution
+    x, y, yaw = grid.origin
+    return x + u * math.cos(yaw) - v * math.sin(yaw), y + u * math.sin(yaw) + v * math.cos(yaw)
 
 
 def spin(node_factory: Callable[[], Node], args: list[str] | None = None) -> int:

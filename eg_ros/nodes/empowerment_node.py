@@ -13,9 +13,9 @@ from rclpy.task import Future
 
 from eg_ros.core.blahut_arimoto import to_units
 from eg_ros.core.criteria import GainSettings, WarmStarts, compile_kernels, compute_gains
-from eg_ros.core.dirichlet import DirichletModel, support_mask
+from eg_ros.core.dirichlet import DirichletModel, model_from_counts
 from eg_ros.core.explorer import LANDSCAPE_MAX_ITERATIONS, learn
-from eg_ros.core.empowerment import empowerment_landscape
+from eg_ros.core.empowerment import model_landscape
 from eg_ros.nodes.parameters import declare_settings
 from eg_ros.settings import NODE_SETTINGS, default
 from eg_ros.nodes.common import (
@@ -42,10 +42,10 @@ NO_SNAPSHOT = -1
 class EmpowermentNode(Node):
     def __init__(self, **node_options) -> None:
         super().__init__("empowerment", **node_options)
-        declare_settings(self, "empowerment")
+        values = declare_settings(self, "empowerment")
         self.add_post_set_parameters_callback(lambda _: self.refresh())
         self.refresh()
-        self.grid = make_world(self.get_parameter("world").value, "", 1, 0).grid
+        self.grid = make_world(values).grid
         # Before serving: the first gains request would otherwise compile numba's kernels (tens of
         # seconds without numba's cache, which set-up fills; well under one to load it).
         started = time.monotonic()
@@ -157,12 +157,14 @@ class EmpowermentNode(Node):
         response = future.result()
         if response is None:
             return  # asked again at the next housekeeping
-        counts = np.zeros(response.n_actions * response.n_states * response.n_states)
-        counts[np.asarray(response.indices, dtype=np.int64)] = response.counts
-        model = DirichletModel.from_counts(
-            counts.reshape(response.n_actions, response.n_states, response.n_states),
+        model = model_from_counts(
+            self.grid,
+            int(response.n_actions),
+            np.asarray(response.indices, dtype=np.int64),
+            np.asarray(response.counts, dtype=float),
             response.alpha,
-            support_mask(self.grid, response.support),
+            response.support,
+            self.values["model_storage"],
         )
         self.model = model
         self._resyncing = False
@@ -219,7 +221,6 @@ class EmpowermentNode(Node):
             settings = self.settings_for(request)
             await self._wait_for(int(request.expected_sequence))
             self.model.check_state(request.state)
-            settings.check_fits(self.model.n_actions, self.model.n_states)
             samples = request_samples(self.model, request, settings)
             warm = self.warm_starts.get(int(request.state), settings.horizon)
             result = compute_gains(self.model, int(request.state), settings, samples, warm)
@@ -244,10 +245,10 @@ class EmpowermentNode(Node):
     def _landscape(self, horizon: int):
         if self.model is None:
             raise ValueError("no posterior mirrored yet; the model node is not reachable")
-        mean, sequence = self.model.mean(), self.mirrored.value
+        sequence = self.mirrored.value
         get = self.values.get
-        result = empowerment_landscape(
-            mean,
+        result = model_landscape(
+            self.model,
             horizon,
             get("tolerance"),
             min(get("max_iterations"), LANDSCAPE_MAX_ITERATIONS),

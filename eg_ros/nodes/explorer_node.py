@@ -17,6 +17,7 @@ from rclpy.executors import Executor
 from rclpy.node import Node
 
 from eg_ros.core.explorer import ExplorerConfig, plan_from_gains
+from eg_ros.core.channel import channel_states
 from eg_ros.core.world import N_ACTIONS, Transition
 from eg_ros.nodes.parameters import declare_settings
 from eg_ros.settings import NODE_SETTINGS
@@ -47,14 +48,11 @@ class ServiceUnavailable(RuntimeError):
 class ExplorerNode(Node):
     def __init__(self, **node_options) -> None:
         super().__init__("explorer", **node_options)
-        declare_settings(self, "explorer")
-        self.grid = make_world(self.get_parameter("world").value, "", 1, 0).grid
+        self.grid = make_world(declare_settings(self, "explorer")).grid
         self.add_on_set_parameters_callback(self.validate)
         self.add_post_set_parameters_callback(self.announce)
         self.refresh()
-        self.config.gain_settings().check_fits(
-            N_ACTIONS, self.grid.n_states
-        )  # a horizon too large for memory
+        self.check_fits(self.config)  # a horizon too large for memory
         self.call_times = CallTimes()
         self.execute_client = self.create_client(Execute, "execute", qos_profile=SERVICE_QOS)
         self.probe_client = self.create_client(Probe, "probe", qos_profile=SERVICE_QOS)
@@ -88,13 +86,20 @@ class ExplorerNode(Node):
         values.update(overrides or {})
         return ExplorerConfig(**values)
 
+    def check_fits(self, config: ExplorerConfig) -> None:
+        """MemoryError for a horizon whose channels could never fit; the model's support is the
+        model node's, so this assumes the smaller channels of ``neighbours`` (the empowerment
+        service refuses a request that does not fit its model)."""
+        channel = channel_states(self.grid.n_states, "neighbours", config.horizon)
+        config.gain_settings().check_fits(N_ACTIONS, channel)
+
     def validate(self, parameters) -> SetParametersResult:
         """Refuse a value that makes no valid configuration, with the reason; the run goes on
         unchanged."""
         changes = {p.name: p.value for p in parameters if p.name in CONFIG_PARAMETERS}
         try:
             config = self.current_config(changes)
-            config.gain_settings().check_fits(N_ACTIONS, self.grid.n_states)
+            self.check_fits(config)
         except (ValueError, TypeError, MemoryError) as error:
             return SetParametersResult(successful=False, reason=str(error))
         return SetParametersResult(successful=True)

@@ -17,6 +17,7 @@ from eg_ros.nodes.common import (
     cell_centre,
     grid_message,
     make_world,
+    record_identity,
     probe_to_msg,
     refuse,
     spin,
@@ -36,7 +37,7 @@ class GridworldNode(Node):
         super().__init__("gridworld", **node_options)
         values = declare_settings(self, "gridworld")
         self.world = make_world(
-            values["world"], values["noise"], values["lava_reset_after"], values["seed"]
+            values, values["noise"], values["lava_reset_after"], values["seed"]
         )
         self.grid = self.world.grid
         # The executed steps: the record when there is one (nothing in memory), else a compact log.
@@ -45,7 +46,7 @@ class GridworldNode(Node):
         if values["world_record"]:
             self.record = TransitionRecord(
                 values["world_record"],
-                {name: values[name] for name in ("world", "noise", "lava_reset_after", "seed")},
+                record_identity(values, ("world", "noise", "lava_reset_after", "seed")),
             )
             self.world.resume(self.record.transitions())
             self.history = self.record

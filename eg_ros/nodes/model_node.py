@@ -10,7 +10,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
 from eg_ros.core.criteria import GainSettings, compute_gains
-from eg_ros.core.dirichlet import DirichletModel, support_mask
+from eg_ros.core.dirichlet import forward_model
 from eg_ros.core.explorer import learn
 from eg_ros.core.world import N_ACTIONS, Transition
 from eg_ros.transition_record import Step, TransitionRecord
@@ -21,6 +21,7 @@ from eg_ros.nodes.common import (
     STREAM_QOS,
     SequenceGate,
     make_world,
+    record_identity,
     refuse,
     request_samples,
     spin,
@@ -42,11 +43,9 @@ class ModelNode(Node):
     def __init__(self, **node_options) -> None:
         super().__init__("model", **node_options)
         values = declare_settings(self, "model")
-        world = make_world(values["world"], "", 1, 0)
+        world = make_world(values)
         support = values["support"]
-        self.model = DirichletModel(
-            world.n_states, world.n_actions, values["alpha"], support_mask(world.grid, support)
-        )
+        self.model = forward_model(world.grid, values["alpha"], support, values["model_storage"])
         self.support = support
         self.applied = SequenceGate()
         self._pending: dict[int, Transition] = {}
@@ -57,7 +56,7 @@ class ModelNode(Node):
         if values["model_record"]:
             self.record = TransitionRecord(
                 values["model_record"],
-                {"world": values["world"], "alpha": self.model.alpha, "support": support},
+                record_identity(values, ("world", "alpha", "support")),
             )
             for step in self.record.transitions():
                 learn(self.model, step, step.learnt)
@@ -195,14 +194,13 @@ class ModelNode(Node):
     def snapshot(
         self, request: GetSnapshot.Request, response: GetSnapshot.Response
     ) -> GetSnapshot.Response:
-        flat = self.model.counts.ravel()
-        nonzero = np.flatnonzero(flat)
+        nonzero, counts = self.model.nonzero_counts()
         response.sequence = self.applied.value
         response.n_states, response.n_actions = self.model.n_states, self.model.n_actions
         response.alpha = self.model.alpha
         response.support = self.support
         response.indices = nonzero.astype(np.uint64).tolist()
-        response.counts = flat[nonzero].tolist()
+        response.counts = counts.tolist()
         return response
 
     async def compute_gains(

@@ -1,0 +1,237 @@
+"""The forward model of :mod:`eg_ros.core.dirichlet` with memory that grows with what was observed.
+
+Counts are kept per visited (s, a): a dict of the next states seen and their counts. Every number
+the criteria read is computed by the dense model's own formulas, elementwise and in the same order
+(the row's prior total is its (S,) prior row summed as the dense model sums it), so the two models
+give the same numbers to the bit and the explorer the same decisions.
+
+Channels are composed over few states (:meth:`SparseDirichletModel.channel_model`). Under the
+``neighbours`` support these are the cells within T steps of the start, as for the dense model.
+Under ``all`` they are the states the channel can tell apart (every state with an observed row,
+every state observed as a next state, the start and the candidates' sample targets) plus one
+*rest* state standing for all others. The rest are strongly lumpable: every row gives each of them
+the same mass (its prior share) and each of their rows is the uniform prior. Their output columns
+are then equal in every row, and merging equal outputs leaves I(X; Y) unchanged: a merged column
+of k columns c(x) adds -k q log k to both H(Y) and H(Y|X) (q the mean of c under the source).
+Blahut-Arimoto's update is unchanged too: k c log(c / q) = (k c) log(k c / (k q)).
+
+The capacities and gains agree with the dense model's to rounding, not to the bit; the decisions
+agree except where two candidates' gains lie within rounding of the tie tolerance. How eqs. (11)
+and (12) split a gain is not invariant under merging outputs, so under ``all`` the recorded
+decomposition is that of the merged channel."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .dirichlet import ForwardModel, check_alpha
+
+
+class SparseDirichletModel(ForwardModel):
+    """Dirichlet(alpha) posteriors of the one-step forward model, counts per visited (s, a)."""
+
+    def __init__(
+        self,
+        n_states: int,
+        n_actions: int,
+        alpha: float,
+        neighbours: list[np.ndarray] | None = None,
+    ):
+        """``neighbours``: per state the sorted (k,) states its rows may reach (the
+        ``neighbours`` support), or None for every state (``all``)."""
+        self.n_states, self.n_actions = int(n_states), int(n_actions)
+        self.alpha = check_alpha(alpha)
+        self.neighbours = neighbours
+        self.full_support = neighbours is None
+        self._counts: dict[int, dict[int, float]] = {}  # s * A + a -> {s': count}
+        self._totals: dict[int, float] = {}
+        self._prior_totals: dict[int, float] = {}
+        self._arrivals = np.zeros(self.n_states)
+        self.n_updates = 0
+
+    # -- the dense model's numbers, row by row
+    def prior_row(self, state: int) -> np.ndarray:
+        """(S,) the Dirichlet prior of every row of ``state``: alpha on its support."""
+        if self.neighbours is None:
+            return np.full(self.n_states, self.alpha)
+        row = np.zeros(self.n_states)
+        row[self.neighbours[state]] = self.alpha
+        return row
+
+    def prior_total(self, state: int) -> float:
+        """The prior's total of a row of ``state``, summed over (S,) as the dense model sums it
+        (the order of a floating-point sum decides its last bit)."""
+        key = 0 if self.neighbours is None else state
+        total = self._prior_totals.get(key)
+        if total is None:
+            total = self._prior_totals[key] = float(self.prior_row(state).sum())
+        return total
+
+    def support_of(self, state: int) -> np.ndarray:
+        return np.arange(self.n_states) if self.neighbours is None else self.neighbours[state]
+
+    def count_row(self, state: int, action: int) -> np.ndarray:
+        """(S,) counts of row (state, action)."""
+        row = np.zeros(self.n_states)
+        seen = self._counts.get(state * self.n_actions + action)
+        if seen:
+            row[list(seen)] = list(seen.values())
+        return row
+
+    def total(self, state: int, action: int) -> float:
+        return self._totals.get(state * self.n_actions + action, 0.0)
+
+    def update(self, state: int, action: int, next_state: int, count: float = 1.0) -> None:
+        """Add ``count`` observations of state --action--> next_state."""
+        s, a = self.check_state(state), self.check_action(action)
+        s_next = self.check_state(next_state, "next state")
+        if self.neighbours is not None and s_next not in self.neighbours[s]:
+            raise ValueError(
+                f"transition {s} -> {s_next} lies outside the model's support (state {s_next} is "
+                f"not next to state {s}); use the support 'all' for this world"
+            )
+        key = s * self.n_actions + a
+        row = self._counts.setdefault(key, {})
+        row[s_next] = row.get(s_next, 0.0) + count
+        self._totals[key] = self._totals.get(key, 0.0) + count
+        self._arrivals[s_next] += count
+        self.n_updates += 1
+
+    def posterior(self, states: np.ndarray | int, actions: np.ndarray | int) -> np.ndarray:
+        """(..., S) Dirichlet parameters (counts + prior) of the rows (states, actions)."""
+        states, actions = np.broadcast_arrays(np.asarray(states), np.asarray(actions))
+        rows = [
+            self.count_row(int(s), int(a)) + self.prior_row(int(s))
+            for s, a in zip(states.ravel(), actions.ravel())
+        ]
+        return np.array(rows).reshape(states.shape + (self.n_states,))
+
+    def mean_row(self, state: int, action: int, added: np.ndarray | None) -> np.ndarray:
+        """(S,) posterior mean of p(. | state, action) after adding ``added`` (S,) counts."""
+        counts, total = self.count_row(state, action), self.total(state, action)
+        if added is not None:
+            counts, total = counts + added, total + added.sum()
+        return (counts + self.prior_row(state)) / (total + self.prior_total(state))
+
+    def mean_rows(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """(J, S) posterior means of the rows (states[j], actions[j])."""
+        return np.array(
+            [self.mean_row(int(s), int(a), None) for s, a in zip(states, actions)]
+        ).reshape(len(states), self.n_states)
+
+    def mean_at(self, actions: np.ndarray, states: np.ndarray, next_states: np.ndarray):
+        """Posterior means p(next_states | states, actions), elementwise over equal shapes."""
+        actions, states, next_states = np.broadcast_arrays(actions, states, next_states)
+        values = np.empty(states.shape)
+        flat = values.reshape(-1)
+        for i, (a, s, t) in enumerate(zip(actions.ravel(), states.ravel(), next_states.ravel())):
+            s, a, t = int(s), int(a), int(t)
+            seen = self._counts.get(s * self.n_actions + a, {})
+            prior = self.alpha if self.neighbours is None or t in self.neighbours[s] else 0.0
+            flat[i] = (seen.get(t, 0.0) + prior) / (self.total(s, a) + self.prior_total(s))
+        return values
+
+    def arrival_counts(self) -> np.ndarray:
+        """(S,) how often each state was observed as a next state."""
+        return self._arrivals.copy()
+
+    def draw_rows(
+        self, states: np.ndarray, actions: np.ndarray, rng: np.random.Generator
+    ) -> np.ndarray:
+        """(K, S) theta ~ Dir(posterior) per row, drawn exactly as the dense model draws them."""
+        from .dirichlet import draw_dirichlet_rows
+
+        return draw_dirichlet_rows(self.posterior(states, actions), rng)
+
+    def nonzero_counts(self) -> tuple[np.ndarray, np.ndarray]:
+        """The observed counts as flat indices into an (A, S, S) array and their (K,) values, in
+        index order."""
+        keys, values = [], []
+        n_states, n_actions = self.n_states, self.n_actions
+        for key, row in self._counts.items():
+            s, a = divmod(key, n_actions)
+            for t, value in row.items():
+                if value:
+                    keys.append((a * n_states + s) * n_states + t)
+                    values.append(value)
+        order = np.argsort(keys, kind="stable")
+        return np.asarray(keys, dtype=np.int64)[order], np.asarray(values, dtype=float)[order]
+
+    def observed_rows(self) -> int:
+        """How many (s, a) have counts: what the model's memory grows with."""
+        return len(self._counts)
+
+    # -- channels over few states
+    def channel_model(
+        self,
+        state: int,
+        horizon: int,
+        targets: np.ndarray,
+        rows_state: np.ndarray,
+        deltas: np.ndarray,
+    ):
+        """The mean model, start and row changes to compose T-step channels from ``state`` on few
+        states: (A, L, L) mean, the start's position, the kept changes' (J',) positions of their
+        states, their (J', L) deltas, and the (J,) bool of which changes were kept.
+
+        ``targets`` are the states the candidates' samples reach; ``deltas`` (J, S) change rows
+        (``rows_state``, ...) of the mean."""
+        if self.neighbours is not None:
+            local = self._within(state, horizon)
+            rest = 0
+        else:
+            observed = {key // self.n_actions for key in self._counts}
+            for row in self._counts.values():
+                observed.update(row)
+            observed.update(int(t) for t in targets)
+            observed.update(int(s) for s in rows_state)
+            observed.add(int(state))
+            local = np.array(sorted(observed), dtype=np.int64)
+            rest = self.n_states - len(local)
+        position = np.full(self.n_states, -1)
+        position[local] = np.arange(len(local))
+        size = len(local) + (1 if rest else 0)
+        mean = np.zeros((self.n_actions, size, size))
+        for i, u in enumerate(local):
+            u = int(u)
+            support = self.support_of(u) if self.neighbours is not None else local
+            columns = position[support]
+            inside = columns >= 0
+            total = self.prior_total(u)
+            for a in range(self.n_actions):
+                seen = self._counts.get(u * self.n_actions + a, {})
+                row_total = self._totals.get(u * self.n_actions + a, 0.0) + total
+                values = np.array([seen.get(int(t), 0.0) for t in support[inside]]) + self.alpha
+                mean[a, i, columns[inside]] = values / row_total
+                if rest:
+                    mean[a, i, -1] = rest * (self.alpha / row_total)
+        if rest:
+            uniform = self.alpha / self.prior_total(0)
+            mean[:, -1, :-1] = uniform
+            mean[:, -1, -1] = rest * uniform
+        kept = position[rows_state] >= 0
+        local_deltas = deltas[kept][:, local]
+        if rest:
+            # Every rest column of a changed row moves by the same amount (its prior share).
+            outside = np.ones(self.n_states, dtype=bool)
+            outside[local] = False
+            first = int(np.flatnonzero(outside)[0])
+            local_deltas = np.concatenate(
+                [local_deltas, rest * deltas[kept][:, first:first + 1]], axis=1
+            )
+        return mean, int(position[state]), position[rows_state[kept]], local_deltas, kept
+
+    def _within(self, state: int, horizon: int) -> np.ndarray:
+        """Sorted states within ``horizon`` steps of ``state`` on the support."""
+        reached, frontier = {int(state)}, [int(state)]
+        for _ in range(horizon):
+            grown = []
+            for u in frontier:
+                for t in self.neighbours[u]:
+                    if int(t) not in reached:
+                        reached.add(int(t))
+                        grown.append(int(t))
+            if not grown:
+                break
+            frontier = grown
+        return np.array(sorted(reached), dtype=np.int64)
