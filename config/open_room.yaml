@@ -6,23 +6,20 @@ gridworld:
     world: open_room
     cell_size: 0.5
     max_free_cells: 100000
+    map_topic: ''
+    occupied_thresh: 0.65
+    free_thresh: 0.196
     noise: ''
     lava_reset_after: 1
     seed: 0
 model:
   ros__parameters:
-    world: open_room
-    cell_size: 0.5
-    max_free_cells: 100000
     alpha: 0.01
     support: neighbours
     model_storage: auto
     wait_timeout: 10.0
 empowerment:
   ros__parameters:
-    world: open_room
-    cell_size: 0.5
-    max_free_cells: 100000
     model_storage: auto
     tolerance: 1.0e-10
     max_iterations: 10000
@@ -34,9 +31,6 @@ empowerment:
     wait_timeout: 10.0
 explorer:
   ros__parameters:
-    world: open_room
-    cell_size: 0.5
-    max_free_cells: 100000
     criterion: eg
     horizon: 3
     objective: action

@@ -151,11 +151,19 @@ def check_arguments(arguments: argparse.Namespace) -> None:
         arguments.settings = effective_settings(arguments)
         for name, value in arguments.settings.items():
             setattr(arguments, name, check(name, value))
-        arguments.config = ExplorerConfig(**{
-            name: arguments.settings[name]
-            for name in ExplorerConfig.__dataclass_fields__
-            if name in arguments.settings
-        })
+        arguments.config = ExplorerConfig(
+            **{
+                name: arguments.settings[name]
+                for name in ExplorerConfig.__dataclass_fields__
+                if name in arguments.settings
+            }
+        )
+        if arguments.settings["map_topic"]:
+            raise ExperimentError(
+                f"--map-topic {arguments.settings['map_topic']}: a live map is for the gridworld"
+                " node alone (ros2 run eg_ros gridworld --ros-args -p map_topic:=/map); save it"
+                " with nav2's map_saver_cli and give run_experiment.py --world FILE.yaml"
+            )
         world = make_core_world(arguments)
         config = arguments.config
         config.gain_settings().check_fits(

@@ -45,11 +45,42 @@ def draw_heat_map(
     return image
 
 
+def draw_over_map_image(axes, grid: GridMap, values: np.ndarray):
+    """Per-state values drawn in the ``map`` frame over the map file's own image (metres on the
+    axes), walls left transparent. Returns the heat map's image."""
+    from PIL import Image
+
+    with Image.open(grid.image) as picture:
+        axes.imshow(
+            np.asarray(picture.convert("L")),
+            cmap="gray",
+            vmin=0,
+            vmax=255,
+            extent=grid.image_extent,
+            interpolation="nearest",
+        )
+    x, y, _ = grid.origin
+    extent = (x, x + grid.width * grid.resolution, y, y + grid.height * grid.resolution)
+    image = axes.imshow(
+        grid_image(grid, values),
+        cmap="viridis",
+        alpha=0.75,
+        extent=extent,
+        interpolation="nearest",
+    )
+    axes.set_xlabel("x (m)")
+    axes.set_ylabel("y (m)")
+    return image
+
+
 def write_heat_map(grid: GridMap, visits: np.ndarray, path: Path, title: str) -> None:
-    """The visitation frequency of every state as a PNG."""
+    """The visitation frequency of every state as a PNG: over the map's image for a map file."""
     figure, axes = plt.subplots(figsize=(5, 5 * grid.height / grid.width + 0.6))
     frequency = visits / max(visits.sum(), 1)
-    image = draw_heat_map(axes, grid, frequency)
+    if grid.image is not None:
+        image = draw_over_map_image(axes, grid, frequency)
+    else:
+        image = draw_heat_map(axes, grid, frequency)
     figure.colorbar(image, ax=axes, fraction=0.046, pad=0.04, label="visitation frequency")
     axes.set_title(title, fontsize=9)
     figure.tight_layout()

@@ -19,6 +19,7 @@ rclpy = pytest.importorskip(
 )
 
 from eg_ros.orchestration import claim_domain_id, executable, node_environment  # noqa: E402
+
 # The running graph fixture, shared with test_graph.
 from test_graph import graph, set_parameter, wait_for_progress  # noqa: E402,F401
 
@@ -63,7 +64,6 @@ START_CASES = [
     ("gridworld", {"world": "@no_free"}, "has no free cell"),
     ("gridworld", {"world": "@huge", "max_free_cells": 100}, "more than max_free_cells = 100"),
     ("gridworld", {"world": "@no_image"}, "key 'image': no image file"),
-    ("model", {"world": "@no_image"}, "key 'image': no image file"),
     ("gridworld", {"cell_size": -1.0}, "cell_size = -1.0 must be a number > 0"),
     ("gridworld", {"noise": '{"up": 1.5}'}, "is not a probability; give a value in [0, 1]"),
     ("gridworld", {"noise": "stormy"}, "unknown noise preset 'stormy'"),
@@ -173,7 +173,15 @@ def test_a_transition_that_does_not_fit_the_model_is_not_applied_and_the_model_k
 ):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from eg_ros.nodes.common import SERVICE_QOS, STREAM_QOS, call_until_answered
+    from eg_ros.core.gridmap import load_map
+    from eg_ros.nodes.common import (
+        LATCHED_QOS,
+        SERVICE_QOS,
+        STREAM_QOS,
+        call_until_answered,
+        grid_message,
+    )
+    from nav_msgs.msg import OccupancyGrid
     from eg_ros_interfaces.msg import Transition
     from eg_ros_interfaces.srv import GetSnapshot
 
@@ -182,13 +190,16 @@ def test_a_transition_that_does_not_fit_the_model_is_not_applied_and_the_model_k
     rclpy.init(context=context, domain_id=int(start_env["ROS_DOMAIN_ID"]))
     model = None
     try:
+        node = rclpy.create_node("unfit_client", context=context)
+        # The gridworld's map, from which the model learns its 81 states.
+        map_pub = node.create_publisher(OccupancyGrid, "map", LATCHED_QOS)
+        map_pub.publish(grid_message(load_map("open_room"), None, node.get_clock().now().to_msg()))
         model = subprocess.Popen(
-            [str(executable("model")), "--ros-args", "-p", 'world:="open_room"'],
+            [str(executable("model"))],
             env=start_env,
             stdout=open(log, "w"),
             stderr=subprocess.STDOUT,
         )
-        node = rclpy.create_node("unfit_client", context=context)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         snapshot = node.create_client(GetSnapshot, "model/snapshot", qos_profile=SERVICE_QOS)

@@ -228,12 +228,11 @@ def graph(tmp_path_factory):
         "ROS_AUTOMATIC_DISCOVERY_RANGE": env["ROS_AUTOMATIC_DISCOVERY_RANGE"],
     })
     running = Graph(folder, env)
-    world = {"world": "open_room"}
     for node, parameters in [
-        ("gridworld", world),
-        ("model", world),
-        ("empowerment", world),
-        ("explorer", {**world, "criterion": "eg", "horizon": 1, "steps": 10_000_000}),
+        ("gridworld", {"world": "open_room"}),
+        ("model", {}),
+        ("empowerment", {}),
+        ("explorer", {"criterion": "eg", "horizon": 1, "steps": 10_000_000}),
     ]:
         running.start(node, parameters)
     rclpy.init()

@@ -58,6 +58,8 @@ def refused_value(setting: Setting):
 
 @pytest.mark.parametrize("name", NODES)
 def test_a_node_declares_its_settings_and_refuses_what_they_refuse(context, name):
+    # The others learn the world from the gridworld's latched map.
+    gridworld = GridworldNode(context=context) if name != "gridworld" else None
     node = NODES[name](context=context)
     try:
         declared = set(node._parameters) - {
@@ -84,25 +86,27 @@ def test_a_node_declares_its_settings_and_refuses_what_they_refuse(context, name
                 assert node.get_parameter(parameter).value == before
     finally:
         node.destroy_node()
+        if gridworld is not None:
+            gridworld.destroy_node()
 
 
 @pytest.mark.parametrize("path", sorted((ROOT / "config").glob("*.yaml")), ids=lambda p: p.stem)
 def test_the_nodes_take_their_parameters_from_a_shipped_file(path):
     values = read_params_file(path)
     context, lock = context_with(["--ros-args", "--params-file", str(path)])
+    nodes = []
     try:
-        for name, node_class in NODES.items():
-            node = node_class(context=context)
-            try:
-                for parameter in NODE_SETTINGS[name]:
-                    if parameter in values:
-                        assert node.get_parameter(parameter).value == values[parameter], (
-                            name,
-                            parameter,
-                        )
-            finally:
-                node.destroy_node()
+        for name, node_class in NODES.items():  # the gridworld first: the others learn its map
+            nodes.append(node_class(context=context))
+            for parameter in NODE_SETTINGS[name]:
+                if parameter in values:
+                    assert nodes[-1].get_parameter(parameter).value == values[parameter], (
+                        name,
+                        parameter,
+                    )
     finally:
+        for node in nodes:
+            node.destroy_node()
         rclpy.shutdown(context=context)
         lock.close()
 

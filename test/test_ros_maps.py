@@ -199,3 +199,67 @@ def test_maps_without_free_cells_too_fine_cells_or_too_many_cells_are_refused(tm
     (tmp_path / "text.pgm").write_text("not an image")
     with pytest.raises(MapError, match="cannot be read as a PGM or PNG"):
         load_map(str(write_yaml(tmp_path, "text.pgm")))
+
+
+def test_the_gridworld_takes_a_live_map_and_the_others_learn_its_geometry():
+    """A map_server-like publisher on a latched topic; the gridworld builds its world from it,
+    publishes it in the same frame, and the model node learns the same states from that."""
+    rclpy = pytest.importorskip("rclpy", reason="run through scripts/run_tests.py")
+    from nav_msgs.msg import OccupancyGrid
+    from rclpy.parameter import Parameter
+
+    from eg_ros.nodes.common import LATCHED_QOS, grid_of_message, wait_for_map
+    from eg_ros.nodes.gridworld_node import GridworldNode
+    from eg_ros.nodes.model_node import ModelNode
+    from eg_ros.orchestration import claim_domain_id
+
+    domain, lock = claim_domain_id(None)
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain)
+    nodes = []
+    try:
+        server = rclpy.create_node("fake_map_server", context=context)
+        nodes.append(server)
+        live = OccupancyGrid()
+        live.header.frame_id = "map"
+        live.info.resolution, live.info.width, live.info.height = 0.1, 20, 10
+        live.info.origin.position.x, live.info.origin.position.y = 2.0, -1.0
+        live.info.origin.orientation.w = 1.0
+        data = np.zeros((10, 20), dtype=np.int8)  # row 0 is the bottom
+        data[0:5, 0:5] = 100  # bottom-left cell occupied
+        data[7, 12] = -1  # one unknown pixel in the top row of cells, third column
+        live.data = data.ravel().tolist()
+        server.create_publisher(OccupancyGrid, "/live_map", LATCHED_QOS).publish(live)
+        gridworld = GridworldNode(
+            context=context,
+            parameter_overrides=[
+                Parameter("map_topic", value="/live_map"),
+                Parameter("world", value="no_such_world"),  # unused: the topic wins
+            ],
+        )
+        nodes.append(gridworld)
+        # 4 x 2 cells of 0.5 m; (0, bottom) occupied, (2, top) unknown.
+        expected = {(x + 1, y + 1) for x in range(4) for y in range(2)} - {(1, 2), (3, 1)}
+        assert free_cells(gridworld.grid) == expected
+        assert gridworld.grid.origin == pytest.approx((1.5, -1.5, 0.0))
+        probe = rclpy.create_node("map_reader", context=context)
+        nodes.append(probe)
+        published = wait_for_map(probe, "map", "the gridworld's map")
+        assert published.header.frame_id == "map"
+        assert (published.info.resolution, published.info.width, published.info.height) == (
+            0.5,
+            6,
+            4,
+        )
+        assert (published.info.origin.position.x, published.info.origin.position.y) == (1.5, -1.5)
+        learnt = grid_of_message(published, "gridworld map")
+        assert (learnt.cells == gridworld.grid.cells).all()
+        assert (learnt.lava == gridworld.grid.lava).all()
+        model = ModelNode(context=context)
+        nodes.append(model)
+        assert model.model.n_states == gridworld.grid.n_states == 6
+    finally:
+        for node in reversed(nodes):
+            node.destroy_node()
+        rclpy.shutdown(context=context)
+        lock.close()

@@ -48,7 +48,8 @@ def test_a_gains_request_before_the_first_snapshot_waits_for_it_and_says_so_trut
         criterion="eg", state=3, horizon=1, gain_mode="predictive", samples=3
     )
     try:
-        graph.start("empowerment", {"world": "open_room", "wait_timeout": 1.0})
+        graph.start("gridworld", {"world": "open_room"})  # the map the others learn
+        graph.start("empowerment", {"wait_timeout": 1.0})
         client = GraphClient("start_client")
         client.wait_ready(["empowerment/compute_gains"], 60, graph.check_alive)
         # Made now and used after the next call (over a second): discovery has settled both ways by
@@ -69,7 +70,7 @@ def test_a_gains_request_before_the_first_snapshot_waits_for_it_and_says_so_trut
         future = gains_client.call_async(request)
         rclpy.spin_until_future_complete(client, future, timeout_sec=1.0)
         assert not future.done()  # waiting: no model yet
-        graph.start("model", {"world": "open_room"})
+        graph.start("model", {})
         started = time.monotonic()
         rclpy.spin_until_future_complete(client, future, timeout_sec=60.0)
         assert future.done() and future.result().success, future.result()

@@ -55,6 +55,7 @@ class GridMap:
         resolution: metres per cell (1 for a text map).
         origin: (x, y, yaw) of the grid's lower-left corner in the ``map`` frame (m, m, rad).
         image: the image of a map file the grid came from, or None.
+        image_extent: (left, right, bottom, top) of that image in the ``map`` frame (m).
     """
 
     name: str
@@ -65,6 +66,7 @@ class GridMap:
     resolution: float = 1.0
     origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
     image: str | None = None
+    image_extent: tuple[float, float, float, float] | None = None
     _index: dict[tuple[int, int], int] = field(repr=False, compare=False, default_factory=dict)
 
     @property
@@ -91,11 +93,27 @@ class GridMap:
         return (x, y) in self._index
 
     def placed(
-        self, resolution: float, origin: tuple[float, float, float], image: str | None
+        self,
+        resolution: float,
+        origin: tuple[float, float, float],
+        image: str | None = None,
+        image_extent: tuple[float, float, float, float] | None = None,
     ) -> "GridMap":
         """The same grid in a metric frame: cells of ``resolution`` m, lower-left corner at
         ``origin``."""
-        return replace(self, resolution=float(resolution), origin=tuple(origin), image=image)
+        return replace(
+            self,
+            resolution=float(resolution),
+            origin=tuple(origin),
+            image=image,
+            image_extent=image_extent,
+        )
+
+    def digest(self) -> str:
+        """A hash of the geometry (cells and lava), e.g. to tell whose record a record is."""
+        import hashlib
+
+        return hashlib.sha256(self.cells.tobytes() + self.lava.tobytes()).hexdigest()[:16]
 
     def neighbours(self) -> list[np.ndarray]:
         """Per state, the sorted (k,) states of s itself and the free cells next to it: the rows

@@ -20,7 +20,6 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from PIL import Image, UnidentifiedImageError
 
 from .gridmap import WALL, FREE, GridMap, MapError, parse_map
 
@@ -88,6 +87,8 @@ def read_map_yaml(path: Path) -> dict:
 def occupancy_of_image(image_path: Path, mode: str, negate: bool, occupied: float, free: float):
     """(H, W) int8 occupancy as map_server publishes it (-1 unknown, 0 free, 100 occupied), row 0
     the image's top row."""
+    from PIL import Image, UnidentifiedImageError  # only where a map file is read
+
     try:
         with Image.open(image_path) as image:
             has_alpha = image.mode in ("LA", "RGBA", "PA") or "transparency" in image.info
@@ -154,7 +155,7 @@ def grid_of_occupancy(
         )
     # Bottom-aligned: the origin is the lower-left corner of the map, and of the cells.
     first_row = height - rows * pixels
-    block = occupancy[first_row:, :columns * pixels] == 0
+    block = occupancy[first_row:, : columns * pixels] == 0
     free = block.reshape(rows, pixels, columns, pixels).all(axis=(1, 3))
     n_free = int(free.sum())
     if n_free == 0:
@@ -175,7 +176,8 @@ def grid_of_occupancy(
     dx, dy = -cell_size * (math.cos(yaw) - math.sin(yaw)), -cell_size * (
         math.sin(yaw) + math.cos(yaw)
     )
-    return grid.placed(cell_size, (x + dx, y + dy, yaw), image)
+    extent = (x, x + width * resolution, y, y + height * resolution)
+    return grid.placed(cell_size, (x + dx, y + dy, yaw), image, extent if image else None)
 
 
 def load_ros_map(path: str | Path, cell_size: float, max_free_cells: int) -> GridMap:

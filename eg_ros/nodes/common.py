@@ -25,7 +25,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from eg_ros.core.allocator import reuse_freed_memory
 from eg_ros.core.criteria import GainSettings, predictive_samples
 from eg_ros.core.dirichlet import DirichletModel
-from eg_ros.core.gridmap import GridMap, is_map_file
+from eg_ros.core.gridmap import FREE, LAVA, WALL, GridMap, is_map_file, parse_map
+from eg_ros.core.ros_map import grid_of_occupancy, occupancy_of_grid_message
 from eg_ros.core.rng import Stream, generator
 from eg_ros.core.world import N_ACTIONS, GridWorld, Transition
 from eg_ros.transition_record import Step
@@ -58,23 +59,25 @@ SERVICE_QOS = QoSProfile(
 )
 
 
+def noise_spec(noise: str) -> str | dict | None:
+    """The noise of a ``noise`` parameter: '' (None: the world's preset), a preset name, or JSON
+    such as '{"up": 0.1, "left": 0.2}'."""
+    if noise.strip().startswith("{"):
+        try:
+            return json.loads(noise)
+        except json.JSONDecodeError as error:
+            raise ValueError(f"noise '{noise}' is not valid JSON: {error.msg}") from None
+    return noise.strip() or None
+
+
 def make_world(
     values: dict, noise: str = "", lava_reset_after: int = 1, seed: int = 0
 ) -> GridWorld:
-    """A GridWorld of a node's parameter ``values`` (its world, cell_size and max_free_cells);
-    ``noise`` is '' (the world's preset), a preset name, or JSON such as '{"up": 0.1, "left":
-    0.2}'."""
-    noise_spec: str | dict | None = None
-    if noise.strip().startswith("{"):
-        try:
-            noise_spec = json.loads(noise)
-        except json.JSONDecodeError as error:
-            raise ValueError(f"noise '{noise}' is not valid JSON: {error.msg}") from None
-    elif noise.strip():
-        noise_spec = noise.strip()
+    """A GridWorld of parameter ``values`` (world, cell_size and max_free_cells) and ``noise``
+    (see :func:`noise_spec`)."""
     return GridWorld.from_preset(
         values["world"],
-        noise=noise_spec,
+        noise=noise_spec(noise),
         cell_size=values["cell_size"],
         max_free_cells=values["max_free_cells"],
         lava_reset_after=lava_reset_after,
@@ -86,8 +89,10 @@ def record_identity(values: dict, names: tuple[str, ...]) -> dict:
     """What a record must match to be resumed: the named parameter values, and the cell size
     where the world is a map file (records of other worlds stay as they were)."""
     identity = {name: values[name] for name in names}
-    if is_map_file(values["world"]):
+    if is_map_file(values["world"]) or values["map_topic"]:
         identity["cell_size"] = values["cell_size"]
+    if values["map_topic"]:
+        identity["map_topic"] = values["map_topic"]
     return identity
 
 
@@ -194,6 +199,69 @@ def cell_centre(grid: GridMap, state: int) -> tuple[float, float]:
     ) * grid.resolution
     x, y, yaw = grid.origin
     return x + u * math.cos(yaw) - v * math.sin(yaw), y + u * math.sin(yaw) + v * math.cos(yaw)
+
+
+def grid_of_message(msg: OccupancyGrid, name: str) -> GridMap:
+    """The GridMap of an OccupancyGrid that :func:`grid_message` made (walls 100, lava 50, free
+    0): the same states in the same order, in the message's metric frame."""
+    width, height = int(msg.info.width), int(msg.info.height)
+    values = np.flipud(np.asarray(msg.data, dtype=np.int8).reshape(height, width))
+    text = np.full(values.shape, WALL)
+    text[values == 0], text[values == 50] = FREE, LAVA
+    grid = parse_map("\n".join("".join(row) for row in text), name, max_free_cells=values.size)
+    return grid.placed(msg.info.resolution, pose_of(msg), None)
+
+
+def pose_of(msg: OccupancyGrid) -> tuple[float, float, float]:
+    """(x, y, yaw) of an OccupancyGrid's origin (m, m, rad)."""
+    origin = msg.info.origin
+    yaw = 2.0 * math.atan2(origin.orientation.z, origin.orientation.w)
+    return float(origin.position.x), float(origin.position.y), yaw
+
+
+def grid_of_live_map(msg: OccupancyGrid, values: dict, topic: str) -> GridMap:
+    """A world's GridMap from a live map (map_server's or SLAM's OccupancyGrid), thresholded and
+    grouped into cells like a map file, with the node's parameter ``values``."""
+    data = np.asarray(msg.data, dtype=np.int8).reshape(int(msg.info.height), int(msg.info.width))
+    occupancy = occupancy_of_grid_message(data, values["occupied_thresh"], values["free_thresh"])
+    return grid_of_occupancy(
+        occupancy,
+        float(msg.info.resolution),
+        pose_of(msg),
+        values["cell_size"],
+        f"map topic {topic}",
+        values["max_free_cells"],
+    )
+
+
+def wait_for_map(node: Node, topic: str, whose: str) -> OccupancyGrid:
+    """The first OccupancyGrid on a latched ``topic``, spinning ``node`` alone until it comes and
+    saying every 5 s what it waits for."""
+    received: list[OccupancyGrid] = []
+    subscription = node.create_subscription(OccupancyGrid, topic, received.append, LATCHED_QOS)
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    started = said = time.monotonic()
+    try:
+        while not received:
+            executor.spin_once(timeout_sec=0.2)
+            if time.monotonic() - said > 5.0:
+                said = time.monotonic()
+                node.get_logger().info(
+                    f"waiting for {whose} on {node.resolve_topic_name(topic)}"
+                    f" ({said - started:.0f} s)"
+                )
+    finally:
+        executor.remove_node(node)
+        executor.shutdown()
+        node.destroy_subscription(subscription)
+    return received[0]
+
+
+def learn_grid(node: Node) -> GridMap:
+    """The world's geometry for a node other than the gridworld: from the gridworld's latched
+    ``map``, so that only the gridworld is told the world."""
+    return grid_of_message(wait_for_map(node, "map", "the gridworld's map"), "gridworld map")
 
 
 def spin(node_factory: Callable[[], Node], args: list[str] | None = None) -> int:

@@ -24,7 +24,7 @@ from eg_ros.nodes.common import (
     STREAM_QOS,
     SequenceGate,
     grid_message,
-    make_world,
+    learn_grid,
     refuse,
     request_samples,
     spin,
@@ -42,10 +42,10 @@ NO_SNAPSHOT = -1
 class EmpowermentNode(Node):
     def __init__(self, **node_options) -> None:
         super().__init__("empowerment", **node_options)
-        values = declare_settings(self, "empowerment")
+        declare_settings(self, "empowerment")
         self.add_post_set_parameters_callback(lambda _: self.refresh())
         self.refresh()
-        self.grid = make_world(values).grid
+        self.grid = learn_grid(self)
         # Before serving: the first gains request would otherwise compile numba's kernels (tens of
         # seconds without numba's cache, which set-up fills; well under one to load it).
         started = time.monotonic()

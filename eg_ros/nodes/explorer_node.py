@@ -27,7 +27,7 @@ from eg_ros.nodes.common import (
     CallTimes,
     call_until_answered,
     grid_message,
-    make_world,
+    learn_grid,
     probe_from_msg,
     spin,
     transition_from_msg,
@@ -48,11 +48,14 @@ class ServiceUnavailable(RuntimeError):
 class ExplorerNode(Node):
     def __init__(self, **node_options) -> None:
         super().__init__("explorer", **node_options)
-        self.grid = make_world(declare_settings(self, "explorer")).grid
+        declare_settings(self, "explorer")
+        self.grid = None
+        self.refresh()
+        self.check_fits(self.config)  # a horizon too large for any map: refused before waiting
+        self.grid = learn_grid(self)
+        self.check_fits(self.config)
         self.add_on_set_parameters_callback(self.validate)
         self.add_post_set_parameters_callback(self.announce)
-        self.refresh()
-        self.check_fits(self.config)  # a horizon too large for memory
         self.call_times = CallTimes()
         self.execute_client = self.create_client(Execute, "execute", qos_profile=SERVICE_QOS)
         self.probe_client = self.create_client(Probe, "probe", qos_profile=SERVICE_QOS)
@@ -87,10 +90,12 @@ class ExplorerNode(Node):
         return ExplorerConfig(**values)
 
     def check_fits(self, config: ExplorerConfig) -> None:
-        """MemoryError for a horizon whose channels could never fit; the model's support is the
-        model node's, so this assumes the smaller channels of ``neighbours`` (the empowerment
-        service refuses a request that does not fit its model)."""
-        channel = channel_states(self.grid.n_states, "neighbours", config.horizon)
+        """MemoryError for a horizon whose channels could never fit (on any map before the map is
+        known); the model's support is the model node's, so this assumes the smaller channels of
+        ``neighbours`` (the empowerment service refuses a request that does not fit its
+        model)."""
+        n_states = None if self.grid is None else self.grid.n_states
+        channel = channel_states(n_states, "neighbours", config.horizon)
         config.gain_settings().check_fits(N_ACTIONS, channel)
 
     def validate(self, parameters) -> SetParametersResult:

@@ -7,7 +7,7 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid
 from rclpy.node import Node
 
-from eg_ros.core.world import action_index
+from eg_ros.core.world import GridWorld, action_index
 from eg_ros.transition_record import Step, TransitionLog, TransitionRecord
 from eg_ros.nodes.common import (
     FRAME,
@@ -16,7 +16,10 @@ from eg_ros.nodes.common import (
     STREAM_QOS,
     cell_centre,
     grid_message,
+    grid_of_live_map,
     make_world,
+    noise_spec,
+    wait_for_map,
     record_identity,
     probe_to_msg,
     refuse,
@@ -36,9 +39,18 @@ class GridworldNode(Node):
     def __init__(self, **node_options) -> None:
         super().__init__("gridworld", **node_options)
         values = declare_settings(self, "gridworld")
-        self.world = make_world(
-            values, values["noise"], values["lava_reset_after"], values["seed"]
-        )
+        if values["map_topic"]:
+            live = wait_for_map(self, values["map_topic"], "the live map")
+            self.world = GridWorld(
+                grid_of_live_map(live, values, values["map_topic"]),
+                noise_spec(values["noise"]) or "none",
+                values["lava_reset_after"],
+                values["seed"],
+            )
+        else:
+            self.world = make_world(
+                values, values["noise"], values["lava_reset_after"], values["seed"]
+            )
         self.grid = self.world.grid
         # The executed steps: the record when there is one (nothing in memory), else a compact log.
         self.record = None

@@ -20,8 +20,7 @@ from eg_ros.nodes.common import (
     SERVICE_QOS,
     STREAM_QOS,
     SequenceGate,
-    make_world,
-    record_identity,
+    learn_grid,
     refuse,
     request_samples,
     spin,
@@ -43,9 +42,9 @@ class ModelNode(Node):
     def __init__(self, **node_options) -> None:
         super().__init__("model", **node_options)
         values = declare_settings(self, "model")
-        world = make_world(values)
+        grid = learn_grid(self)
         support = values["support"]
-        self.model = forward_model(world.grid, values["alpha"], support, values["model_storage"])
+        self.model = forward_model(grid, values["alpha"], support, values["model_storage"])
         self.support = support
         self.applied = SequenceGate()
         self._pending: dict[int, Transition] = {}
@@ -56,7 +55,11 @@ class ModelNode(Node):
         if values["model_record"]:
             self.record = TransitionRecord(
                 values["model_record"],
-                record_identity(values, ("world", "alpha", "support")),
+                {
+                    "map": grid.digest(),
+                    "alpha": self.model.alpha,
+                    "support": support,
+                },
             )
             for step in self.record.transitions():
                 learn(self.model, step, step.learnt)
@@ -83,7 +86,7 @@ class ModelNode(Node):
         )
         self.create_timer(0.1, self.applied.expire, callback_group=group)
         self.get_logger().info(
-            f"Dirichlet model over {world.n_states} states, alpha {self.model.alpha}, "
+            f"Dirichlet model over {grid.n_states} states, alpha {self.model.alpha}, "
             f"support {support}"
         )
         if self.applied.value:
