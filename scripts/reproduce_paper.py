@@ -26,10 +26,16 @@ import bootstrap  # noqa: E402
 if __name__ == "__main__":
     bootstrap.reexec_in_environment(__file__, sys.argv[1:])
 
+from eg_ros.core.world import GridWorld  # noqa: E402
 from eg_ros.settings import SUPPORTS, UPDATES, default  # noqa: E402
 from eg_ros.reproduction.experiments import paper_experiments, select  # noqa: E402
 from eg_ros.reproduction.report import write_report  # noqa: E402
-from eg_ros.reproduction.runner import RunSpec, core_version, run_all  # noqa: E402
+from eg_ros.reproduction.runner import (  # noqa: E402
+    RunSpec,
+    add_dask_argument,
+    core_version,
+    run_all,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 QUICK_RUNS, QUICK_STEPS = 2, 100
@@ -50,11 +56,20 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
         action="store_true",
         help=f"{QUICK_RUNS} runs of {QUICK_STEPS} steps: checks the pipeline, not the paper",
     )
+    add_dask_argument(parser)
     parser.add_argument(
         "--workers", type=int, default=os.cpu_count() or 1, help="parallel runs (default: cores)"
     )
     parser.add_argument(
         "--only", nargs="+", metavar="EXPERIMENT", help="run only these experiments"
+    )
+    parser.add_argument(
+        "--world",
+        default=None,
+        help=(
+            "explore this world instead (a built-in world, a text map or a map_server .yaml) with"
+            " the explorers of Fig. 1's open room: IG, EG at T = 1, 2, 3 and the extras"
+        ),
     )
     parser.add_argument(
         "--support",
@@ -111,6 +126,20 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
         arguments.experiments = select(paper_experiments(), arguments.only)
     except ValueError as error:
         parser.error(str(error))
+    if arguments.world is not None:
+        if arguments.only and arguments.only != ["open_room"]:
+            parser.error("--world takes the open room's explorers; leave out --only")
+        try:
+            GridWorld.from_preset(arguments.world)
+        except ValueError as error:
+            parser.error(f"--world: {error}")
+        arguments.experiments = [
+            dataclasses.replace(
+                e, world=arguments.world, notes=f"Fig. 1's explorers on {arguments.world}"
+            )
+            for e in paper_experiments()
+            if e.name == "open_room"
+        ]
     if arguments.paper_only:
         arguments.experiments = [
             dataclasses.replace(e, variants=tuple(v for v in e.variants if not v.extra))
@@ -161,13 +190,16 @@ def main(argv: list[str]) -> int:
         )
 
     try:
-        records = run_all(specs, arguments.cache, arguments.workers, progress)
+        records = run_all(specs, arguments.cache, arguments.workers, progress, arguments.dask)
     except KeyboardInterrupt:
         print(
             "\ninterrupted: finished runs are cached; run the same command again to resume",
             file=sys.stderr,
         )
         return 130
+    except RuntimeError as error:  # a cluster that cannot be reached, a worker that cannot run
+        print(f"reproduce_paper: {error}; finished runs are cached", file=sys.stderr)
+        return 1
     setup = {
         "runs": arguments.runs,
         "steps": arguments.steps,

@@ -31,6 +31,8 @@ QUICK_LONG_RUNS, QUICK_LONG_STEPS = 1, 300
 
 
 def parse_arguments(argv: list[str]) -> argparse.Namespace:
+    from eg_ros.reproduction.runner import add_dask_argument
+
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -69,6 +71,7 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
         default=None,
         help=f"seeds of the coverage-target runs (default {LONG_RUNS})",
     )
+    add_dask_argument(parser)
     parser.add_argument(
         "--workers", type=int, default=os.cpu_count() or 1, help="parallel runs (default: cores)"
     )
@@ -115,7 +118,7 @@ def main(argv: list[str]) -> int:
         if done % 20 == 0 or done == total:
             print(f"[{done}/{total}] {time.perf_counter() - started:.0f} s", flush=True)
 
-    records = run_all(specs, arguments.cache, arguments.workers, progress)
+    records = run_all(specs, arguments.cache, arguments.workers, progress, arguments.dask)
     results = fidelity.evaluate(list(readings), records, steps)
     best = max(results, key=fidelity.robust_count).reading
     long_steps = (
@@ -132,6 +135,7 @@ def main(argv: list[str]) -> int:
             arguments.cache,
             arguments.workers,
             progress,
+            arguments.dask,
         )
         points = tuple(p for p in (1000, 2000, 5000, 10_000, 20_000, 50_000) if p < long_steps) + (
             long_steps,
@@ -192,4 +196,8 @@ def main(argv: list[str]) -> int:
 if __name__ == "__main__":
     bootstrap.reexec_in_environment(__file__, sys.argv[1:])
     sys.path.insert(0, str(ROOT))
-    raise SystemExit(main(sys.argv[1:]))
+    try:
+        raise SystemExit(main(sys.argv[1:]))
+    except RuntimeError as error:  # a cluster that cannot be reached, a worker that cannot run
+        print(f"study_fidelity: {error}; finished runs are cached", file=sys.stderr)
+        raise SystemExit(1) from None

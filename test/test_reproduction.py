@@ -185,3 +185,29 @@ def test_the_ros_path_reproduces_the_core_runs_exactly(tmp_path):
     for label in labels:
         assert np.array_equal(runs[label, "ros"]["visits"], runs[label, "core"]["visits"]), label
         assert np.array_equal(runs[label, "ros"]["actions"], runs[label, "core"]["actions"]), label
+
+
+def test_the_open_rooms_explorers_explore_a_map_file_keyed_by_its_content(tmp_path):
+    from eg_ros.reproduction.runner import RunSpec
+
+    image = np.full((20, 30), 254, dtype=np.uint8)
+    image[:, 14:16] = 0  # a wall with a door
+    image[8:12, 14:16] = 254
+    (tmp_path / "map.pgm").write_bytes(b"P5\n# a comment\n30 20\n255\n" + image.tobytes())
+    (tmp_path / "map.yaml").write_text("image: map.pgm\nresolution: 0.1\norigin: [0, 0, 0]\n")
+    world = str(tmp_path / "map.yaml")
+    finished = reproduce(
+        "--world", world, "--runs", 1, "--steps", 40, "--paper-only",
+        "--out", tmp_path / "report", "--cache", tmp_path / "cache",
+    )  # fmt: skip
+    assert finished.returncode == 0, finished.stderr[-3000:]
+    report = (tmp_path / "report" / "REPORT.md").read_text()
+    assert f"world `{world}`" in report and "| EG T=3 | 1 |" in report
+    assert len(list((tmp_path / "cache").glob("*.npz"))) == 4  # IG and EG at T = 1, 2, 3
+    spec = RunSpec("open_room", world, "IG", {"criterion": "ig"}, 0, 40)
+    before = spec.key("v")
+    image[8:12, 14:16] = 0  # the door closed: the same path, another world
+    (tmp_path / "map.pgm").write_bytes(b"P5\n30 20\n255\n" + image.tobytes())
+    assert spec.key("v") != before
+    bad = reproduce("--world", tmp_path / "absent.yaml", "--out", tmp_path / "x")
+    assert bad.returncode == 2 and "--world: no map file" in bad.stderr

@@ -12,6 +12,7 @@ import numpy as np
 from scipy import stats
 
 from eg_ros.core.empowerment import empowerment_landscape
+from eg_ros.core.gridmap import MAX_DENSE_STATES
 from eg_ros.core.world import ACTIONS, GridWorld
 
 SIGNIFICANCE = 0.05
@@ -42,7 +43,7 @@ def variation(visits: np.ndarray) -> float:
 
 def wall_cells(world: GridWorld) -> np.ndarray:
     """(S,) bool: states next to a wall (fewer than four free neighbours)."""
-    return world.grid.neighbourhood().sum(axis=1) < 5
+    return np.array([len(near) for near in world.grid.neighbours()]) < 5
 
 
 def inner_to_wall_ratio(world: GridWorld, visits: np.ndarray) -> float:
@@ -53,7 +54,10 @@ def inner_to_wall_ratio(world: GridWorld, visits: np.ndarray) -> float:
 
 
 def true_empowerment(world: GridWorld, horizon: int = 1) -> np.ndarray:
-    """(S,) empowerment E^T of every state under the world's true dynamics, nats."""
+    """(S,) empowerment E^T of every state under the world's true dynamics, nats; NaN on a world
+    whose (A, S, S) dynamics would not fit as a dense array (over MAX_DENSE_STATES states)."""
+    if world.n_states > MAX_DENSE_STATES:
+        return np.full(world.n_states, np.nan)
     return empowerment_landscape(
         world.transition_matrices(), horizon, max_iterations=2000
     ).capacity

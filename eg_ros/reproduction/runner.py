@@ -1,9 +1,11 @@
-"""Runs of the reproduction: one per (experiment, variant, seed), cached on disk, in worker
-processes.
+"""Runs of the reproduction: one per (experiment, variant, seed), cached on disk, computed in local
+worker processes or on a Dask distributed cluster.
 
-A run's cache file is named by a hash of everything that decides it: world, explorer settings,
-seed, steps, engine (core or ROS graph) and the source of the science core, so an interrupted
-reproduction resumes where it stopped and a changed core never serves stale results."""
+A run's cache file is named by a hash of everything that decides it: world (and a map file's
+content), explorer settings, seed, steps, engine (core or ROS graph) and the source of the science
+core, so an interrupted reproduction resumes where it stopped and a changed core never serves
+stale results. Workers only compute; this process writes the cache, so results from any worker,
+local or remote, are kept and reused alike."""
 
 from __future__ import annotations
 
@@ -14,7 +16,8 @@ import subprocess
 import sys
 import tempfile
 import time
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, wait
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Callable
@@ -22,6 +25,8 @@ from typing import Callable
 import numpy as np
 
 from eg_ros.core.explorer import ExplorerConfig, explore
+from eg_ros.core.gridmap import is_map_file
+from eg_ros.core.ros_map import read_map_yaml
 from eg_ros.core.kernel_cache import sources_digest
 from eg_ros.core.world import GridWorld
 
@@ -58,7 +63,16 @@ class RunSpec:
             "engine": self.engine,
             "core": version,
         }
+        if is_map_file(self.world):
+            # A map file is named by its path: its content decides the run.
+            identity["map"] = map_digest(self.world)
         return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:20]
+
+
+def map_digest(path: str) -> str:
+    """A hash of a map file's content: its YAML and its image, which decide its world."""
+    image = read_map_yaml(Path(path))["image"]
+    return hashlib.sha256(Path(path).read_bytes() + image.read_bytes()).hexdigest()[:20]
 
 
 @dataclass
@@ -152,20 +166,59 @@ def _run_graph(spec: RunSpec) -> dict:
         }
 
 
-def execute(spec: RunSpec, cache: Path, version: str) -> RunRecord:
-    """Run ``spec`` (or load it from ``cache``); the cache file appears atomically when the run is
-    done."""
-    path = cache / f"{spec.key(version)}.npz"
-    if path.exists():
-        return load(spec, path)
+def compute(spec: RunSpec, version: str) -> dict:
+    """The values of run ``spec``, computed here (a worker); RuntimeError if this worker's core is
+    not ``version``, whose results would not be the run's."""
+    here = core_version()
+    if here != version:
+        raise RuntimeError(
+            f"worker on {os.uname().nodename} runs core {here}, not {version}: install the same"
+            " eg_ros on every worker"
+        )
     if spec.engine not in ENGINES:
         raise ValueError(f"unknown engine '{spec.engine}'; use one of {', '.join(ENGINES)}")
-    values = _run_core(spec) if spec.engine == "core" else _run_graph(spec)
+    return _run_core(spec) if spec.engine == "core" else _run_graph(spec)
+
+
+def store(spec: RunSpec, values: dict, cache: Path, version: str) -> RunRecord:
+    """Keep a computed run in ``cache``: the file appears atomically, whole."""
+    path = cache / f"{spec.key(version)}.npz"
     cache.mkdir(parents=True, exist_ok=True)
     partial = path.with_suffix(f".{os.getpid()}.partial.npz")
     np.savez(partial, spec=json.dumps(asdict(spec)), **values)
     os.replace(partial, path)
     return load(spec, path, cached=False)
+
+
+def add_dask_argument(parser) -> None:
+    """The ``--dask ADDRESS`` option of the scripts that sweep runs."""
+    parser.add_argument(
+        "--dask",
+        metavar="ADDRESS",
+        default=None,
+        help=(
+            "run the uncached runs on the Dask cluster whose scheduler is at ADDRESS (e.g."
+            " tcp://10.0.0.5:8786) instead of --workers local processes"
+        ),
+    )
+
+
+@contextmanager
+def executor(workers: int, dask: str | None):
+    """Where runs are computed: ``workers`` local processes, or the Dask cluster whose scheduler
+    is at ``dask`` (e.g. tcp://10.0.0.5:8786), through its concurrent.futures executor."""
+    if dask is None:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            yield pool
+        return
+    from distributed import Client
+
+    try:
+        client = Client(dask, timeout=10)
+    except (OSError, TimeoutError) as error:
+        raise RuntimeError(f"--dask {dask}: no Dask scheduler answers there ({error})") from None
+    with client, client.get_executor(pure=False) as pool:
+        yield pool
 
 
 def load(spec: RunSpec, path: Path, cached: bool = True) -> RunRecord:
@@ -192,9 +245,11 @@ def run_all(
     cache: Path,
     workers: int,
     report: Callable[[RunRecord, int, int], None] | None = None,
+    dask: str | None = None,
 ) -> list[RunRecord]:
-    """Every run of ``specs`` (cached ones loaded, the rest on ``workers`` processes), in the order
-    given. The longest runs start first, so the workers finish together."""
+    """Every run of ``specs`` (cached ones loaded, the rest on ``workers`` processes or on the
+    Dask cluster at ``dask``), in the order given. The longest runs start first, so the workers
+    finish together."""
     version = core_version()
     records: dict[int, RunRecord] = {}
     pending = []
@@ -207,27 +262,40 @@ def run_all(
         else:
             pending.append(index)
     pending.sort(key=lambda i: -expected_cost(specs[i]))
-    if pending and workers <= 1:
+    if pending and workers <= 1 and dask is None:
         for index in pending:
-            records[index] = execute(specs[index], cache, version)
+            values = compute(specs[index], version)
+            records[index] = store(specs[index], values, cache, version)
             if report:
                 report(records[index], len(records), len(specs))
     elif pending:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            futures = {pool.submit(execute, specs[i], cache, version): i for i in pending}
-            try:
-                while futures:
-                    done, _ = wait(futures, return_when=FIRST_COMPLETED)
-                    for future in done:
-                        index = futures.pop(future)
-                        records[index] = future.result()
-                        if report:
-                            report(records[index], len(records), len(specs))
-            except BaseException:
-                for future in futures:
-                    future.cancel()
-                raise
+        with executor(workers, dask) as pool:
+            _run_on(pool, specs, pending, cache, version, records, report)
     return [records[i] for i in range(len(specs))]
+
+
+def _run_on(
+    pool: Executor,
+    specs: list[RunSpec],
+    pending: list[int],
+    cache: Path,
+    version: str,
+    records: dict[int, RunRecord],
+    report: Callable[[RunRecord, int, int], None] | None,
+) -> None:
+    futures = {pool.submit(compute, specs[i], version): i for i in pending}
+    try:
+        while futures:
+            done, _ = wait(futures, return_when=FIRST_COMPLETED)
+            for future in done:
+                index = futures.pop(future)
+                records[index] = store(specs[index], future.result(), cache, version)
+                if report:
+                    report(records[index], len(records), len(specs))
+    except BaseException:
+        for future in futures:
+            future.cancel()
+        raise
 
 
 def expected_cost(spec: RunSpec) -> float:
