@@ -146,10 +146,10 @@ def test_orchestration_refuses_bad_arguments_and_existing_folders(tmp_path, monk
     existing.mkdir()
     float_as_int = tmp_path / "typed.yaml"
     float_as_int.write_text("model:\n  ros__parameters:\n    wait_timeout: 3\n")
-    disagreeing = tmp_path / "worlds.yaml"
+    disagreeing = tmp_path / "seeds.yaml"
     disagreeing.write_text(
-        "gridworld:\n  ros__parameters:\n    world: lava_room\n"
-        "model:\n  ros__parameters:\n    world: two_rooms\n"
+        "gridworld:\n  ros__parameters:\n    seed: 1\n"
+        "explorer:\n  ros__parameters:\n    seed: 2\n"
     )
     unknown = tmp_path / "unknown.yaml"
     unknown.write_text("explorer:\n  ros__parameters:\n    alpha: 0.1\n")
@@ -169,7 +169,7 @@ def test_orchestration_refuses_bad_arguments_and_existing_folders(tmp_path, monk
         ),
         (
             ["--params-file", str(disagreeing)],
-            "world is 'lava_room' for gridworld but 'two_rooms' for model",
+            "seed is 1 for gridworld but 2 for explorer",
         ),
         (["--params-file", str(unknown)], "'alpha' is not a parameter of explorer"),
     ]
