@@ -48,6 +48,14 @@ class SparseDirichletModel(ForwardModel):
         self._prior_totals: dict[int, float] = {}
         self._arrivals = np.zeros(self.n_states)
         self.n_updates = 0
+        if neighbours is not None:
+            # (S, K) each state's support, padded with -1: the geometry, like the world's own
+            # table of moves. An observed row also keeps its counts in this order (K,).
+            width = max(len(near) for near in neighbours)
+            self._slots = np.full((self.n_states, width), -1, dtype=np.int64)
+            for s, near in enumerate(neighbours):
+                self._slots[s, : len(near)] = near
+            self._slot_counts: dict[int, np.ndarray] = {}
 
     # -- the dense model's numbers, row by row
     def prior_row(self, state: int) -> np.ndarray:
@@ -95,6 +103,11 @@ class SparseDirichletModel(ForwardModel):
         row[s_next] = row.get(s_next, 0.0) + count
         self._totals[key] = self._totals.get(key, 0.0) + count
         self._arrivals[s_next] += count
+        if self.neighbours is not None:
+            slot_counts = self._slot_counts.get(key)
+            if slot_counts is None:
+                slot_counts = self._slot_counts[key] = np.zeros(self._slots.shape[1])
+            slot_counts[int(np.flatnonzero(self._slots[s] == s_next)[0])] += count
         self.n_updates += 1
 
     def posterior(self, states: np.ndarray | int, actions: np.ndarray | int) -> np.ndarray:
@@ -192,19 +205,10 @@ class SparseDirichletModel(ForwardModel):
         position[local] = np.arange(len(local))
         size = len(local) + (1 if rest else 0)
         mean = np.zeros((self.n_actions, size, size))
-        for i, u in enumerate(local):
-            u = int(u)
-            support = self.support_of(u) if self.neighbours is not None else local
-            columns = position[support]
-            inside = columns >= 0
-            total = self.prior_total(u)
-            for a in range(self.n_actions):
-                seen = self._counts.get(u * self.n_actions + a, {})
-                row_total = self._totals.get(u * self.n_actions + a, 0.0) + total
-                values = np.array([seen.get(int(t), 0.0) for t in support[inside]]) + self.alpha
-                mean[a, i, columns[inside]] = values / row_total
-                if rest:
-                    mean[a, i, -1] = rest * (self.alpha / row_total)
+        if self.neighbours is not None:
+            self._fill_neighbours(mean, local, position)
+        else:
+            self._fill_all(mean, local, position, rest)
         if rest:
             uniform = self.alpha / self.prior_total(0)
             mean[:, -1, :-1] = uniform
@@ -217,9 +221,48 @@ class SparseDirichletModel(ForwardModel):
             outside[local] = False
             first = int(np.flatnonzero(outside)[0])
             local_deltas = np.concatenate(
-                [local_deltas, rest * deltas[kept][:, first:first + 1]], axis=1
+                [local_deltas, rest * deltas[kept][:, first : first + 1]], axis=1
             )
         return mean, int(position[state]), position[rows_state[kept]], local_deltas, kept
+
+    def _fill_neighbours(self, mean: np.ndarray, local: np.ndarray, position: np.ndarray) -> None:
+        """Rows of ``local`` states over ``local`` columns into ``mean`` (A, L, L), at once: the
+        neighbours support's rows have at most K entries each."""
+        n_actions = self.n_actions
+        slots = self._slots[local]  # (L, K)
+        columns = np.where(slots >= 0, position[np.maximum(slots, 0)], -1)
+        counts = np.zeros((n_actions, len(local), slots.shape[1]))
+        totals = np.zeros((n_actions, len(local)))
+        prior_totals = np.empty(len(local))
+        for i, u in enumerate(local.tolist()):
+            prior_totals[i] = self.prior_total(u)
+            for a in range(n_actions):
+                slot_counts = self._slot_counts.get(u * n_actions + a)
+                if slot_counts is not None:
+                    counts[a, i], totals[a, i] = slot_counts, self._totals[u * n_actions + a]
+        # Elementwise as the dense model: (count + alpha) / (total + prior total).
+        values = (counts + self.alpha) / (totals + prior_totals)[:, :, None]
+        rows, entries = np.nonzero(columns >= 0)
+        mean[:, rows, columns[rows, entries]] = values[:, rows, entries]
+
+    def _fill_all(
+        self, mean: np.ndarray, local: np.ndarray, position: np.ndarray, rest: int
+    ) -> None:
+        """Rows of ``local`` states over ``local`` columns (and ``rest`` merged ones, the last
+        column) into ``mean`` under the ``all`` support: every observed state is local."""
+        n_actions, n = self.n_actions, len(local)
+        prior_total = self.prior_total(0)
+        row_totals = np.full((n_actions, n), prior_total)
+        numerators = np.full((n_actions, n, n), self.alpha)
+        for key, seen in self._counts.items():
+            u, a = divmod(key, n_actions)
+            i = position[u]
+            # Elementwise as the dense model: (count + alpha) / (total + prior total).
+            row_totals[a, i] = self._totals[key] + prior_total
+            numerators[a, i, position[list(seen)]] = np.array(list(seen.values())) + self.alpha
+        mean[:, :n, :n] = numerators / row_totals[:, :, None]
+        if rest:
+            mean[:, :n, -1] = rest * (self.alpha / row_totals)
 
     def _within(self, state: int, horizon: int) -> np.ndarray:
         """Sorted states within ``horizon`` steps of ``state`` on the support."""
