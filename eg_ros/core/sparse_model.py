@@ -221,7 +221,7 @@ class SparseDirichletModel(ForwardModel):
             outside[local] = False
             first = int(np.flatnonzero(outside)[0])
             local_deltas = np.concatenate(
-                [local_deltas, rest * deltas[kept][:, first : first + 1]], axis=1
+                [local_deltas, rest * deltas[kept][:, first:first + 1]], axis=1
             )
         return mean, int(position[state]), position[rows_state[kept]], local_deltas, kept
 
