@@ -2,8 +2,9 @@
 """Benchmark: per-step cost of the ROS 2 graph beside the in-process core, same settings, same run.
 
 Runs scripts/run_experiment.py --compare-core (the graph first, then the core with the same seed)
-and prints both per-step times, the overhead the graph adds per step, and whether both made the
-same decisions."""
+for each world in turn and prints both per-step times, the overhead the graph adds per step, and
+whether both made the same decisions. ``open:N`` is an N x N open room (a text map written for the
+run): the default compares the 9 x 9 room with a 100 x 100 one."""
 
 from __future__ import annotations
 
@@ -17,22 +18,23 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    parser.add_argument("--world", default="open_room")
-    parser.add_argument("--criterion", default="eg")
-    parser.add_argument("--horizon", type=int, default=3)
-    parser.add_argument("--steps", type=int, default=5000)
-    parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args()
-    out = Path(tempfile.mkdtemp(prefix="eg_ros_bench_")) / "run"
+def open_room_file(side: int, folder: Path) -> Path:
+    """An N x N open room as a text map file in ``folder``."""
+    path = folder / f"open_{side}.txt"
+    rows = ["#" * (side + 2)] + ["#" + "." * side + "#"] * side + ["#" * (side + 2)]
+    path.write_text("\n".join(rows) + "\n")
+    return path
+
+
+def run_one(args: argparse.Namespace, world: str, scratch: Path) -> int:
+    if world.startswith("open:"):
+        world = str(open_room_file(int(world.split(":")[1]), scratch))
+    out = scratch / f"run_{len(list(scratch.glob('run_*')))}"
     command = [
         sys.executable,
         str(ROOT / "scripts" / "run_experiment.py"),
         "--world",
-        args.world,
+        world,
         "--criterion",
         args.criterion,
         "--horizon",
@@ -54,11 +56,29 @@ def main() -> int:
     graph_ms = summary["seconds_exploring"] / args.steps * 1e3
     core_ms = summary["core_seconds"] / args.steps * 1e3
     print(
-        f"{args.criterion} T={args.horizon} {args.world}, {args.steps} steps: graph {graph_ms:.2f}"
+        f"{args.criterion} T={args.horizon} {world}, {args.steps} steps: graph {graph_ms:.2f}"
         f" ms/step, core {core_ms:.2f} ms/step, graph overhead {graph_ms - core_ms:.2f} ms/step;"
         f" start-up and collection {summary['seconds_total'] - summary['seconds_exploring']:.1f}"
         f" s; identical decisions: {summary['graph_equals_core']}"
     )
+    return 0
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--world", nargs="+", default=["open_room", "open:100"])
+    parser.add_argument("--criterion", default="eg")
+    parser.add_argument("--horizon", type=int, default=3)
+    parser.add_argument("--steps", type=int, default=5000)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    scratch = Path(tempfile.mkdtemp(prefix="eg_ros_bench_"))
+    for world in args.world:
+        code = run_one(args, world, scratch)
+        if code:
+            return code
     return 0
 
 

@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """Soak benchmark: one long run through the ROS 2 graph, printing every node's resident memory at
-intervals.
+intervals beside the number of (state, action) pairs visited so far (what the sparse model's
+memory grows with).
 
 Starts scripts/run_experiment.py (default: the full 50,000-step EG run), reads each node's pid from
 the results folder's nodes.json, and samples VmRSS from /proc every --every seconds. At the end it
@@ -31,14 +32,18 @@ def rss_mib(pid: int) -> float | None:
     return None
 
 
-def steps_done(out: Path) -> int:
+def steps_done(out: Path) -> tuple[int, int]:
+    """(steps recorded, distinct (state, action) pairs among them) of the model's record."""
     import sqlite3
 
     try:
         with sqlite3.connect(f"file:{out / 'model_record.sqlite'}?mode=ro", uri=True) as db:
-            return int(db.execute("SELECT COUNT(*) FROM transitions").fetchone()[0])
+            steps, pairs = db.execute(
+                "SELECT COUNT(*), COUNT(DISTINCT state * 5 + action) FROM transitions"
+            ).fetchone()
+            return int(steps), int(pairs)
     except sqlite3.Error:
-        return 0
+        return 0, 0
 
 
 def main() -> int:
@@ -48,7 +53,11 @@ def main() -> int:
     parser.add_argument("--steps", type=int, default=50_000)
     parser.add_argument("--criterion", default="eg")
     parser.add_argument("--horizon", type=int, default=3)
-    parser.add_argument("--world", default="open_room")
+    parser.add_argument(
+        "--world",
+        default="open_room",
+        help="a built-in world or a map file (e.g. a 100 x 100 room)",
+    )
     parser.add_argument(
         "--every", type=float, default=30.0, help="seconds between samples (default 30)"
     )
@@ -90,10 +99,10 @@ def main() -> int:
         memory = {name: rss_mib(pid) for name, pid in pids.items()}
         if any(value is None for value in memory.values()):
             continue
-        done = steps_done(out)
+        done, pairs = steps_done(out)
         samples.append((done, memory))
         print(
-            f"{time.monotonic() - started:7.0f} s  step {done:6d}  "
+            f"{time.monotonic() - started:7.0f} s  step {done:6d}  pairs {pairs:6d}  "
             + "  ".join(f"{name} {value:6.1f} MiB" for name, value in memory.items()),
             flush=True,
         )

@@ -540,7 +540,8 @@ def write_results(
         world.grid,
         visits,
         folder / "visitation.png",
-        f"{arguments.criterion} T={arguments.horizon}, {world.grid.name}, {len(states)} steps",
+        f"{arguments.criterion} T={arguments.horizon}, {Path(world.grid.name).name},"
+        f" {len(states)} steps",
     )
     summary = {
         "steps": int(len(states)),
