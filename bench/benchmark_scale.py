@@ -3,9 +3,11 @@
 
 In one process, side by side: steps per second of the dense model where it fits and of the sparse
 model everywhere, at T = 3 (and T = 5 on the largest room), after a warm-up; whether the two make
-the same decisions where both run; and the resident memory of the process with the number of
-(s, a) the sparse model has observed, every few thousand steps of the largest room. The machine is
-noisy: compare the figures of one run."""
+the same decisions where both run; and first, in a fresh process, its resident memory with the
+number of (s, a) the sparse model has observed, every few thousand steps of the largest room. The
+machine is noisy: compare the figures of one run. A step whose near-best set the certified bounds
+cannot settle falls back to plain Blahut-Arimoto from the uniform source (see docs/DESIGN.md): at
+T = 5 such a step costs seconds, and a few of them decide the mean rate."""
 
 from __future__ import annotations
 
@@ -58,6 +60,20 @@ def main() -> int:
     parser.add_argument("--soak", type=int, default=20_000, help="steps of the memory run")
     parser.add_argument("--t5-steps", type=int, default=300, help="timed steps at T = 5")
     arguments = parser.parse_args()
+    print("memory, 100 x 100, sparse, T = 3: steps, observed (s, a), resident MiB")
+    before = resident_mib()
+    explorer = Explorer(open_room(100), ExplorerConfig(horizon=3, model_storage="sparse"))
+    print(f"{0:7d} {0:7d} {resident_mib():8.1f} (before the explorer: {before:.1f})")
+    for done in range(1, arguments.soak + 1):
+        explorer.step()
+        if done % max(1, arguments.soak // 5) == 0:
+            rows = explorer.model.observed_rows()
+            print(f"{done:7d} {rows:7d} {resident_mib():8.1f}", flush=True)
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    dense = 2 * 5 * explorer.world.n_states**2 * 8 / 1024**3  # counts and means
+    print(f"peak resident {peak:.1f} MiB; the dense model's arrays alone: {dense:.1f} GiB")
+    del explorer  # the speed runs below start from a clean slate
+    print()
     print("room      storage  T  steps/s")
     decisions = {}
     for side, storages in (
@@ -74,17 +90,6 @@ def main() -> int:
     for side in (9, 40):
         same = decisions[side, "dense"] == decisions[side, "sparse"]
         print(f"{side} x {side}: dense and sparse decisions identical over every step: {same}")
-    print("\nmemory, 100 x 100, sparse, T = 3: steps, observed (s, a), resident MiB")
-    before = resident_mib()
-    explorer = Explorer(open_room(100), ExplorerConfig(horizon=3, model_storage="sparse"))
-    print(f"{0:7d} {0:7d} {resident_mib():8.1f} (before the explorer: {before:.1f})")
-    for done in range(1, arguments.soak + 1):
-        explorer.step()
-        if done % max(1, arguments.soak // 5) == 0:
-            rows = explorer.model.observed_rows()
-            print(f"{done:7d} {rows:7d} {resident_mib():8.1f}", flush=True)
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"peak resident {peak:.1f} MiB")
     return 0
 
 

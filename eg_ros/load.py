@@ -110,12 +110,11 @@ def stress(
         with busy_cores(busy):
             for node, parameters in [
                 ("gridworld", {"world": world}),
-                ("model", {"world": world}),
-                ("empowerment", {"world": world}),
+                ("model", {}),  # the others learn the world from the gridworld's map
+                ("empowerment", {}),
                 (
                     "explorer",
                     {
-                        "world": world,
                         "criterion": "eg",
                         "horizon": 1,
                         "steps": steps,

@@ -153,8 +153,13 @@ def test_orchestration_refuses_bad_arguments_and_existing_folders(tmp_path, monk
     )
     unknown = tmp_path / "unknown.yaml"
     unknown.write_text("explorer:\n  ros__parameters:\n    alpha: 0.1\n")
+    bad_map = tmp_path / "bad_map.yaml"
+    bad_map.write_text("image: map.pgm\nresolution: 0.05\norigin: [0, 0, 0]\nmode: fancy\n")
+    (tmp_path / "map.pgm").write_bytes(b"P5\n2 2\n255\n" + bytes([254] * 4))
     cases = [
         (["--out", str(existing)], "already exists"),
+        (["--world", str(bad_map)], f"map '{bad_map}' key 'mode': unknown mode 'fancy'"),
+        (["--map-topic", "/map"], "--map-topic /map: a live map is for the gridworld node alone"),
         (["--criterion", "telepathy"], "unknown criterion"),
         (["--horizon", "0"], "horizon = 0"),
         (["--steps", "-3"], "steps = -3"),

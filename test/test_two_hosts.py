@@ -48,9 +48,7 @@ def test_a_graph_split_over_two_hosts_equals_the_core_run(tmp_path, discovery):
     with two_hosts(tag) as (host_a, host_b):
         log = open(tmp_path / "empowerment.log", "w")
         empowerment = subprocess.Popen(
-            host_b.command(
-                [str(executable("empowerment")), "--ros-args", "-p", 'world:="lava_room"']
-            ),
+            host_b.command([str(executable("empowerment"))]),  # learns the world from host A
             env=host_environment(domain, discovery, host_b),
             stdout=log,
             stderr=subprocess.STDOUT,
