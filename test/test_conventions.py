@@ -28,8 +28,8 @@ PYTHON_KEYS = {
     "vulture": "python3-vulture",
     "setuptools": "python3-setuptools",
 }
-#: Our own modules and the test helpers beside the tests.
-LOCAL = {"eg_ros", "bootstrap", "reference_impl", "test_graph", "conftest"}
+#: Our own modules, the test helpers beside the tests and the benchmarks' map generator.
+LOCAL = {"eg_ros", "bootstrap", "reference_impl", "test_graph", "conftest", "office_map"}
 #: pydocstyle checks that do not fit our docstrings: one-line summaries that may wrap (D205, D400,
 #: D415), noun-phrase summaries (D401), identifiers as first words (D403), and the closing quotes
 #: on the last line of text (D209, D213); plus the section layout of numpy's convention (D406,

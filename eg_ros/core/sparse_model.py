@@ -75,9 +75,6 @@ class SparseDirichletModel(ForwardModel):
             total = self._prior_totals[key] = float(self.prior_row(state).sum())
         return total
 
-    def support_of(self, state: int) -> np.ndarray:
-        return np.arange(self.n_states) if self.neighbours is None else self.neighbours[state]
-
     def count_row(self, state: int, action: int) -> np.ndarray:
         """(S,) counts of row (state, action)."""
         row = np.zeros(self.n_states)
