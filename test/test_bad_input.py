@@ -65,6 +65,11 @@ START_CASES = [
     ("gridworld", {"world": "@huge", "max_free_cells": 100}, "more than max_free_cells = 100"),
     ("gridworld", {"world": "@no_image"}, "key 'image': no image file"),
     ("gridworld", {"cell_size": -1.0}, "cell_size = -1.0 must be a number > 0"),
+    (
+        "gridworld",
+        {"map_topic": "/map", "free_thresh": 0.7},
+        "free_thresh 0.7 must be below occupied_thresh 0.65",
+    ),
     ("gridworld", {"noise": '{"up": 1.5}'}, "is not a probability; give a value in [0, 1]"),
     ("gridworld", {"noise": "stormy"}, "unknown noise preset 'stormy'"),
     ("gridworld", {"seed": -4}, "seed = -4 must be a whole number >= 0"),

@@ -219,9 +219,19 @@ def pose_of(msg: OccupancyGrid) -> tuple[float, float, float]:
     return float(origin.position.x), float(origin.position.y), yaw
 
 
+def check_live_thresholds(values: dict) -> None:
+    """ValueError unless a live map's free_thresh lies below its occupied_thresh."""
+    if not values["free_thresh"] < values["occupied_thresh"]:
+        raise ValueError(
+            f"free_thresh {values['free_thresh']} must be below occupied_thresh"
+            f" {values['occupied_thresh']}; lower free_thresh or raise occupied_thresh"
+        )
+
+
 def grid_of_live_map(msg: OccupancyGrid, values: dict, topic: str) -> GridMap:
     """A world's GridMap from a live map (map_server's or SLAM's OccupancyGrid), thresholded and
     grouped into cells like a map file, with the node's parameter ``values``."""
+    check_live_thresholds(values)
     data = np.asarray(msg.data, dtype=np.int8).reshape(int(msg.info.height), int(msg.info.width))
     occupancy = occupancy_of_grid_message(data, values["occupied_thresh"], values["free_thresh"])
     return grid_of_occupancy(

@@ -16,6 +16,7 @@ from eg_ros.nodes.common import (
     STREAM_QOS,
     cell_centre,
     grid_message,
+    check_live_thresholds,
     grid_of_live_map,
     make_world,
     noise_spec,
@@ -40,6 +41,7 @@ class GridworldNode(Node):
         super().__init__("gridworld", **node_options)
         values = declare_settings(self, "gridworld")
         if values["map_topic"]:
+            check_live_thresholds(values)  # before waiting: a bad value is refused at start
             live = wait_for_map(self, values["map_topic"], "the live map")
             self.world = GridWorld(
                 grid_of_live_map(live, values, values["map_topic"]),
