@@ -16,13 +16,21 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "scripts"))
+import bootstrap  # noqa: E402
+
+if __name__ == "__main__":
+    # numpy (behind eg_ros.core) lives in the set-up environment (.venv), not in the system Python.
+    bootstrap.reexec_in_environment(__file__, sys.argv[1:])
+sys.path.insert(0, str(ROOT))
+
+from eg_ros.core.gridmap import open_room_text  # noqa: E402
 
 
 def open_room_file(side: int, folder: Path) -> Path:
     """An N x N open room as a text map file in ``folder``."""
     path = folder / f"open_{side}.txt"
-    rows = ["#" * (side + 2)] + ["#" + "." * side + "#"] * side + ["#" * (side + 2)]
-    path.write_text("\n".join(rows) + "\n")
+    path.write_text(open_room_text(side))
     return path
 
 

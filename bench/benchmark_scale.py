@@ -26,13 +26,12 @@ if __name__ == "__main__":
 sys.path.insert(0, str(ROOT))
 
 from eg_ros.core import Explorer, ExplorerConfig  # noqa: E402
-from eg_ros.core.gridmap import parse_map  # noqa: E402
+from eg_ros.core.gridmap import open_room_text, parse_map  # noqa: E402
 from eg_ros.core.world import GridWorld  # noqa: E402
 
 
 def open_room(side: int) -> GridWorld:
-    text = "\n".join(["#" * (side + 2)] + ["#" + "." * side + "#"] * side + ["#" * (side + 2)])
-    return GridWorld(parse_map(text, f"open {side} x {side}"), seed=0)
+    return GridWorld(parse_map(open_room_text(side), f"open {side} x {side}"), seed=0)
 
 
 def resident_mib() -> float:

@@ -11,15 +11,14 @@ import pytest
 from eg_ros.core.criteria import GainSettings, compute_gains
 from eg_ros.core.dirichlet import DirichletModel, support_mask
 from eg_ros.core.explorer import ExplorerConfig, explore
-from eg_ros.core.gridmap import parse_map
+from eg_ros.core.gridmap import open_room_text, parse_map
 from eg_ros.core.world import ACTIONS, GridWorld
 from eg_ros.reproduction import fidelity, fidelity_report, metrics
 from eg_ros.reproduction.runner import RunRecord, RunSpec, run_all
 
 
 def open_room(n: int) -> GridWorld:
-    rows = ["#" * (n + 2)] + ["#" + "." * n + "#" for _ in range(n)] + ["#" * (n + 2)]
-    return GridWorld(parse_map("\n".join(rows), f"open_{n}"), seed=1)
+    return GridWorld(parse_map(open_room_text(n), f"open_{n}"), seed=1)
 
 
 def test_claim_table_is_built_from_cached_runs(tmp_path):

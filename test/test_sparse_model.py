@@ -9,7 +9,7 @@ from eg_ros.core import Explorer, ExplorerConfig, GridWorld
 from eg_ros.core.blahut_arimoto import blahut_arimoto
 from eg_ros.core.channel import compose_channels
 from eg_ros.core.dirichlet import DirichletModel, forward_model, model_from_counts
-from eg_ros.core.gridmap import MAX_DENSE_STATES, load_map, parse_map
+from eg_ros.core.gridmap import MAX_DENSE_STATES, load_map, open_room_text, parse_map
 from eg_ros.core.sparse_model import SparseDirichletModel
 
 
@@ -119,8 +119,7 @@ def test_auto_storage_is_dense_up_to_the_dense_limit_and_dense_is_refused_beyond
     small = load_map("open_room")
     assert isinstance(forward_model(small, 0.01, "neighbours", "auto"), DirichletModel)
     side = int(MAX_DENSE_STATES**0.5) + 1
-    text = "\n".join(["#" * (side + 2)] + ["#" + "." * side + "#"] * side + ["#" * (side + 2)])
-    big = parse_map(text, "big")
+    big = parse_map(open_room_text(side), "big")
     assert isinstance(forward_model(big, 0.01, "neighbours", "auto"), SparseDirichletModel)
     with pytest.raises(ValueError, match="model_storage 'dense' .* use model_storage 'sparse'"):
         forward_model(big, 0.01, "neighbours", "dense")

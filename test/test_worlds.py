@@ -7,6 +7,7 @@ from eg_ros.core.gridmap import (
     MapError,
     builtin_map_names,
     load_map,
+    open_room_text,
     parse_map,
     with_start,
 )
@@ -44,8 +45,7 @@ def test_malformed_maps_are_refused_naming_the_problem(text, message):
 
 
 def test_maps_over_the_size_limit_are_refused():
-    side = 12
-    text = "\n".join(["#" * (side + 2)] + ["#" + "." * side + "#"] * side + ["#" * (side + 2)])
+    text = open_room_text(12)
     with pytest.raises(MapError, match="144 free cells, more than max_free_cells = 143"):
         parse_map(text, max_free_cells=143)
     assert parse_map(text, max_free_cells=144).n_states == 144

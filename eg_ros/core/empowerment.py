@@ -45,6 +45,11 @@ def empowerment_landscape(
         starts = np.arange(first, min(first + batch, n_states))
         channels = compose_channels(transitions, starts, horizon, len(starts))
         parts.append(blahut_arimoto(channels, tolerance, max_iterations, stopping=stopping))
+    return _joined(parts)
+
+
+def _joined(parts: list[CapacityResult]) -> CapacityResult:
+    """The (S,) arrays of CapacityResults of consecutive states, one after another."""
     return CapacityResult(*(
         np.concatenate([getattr(p, f) for p in parts])
         for f in ("capacity", "gap", "iterations", "source")
@@ -72,7 +77,4 @@ def model_landscape(
         )
         channel = compose_channels(mean, start, horizon, 1)
         parts.append(blahut_arimoto(channel, tolerance, max_iterations, stopping=stopping))
-    return CapacityResult(*(
-        np.concatenate([getattr(p, f) for p in parts])
-        for f in ("capacity", "gap", "iterations", "source")
-    ))
+    return _joined(parts)

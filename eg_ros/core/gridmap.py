@@ -14,6 +14,7 @@ Cell coordinates are (x, y) with x the column and y the row counted from the top
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
@@ -111,8 +112,6 @@ class GridMap:
 
     def digest(self) -> str:
         """A hash of the geometry (cells and lava), e.g. to tell whose record a record is."""
-        import hashlib
-
         return hashlib.sha256(self.cells.tobytes() + self.lava.tobytes()).hexdigest()[:16]
 
     def neighbours(self) -> list[np.ndarray]:
@@ -216,6 +215,12 @@ def parse_map(text: str, name: str = "<text>", max_free_cells: int | None = None
         start=start,
         _index={cell: i for i, cell in enumerate(cells)},
     )
+
+
+def open_room_text(side: int) -> str:
+    """The map text of an open room of ``side`` x ``side`` free cells inside its walls."""
+    rows = ["#" * (side + 2)] + ["#" + "." * side + "#"] * side + ["#" * (side + 2)]
+    return "\n".join(rows) + "\n"
 
 
 def with_start(grid: GridMap, x: int, y: int) -> GridMap:
