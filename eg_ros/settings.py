@@ -109,12 +109,12 @@ SETTINGS: dict[str, Setting] = _settings(
     Setting(
         "world",
         "open_room",
-        "a built-in world (run_experiment.py --help), a text map file or a map_server .yaml",
+        "a built-in world (run_experiment.py --help), a text map or a map_server .yaml",
     ),
     Setting(
         "cell_size",
         0.5,
-        "side of a grid cell of a map_server map; a multiple of its resolution",
+        "cell side for a map_server map; a multiple of its resolution",
         positive=True,
         unit="m",
     ),
@@ -122,7 +122,7 @@ SETTINGS: dict[str, Setting] = _settings(
     Setting(
         "map_topic",
         "",
-        "take the world from this OccupancyGrid topic (latched), not from world ('' = world)",
+        "latched OccupancyGrid topic to take the world from ('' = world)",
     ),
     Setting(
         "occupied_thresh",
@@ -212,7 +212,7 @@ SETTINGS: dict[str, Setting] = _settings(
     Setting(
         "model_storage",
         "auto",
-        "counts as one (A, S, S) array, or per visited (s, a); auto: dense up to 4096 states",
+        "counts in one (A, S, S) array, or per visited (s, a); auto: dense to 4096 states",
         choices=MODEL_STORAGES,
     ),
     Setting(
