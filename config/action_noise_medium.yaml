@@ -35,12 +35,14 @@ explorer:
     horizon: 1
     objective: action
     samples: 10
+    batches: 1
     gain_mode: oracle
     sequence_execution: whole
     update: try_outs
     tie_tolerance: 1.0e-08
     steps: 50000
     seed: 0
+    exit_when_done: false
     progress_every: 100
     service_timeout: 30.0
     resend_after: 1.0

@@ -165,6 +165,7 @@ def explore(
     tie_tolerance: float = 1e-8,
     seed: int = 0,
     update: str = default("update"),
+    batches: int = 1,
 ) -> dict:
     """Algorithm 1 written plainly: returns the visits per state, the executed actions, the counts
     and the seconds each step took."""
@@ -182,31 +183,42 @@ def explore(
         started = time.perf_counter()
         step, state = world.step_count, world.state
         if not plan:
+            values = np.zeros(len(sequences))
             experience = None
             if criterion != "random":
+                draws = samples * batches
                 if gain_mode == "predictive":
                     from eg_ros.core.dirichlet import DirichletModel
 
                     model = DirichletModel.from_counts(counts, alpha, prior > 0)
+                    # Every batch of a candidate draws its own thetas: the candidate repeated.
                     experience = predictive_samples(
-                        model, state, sequences, samples, generator(seed, Stream.PREDICTIVE, step)
-                    )
+                        model,
+                        state,
+                        np.repeat(sequences, batches, axis=0),
+                        samples,
+                        generator(seed, Stream.PREDICTIVE, step),
+                    ).reshape(len(sequences), draws, -1)
                 elif objective == "sequence":
-                    experience = world.probe_sequences(horizon, samples)
+                    experience = world.probe_sequences(horizon, draws)
                 else:
-                    experience = world.probe(samples)[:, :, None]
-            values = gains(
-                counts,
-                prior,
-                state,
-                criterion,
-                horizon,
-                objective,
-                experience,
-                tolerance,
-                max_iterations,
-                stopping,
-            )
+                    experience = world.probe(draws)[:, :, None]
+            for k in range(batches):
+                batch = (
+                    None if experience is None else experience[:, k * samples:(k + 1) * samples]
+                )
+                values = values + gains(
+                    counts,
+                    prior,
+                    state,
+                    criterion,
+                    horizon,
+                    objective,
+                    batch,
+                    tolerance,
+                    max_iterations,
+                    stopping,
+                ) / batches
             best = max(values)
             ties = [c for c, v in enumerate(values) if v >= best - tie_tolerance]
             choice = ties[generator(seed, Stream.TIE_BREAK, step).integers(len(ties))]

@@ -65,6 +65,16 @@ CASES = [
     dict(criterion="ig", horizon=1, update="transition", support="all", noise={"up": 0.2}),
     dict(criterion="eg", horizon=2, objective="sequence", update="try_outs", noise={"up": 0.2}),
     dict(criterion="ig", horizon=1, update="try_outs", support="neighbours", noise={"left": 0.3}),
+    # K batches of try-outs per candidate, gains averaged.
+    dict(criterion="eg", horizon=1, batches=4, noise={"up": 0.2, "left": 0.4}),
+    dict(criterion="eg", horizon=2, batches=2, noise={"up": 0.2, "left": 0.4}),
+    dict(criterion="eg", horizon=2, batches=3, objective="sequence", noise={"up": 0.3}),
+    dict(criterion="eg", horizon=2, batches=2, gain_mode="predictive"),
+    dict(
+        criterion="eg", horizon=2, batches=2, update="transition", support="all", noise={"up": 0.2}
+    ),
+    dict(criterion="ig", horizon=1, batches=3, noise={"left": 0.3}),
+    dict(criterion="pe", horizon=1, batches=2, noise={"left": 0.3}),
 ]
 
 

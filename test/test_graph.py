@@ -72,6 +72,7 @@ def test_install_layout_is_what_ros2_run_looks_up():
         ),
         ("eg", 2, ["--update", "try_outs", "--objective", "sequence", "--noise", '{"up": 0.3}']),
         ("eg", 1, ["--update", "transition", "--support", "all"]),
+        ("eg", 2, ["--batches", "3", "--noise", '{"up": 0.3, "left": 0.2}']),
     ],
 )
 def test_graph_run_equals_core_run(tmp_path, criterion, horizon, extra):

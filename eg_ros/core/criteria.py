@@ -34,6 +34,7 @@ from .blahut_arimoto import (
     certify_near_best,
 )
 from .blahut_arimoto import compile_kernels as compile_ba_kernels
+from .certify_means import certify_near_best_means
 from .channel import RowChanges, check_channel_fits, compose_channels
 from .decomposition import Decomposer, GainDecomposition
 from .dirichlet import DirichletModel, dirichlet_kl
@@ -49,7 +50,9 @@ WARM_START_UNIFORM_SHARE = 1e-10
 @dataclass(frozen=True)
 class GainSettings:
     """What to compute. ``horizon`` is the empowerment horizon T (and the sequence length of the
-    sequence objective); ``samples`` the hypothetical trajectories per candidate."""
+    sequence objective); ``samples`` the hypothetical trajectories of one batch; ``batches`` (K)
+    the independent batches per candidate, whose gains are averaged: the same estimand as one
+    batch (the gain of an update by ``samples`` try-outs) with K times less variance."""
 
     criterion: str = default("criterion")
     horizon: int = default("horizon")
@@ -62,6 +65,7 @@ class GainSettings:
     tie_tolerance: float = default("tie_tolerance")
     report_tolerance: float = default("report_tolerance")
     max_channel_bytes: int = default("max_channel_bytes")
+    batches: int = default("batches")
 
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
@@ -70,6 +74,11 @@ class GainSettings:
     @property
     def trajectory_length(self) -> int:
         return self.horizon if self.objective == "sequence" else 1
+
+    @property
+    def draws(self) -> int:
+        """Hypothetical trajectories per candidate a request carries: K batches of ``samples``."""
+        return self.samples * self.batches
 
     def candidates(self, n_actions: int) -> np.ndarray:
         """(C, L) the action sequences of the candidates: the single actions, or all sequences of
@@ -84,7 +93,7 @@ class GainSettings:
     def check_fits(self, n_actions: int, n_states: int) -> None:
         """ChannelTooLargeError if an ``eg`` request at this horizon would not fit in memory."""
         if self.criterion == "eg":
-            n_candidates = len(self.candidates(n_actions)) + 1
+            n_candidates = len(self.candidates(n_actions)) * self.batches + 1
             check_channel_fits(
                 n_actions, n_states, self.horizon, n_candidates, self.max_channel_bytes
             )
@@ -109,7 +118,7 @@ class GainResult:
     certified: bool = True
     candidate_gaps: np.ndarray | None = None
     empowerment_gap: float = 0.0
-    decomposer: Decomposer | None = None
+    decomposer: Callable[[np.ndarray | None], GainDecomposition] | None = None
 
     def decomposition(self, candidates: np.ndarray | None = None) -> GainDecomposition | None:
         """The eqs. (10)-(12) terms of ``candidates`` (default all), in nats; None for criteria
@@ -164,6 +173,21 @@ def predictive_samples(
         current = _next_states(cumulative[np.searchsorted(keys_drawn, keys)], rng)
         visited[:, :, k] = current
     return visited
+
+
+def draw_predictive(
+    model: DirichletModel, state: int, settings: GainSettings, rng: np.random.Generator
+) -> np.ndarray:
+    """(C, K n, L) predictive samples of ``settings``' candidates: each of the K batches of a
+    candidate draws its own thetas, so that the batches are independent given the posterior.
+    Batch k of candidate c is ``[:, k n:(k + 1) n]``; with K = 1 these are predictive_samples'
+    draws."""
+    sequences = settings.candidates(model.n_actions)
+    batches = settings.batches
+    drawn = predictive_samples(
+        model, state, np.repeat(sequences, batches, axis=0), settings.samples, rng
+    )
+    return drawn.reshape(len(sequences), batches * settings.samples, drawn.shape[2])
 
 
 def _next_states(cumulative: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -238,6 +262,23 @@ def _trajectory_mean(values: np.ndarray) -> np.ndarray:
     return values.sum(axis=2).mean(axis=1)
 
 
+def split_batches(
+    samples: np.ndarray, sequences: np.ndarray, batches: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """(C, K n, L) samples and (C, L) sequences as C K candidates of one batch each: (C K, n, L)
+    and (C K, L), batch k of candidate c at c K + k. ValueError unless K divides the samples."""
+    n_candidates, draws, length = samples.shape
+    if draws % batches:
+        raise ValueError(
+            f"{draws} samples per candidate do not split into {batches} equal batches; send "
+            f"batches x samples = {batches} x n"
+        )
+    return (
+        samples.reshape(n_candidates * batches, draws // batches, length),
+        np.repeat(sequences, batches, axis=0),
+    )
+
+
 def compute_gains(
     model: DirichletModel,
     state: int,
@@ -245,8 +286,9 @@ def compute_gains(
     samples: np.ndarray | None,
     initial_source: np.ndarray | None = None,
 ) -> GainResult:
-    """Gains of every candidate of ``settings`` at ``state``, from (C, n, L) hypothetical
-    ``samples``.
+    """Gains of every candidate of ``settings`` at ``state``, from (C, K n, L) hypothetical
+    ``samples`` (K = ``settings.batches``; each batch's gain is computed on its own and the K are
+    averaged).
 
     ``initial_source`` (A**T,) warm-starts Blahut-Arimoto of every ``eg`` channel; it is ignored
     under the ``change`` stopping rule, whose answer depends on the start (the paper starts from
@@ -258,6 +300,7 @@ def compute_gains(
         return GainResult(np.zeros(n_candidates))
     samples = check_samples(samples, n_candidates, settings.trajectory_length, model.n_states)
     if settings.criterion == "pe":
+        # The mean over K equal batches of per-batch means is the mean over all their samples.
         sources = np.concatenate(
             [np.full(samples.shape[:2] + (1,), state), samples[:, :, :-1]], axis=2
         )
@@ -267,6 +310,26 @@ def compute_gains(
         arrivals = model.arrival_counts()
         novelty = -np.log((arrivals + 1.0) / (arrivals.sum() + model.n_states))
         return GainResult(_trajectory_mean(novelty[samples]))
+    batches = settings.batches
+    if batches > 1:
+        samples, sequences = split_batches(samples, sequences, batches)
+    result = _model_gains(model, state, settings, sequences, samples, initial_source)
+    if batches > 1 and settings.criterion == "ig":
+        return GainResult(result.gains.reshape(n_candidates, batches).mean(axis=1))
+    return result
+
+
+def _model_gains(
+    model: DirichletModel,
+    state: int,
+    settings: GainSettings,
+    sequences: np.ndarray,
+    samples: np.ndarray,
+    initial_source: np.ndarray | None,
+) -> GainResult:
+    """ig or eg gains of the (C, L) candidate ``sequences``, each updated by its own (C, n, L)
+    ``samples``."""
+    n_candidates = len(sequences)
     rows_candidate, rows_state, rows_action, added = _hypothetical_rows(
         model, state, sequences, samples
     )
@@ -283,21 +346,23 @@ def compute_gains(
     changes = RowChanges(rows_candidate[kept], rows_state, rows_action[kept], deltas)
     # Candidate C (the last) is the current model, unchanged: the baseline E^T(s).
     channels = compose_channels(mean, start, settings.horizon, n_candidates + 1, changes)
+    init = None
+    if initial_source is not None and settings.stopping == "gap":
+        # A little of the uniform source keeps every sequence alive: BA's multiplicative update
+        # cannot revive an input whose mass has underflowed to zero.
+        share = WARM_START_UNIFORM_SHARE
+        init = np.broadcast_to(
+            (1.0 - share) * initial_source + share / len(initial_source), channels.shape[:2]
+        )
     if settings.stopping == "change":
         # The paper's rule: every channel from the uniform source until I changes by < tolerance.
         result = blahut_arimoto(
             channels, settings.tolerance, settings.max_iterations, None, "change"
         )
         certified = False
+    elif settings.batches > 1:
+        return _mean_gains(settings, channels, init, n_candidates)
     else:
-        init = None
-        if initial_source is not None:
-            # A little of the uniform source keeps every sequence alive: BA's multiplicative update
-            # cannot revive an input whose mass has underflowed to zero.
-            share = WARM_START_UNIFORM_SHARE
-            init = np.broadcast_to(
-                (1.0 - share) * initial_source + share / len(initial_source), channels.shape[:2]
-            )
         batch = BlahutArimotoBatch(channels, init)
         # The baseline shifts every gain equally, so it is needed only to the reporting precision;
         # the decision depends on the candidates alone, which run until the near-best set is
@@ -336,6 +401,66 @@ def compute_gains(
         float(result.gap[-1]),
         Decomposer(channels, result.source),
     )
+
+
+def _mean_gains(
+    settings: GainSettings, channels: np.ndarray, init: np.ndarray | None, n_channels: int
+) -> GainResult:
+    """The GainResult of C candidates whose K batches are the first C K of ``channels`` (batch k
+    of candidate c at c K + k) and whose baseline is the last: the gains are the means of the K,
+    decided by :func:`certify_near_best_means`. Candidates tied at the certified precision get
+    the best's gain, so that the seeded tie-break chooses among them."""
+    batches = settings.batches
+    n_candidates = n_channels // batches
+    batch = BlahutArimotoBatch(channels, init)
+    baseline = Companion(
+        n_channels,
+        settings.report_tolerance,
+        min(settings.max_iterations, BASELINE_MAX_ITERATIONS),
+    )
+    choice = certify_near_best_means(
+        batch,
+        np.arange(n_channels).reshape(n_candidates, batches),
+        settings.tie_tolerance,
+        settings.tolerance,
+        settings.max_iterations,
+        baseline,
+    )
+    result = choice.result
+    empowerment_now = result.capacity[-1]
+    gains = choice.lower - empowerment_now
+    gains[choice.tied] = gains[choice.tied].max()
+    return GainResult(
+        gains,
+        float(empowerment_now),
+        int(result.iterations.max()),
+        float(result.gap.max()),
+        result.source[-1],
+        choice.certified,
+        choice.gap,
+        float(result.gap[-1]),
+        BatchMeans(Decomposer(channels, result.source), n_candidates, batches),
+    )
+
+
+@dataclass(frozen=True)
+class BatchMeans:
+    """The eqs. (10)-(12) terms of C candidates as the means of their K batches' terms."""
+
+    decomposer: Decomposer
+    n_candidates: int
+    batches: int
+
+    def __call__(self, candidates: np.ndarray | None = None) -> GainDecomposition:
+        chosen = np.arange(self.n_candidates) if candidates is None else np.asarray(candidates)
+        expanded = (chosen[:, None] * self.batches + np.arange(self.batches)).ravel()
+        parts = self.decomposer(expanded)
+        return GainDecomposition(
+            *(
+                getattr(parts, name).reshape(len(chosen), self.batches).mean(axis=1)
+                for name in ("gain", "novelty", "progress", "residual")
+            )
+        )
 
 
 def choose(

@@ -4,12 +4,13 @@ prior.
 The support (which next states s' the Categorical of (s, a) may put mass on) is a choice the paper
 does not state; two are offered, and every result names the one it used:
 
-- ``all`` (default): every state of the map (all free cells, lava included). The agent knows which
-  states exist (its observation space) but nothing of the geometry, so it rules out no next state a
+- ``all``: every state of the map (all free cells, lava included). The agent knows which states
+  exist (its observation space) but nothing of the geometry, so it rules out no next state a
   priori. An unvisited (s, a) predicts all S states equally.
-- ``neighbours``: s itself and the free cells next to it. The agent knows that one action moves it
-  by at most one cell (true of every world here: noise replaces the action, lava keeps the agent,
-  and the lava reset is never observed) but not where the walls are or what an action does. An
+- ``neighbours`` (default, the fidelity study's choice): s itself and the free cells next to it.
+  The agent knows that one action moves it by at most one cell (true of every world here: noise
+  replaces the action, lava keeps the agent, and the lava reset is never observed). Its support
+  holds only free cells, so the prior knows where the walls are, but not what an action does: an
   unvisited (s, a) predicts its at most five neighbours equally, and the T-step channel lives on
   the cells within T steps.
 

@@ -2,7 +2,9 @@
 
 Per step: observe the state, get hypothetical experience for every candidate (oracle probe of the
 world or the model's predictive), compute the criterion's gains, choose the best with a seeded
-tie-break, execute, and update the model with the executed transition only. With the sequence
+tie-break, execute, and update the model: with the executed action's try-outs from the state
+(``update='try_outs'``, the default, Algorithm 1's m' of the chosen action) or with the executed
+transition only (``update='transition'``). With the sequence
 objective the explorer chooses a whole action sequence; ``sequence_execution='whole'`` executes all
 of it before choosing again (a lava reset cuts it short), ``'first'`` executes its first action and
 chooses again."""
@@ -25,7 +27,7 @@ from .criteria import (
     WarmStarts,
     choose,
     compute_gains,
-    predictive_samples,
+    draw_predictive,
 )
 from .channel import channel_states
 from .dirichlet import DirichletModel, forward_model  # noqa: F401
@@ -46,6 +48,7 @@ class ExplorerConfig:
     horizon: int = default("horizon")
     objective: str = default("objective")
     samples: int = default("samples")
+    batches: int = default("batches")
     gain_mode: str = default("gain_mode")
     sequence_execution: str = default("sequence_execution")
     alpha: float = default("alpha")
@@ -74,6 +77,7 @@ class ExplorerConfig:
             self.max_iterations,
             self.stopping,
             self.tie_tolerance,
+            batches=self.batches,
         )
 
     def to_dict(self) -> dict:
@@ -168,16 +172,15 @@ class Explorer:
         if not settings.needs_samples():
             return None
         if settings.gain_mode == "predictive":
-            return predictive_samples(
+            return draw_predictive(
                 self.model,
                 self.world.state,
-                settings.candidates(self.world.n_actions),
-                settings.samples,
+                settings,
                 generator(self.config.seed, Stream.PREDICTIVE, step),
             )
         if settings.objective == "sequence":
-            return self.world.probe_sequences(settings.horizon, settings.samples)
-        return self.world.probe(settings.samples)[:, :, None]
+            return self.world.probe_sequences(settings.horizon, settings.draws)
+        return self.world.probe(settings.draws)[:, :, None]
 
     def step(self) -> Transition:
         """Choose (if no plan is pending), execute and learn from one action."""
@@ -198,12 +201,12 @@ class Explorer:
         action = self.plan.pop(0)
         try_outs = None
         if self.config.learns_try_outs:
-            # The step's probe is the same draw whenever it is taken: reuse the one the decision
-            # used.
-            reuse = decided and self.config.objective == "action"
-            try_outs = (
-                samples[action, :, 0] if reuse else self.world.probe(self.settings.samples)[action]
-            )
+            # The model learns one batch of n try-outs, the update whose gain the K batches
+            # estimate: the world's probe of n at this step, which is the decision's own probe
+            # when that drew n (K = 1), so it is reused.
+            n = self.settings.samples
+            reuse = decided and self.config.objective == "action" and self.settings.batches == 1
+            try_outs = samples[action, :, 0] if reuse else self.world.probe(n)[action]
         transition = world.step(action)
         learn(self.model, transition, try_outs)
         self._record(transition, self.last_gains if decided else None)

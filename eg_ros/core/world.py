@@ -12,6 +12,7 @@ rebuilt from (map, noise, seed, step, state) continues exactly as the original."
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from typing import Mapping
 
@@ -64,6 +65,17 @@ def _check_probability(value: float, what: str) -> float:
     if not 0.0 <= value <= 1.0 or np.isnan(value):
         raise ValueError(f"{what} = {value} is not a probability; give a value in [0, 1]")
     return value
+
+
+def noise_spec(noise: str) -> str | dict | None:
+    """The noise of a ``noise`` parameter: '' (None: the world's preset), a preset name, or JSON
+    such as '{"up": 0.1, "left": 0.2}'."""
+    if noise.strip().startswith("{"):
+        try:
+            return json.loads(noise)
+        except json.JSONDecodeError as error:
+            raise ValueError(f"noise '{noise}' is not valid JSON: {error.msg}") from None
+    return noise.strip() or None
 
 
 def noise_matrix(

@@ -3,7 +3,6 @@ loop."""
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import time
@@ -23,12 +22,12 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from eg_ros.core.allocator import reuse_freed_memory
-from eg_ros.core.criteria import GainSettings, predictive_samples
+from eg_ros.core.criteria import GainSettings, draw_predictive
 from eg_ros.core.dirichlet import DirichletModel
 from eg_ros.core.gridmap import FREE, LAVA, WALL, GridMap, is_map_file, parse_map
 from eg_ros.core.ros_map import grid_of_occupancy, occupancy_of_grid_message
 from eg_ros.core.rng import Stream, generator
-from eg_ros.core.world import N_ACTIONS, GridWorld, Transition
+from eg_ros.core.world import GridWorld, Transition, noise_spec
 from eg_ros.transition_record import Step
 from eg_ros_interfaces.msg import ProbeResult, Transition as TransitionMsg
 
@@ -57,17 +56,6 @@ SERVICE_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
-
-
-def noise_spec(noise: str) -> str | dict | None:
-    """The noise of a ``noise`` parameter: '' (None: the world's preset), a preset name, or JSON
-    such as '{"up": 0.1, "left": 0.2}'."""
-    if noise.strip().startswith("{"):
-        try:
-            return json.loads(noise)
-        except json.JSONDecodeError as error:
-            raise ValueError(f"noise '{noise}' is not valid JSON: {error.msg}") from None
-    return noise.strip() or None
 
 
 def make_world(
@@ -141,11 +129,10 @@ def request_samples(model: DirichletModel, request, settings: GainSettings) -> n
     (predictive mode, seeded by the request's seed and step, as the in-process explorer draws them)
     or carried in its probe."""
     if settings.gain_mode == "predictive":
-        return predictive_samples(
+        return draw_predictive(
             model,
             int(request.state),
-            settings.candidates(N_ACTIONS),
-            settings.samples,
+            settings,
             generator(int(request.seed), Stream.PREDICTIVE, int(request.step)),
         )
     return probe_from_msg(request.probe)

@@ -108,11 +108,12 @@ class EmpowermentNode(Node):
             request.objective or default("objective"),
             max(1, request.samples),
             request.gain_mode or default("gain_mode"),
+            max(1, request.batches),
         )
         if key not in self._settings:
             if len(self._settings) >= 64:
                 self._settings.clear()  # a bound for a client that keeps changing its requests
-            horizon, objective, samples, gain_mode = key
+            horizon, objective, samples, gain_mode, batches = key
             get = self.values.get
             self._settings[key] = GainSettings(
                 criterion="eg",
@@ -124,6 +125,7 @@ class EmpowermentNode(Node):
                 max_iterations=get("max_iterations"),
                 stopping=get("stopping"),
                 tie_tolerance=get("tie_tolerance"),
+                batches=batches,
             )
         return self._settings[key]
 

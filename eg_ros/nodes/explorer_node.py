@@ -188,6 +188,7 @@ class ExplorerNode(Node):
             objective=config.objective,
             gain_mode=config.gain_mode,
             samples=config.samples,
+            batches=config.batches,
             seed=config.seed,
             step=step,
             expected_sequence=step,
@@ -195,13 +196,13 @@ class ExplorerNode(Node):
         if config.gain_mode == "oracle":
             if probe is None or probe_from_msg(probe).shape != (
                 n_candidates,
-                config.samples,
+                settings.draws,
                 settings.trajectory_length,
             ):
                 response = self.call(
                     self.probe_client,
                     Probe.Request(
-                        step=step, samples=config.samples, horizon=settings.trajectory_length
+                        step=step, samples=settings.draws, horizon=settings.trajectory_length
                     ),
                     "probe",
                 )
@@ -260,7 +261,8 @@ class ExplorerNode(Node):
 
     def drive(self, executor: Executor) -> None:
         """Run the exploration in ``executor``'s thread (common.spin calls this, then keeps
-        spinning so the node still serves its parameters and latched topics after the run).
+        spinning so the node still serves its parameters and latched topics after the run, unless
+        ``exit_when_done``: then the process ends with code 0).
 
         A run that cannot go on (a service gone past every retry, a refused request) ends the
         process with exit code 1: a node that stayed up without exploring left its supervisor
@@ -276,6 +278,8 @@ class ExplorerNode(Node):
             self.get_logger().info(self.call_times.summary())
             if self.get_parameter("call_log").value:
                 self.call_times.write(self.get_parameter("call_log").value)
+        if self.get_parameter("exit_when_done").value:
+            raise SystemExit(0)
 
     def _run(self) -> None:
         while self._first_state is None:
@@ -299,7 +303,7 @@ class ExplorerNode(Node):
                 Execute.Request(
                     step=step,
                     action=action,
-                    probe_samples=config.samples if probe_next else 0,
+                    probe_samples=config.samples * config.batches if probe_next else 0,
                     probe_horizon=length,
                     try_outs=config.samples if config.learns_try_outs else 0,
                 ),

@@ -7,7 +7,7 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid
 from rclpy.node import Node
 
-from eg_ros.core.world import GridWorld, action_index
+from eg_ros.core.world import GridWorld, action_index, noise_spec
 from eg_ros.transition_record import Step, TransitionLog, TransitionRecord
 from eg_ros.nodes.common import (
     FRAME,
@@ -19,7 +19,6 @@ from eg_ros.nodes.common import (
     check_live_thresholds,
     grid_of_live_map,
     make_world,
-    noise_spec,
     wait_for_map,
     record_identity,
     probe_to_msg,

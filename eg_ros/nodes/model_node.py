@@ -222,6 +222,7 @@ class ModelNode(Node):
                 objective=request.objective or default("objective"),
                 samples=max(1, request.samples),
                 gain_mode=request.gain_mode or default("gain_mode"),
+                batches=max(1, request.batches),
             )
             timeout = self.get_parameter("wait_timeout").value
             expected = int(request.expected_sequence)

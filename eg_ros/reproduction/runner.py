@@ -28,7 +28,7 @@ from eg_ros.core.explorer import ExplorerConfig, explore
 from eg_ros.core.gridmap import is_map_file
 from eg_ros.core.ros_map import read_map_yaml
 from eg_ros.core.kernel_cache import sources_digest
-from eg_ros.core.world import GridWorld
+from eg_ros.core.world import GridWorld, noise_spec
 
 ENGINES = ("core", "ros")
 
@@ -51,6 +51,8 @@ class RunSpec:
     seed: int
     steps: int
     engine: str = "core"
+    #: The world's noise instead of its preset's: a preset name or per-action JSON ('' = preset).
+    noise: str = ""
 
     def config(self) -> ExplorerConfig:
         return ExplorerConfig(**self.settings, seed=self.seed)
@@ -63,6 +65,8 @@ class RunSpec:
             "engine": self.engine,
             "core": version,
         }
+        if self.noise:
+            identity["noise"] = self.noise  # absent otherwise, so earlier keys stay valid
         if is_map_file(self.world):
             # A map file is named by its path: its content decides the run.
             identity["map"] = map_digest(self.world)
@@ -96,7 +100,7 @@ class RunRecord:
 
 
 def _run_core(spec: RunSpec) -> dict:
-    world = GridWorld.from_preset(spec.world, seed=spec.seed)
+    world = GridWorld.from_preset(spec.world, noise=noise_spec(spec.noise), seed=spec.seed)
     started = time.perf_counter()
     result = explore(world, spec.config(), spec.steps)
     return {
@@ -132,6 +136,10 @@ def _run_graph(spec: RunSpec) -> dict:
             config.objective,
             "--samples",
             str(config.samples),
+            "--batches",
+            str(config.batches),
+            "--noise",
+            spec.noise,
             "--gain-mode",
             config.gain_mode,
             "--alpha",

@@ -1,0 +1,151 @@
+#!/usr/bin/env python3
+"""The noise study: Figs. 3 and 4 under K independent try-out batches per candidate and the other
+open choices, in open rooms of 7, 9 and 11 cells a side, against the random explorer.
+
+Writes reports/noise/REPORT.md (the tables), rows.json (every measure) and tradeoff.png
+(coverage against each preference as K varies). Runs are cached with the reproduction's (content
+keys), so the study resumes."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+# One BLAS thread per worker: the workers already use every core.
+for variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(variable, "1")
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "scripts"))
+import bootstrap  # noqa: E402
+
+DEFAULT_RUNS, DEFAULT_STEPS = 4, 2000
+QUICK_RUNS, QUICK_STEPS = 2, 120
+#: The verdict runs at the paper's length: seeds, steps and room sizes.
+LONG_RUNS, LONG_STEPS, LONG_SIZES = 3, 50_000, (7, 9)
+QUICK_LONG_RUNS, QUICK_LONG_STEPS = 2, 300
+
+
+def parse_arguments(argv: list[str]) -> argparse.Namespace:
+    from eg_ros.reproduction.runner import add_dask_argument
+
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--runs", type=int, default=None, help=f"seeds (default {DEFAULT_RUNS})")
+    parser.add_argument(
+        "--steps", type=int, default=None, help=f"steps per run (default {DEFAULT_STEPS})"
+    )
+    parser.add_argument(
+        "--batches",
+        type=int,
+        nargs="+",
+        default=[1, 2, 4, 8],
+        help="the values of K studied, smallest first (default 1 2 4 8)",
+    )
+    parser.add_argument(
+        "--sizes", type=int, nargs="+", default=[7, 9, 11], help="room sides (default 7 9 11)"
+    )
+    parser.add_argument(
+        "--quick", action="store_true", help=f"{QUICK_RUNS} seeds x {QUICK_STEPS} steps, 7 x 7"
+    )
+    parser.add_argument(
+        "--long-steps",
+        type=int,
+        default=None,
+        help=f"steps of the verdict runs (default {LONG_STEPS}; 0: none)",
+    )
+    parser.add_argument(
+        "--long-runs", type=int, default=None, help=f"seeds of the verdict runs ({LONG_RUNS})"
+    )
+    add_dask_argument(parser)
+    parser.add_argument(
+        "--workers", type=int, default=os.cpu_count() or 1, help="parallel runs (default: cores)"
+    )
+    parser.add_argument(
+        "--out", type=Path, default=None, help="report folder (default reports/noise[_quick])"
+    )
+    parser.add_argument(
+        "--cache",
+        type=Path,
+        default=ROOT / "results" / "cache",
+        help="run cache shared with reproduce_paper.py (default results/cache)",
+    )
+    arguments = parser.parse_args(argv)
+    for name in ("runs", "steps", "workers"):
+        value = getattr(arguments, name)
+        if value is not None and value < 1:
+            parser.error(f"--{name} = {value} must be at least 1")
+    if any(k < 1 for k in arguments.batches) or sorted(arguments.batches) != arguments.batches:
+        parser.error("--batches takes whole numbers >= 1, smallest first, e.g. 1 2 4 8")
+    if any(size < 3 for size in arguments.sizes):
+        parser.error("--sizes takes room sides of at least 3 cells")
+    return arguments
+
+
+def main(argv: list[str]) -> int:
+    arguments = parse_arguments(argv)
+    from eg_ros.reproduction import noise_report, noise_study
+    from eg_ros.reproduction.runner import core_version, run_all
+
+    runs = arguments.runs or (QUICK_RUNS if arguments.quick else DEFAULT_RUNS)
+    steps = arguments.steps or (QUICK_STEPS if arguments.quick else DEFAULT_STEPS)
+    sizes = (7,) if arguments.quick else tuple(arguments.sizes)
+    batches = tuple(arguments.batches)
+    out = arguments.out or ROOT / "reports" / ("noise_quick" if arguments.quick else "noise")
+    specs = noise_study.specifications(runs, steps, batches, sizes)
+    started = time.perf_counter()
+
+    def progress(record, done: int, total: int) -> None:
+        if done % 20 == 0 or done == total:
+            print(f"[{done}/{total}] {time.perf_counter() - started:.0f} s", flush=True)
+
+    records = run_all(specs, arguments.cache, arguments.workers, progress, arguments.dask)
+    study_worlds = noise_study.worlds(sizes)
+    rows = noise_study.evaluate(records, steps, study_worlds)
+    long_steps = (
+        arguments.long_steps
+        if arguments.long_steps is not None
+        else (QUICK_LONG_STEPS if arguments.quick else LONG_STEPS)
+    )
+    long_runs = arguments.long_runs or (QUICK_LONG_RUNS if arguments.quick else LONG_RUNS)
+    long_sizes = (7,) if arguments.quick else LONG_SIZES
+    long_rows, long_records = [], []
+    if long_steps:
+        print(f"verdict runs: {long_runs} seed(s) x {long_steps} steps", flush=True)
+        long_records = run_all(
+            noise_study.long_specifications(long_runs, long_steps, long_sizes),
+            arguments.cache,
+            arguments.workers,
+            progress,
+            arguments.dask,
+        )
+        long_rows = noise_study.evaluate(
+            long_records, long_steps, noise_study.worlds(long_sizes)
+        )
+    setup = {
+        "runs": runs,
+        "steps": steps,
+        "sizes": list(sizes),
+        "batches": list(batches),
+        "core_version": core_version(),
+        "wall_seconds": time.perf_counter() - started,
+        "cpu_seconds": sum(r.seconds for r in records + long_records),
+        "seconds_per_step": noise_study.seconds_per_step(records),
+        "long": {"runs": long_runs, "steps": long_steps, "sizes": list(long_sizes)},
+    }
+    noise_report.write(out, rows, setup, long_rows)
+    print(f"wrote {out / 'REPORT.md'}; {setup['wall_seconds'] / 60:.1f} min")
+    return 0
+
+
+if __name__ == "__main__":
+    bootstrap.reexec_in_environment(__file__, sys.argv[1:])
+    sys.path.insert(0, str(ROOT))
+    try:
+        raise SystemExit(main(sys.argv[1:]))
+    except RuntimeError as error:
+        print(f"study_noise: {error}; finished runs are cached", file=sys.stderr)
+        raise SystemExit(1) from None
