@@ -53,6 +53,7 @@ BUILD_INPUTS = [
     "eg_ros",
     "rviz",
     "config",
+    "launch",
 ]
 #: Where the wheels were built: their export files name this interpreter's include dirs.
 BAKED_PYTHON = re.compile(r"/opt/python/cp3\d+-cp3\d+/include/python3\.\d+")

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-SOURCES = ["eg_ros", "scripts", "bench", "test", "setup.py"]
+SOURCES = ["eg_ros", "scripts", "bench", "test", "launch", "setup.py"]
 #: Python libraries that are not ROS packages, by import name: their rosdep keys.
 PYTHON_KEYS = {
     "numpy": "python3-numpy",

@@ -1,0 +1,108 @@
+#!/usr/bin/env python3
+"""Benchmark: the launch file's start, end and Ctrl-C, through launch.LaunchService.
+
+Runs launch/eg_ros.launch.py (installed) three times in a session of its own: a short run to its
+end (seconds from start to return, and whether any process was left), then a long one stopped by
+SIGINT once the explorer explores (seconds from the signal until no process of the session is
+left). Needs launch_ros: ROS 2's, or the packages test/test_launch.py builds into build/launch."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "scripts"))
+import bootstrap  # noqa: E402
+
+RUN_LAUNCH = (
+    "import sys\n"
+    "from ament_index_python.packages import get_package_share_directory\n"
+    "from launch import LaunchService\n"
+    "from launch.actions import IncludeLaunchDescription\n"
+    "from launch.launch_description_sources import PythonLaunchDescriptionSource\n"
+    "path = get_package_share_directory('eg_ros') + '/launch/eg_ros.launch.py'\n"
+    "service = LaunchService(argv=sys.argv[1:])\n"
+    "service.include_launch_description(IncludeLaunchDescription(\n"
+    "    PythonLaunchDescriptionSource(path),\n"
+    "    launch_arguments=[tuple(a.split(':=', 1)) for a in sys.argv[1:]]))\n"
+    "sys.exit(service.run())\n"
+)
+
+
+def environment() -> dict:
+    env = dict(os.environ)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.setdefault("ROS_DOMAIN_ID", "91")
+    prefix = ROOT / "build" / "launch"
+    sites = list(prefix.glob("lib/python3*/site-packages"))
+    if sites:
+        env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(sites[0]), env.get("PYTHONPATH")]))
+        env["AMENT_PREFIX_PATH"] = os.pathsep.join([env["AMENT_PREFIX_PATH"], str(prefix)])
+        env["LD_LIBRARY_PATH"] = os.pathsep.join(
+            filter(None, [str(prefix / "lib"), env.get("LD_LIBRARY_PATH")])
+        )
+    return env
+
+
+def alive(process: subprocess.Popen) -> bool:
+    process.poll()
+    return subprocess.run(["pgrep", "-s", str(process.pid)], capture_output=True).returncode == 0
+
+
+def launch(params: Path, log: Path) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-c", RUN_LAUNCH, f"params_file:={params}"],
+        env=environment(),
+        stdout=log.open("w"),
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+        cwd="/",
+    )
+
+
+def params_file(folder: Path, steps: int) -> Path:
+    path = folder / f"steps_{steps}.yaml"
+    path.write_text(f"explorer:\n  ros__parameters:\n    steps: {steps}\n")
+    return path
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--steps", type=int, default=300, help="steps of the short run")
+    parser.add_argument("--repeats", type=int, default=3, help="runs of each kind")
+    arguments = parser.parse_args()
+    with tempfile.TemporaryDirectory(prefix="eg_ros_launch_bench_") as scratch:
+        folder = Path(scratch)
+        for repeat in range(arguments.repeats):
+            started = time.monotonic()
+            process = launch(params_file(folder, arguments.steps), folder / "short.log")
+            code = process.wait(timeout=600)
+            print(
+                f"run {repeat}: {arguments.steps} steps, launch returned {code} after "
+                f"{time.monotonic() - started:.1f} s; processes left: {alive(process)}"
+            )
+            log = folder / "long.log"
+            process = launch(params_file(folder, 50_000), log)
+            while "exploring from state" not in log.read_text():
+                time.sleep(0.05)
+            os.killpg(process.pid, signal.SIGINT)
+            signalled = time.monotonic()
+            while alive(process):
+                time.sleep(0.01)
+            print(
+                f"run {repeat}: Ctrl-C to no process left {time.monotonic() - signalled:.2f} s; "
+                f"launch returned {process.returncode}"
+            )
+    return 0
+
+
+if __name__ == "__main__":
+    bootstrap.reexec_in_environment(__file__, sys.argv[1:])
+    raise SystemExit(main())
