@@ -125,6 +125,16 @@ def main(argv: list[str]) -> int:
         long_rows = noise_study.evaluate(
             long_records, long_steps, noise_study.worlds(long_sizes)
         )
+    probe = (1,) if arguments.quick else (1, 2)
+    probe_steps = QUICK_STEPS if arguments.quick else 1500
+    print("the winner's curse, measured", flush=True)
+    mechanism = [
+        {
+            "size": size,
+            **noise_study.winners_curse(size, "action_small", probe, probe_steps, 32, 10),
+        }
+        for size in sizes
+    ]
     setup = {
         "runs": runs,
         "steps": steps,
@@ -135,8 +145,9 @@ def main(argv: list[str]) -> int:
         "cpu_seconds": sum(r.seconds for r in records + long_records),
         "seconds_per_step": noise_study.seconds_per_step(records),
         "long": {"runs": long_runs, "steps": long_steps, "sizes": list(long_sizes)},
+        "mechanism": {"seeds": list(probe), "steps": probe_steps, "draws": 32, "states": 10},
     }
-    noise_report.write(out, rows, setup, long_rows)
+    noise_report.write(out, rows, setup, long_rows, mechanism)
     print(f"wrote {out / 'REPORT.md'}; {setup['wall_seconds'] / 60:.1f} min")
     return 0
 

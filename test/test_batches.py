@@ -170,3 +170,16 @@ def test_the_noise_study_reads_every_preference_against_the_random_explorer(tmp_
     report = (tmp_path / "report" / "REPORT.md").read_text()
     assert "| fig3_p0.2 | EG T=1 K=2 |" in report
     assert (tmp_path / "report" / "tradeoff.png").stat().st_size > 0
+
+
+def test_the_winners_curse_is_measured_on_independent_batches():
+    from eg_ros.reproduction import noise_study
+
+    found = noise_study.winners_curse(7, "action_large", (1,), 120, draws=6, states=3)
+    assert found["states"] == 3 and found["draws"] == 6
+    for choice in ("one_batch", "mean_gain"):
+        reliable, noisy = found[f"{choice}_picks_reliable"], found[f"{choice}_picks_noisy"]
+        assert 0 <= reliable and 0 <= noisy and reliable + noisy <= 1
+    # Noise spreads a noisy action's try-outs, so its batches' gains vary; a reliable action's
+    # try-outs are all the same in a learnt cell.
+    assert found["noisy"]["sd_gain"] > found["reliable"]["sd_gain"]

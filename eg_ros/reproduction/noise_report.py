@@ -128,12 +128,23 @@ def tradeoff_figure(path: Path, summary: list[dict], batches: list[int]) -> dict
     return numbers
 
 
-def write(out: Path, rows: list[dict], setup: dict, long_rows: list[dict] = ()) -> None:
-    """The report of the screen's ``rows`` and of the verdict runs' ``long_rows``."""
+def write(
+    out: Path,
+    rows: list[dict],
+    setup: dict,
+    long_rows: list[dict] = (),
+    mechanism: list[dict] = (),
+) -> None:
+    """The report of the screen's ``rows``, the verdict runs' ``long_rows`` and the winner's
+    curse measured per room size (``mechanism``, from noise_study.winners_curse)."""
     out.mkdir(parents=True, exist_ok=True)
-    (out / "rows.json").write_text(
-        json.dumps({"setup": setup, "rows": rows, "long_rows": list(long_rows)}, indent=1)
-    )
+    content = {
+        "setup": setup,
+        "rows": rows,
+        "long_rows": list(long_rows),
+        "mechanism": list(mechanism),
+    }
+    (out / "rows.json").write_text(json.dumps(content, indent=1))
     whole = summarise(rows)
     numbers = tradeoff_figure(out / "tradeoff.png", whole, setup["batches"])
     lines = [
@@ -170,6 +181,37 @@ def write(out: Path, rows: list[dict], setup: dict, long_rows: list[dict] = ()) 
             lines.append(
                 f"- {entry['family']}, {entry['explorer']}: "
                 + ", ".join(LABELS[k] for k in held)
+            )
+    if mechanism:
+        probe = setup["mechanism"]
+        lines += [
+            "",
+            "## The mechanism: one batch per candidate, the winner's curse (Fig. 3, p_a = 0.05)",
+            "",
+            f"EG T = 1, K = 1 for {probe['steps']} steps (seeds {probe['seeds']}); then at "
+            f"{probe['states']} cells visited in the last fifth, {probe['draws']} independent "
+            "batches of 10 try-outs per action, each batch's gain and its eq. (11) novelty and "
+            "eq. (12) learning-progress terms (nats; sd across batches, averaged over cells). "
+            "The last columns: how often the argmax picks a reliable (down, right) or a noisy "
+            "(up, left) action from one batch per action (today's estimator) and from the mean "
+            "of all the batches (the expectation of eq. 9).",
+            "",
+            "| room | reliable: mean gain, sd, eq. 11, eq. 12 | noisy: mean gain, sd, eq. 11, "
+            "eq. 12 | one batch picks reliable / noisy | mean gain picks reliable / noisy |",
+            "| --- | --- | --- | --- | --- |",
+        ]
+        for entry in mechanism:
+            groups = [
+                ", ".join(
+                    f"{entry[g][k]:+.2e}" for k in ("mean_gain", "sd_gain", "novelty", "progress")
+                )
+                for g in ("reliable", "noisy")
+            ]
+            lines.append(
+                f"| {entry['size']} x {entry['size']} | {groups[0]} | {groups[1]} | "
+                f"{entry['one_batch_picks_reliable']:.2f} / "
+                f"{entry['one_batch_picks_noisy']:.2f} | "
+                f"{entry['mean_gain_picks_reliable']:.2f} / {entry['mean_gain_picks_noisy']:.2f} |"
             )
     if long_rows:
         long = setup["long"]

@@ -203,11 +203,12 @@ LONG_READINGS = (1, 4)
 
 
 def long_specifications(runs: int, steps: int, sizes: tuple[int, ...]) -> list[RunSpec]:
-    """The verdict runs: the null and EG under each of LONG_READINGS in Fig. 3 at p_a = 0.05 and
-    0.1 (T = 1) and in Fig. 4 (T = 2, the sequence objective), seeds 1..runs."""
+    """The verdict runs: the null and EG under each of LONG_READINGS in Fig. 3 at p_a = 0.05
+    (T = 1), the noise level where the default's preference had the wrong sign, and in Fig. 4
+    (T = 2, the sequence objective), seeds 1..runs."""
     specs = []
     for world in worlds(sizes):
-        if world.name.startswith(("fig3_p0.2", "fig3_p0.05_strict")):
+        if not world.name.startswith(("fig3_p0.05_", "fig4_")) or "strict" in world.name:
             continue
         sequence = {"objective": "sequence"} if world.figure == "4" else {}
         horizon = 2 if world.figure == "4" else 1
@@ -227,3 +228,66 @@ def long_specifications(runs: int, steps: int, sizes: tuple[int, ...]) -> list[R
                     )
                 )
     return specs
+
+
+def winners_curse(
+    size: int, noise: str, seeds: tuple[int, ...], steps: int, draws: int = 64, states: int = 20
+) -> dict:
+    """The mechanism measured: after ``steps`` of EG (T = 1, K = 1), at ``states`` cells visited
+    late in the run, ``draws`` independent batches of try-outs per action, each batch's gain and
+    its eqs. (11) and (12) terms, nats. Returns, per action group (reliable: down, right; noisy:
+    up, left), the mean gain, its sd across batches and the mean novelty and progress terms, and
+    how often the argmax of one batch per action, and of the mean of all the batches, picks a
+    reliable action."""
+    from eg_ros.core.criteria import GainSettings, compute_gains
+    from eg_ros.core.explorer import Explorer, ExplorerConfig
+    from eg_ros.core.world import ACTIONS
+
+    reliable = [ACTIONS.index("down"), ACTIONS.index("right")]
+    noisy = [ACTIONS.index("up"), ACTIONS.index("left")]
+    settings = GainSettings("eg", 1)
+    gains, novelty, progress = [], [], []
+    for seed in seeds:
+        world = GridWorld.from_preset(room_map(size), noise=noise_spec(noise), seed=seed)
+        explorer = Explorer(world, ExplorerConfig(criterion="eg", horizon=1, seed=seed))
+        for _ in range(steps):
+            explorer.step()
+        late = np.unique(explorer.result.states[-steps // 5:])
+        picked = np.random.default_rng(seed).choice(late, min(states, len(late)), replace=False)
+        for state in picked:
+            world.state = int(state)
+            per_state = []
+            for draw in range(draws):
+                world.step_count = steps + 1 + draw  # a fresh probe per batch
+                result = compute_gains(
+                    explorer.model, int(state), settings, world.probe(10)[:, :, None]
+                )
+                parts = result.decomposition()
+                per_state.append((result.gains, parts.novelty, parts.progress))
+            g, n, p = (np.array([row[i] for row in per_state]) for i in range(3))
+            gains.append(g)
+            novelty.append(n)
+            progress.append(p)
+    gains, novelty, progress = np.array(gains), np.array(novelty), np.array(progress)
+
+    def group(indices: list[int]) -> dict:
+        return {
+            "mean_gain": float(gains[:, :, indices].mean()),
+            "sd_gain": float(gains[:, :, indices].std(axis=1).mean()),
+            "novelty": float(novelty[:, :, indices].mean()),
+            "progress": float(progress[:, :, indices].mean()),
+        }
+
+    # Stay (index 4) competes too; the share counts the reliable actions among the choices.
+    one_batch = gains.argmax(axis=2)  # (states, draws): the choice from one batch per action
+    expected = gains.mean(axis=1).argmax(axis=1)  # (states,): the choice on the mean gain
+    return {
+        "states": int(len(gains)),
+        "draws": draws,
+        "reliable": group(reliable),
+        "noisy": group(noisy),
+        "one_batch_picks_reliable": float(np.isin(one_batch, reliable).mean()),
+        "one_batch_picks_noisy": float(np.isin(one_batch, noisy).mean()),
+        "mean_gain_picks_reliable": float(np.isin(expected, reliable).mean()),
+        "mean_gain_picks_noisy": float(np.isin(expected, noisy).mean()),
+    }
