@@ -28,6 +28,9 @@ PYTHON_KEYS = {
     "vulture": "python3-vulture",
     "setuptools": "python3-setuptools",
 }
+#: ROS packages the launch file imports: on no registry reached here (the launch tests build them
+#: into build/launch, outside the ament index this test reads), in every ROS 2 installation.
+LAUNCH_PACKAGES = {"launch", "launch_ros"}
 #: Our own modules, the test helpers beside the tests and the benchmarks' map generator.
 LOCAL = {"eg_ros", "bootstrap", "reference_impl", "test_graph", "conftest", "office_map"}
 #: pydocstyle checks that do not fit our docstrings: one-line summaries that may wrap (D205, D400,
@@ -66,11 +69,11 @@ def test_package_xml_declares_every_package_the_code_imports():
 
     ros_packages = set(get_packages_with_prefixes())
     run_time = imported_modules(
-        [p for p in python_files() if p.parts[len(ROOT.parts)] in ("eg_ros",)]
+        [p for p in python_files() if p.parts[len(ROOT.parts)] in ("eg_ros", "launch")]
     )
     everything = imported_modules(python_files())
     for module in sorted(everything):
-        key = module if module in ros_packages else PYTHON_KEYS.get(module)
+        key = module if module in ros_packages | LAUNCH_PACKAGES else PYTHON_KEYS.get(module)
         assert (
             key is not None
         ), f"{module} is neither a ROS package nor in PYTHON_KEYS: add its rosdep key"

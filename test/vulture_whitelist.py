@@ -7,3 +7,4 @@ _ = SimpleNamespace()
 _.resolution  # nav_msgs/MapMetaData
 _.gaps  # eg_ros_interfaces ComputeGains and GetLandscape responses
 _.steps_per_second  # eg_ros_interfaces/Progress
+_.generate_launch_description  # launch/eg_ros.launch.py: ros2 launch calls it

@@ -121,6 +121,7 @@ def tradeoff_figure(path: Path, summary: list[dict], batches: list[int]) -> dict
         axis.axvline(0.0, color="grey", lw=0.8)
         axis.set_xlabel(f"{LABELS[key]} vs random")
         axis.set_ylabel("coverage (lowest of the room sizes)")
+        axis.set_ylim(0.0, 1.05)
         axis.set_title(name)
     figure.tight_layout()
     figure.savefig(path, dpi=110)
