@@ -60,6 +60,11 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
     parser.add_argument(
         "--long-runs", type=int, default=None, help=f"seeds of the verdict runs ({LONG_RUNS})"
     )
+    parser.add_argument(
+        "--long-cached-only",
+        action="store_true",
+        help="judge only the verdict runs already in the cache; the report lists the others",
+    )
     add_dask_argument(parser)
     parser.add_argument(
         "--workers", type=int, default=os.cpu_count() or 1, help="parallel runs (default: cores)"
@@ -112,11 +117,18 @@ def main(argv: list[str]) -> int:
     )
     long_runs = arguments.long_runs or (QUICK_LONG_RUNS if arguments.quick else LONG_RUNS)
     long_sizes = (7,) if arguments.quick else LONG_SIZES
-    long_rows, long_records = [], []
+    long_rows, long_records, missing = [], [], []
     if long_steps:
         print(f"verdict runs: {long_runs} seed(s) x {long_steps} steps", flush=True)
+        long_specs = noise_study.long_specifications(long_runs, long_steps, long_sizes)
+        if arguments.long_cached_only:
+            version = core_version()
+            cached = [(arguments.cache / f"{s.key(version)}.npz").exists() for s in long_specs]
+            missing = [f"{s.experiment} {s.label} seed {s.seed}" for s, c in
+                       zip(long_specs, cached) if not c]
+            long_specs = [s for s, c in zip(long_specs, cached) if c]
         long_records = run_all(
-            noise_study.long_specifications(long_runs, long_steps, long_sizes),
+            long_specs,
             arguments.cache,
             arguments.workers,
             progress,
@@ -144,7 +156,12 @@ def main(argv: list[str]) -> int:
         "wall_seconds": time.perf_counter() - started,
         "cpu_seconds": sum(r.seconds for r in records + long_records),
         "seconds_per_step": noise_study.seconds_per_step(records),
-        "long": {"runs": long_runs, "steps": long_steps, "sizes": list(long_sizes)},
+        "long": {
+            "runs": long_runs,
+            "steps": long_steps,
+            "sizes": list(long_sizes),
+            "not run": missing,
+        },
         "mechanism": {"seeds": list(probe), "steps": probe_steps, "draws": 32, "states": 10},
     }
     noise_report.write(out, rows, setup, long_rows, mechanism)

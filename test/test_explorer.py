@@ -68,7 +68,8 @@ CASES = [
     # K batches of try-outs per candidate, gains averaged.
     dict(criterion="eg", horizon=1, batches=4, noise={"up": 0.2, "left": 0.4}),
     dict(criterion="eg", horizon=2, batches=2, noise={"up": 0.2, "left": 0.4}),
-    dict(criterion="eg", horizon=2, batches=3, objective="sequence", noise={"up": 0.3}),
+    # The reference runs 25 sequences x K capacities a decision in plain Python: fewer steps.
+    dict(criterion="eg", horizon=2, batches=2, objective="sequence", noise={"up": 0.3}, steps=16),
     dict(criterion="eg", horizon=2, batches=2, gain_mode="predictive"),
     dict(
         criterion="eg", horizon=2, batches=2, update="transition", support="all", noise={"up": 0.2}
@@ -82,7 +83,7 @@ CASES = [
 def test_fast_path_decides_exactly_as_the_reference(case):
     case = dict(case)
     noise = case.pop("noise", "none")
-    steps = 40
+    steps = case.pop("steps", 40)
     case.setdefault(
         "max_iterations", 2000
     )  # the budget bounds the reference's time on flat channels

@@ -225,6 +225,12 @@ def write(
             "three windows.",
             "",
         ]
+        if long.get("not run"):
+            lines += [
+                f"Not run yet ({len(long['not run'])}; `--long-cached-only` left them out): "
+                + "; ".join(long["not run"]) + ".",
+                "",
+            ]
         for window in ("whole", "first 2000", "middle fifth", "last fifth"):
             part = summarise(list(long_rows), window)
             if part:
