@@ -36,10 +36,8 @@ RUN_LAUNCH = (
 )
 
 
-def environment() -> dict:
-    env = dict(os.environ)
-    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    env.setdefault("ROS_DOMAIN_ID", "91")
+def environment(domain: int) -> dict:
+    env = node_environment(domain)
     prefix = ROOT / "build" / "launch"
     sites = list(prefix.glob("lib/python3*/site-packages"))
     if sites:
@@ -56,10 +54,10 @@ def alive(process: subprocess.Popen) -> bool:
     return subprocess.run(["pgrep", "-s", str(process.pid)], capture_output=True).returncode == 0
 
 
-def launch(params: Path, log: Path) -> subprocess.Popen:
+def launch(params: Path, log: Path, domain: int) -> subprocess.Popen:
     return subprocess.Popen(
         [sys.executable, "-c", RUN_LAUNCH, f"params_file:={params}"],
-        env=environment(),
+        env=environment(domain),
         stdout=log.open("w"),
         stderr=subprocess.STDOUT,
         start_new_session=True,
@@ -78,18 +76,20 @@ def main() -> int:
     parser.add_argument("--steps", type=int, default=300, help="steps of the short run")
     parser.add_argument("--repeats", type=int, default=3, help="runs of each kind")
     arguments = parser.parse_args()
-    with tempfile.TemporaryDirectory(prefix="eg_ros_launch_bench_") as scratch:
+    # A domain no other eg_ros run of this machine holds (tests and runs take the same locks).
+    domain, lock = claim_domain_id(None)
+    with lock, tempfile.TemporaryDirectory(prefix="eg_ros_launch_bench_") as scratch:
         folder = Path(scratch)
         for repeat in range(arguments.repeats):
             started = time.monotonic()
-            process = launch(params_file(folder, arguments.steps), folder / "short.log")
+            process = launch(params_file(folder, arguments.steps), folder / "short.log", domain)
             code = process.wait(timeout=600)
             print(
                 f"run {repeat}: {arguments.steps} steps, launch returned {code} after "
                 f"{time.monotonic() - started:.1f} s; processes left: {alive(process)}"
             )
             log = folder / "long.log"
-            process = launch(params_file(folder, 50_000), log)
+            process = launch(params_file(folder, 50_000), log, domain)
             while "exploring from state" not in log.read_text():
                 time.sleep(0.05)
             os.killpg(process.pid, signal.SIGINT)
@@ -105,4 +105,9 @@ def main() -> int:
 
 if __name__ == "__main__":
     bootstrap.reexec_in_environment(__file__, sys.argv[1:])
+sys.path.insert(0, str(ROOT))
+
+from eg_ros.orchestration import claim_domain_id, node_environment  # noqa: E402
+
+if __name__ == "__main__":
     raise SystemExit(main())
