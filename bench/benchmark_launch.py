@@ -3,8 +3,8 @@
 
 Runs launch/eg_ros.launch.py (installed) three times in a session of its own: a short run to its
 end (seconds from start to return, and whether any process was left), then a long one stopped by
-SIGINT once the explorer explores (seconds from the signal until no process of the session is
-left). Needs launch_ros: ROS 2's, or the packages test/test_launch.py builds into build/launch."""
+SIGINT once the explorer explores (seconds from the signal until no node is left, and until no
+process of the session, the launch included, is left). Needs launch_ros: ROS 2's, or the packages test/test_launch.py builds into build/launch."""
 
 from __future__ import annotations
 
@@ -49,9 +49,12 @@ def environment(domain: int) -> dict:
     return env
 
 
-def alive(process: subprocess.Popen) -> bool:
+def alive(process: subprocess.Popen, nodes_only: bool = False) -> bool:
+    """Whether a process of the launch's session is left: any, or any but the launch itself."""
     process.poll()
-    return subprocess.run(["pgrep", "-s", str(process.pid)], capture_output=True).returncode == 0
+    found = subprocess.run(["pgrep", "-s", str(process.pid)], capture_output=True, text=True)
+    pids = {int(pid) for pid in found.stdout.split()}
+    return bool(pids - {process.pid}) if nodes_only else bool(pids)
 
 
 def launch(params: Path, log: Path, domain: int) -> subprocess.Popen:
@@ -94,11 +97,14 @@ def main() -> int:
                 time.sleep(0.05)
             os.killpg(process.pid, signal.SIGINT)
             signalled = time.monotonic()
+            while alive(process, nodes_only=True):
+                time.sleep(0.01)
+            nodes_gone = time.monotonic() - signalled
             while alive(process):
                 time.sleep(0.01)
             print(
-                f"run {repeat}: Ctrl-C to no process left {time.monotonic() - signalled:.2f} s; "
-                f"launch returned {process.returncode}"
+                f"run {repeat}: Ctrl-C to no node left {nodes_gone:.2f} s, to no process left "
+                f"{time.monotonic() - signalled:.2f} s; launch returned {process.returncode}"
             )
     return 0
 
