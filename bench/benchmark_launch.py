@@ -4,7 +4,8 @@
 Runs launch/eg_ros.launch.py (installed) three times in a session of its own: a short run to its
 end (seconds from start to return, and whether any process was left), then a long one stopped by
 SIGINT once the explorer explores (seconds from the signal until no node is left, and until no
-process of the session, the launch included, is left). Needs launch_ros: ROS 2's, or the packages test/test_launch.py builds into build/launch."""
+process of the session, the launch included, is left). Needs launch_ros: ROS 2's, or the
+packages test/test_launch.py builds into build/launch."""
 
 from __future__ import annotations
 
