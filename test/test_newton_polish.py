@@ -1,10 +1,12 @@
 """The compiled Newton polish: its building blocks against closed forms, and its answer against
 plain BA."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
-from eg_ros.core.blahut_arimoto import blahut_arimoto
+from eg_ros.core.blahut_arimoto import BlahutArimotoBatch, blahut_arimoto
 from eg_ros.core.newton_polish import (
     RANK_TOLERANCE,
     _distinct_rows,
@@ -120,3 +122,24 @@ def test_polish_accepts_any_array_layout_and_certifies_like_long_ba():
         assert (
             long_run.capacity[0] - 1e-12 <= value <= long_run.capacity[0] + long_run.gap[0] + 1e-12
         )
+
+
+@pytest.mark.parametrize("case", ["a", "b"])
+def test_polish_certifies_channels_where_an_emptied_input_left_a_gap_that_never_closed(case):
+    # Two candidates' channels of EG at T = 3 in the open room (seed 3, steps 230 and 579), with
+    # the sources of their requests' warm starts. Newton's step, long along an almost flat
+    # direction, would empty an input whose divergence exceeds the capacity: (a) the one that has
+    # just joined, (b) one that blocks the step after a sliver of its length. BA cannot revive a
+    # mass of 0, so from such a source the gap stays at 2e-3 (a) or 1e-3 (b) for 10,000
+    # iterations.
+    data = np.load(Path(__file__).parent / "data" / "polish_joins.npz")
+    channel, start = data[f"channel_{case}"], data[f"start_{case}"]
+    batch = BlahutArimotoBatch(channel[None], start[None])
+    for _ in range(30):
+        batch.iterate(np.array([0]))
+    assert batch.gap[0] > 1e-3
+    batch.polish(np.array([0]))
+    assert batch.gap[0] <= 1e-12
+    long_run = blahut_arimoto(channel[None], 1e-10, 200_000)
+    assert long_run.capacity[0] - 1e-12 <= batch.lower[0]
+    assert batch.lower[0] <= long_run.capacity[0] + long_run.gap[0] + 1e-12

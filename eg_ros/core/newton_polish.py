@@ -25,6 +25,10 @@ from numba import njit
 #: entry: where it starts, and where it gives up (the step is then the gradient's, scaled by
 #: 1/damping).
 DAMPING_START, DAMPING_CAP = 1e-8, 1e4
+#: A step blocked by an input's mass before SHORT_STEP of its length is damped first; a step
+#: that would empty the input that has just joined goes JOINING_STEP_SHARE of the way to the
+#: boundary instead.
+SHORT_STEP, JOINING_STEP_SHARE = 1e-2, 0.5
 #: Newton stops once the active inputs' divergences agree to this many nats (KKT on the active set:
 #: each equals the capacity there). Rounding keeps the steps near 1e-13 for ever on some channels,
 #: so waiting for a 1e-14 step alone ran all 50 steps on most of them.
@@ -295,16 +299,21 @@ def _polish_source(
                 hit = -1
             elif hit >= 0:
                 size = ratio
+            scale = np.abs(np.diag(hessian)).max()
+            if hit >= 0 and ratio < SHORT_STEP and damping < DAMPING_CAP * scale:
+                # Near-dependent rows make Newton's step long along an almost flat direction, so
+                # that an input's mass blocks it after a sliver of its length, and the step would
+                # empty that input for almost no gain in I. Damping turns the step towards the
+                # gradient (Levenberg-Marquardt).
+                damping = max(10.0 * damping, DAMPING_START * scale)
+                continue
             if hit >= 0 and active[hit] == joining:
-                # Near-dependent rows make Newton's step huge along an almost flat direction, and
-                # it would throw the input that just joined straight out again (the late-run stall:
-                # the same join repeated every round). Damping turns the step towards the gradient,
-                # which raises the mass of an input whose divergence exceeds the capacity
-                # (Levenberg-Marquardt).
-                scale = np.abs(np.diag(hessian)).max()
-                if damping < DAMPING_CAP * scale:
-                    damping = max(10.0 * damping, DAMPING_START * scale)
-                    continue
+                # Emptying the input that has just joined would repeat the same join every round,
+                # and leave BA, which cannot revive a mass of 0, a source without an input whose
+                # divergence exceeds the capacity: a gap that never closes. The step stops short
+                # of the boundary instead (the fraction-to-the-boundary rule of interior-point
+                # methods).
+                size, hit = JOINING_STEP_SHARE * ratio, -1
             damping /= 10.0
             while True:
                 trial = p + size * step
