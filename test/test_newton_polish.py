@@ -124,22 +124,22 @@ def test_polish_accepts_any_array_layout_and_certifies_like_long_ba():
         )
 
 
-@pytest.mark.parametrize("case", ["a", "b"])
-def test_polish_certifies_channels_where_an_emptied_input_left_a_gap_that_never_closed(case):
-    # Two candidates' channels of EG at T = 3 in the open room (seed 3, steps 230 and 579), with
-    # the sources of their requests' warm starts. Newton's step, long along an almost flat
-    # direction, would empty an input whose divergence exceeds the capacity: (a) the one that has
-    # just joined, (b) one that blocks the step after a sliver of its length. BA cannot revive a
-    # mass of 0, so from such a source the gap stays at 2e-3 (a) or 1e-3 (b) for 10,000
-    # iterations.
+@pytest.mark.parametrize("case, iterations", [("a", 30), ("b", 30), ("c", 4), ("d", 0)])
+def test_polish_certifies_channels_whose_source_ba_could_not_repair(case, iterations):
+    # Candidates' channels of EG runs, with the sources their requests started from. Newton's
+    # step, long along an almost flat direction, would empty an input whose divergence exceeds the
+    # capacity: (a) the one that has just joined (open room, T = 3, seed 3, step 230), (b) one
+    # that blocks the step after a sliver of its length (the same run, step 579). (c) A stale warm
+    # start (100 x 100, T = 3, step 1419) needs 18 inputs to join, more than 8 rounds allow. (d) A
+    # source with zeros (open room, T = 2, seed 1, step 122) whose Newton system is singular until
+    # damped. BA cannot revive a mass of 0, so from an unfinished polish the gap stayed above 1e-3
+    # for 10,000 iterations.
     data = np.load(Path(__file__).parent / "data" / "polish_joins.npz")
     channel, start = data[f"channel_{case}"], data[f"start_{case}"]
     batch = BlahutArimotoBatch(channel[None], start[None])
-    for _ in range(30):
+    for _ in range(iterations):
         batch.iterate(np.array([0]))
     assert batch.gap[0] > 1e-3
     batch.polish(np.array([0]))
+    # Both bounds hold for any source, so a gap this small certifies the capacity.
     assert batch.gap[0] <= 1e-12
-    long_run = blahut_arimoto(channel[None], 1e-10, 200_000)
-    assert long_run.capacity[0] - 1e-12 <= batch.lower[0]
-    assert batch.lower[0] <= long_run.capacity[0] + long_run.gap[0] + 1e-12

@@ -238,7 +238,7 @@ def _polish_source(
     neg_entropy: np.ndarray,
     source: np.ndarray,
     mass_share: float = 0.01,
-    rounds: int = 8,
+    rounds: int = 32,
     newton_steps: int = 50,
 ) -> np.ndarray:
     """A capacity-achieving source (X,) of one (X, Y) channel, refined from a Blahut-Arimoto
@@ -282,11 +282,17 @@ def _polish_source(
                     system[i, i] -= damping
             right = np.zeros(n + 1)
             right[:n] = -divergence
+            scale = np.abs(np.diag(hessian)).max()
+            solved = True
             try:
                 step = np.linalg.solve(system, right)[:n]
-            except Exception:  # a singular system (numba raises LinAlgError): keep what we have
-                return polished
-            if not np.isfinite(step).all():
+            except Exception:  # a singular system (numba raises LinAlgError)
+                solved = False
+            if not solved or not np.isfinite(step).all():
+                # Damping makes the system regular (the Hessian is negative semidefinite).
+                if damping < DAMPING_CAP * scale:
+                    damping = max(10.0 * damping, DAMPING_START * scale)
+                    continue
                 return polished
             # The longest step (at most Newton's) that keeps every mass >= 0; then halve while I
             # falls.
@@ -299,7 +305,6 @@ def _polish_source(
                 hit = -1
             elif hit >= 0:
                 size = ratio
-            scale = np.abs(np.diag(hessian)).max()
             if hit >= 0 and ratio < SHORT_STEP and damping < DAMPING_CAP * scale:
                 # Near-dependent rows make Newton's step long along an almost flat direction, so
                 # that an input's mass blocks it after a sliver of its length, and the step would
@@ -377,7 +382,7 @@ def polish_source(
     neg_entropy: np.ndarray,
     source: np.ndarray,
     mass_share: float = 0.01,
-    rounds: int = 8,
+    rounds: int = 32,
     newton_steps: int = 50,
 ) -> np.ndarray:
     """A capacity-achieving source (X,) of one (X, Y) channel, refined from a Blahut-Arimoto
