@@ -18,6 +18,8 @@ from eg_ros.core.blahut_arimoto import (
 from eg_ros.core.channel import compose_channels
 from eg_ros.core.criteria import GainSettings, compute_gains
 from eg_ros.core.dirichlet import DirichletModel
+from eg_ros.core.explorer import Explorer, ExplorerConfig
+from eg_ros.core.world import GridWorld
 
 
 def binary_entropy(p: float) -> float:
@@ -229,3 +231,43 @@ def test_polish_keeps_a_joining_input_that_newton_alone_throws_out():
     settings = GainSettings(criterion="eg", horizon=horizon)
     result = compute_gains(model, state, settings, data["samples"], data["warm_start"])
     assert result.certified and result.candidate_gaps.max() <= settings.tolerance
+
+
+def z_channel(p: float) -> np.ndarray:
+    return np.array([[1.0, 0.0], [p, 1 - p]])
+
+
+def test_candidates_the_bounds_cannot_separate_within_the_budget_are_tied():
+    # Capacities 1e-6 apart on Z channels (whose optimal source is not the uniform start), a
+    # clearly worse binary symmetric channel, and one iteration: the first two intervals overlap.
+    channels = np.array([z_channel(0.3), z_channel(0.3 + 1e-6), [[0.51, 0.49], [0.49, 0.51]]])
+    choice = certify_near_best(BlahutArimotoBatch(channels), np.arange(3), 1e-8, 1e-10, 1)
+    assert not choice.certified
+    assert choice.tied.tolist() == [True, True, False]
+    # With the budget to settle them, the better one alone is near-best.
+    choice = certify_near_best(BlahutArimotoBatch(channels), np.arange(3), 1e-8, 1e-10, 10_000)
+    assert choice.certified and choice.tied.tolist() == [True, False, False]
+
+
+def test_unsettled_gains_give_the_tied_candidates_the_best_gain():
+    # A learnt model where one iteration cannot settle the near-best set: the candidates the
+    # bounds cannot tell apart get the best gain, so that the seeded tie-break chooses among them,
+    # and every other gain is left as it is. No plain-BA fallback runs (iterations stay at 1).
+    explorer = Explorer(
+        GridWorld.from_preset("action_noise_medium", seed=4),
+        ExplorerConfig(criterion="eg", horizon=2, seed=4),
+    )
+    explorer.run(60)
+    model, state = explorer.model, explorer.world.state
+    samples = explorer.world.probe(10)[:, :, None]
+    settled = compute_gains(model, state, GainSettings("eg", 2), samples)
+    unsettled = compute_gains(model, state, GainSettings("eg", 2, max_iterations=1), samples)
+    assert settled.certified and not unsettled.certified
+    assert unsettled.iterations == 1
+    best = unsettled.gains.max()
+    tied = unsettled.gains == best
+    upper = unsettled.gains + unsettled.candidate_gaps
+    assert tied.sum() >= 2
+    assert np.all(upper[~tied] < best - 1e-8)
+    # The true best candidate is among the tied.
+    assert tied[np.argmax(settled.gains)]

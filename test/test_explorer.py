@@ -90,6 +90,9 @@ def test_fast_path_decides_exactly_as_the_reference(case):
     config = ExplorerConfig(seed=3, **case)
     fast = explore(small_world(5, noise), config, steps)
     plain = reference_impl.explore(small_world(5, noise), steps=steps, seed=3, **case)
+    # The claim: a decision the bounds settle is the exact one, which the reference's long plain
+    # BA reaches. (Where they cannot settle it, the fast path ties at the certified precision.)
+    assert fast.unsettled == 0
     assert fast.actions == plain["actions"]
     assert np.array_equal(fast.visits, plain["visits"])
     assert fast.visits.sum() == steps

@@ -262,7 +262,10 @@ class CertifiedChoice:
     """Capacities of candidate channels iterated until the set of near-best candidates is certain.
 
     ``tied``: (C,) bool, the candidates whose capacity is within ``tie_tolerance`` of the best one;
-    ``certified``: whether the bounds prove that set (False only when ``max_iterations`` ran out).
+    ``certified``: whether the bounds prove that set. False only when ``max_iterations`` ran out:
+    ``tied`` then adds every candidate whose interval still reaches the best lower bound less
+    ``tie_tolerance``, the candidates the bounds cannot tell from the best (tied at the certified
+    precision).
     """
 
     result: CapacityResult
@@ -428,7 +431,10 @@ def certify_near_best(
         POLISH_EVERY,
         *rider,
     )
-    tied = batch.lower[candidates] >= batch.lower[candidates].max() - tie_tolerance
+    threshold = batch.lower[candidates].max() - tie_tolerance
+    tied = batch.lower[candidates] >= threshold
+    if not certified:
+        tied |= batch.upper[candidates] >= threshold
     return CertifiedChoice(batch.result(), tied, certified)
 
 

@@ -381,17 +381,15 @@ def _model_gains(
             baseline,
         )
         result, certified = choice.result, choice.certified
-        if not certified:
-            # The bounds could not prove the near-best set within the budget (BA converges
-            # sublinearly on degenerate channels, e.g. exact ties early in a run). Fall back to the
-            # convention of the plain algorithm: every channel from the uniform source, so
-            # symmetric candidates stay exactly equal.
-            result = blahut_arimoto(
-                channels, settings.tolerance, settings.max_iterations, None, "gap"
-            )
     empowerment_now = result.capacity[-1]
+    gains = result.capacity[:-1] - empowerment_now
+    if not certified and settings.stopping == "gap":
+        # The bounds could not settle the near-best set within max_iterations (BA converges
+        # sublinearly on degenerate channels): the candidates they cannot tell from the best are
+        # tied at the certified precision, and the seeded tie-break chooses among them.
+        gains[choice.tied] = gains[choice.tied].max()
     return GainResult(
-        result.capacity[:-1] - empowerment_now,
+        gains,
         float(empowerment_now),
         int(result.iterations.max()),
         float(result.gap.max()),

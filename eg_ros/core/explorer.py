@@ -137,6 +137,9 @@ class ExplorationResult:
     progress: list = field(default_factory=list)
     lava_entries: int = 0
     resets: int = 0
+    #: EG decisions whose near-best set the bounds left open within max_iterations (candidates
+    #: tied at the certified precision).
+    unsettled: int = 0
     seconds: float = 0.0
     landscape: np.ndarray | None = None
 
@@ -195,6 +198,9 @@ class Explorer:
                 else None
             )
             self.last_gains = compute_gains(self.model, state, self.settings, samples, warm)
+            self.result.unsettled += int(
+                self.settings.stopping == "gap" and not self.last_gains.certified
+            )
             self.warm_starts.put(state, self.settings.horizon, self.last_gains)
             self.last_choice = choice_at(self.config, self.last_gains.gains, step)
             self.plan = plan_of_choice(self.config, self.last_choice)
