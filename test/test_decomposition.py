@@ -6,6 +6,7 @@ import pytest
 
 from eg_ros.core.blahut_arimoto import blahut_arimoto
 from eg_ros.core.criteria import GainSettings, compute_gains
+from eg_ros.core.blahut_arimoto import neg_entropy_beside_last, row_neg_entropy
 from eg_ros.core.decomposition import decompose_gain, mutual_information
 from eg_ros.core.dirichlet import DirichletModel
 
@@ -102,3 +103,19 @@ def test_appendix_c_small_updates_kl_is_second_order_but_the_dropped_term_is_fir
     assert ((residual_ratio > 5) & (residual_ratio < 20)).all()
     assert ((progress_ratio > 40) & (progress_ratio < 250)).all()
     assert rows[-1, 2] / rows[-1, 0] > 0.05  # still a sizeable share of the gain
+
+
+def test_the_request_s_row_entropies_give_the_same_terms():
+    # The gains request hands the decomposition the rows' sum P log P it computed for BA.
+    rng = np.random.default_rng(3)
+    baseline = rng.dirichlet(np.full(5, 0.5), size=8)
+    channels = np.stack([baseline, baseline.copy(), baseline.copy()])
+    channels[0, 2] = rng.dirichlet(np.full(5, 0.5))
+    channels[1, 5] = np.eye(5)[1]  # a row with zeros
+    sources = rng.dirichlet(np.ones(8), size=3)
+    neg_entropy = neg_entropy_beside_last(channels)
+    np.testing.assert_allclose(neg_entropy, row_neg_entropy(channels), rtol=0, atol=1e-14)
+    plain = decompose_gain(channels, sources, [1])
+    given = decompose_gain(channels, sources, [1], neg_entropy)
+    for name in ("gain", "novelty", "progress", "residual"):
+        np.testing.assert_allclose(getattr(given, name), getattr(plain, name), atol=1e-14)

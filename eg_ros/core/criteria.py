@@ -32,6 +32,7 @@ from .blahut_arimoto import (
     Companion,
     blahut_arimoto,
     certify_near_best,
+    neg_entropy_beside_last,
 )
 from .blahut_arimoto import compile_kernels as compile_ba_kernels
 from .certify_means import certify_near_best_means
@@ -354,6 +355,7 @@ def _model_gains(
         init = np.broadcast_to(
             (1.0 - share) * initial_source + share / len(initial_source), channels.shape[:2]
         )
+    neg_entropy = None  # the rows' sum P log P, where Blahut-Arimoto's batch has them
     if settings.stopping == "change":
         # The paper's rule: every channel from the uniform source until I changes by < tolerance.
         result = blahut_arimoto(
@@ -363,7 +365,7 @@ def _model_gains(
     elif settings.batches > 1:
         return _mean_gains(settings, channels, init, n_candidates)
     else:
-        batch = BlahutArimotoBatch(channels, init)
+        batch = _candidates_batch(channels, init)
         # The baseline shifts every gain equally, so it is needed only to the reporting precision;
         # the decision depends on the candidates alone, which run until the near-best set is
         # proven.
@@ -381,6 +383,7 @@ def _model_gains(
             baseline,
         )
         result, certified = choice.result, choice.certified
+        neg_entropy = batch.neg_entropy
     empowerment_now = result.capacity[-1]
     gains = result.capacity[:-1] - empowerment_now
     if not certified and settings.stopping == "gap":
@@ -397,8 +400,15 @@ def _model_gains(
         certified,
         result.gap[:-1],
         float(result.gap[-1]),
-        Decomposer(channels, result.source),
+        Decomposer(channels, result.source, neg_entropy),
     )
+
+
+def _candidates_batch(channels: np.ndarray, init: np.ndarray | None) -> BlahutArimotoBatch:
+    """The BA batch of a request's candidates and (last) baseline, whose channels share most rows:
+    their entropies are computed once."""
+    channels = np.ascontiguousarray(channels, dtype=np.float64)
+    return BlahutArimotoBatch(channels, init, neg_entropy_beside_last(channels))
 
 
 def _mean_gains(
@@ -410,7 +420,7 @@ def _mean_gains(
     the best's gain, so that the seeded tie-break chooses among them."""
     batches = settings.batches
     n_candidates = n_channels // batches
-    batch = BlahutArimotoBatch(channels, init)
+    batch = _candidates_batch(channels, init)
     baseline = Companion(
         n_channels,
         settings.report_tolerance,
@@ -437,7 +447,9 @@ def _mean_gains(
         choice.certified,
         choice.gap,
         float(result.gap[-1]),
-        BatchMeans(Decomposer(channels, result.source), n_candidates, batches),
+        BatchMeans(
+            Decomposer(channels, result.source, batch.neg_entropy), n_candidates, batches
+        ),
     )
 
 

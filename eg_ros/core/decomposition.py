@@ -43,27 +43,36 @@ def mutual_information(channels: np.ndarray, sources: np.ndarray) -> np.ndarray:
 
 
 def decompose_gain(
-    channels: np.ndarray, sources: np.ndarray, candidates: np.ndarray | None = None
+    channels: np.ndarray,
+    sources: np.ndarray,
+    candidates: np.ndarray | None = None,
+    neg_entropy: np.ndarray | None = None,
 ) -> GainDecomposition:
     """Decompose the gains of ``candidates`` (default: all of 0..C-1) against the baseline, the
     last of (C+1, X, Y) ``channels`` with their (C+1, X) ``sources`` (the capacity-achieving
-    sources Blahut-Arimoto found); the arrays returned follow the order of ``candidates``."""
+    sources Blahut-Arimoto found); the arrays returned follow the order of ``candidates``.
+    ``neg_entropy`` (C+1, X), the rows' sum_y P log P, saves taking their logs again."""
     channels = np.asarray(channels, dtype=float)
     sources = np.asarray(sources, dtype=float)
     if candidates is not None:
         keep = np.append(np.asarray(candidates, dtype=np.int64), len(channels) - 1)
         channels, sources = channels[keep], sources[keep]
+        if neg_entropy is not None:
+            neg_entropy = neg_entropy[keep]
     baseline, base_source = channels[-1], sources[-1]
     updated, updated_sources = channels[:-1], sources[:-1]
-    base_rows = _entropy(baseline)  # (X,)
     base_marginal = _entropy(base_source @ baseline)
     marginals = _entropy(np.einsum("cx,cxy->cy", updated_sources, updated))
     # A candidate changes only the rows of the sequences that pass its updated (s, a); every other
     # row's entropy is the baseline's and its KL is 0, so logs are taken of the changed rows alone.
     candidate, sequence = np.nonzero((updated != baseline).any(axis=2))
     rows, before = updated[candidate, sequence], baseline[sequence]
-    row_entropy = np.broadcast_to(base_rows, updated.shape[:2]).copy()
-    row_entropy[candidate, sequence] = _entropy(rows)
+    if neg_entropy is None:
+        base_rows = _entropy(baseline)  # (X,)
+        row_entropy = np.broadcast_to(base_rows, updated.shape[:2]).copy()
+        row_entropy[candidate, sequence] = _entropy(rows)
+    else:
+        base_rows, row_entropy = -neg_entropy[-1], -neg_entropy[:-1]
     # P' puts mass only where P does (an update adds counts inside the model's support, where the
     # prior already gives P mass), so the ratio is finite wherever P' > 0.
     present = rows > 0
@@ -82,10 +91,12 @@ def decompose_gain(
 @dataclass(frozen=True)
 class Decomposer:
     """The channels and sources of one gains request, decomposed on demand: an explorer needs only
-    its chosen candidate, a gains service every candidate."""
+    its chosen candidate, a gains service every candidate. ``neg_entropy``: the rows' sum P log P
+    where the request computed them."""
 
     channels: np.ndarray
     sources: np.ndarray
+    neg_entropy: np.ndarray | None = None
 
     def __call__(self, candidates: np.ndarray | None = None) -> GainDecomposition:
-        return decompose_gain(self.channels, self.sources, candidates)
+        return decompose_gain(self.channels, self.sources, candidates, self.neg_entropy)
