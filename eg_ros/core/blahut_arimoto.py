@@ -83,35 +83,15 @@ def row_neg_entropy(channels: np.ndarray) -> np.ndarray:
     return (channels * logs).sum(axis=-1)
 
 
-@njit(cache=True)
-def _neg_entropy_of_row(row: np.ndarray) -> float:
-    total = 0.0
-    for value in row:
-        if value > 0.0:
-            total += value * np.log(value)
-    return total
-
-
-@njit(cache=True)
 def neg_entropy_beside_last(channels: np.ndarray) -> np.ndarray:
     """(C, X) sum_y P log P of every row of a (C, X, Y) batch whose channels differ from the last
     in a few rows (the gains request's candidates beside its baseline): a row equal to the last
     channel's takes its value, and logs are taken of the changed rows alone."""
-    n_channels, n_inputs, n_outputs = channels.shape
-    result = np.empty((n_channels, n_inputs))
-    base = channels[n_channels - 1]
-    for x in range(n_inputs):
-        result[n_channels - 1, x] = _neg_entropy_of_row(base[x])
-    for c in range(n_channels - 1):
-        for x in range(n_inputs):
-            same = True
-            for y in range(n_outputs):
-                if channels[c, x, y] != base[x, y]:
-                    same = False
-                    break
-            result[c, x] = (
-                result[n_channels - 1, x] if same else _neg_entropy_of_row(channels[c, x])
-            )
+    base = row_neg_entropy(channels[-1])
+    result = np.empty(channels.shape[:2])
+    result[:] = base
+    changed = (channels[:-1] != channels[-1]).any(axis=2)
+    result[:-1][changed] = row_neg_entropy(channels[:-1][changed])
     return result
 
 
@@ -547,4 +527,3 @@ def compile_kernels() -> None:
         BlahutArimotoBatch(channels), np.array([0]), 1e-8, 1e-10, 40, Companion(1, 1e-6, 40)
     )
     BlahutArimotoBatch(channels).polish(np.array([0]))
-    neg_entropy_beside_last(channels)

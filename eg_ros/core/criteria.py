@@ -37,7 +37,7 @@ from .blahut_arimoto import (
 from .blahut_arimoto import compile_kernels as compile_ba_kernels
 from .certify_means import certify_near_best_means
 from .channel import RowChanges, check_channel_fits, compose_channels
-from .decomposition import Decomposer, GainDecomposition
+from .decomposition import Decomposer, GainDecomposition, decompose_gain
 from .dirichlet import DirichletModel, dirichlet_kl
 from .world import action_sequences
 
@@ -508,6 +508,7 @@ def compile_kernels() -> None:
     uses, so that no request pays for it: compiling takes tens of seconds, loading the cache well
     under one. Set-up runs this once after the build, and the empowerment node before it serves."""
     compile_ba_kernels()
+    decompose_gain(np.full((2, 2, 2), 0.5), np.full((2, 2), 0.5))
     compose_channels(
         np.full((5, 2, 2), 0.5),
         0,

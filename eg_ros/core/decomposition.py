@@ -18,6 +18,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
+
+from .blahut_arimoto import row_neg_entropy
 
 
 @dataclass(frozen=True)
@@ -42,6 +45,48 @@ def mutual_information(channels: np.ndarray, sources: np.ndarray) -> np.ndarray:
     return _entropy(marginals) - np.einsum("cx,cx->c", sources, _entropy(channels))
 
 
+@njit(cache=True)
+def _output_entropy(source: np.ndarray, channel: np.ndarray) -> float:
+    output = source @ channel
+    total = 0.0
+    for value in output:
+        if value > 0.0:
+            total -= value * np.log(value)
+    return total
+
+
+@njit(cache=True)
+def _terms(
+    updated: np.ndarray,
+    baseline: np.ndarray,
+    updated_source: np.ndarray,
+    base_source: np.ndarray,
+    updated_neg_entropy: np.ndarray,
+    base_neg_entropy: np.ndarray,
+) -> tuple[float, float, float]:
+    """(gain, novelty, progress) in nats of one candidate's (X, Y) channel against the baseline's,
+    from their sources (X,) and rows' sum P log P (X,). Compiled: one pass, and logs of the changed
+    rows alone (a candidate changes only the rows of the sequences that pass its updated (s, a))."""
+    marginal = _output_entropy(updated_source, updated)
+    base_marginal = _output_entropy(base_source, baseline)
+    progress = 0.0
+    n_inputs, n_outputs = updated.shape
+    for x in range(n_inputs):
+        if updated_source[x] == 0.0:
+            continue
+        kl = 0.0
+        for y in range(n_outputs):
+            after = updated[x, y]
+            # P' puts mass only where P does (an update adds counts inside the model's support,
+            # where the prior already gives P mass), so the ratio is finite wherever P' > 0.
+            if after > 0.0 and after != baseline[x, y]:
+                kl += after * np.log(after / baseline[x, y])
+        progress += updated_source[x] * kl
+    information = marginal + updated_source @ updated_neg_entropy
+    base_information = base_marginal + base_source @ base_neg_entropy
+    return information - base_information, marginal - base_marginal, progress
+
+
 def decompose_gain(
     channels: np.ndarray,
     sources: np.ndarray,
@@ -52,39 +97,25 @@ def decompose_gain(
     last of (C+1, X, Y) ``channels`` with their (C+1, X) ``sources`` (the capacity-achieving
     sources Blahut-Arimoto found); the arrays returned follow the order of ``candidates``.
     ``neg_entropy`` (C+1, X), the rows' sum_y P log P, saves taking their logs again."""
-    channels = np.asarray(channels, dtype=float)
-    sources = np.asarray(sources, dtype=float)
-    if candidates is not None:
-        keep = np.append(np.asarray(candidates, dtype=np.int64), len(channels) - 1)
-        channels, sources = channels[keep], sources[keep]
-        if neg_entropy is not None:
-            neg_entropy = neg_entropy[keep]
-    baseline, base_source = channels[-1], sources[-1]
-    updated, updated_sources = channels[:-1], sources[:-1]
-    base_marginal = _entropy(base_source @ baseline)
-    marginals = _entropy(np.einsum("cx,cxy->cy", updated_sources, updated))
-    # A candidate changes only the rows of the sequences that pass its updated (s, a); every other
-    # row's entropy is the baseline's and its KL is 0, so logs are taken of the changed rows alone.
-    candidate, sequence = np.nonzero((updated != baseline).any(axis=2))
-    rows, before = updated[candidate, sequence], baseline[sequence]
+    channels = np.ascontiguousarray(channels, dtype=np.float64)
+    sources = np.ascontiguousarray(sources, dtype=np.float64)
     if neg_entropy is None:
-        base_rows = _entropy(baseline)  # (X,)
-        row_entropy = np.broadcast_to(base_rows, updated.shape[:2]).copy()
-        row_entropy[candidate, sequence] = _entropy(rows)
-    else:
-        base_rows, row_entropy = -neg_entropy[-1], -neg_entropy[:-1]
-    # P' puts mass only where P does (an update adds counts inside the model's support, where the
-    # prior already gives P mass), so the ratio is finite wherever P' > 0.
-    present = rows > 0
-    ratio = np.divide(rows, before, out=np.ones_like(rows), where=present)
-    kl = np.zeros(updated.shape[:2])
-    kl[candidate, sequence] = (rows * np.log(ratio, out=np.zeros_like(rows), where=present)).sum(
-        axis=-1
-    )
-    information = marginals - np.einsum("cx,cx->c", updated_sources, row_entropy)
-    gain = information - (base_marginal - base_source @ base_rows)
-    novelty = marginals - base_marginal
-    progress = np.einsum("cx,cx->c", updated_sources, kl)
+        neg_entropy = row_neg_entropy(channels)
+    chosen = np.arange(len(channels) - 1) if candidates is None else np.asarray(candidates)
+    terms = np.array(
+        [
+            _terms(
+                channels[c],
+                channels[-1],
+                sources[c],
+                sources[-1],
+                neg_entropy[c],
+                neg_entropy[-1],
+            )
+            for c in chosen
+        ]
+    ).reshape(len(chosen), 3)
+    gain, novelty, progress = terms.T
     return GainDecomposition(gain, novelty, progress, gain - novelty - progress)
 
 
