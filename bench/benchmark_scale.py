@@ -5,8 +5,8 @@ In one process, side by side: steps per second of the dense model where it fits 
 model everywhere, at T = 3 (and T = 5 on the largest room), after a warm-up; whether the two make
 the same decisions where both run; and first, in a fresh process, its resident memory with the
 number of (s, a) the sparse model has observed, every few thousand steps of the largest room. The
-machine is noisy: compare the figures of one run. Per-step latency (median, 99th percentile, max) is
-bench/benchmark_steps.py's."""
+machine is noisy: compare the figures of one run. Per-step latency (median, 99th percentile and
+max) is bench/benchmark_steps.py's."""
 
 from __future__ import annotations
 
