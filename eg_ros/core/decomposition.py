@@ -65,8 +65,9 @@ def _terms(
     base_neg_entropy: np.ndarray,
 ) -> tuple[float, float, float]:
     """(gain, novelty, progress) in nats of one candidate's (X, Y) channel against the baseline's,
-    from their sources (X,) and rows' sum P log P (X,). Compiled: one pass, and logs of the changed
-    rows alone (a candidate changes only the rows of the sequences that pass its updated (s, a))."""
+    from their sources (X,) and rows' sum P log P (X,). Compiled: one pass, and logs of the
+    changed rows alone (a candidate changes only the rows of the sequences that pass its updated
+    (s, a))."""
     marginal = _output_entropy(updated_source, updated)
     base_marginal = _output_entropy(base_source, baseline)
     progress = 0.0
