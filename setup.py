@@ -26,6 +26,8 @@ setup(
     description="Exploration via empowerment gain as ROS 2 nodes over a grid world.",
     license="Apache-2.0",
     entry_points={
-        "console_scripts": [f"{node} = eg_ros.nodes.{node}_node:main" for node in NODES]
+        "console_scripts": [
+            f"{node} = eg_ros.nodes.{node}_node:console_script" for node in NODES
+        ]
     },
 )

@@ -3,8 +3,10 @@ loop."""
 
 from __future__ import annotations
 
+import logging
 import math
 import os
+import sys
 import time
 import traceback
 from typing import Callable
@@ -308,6 +310,20 @@ def spin(node_factory: Callable[[], Node], args: list[str] | None = None) -> int
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def exit_with(main: Callable[[], int]) -> None:
+    """A node's console script: run ``main`` and end the process with its code, without the
+    interpreter's teardown.
+
+    Finalising numba's, llvmlite's and scipy's modules takes a large part of a second, which Ctrl-C
+    would wait for. By the time main returns the node has closed its records (destroy_node) and
+    shut rclpy down; the streams and logging are flushed here."""
+    code = main()
+    logging.shutdown()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 #: Environment variable choosing the nodes' executor: "events" (the default where rclpy has it) or

@@ -23,6 +23,7 @@ from eg_ros.nodes.common import (
     SERVICE_QOS,
     STREAM_QOS,
     SequenceGate,
+    exit_with,
     grid_message,
     learn_grid,
     refuse,
@@ -287,5 +288,10 @@ def main(args: list[str] | None = None) -> int:
     return spin(EmpowermentNode, args)
 
 
+def console_script() -> None:
+    """``ros2 run eg_ros empowerment``: main(), then the quick exit of exit_with."""
+    exit_with(main)
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    console_script()

@@ -25,6 +25,7 @@ from eg_ros.nodes.common import (
     LATCHED_QOS,
     SERVICE_QOS,
     CallTimes,
+    exit_with,
     call_until_answered,
     grid_message,
     learn_grid,
@@ -329,5 +330,10 @@ def main(args: list[str] | None = None) -> int:
     return spin(ExplorerNode, args)
 
 
+def console_script() -> None:
+    """``ros2 run eg_ros explorer``: main(), then the quick exit of exit_with."""
+    exit_with(main)
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    console_script()

@@ -14,6 +14,7 @@ from eg_ros.nodes.common import (
     LATCHED_QOS,
     SERVICE_QOS,
     STREAM_QOS,
+    exit_with,
     cell_centre,
     grid_message,
     check_live_thresholds,
@@ -201,5 +202,10 @@ def main(args: list[str] | None = None) -> int:
     return spin(GridworldNode, args)
 
 
+def console_script() -> None:
+    """``ros2 run eg_ros gridworld``: main(), then the quick exit of exit_with."""
+    exit_with(main)
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    console_script()

@@ -20,6 +20,7 @@ from eg_ros.nodes.common import (
     SERVICE_QOS,
     STREAM_QOS,
     SequenceGate,
+    exit_with,
     learn_grid,
     refuse,
     request_samples,
@@ -258,5 +259,10 @@ def main(args: list[str] | None = None) -> int:
     return spin(ModelNode, args)
 
 
+def console_script() -> None:
+    """``ros2 run eg_ros model``: main(), then the quick exit of exit_with."""
+    exit_with(main)
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    console_script()
