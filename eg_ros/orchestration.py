@@ -459,6 +459,12 @@ def run_experiment(arguments: argparse.Namespace) -> int:
             "seconds_total": time.monotonic() - started,
             "seconds_exploring": finished - ready,
             "steps_per_second": arguments.steps / max(finished - ready, 1e-9),
+            # Per-step latency the explorer measured (since its last start, if it was respawned).
+            "step_ms": {
+                "p50": progress.step_p50_ms,
+                "p99": progress.step_p99_ms,
+                "max": progress.step_max_ms,
+            },
         },
     )
     if arguments.compare_core:

@@ -99,6 +99,8 @@ def test_graph_run_equals_core_run(tmp_path, criterion, horizon, extra):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["graph_equals_core"] is True
     assert summary["steps"] == summary["model_transitions"] == 120
+    latency = summary["step_ms"]
+    assert 0 < latency["p50"] <= latency["p99"] <= latency["max"] < 60_000
     visits = np.load(out / "visits.npy")
     assert visits.sum() == 120
     transitions = np.load(out / "transitions.npy")

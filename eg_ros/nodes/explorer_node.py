@@ -82,6 +82,9 @@ class ExplorerNode(Node):
         self.visits = np.zeros(n_states, dtype=np.int64)
         self.action_counts = np.zeros(N_ACTIONS, dtype=np.int64)
         self.lava_entries = self.resets = 0
+        #: Wall time of every step executed (a step's decision, when it makes one, and its
+        #: execution), seconds: what a user watching the run feels is its slowest step.
+        self.step_seconds: list[float] = []
 
     # -- parameters
     # -----------------------------------------------------------------------------------
@@ -257,6 +260,12 @@ class ExplorerNode(Node):
         msg.visits = self.visits.astype(np.uint64).tolist()
         msg.action_counts = self.action_counts.astype(np.uint64).tolist()
         msg.lava_entries, msg.resets = self.lava_entries, self.resets
+        if self.step_seconds:
+            milliseconds = np.asarray(self.step_seconds) * 1e3
+            msg.step_p50_ms, msg.step_p99_ms = np.percentile(milliseconds, (50, 99)).tolist()
+            msg.step_max_ms = float(milliseconds.max())
+        else:
+            msg.step_p50_ms = msg.step_p99_ms = msg.step_max_ms = float("nan")
         self.progress_pub.publish(msg)
         self.visitation_pub.publish(grid_message(self.grid, self.visits, msg.header.stamp))
 
@@ -293,6 +302,7 @@ class ExplorerNode(Node):
             self.recount(step)
         started, plan, probe, first = time.monotonic(), [], None, step
         while step < total:
+            step_started = time.monotonic()
             config = self.config
             if not plan:
                 plan = plan_from_gains(config, self.gains(config, state, step, probe), step)
@@ -314,6 +324,7 @@ class ExplorerNode(Node):
                 raise RuntimeError(f"execute refused: {response.message}")
             transition = transition_from_msg(response.transition)
             self.count(transition)
+            self.step_seconds.append(time.monotonic() - step_started)
             step, state = step + 1, transition.state_after
             probe = response.probe if probe_next else None
             if transition.reset_to >= 0 and plan:
