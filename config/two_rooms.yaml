@@ -40,6 +40,7 @@ explorer:
     sequence_execution: whole
     update: try_outs
     tie_tolerance: 1.0e-08
+    tie_break: draw
     steps: 50000
     seed: 0
     exit_when_done: false

@@ -314,9 +314,13 @@ class Graph:
             tail = "\n".join((self.folder / "logs" / f"{node}.log").read_text().splitlines()[-15:])
             if self.respawn and node in RESPAWNABLE and self.respawns.get(node, 0) < MAX_RESPAWNS:
                 self.respawns[node] = self.respawns.get(node, 0) + 1
+                # A node that ended itself (code > 0) says why in its last lines; a signal does not.
+                why = ""
+                if process.returncode > 0:
+                    why = "; its last log lines:\n" + "\n".join(tail.splitlines()[-3:])
                 print(
                     f"\nnode '{node}' died with exit code {process.returncode}; respawning it "
-                    f"({self.respawns[node]} of at most {MAX_RESPAWNS})",
+                    f"({self.respawns[node]} of at most {MAX_RESPAWNS}){why}",
                     file=sys.stderr,
                     flush=True,
                 )

@@ -27,6 +27,7 @@ SUPPORTS = ("all", "neighbours")
 UPDATES = ("transition", "try_outs")
 STOPPING_RULES = ("gap", "change")
 UNITS = ("nats", "bits")
+TIE_BREAKS = ("draw", "first")
 MODEL_STORAGES = ("auto", "dense", "sparse")
 #: Most hypothetical samples per candidate a request may ask for, from the world or from the model.
 MAX_SAMPLES = 10_000
@@ -213,6 +214,13 @@ SETTINGS: dict[str, Setting] = _settings(
         live=True,
         unit="nats",
     ),
+    Setting(
+        "tie_break",
+        "draw",
+        "among tied gains: a seeded draw, or the first in action order",
+        choices=TIE_BREAKS,
+        live=True,
+    ),
     Setting("steps", 50_000, "steps to execute", low=0),
     # -- the model and Blahut-Arimoto
     # -----------------------------------------------------------------
@@ -356,6 +364,7 @@ NODE_SETTINGS: dict[str, tuple[str, ...]] = {
         "sequence_execution",
         "update",
         "tie_tolerance",
+        "tie_break",
         "steps",
         "seed",
         "exit_when_done",

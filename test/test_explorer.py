@@ -261,6 +261,18 @@ def test_choose_breaks_only_real_ties_and_builds_the_tie_break_generator_only_fo
     )
 
 
+def test_tie_break_first_takes_the_first_tied_action_at_every_step_and_seed():
+    from eg_ros.core.explorer import choice_at
+
+    gains = np.array([0.5 - 1e-10, 0.1, 0.5, 0.5])
+    first = {choice_at(ExplorerConfig(tie_break="first", seed=s), gains, t)
+             for s in range(5) for t in range(8)}
+    drawn = {choice_at(ExplorerConfig(seed=s), gains, t) for s in range(5) for t in range(8)}
+    assert first == {0} and drawn == {0, 2, 3}
+    with pytest.raises(ValueError, match="tie_break"):
+        ExplorerConfig(tie_break="last")
+
+
 def test_try_outs_update_makes_the_model_m_prime_of_the_chosen_action():
     """update='try_outs': the model after a step is the hypothetical model its chosen action's gain
     was computed on (Algorithm 1's m' of line 9), so it holds `samples` observations per executed

@@ -77,7 +77,13 @@ def test_a_killed_node_is_respawned_and_the_run_equals_the_core(tmp_path, victim
     wait_for_recorded(out, STEPS // 3)
     pid = json.loads((out / "nodes.json").read_text())[victim]["pid"]
     os.kill(pid, signal.SIGKILL)
-    stdout, stderr = process.communicate(timeout=300)
+    try:
+        stdout, stderr = process.communicate(timeout=300)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.communicate()
+        logs = {log.stem: log.read_text()[-2000:] for log in (out / "logs").glob("*.log")}
+        raise AssertionError(f"the run did not end in 300 s after the kill; logs: {logs}")
     assert process.returncode == 0, stderr[-3000:]
     assert f"node '{victim}' died with exit code -9; respawning it (1 of at most 3)" in stderr
     summary = json.loads((out / "summary.json").read_text())

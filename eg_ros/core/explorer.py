@@ -60,6 +60,7 @@ class ExplorerConfig:
     stopping: str = default("stopping")
     warm_start: bool = default("warm_start")
     tie_tolerance: float = default("tie_tolerance")
+    tie_break: str = default("tie_break")
     seed: int = default("seed")
 
     def __post_init__(self) -> None:
@@ -99,7 +100,10 @@ def plan_from_gains(config: ExplorerConfig, gains: np.ndarray, step: int) -> lis
 
 
 def choice_at(config: ExplorerConfig, gains: np.ndarray, step: int) -> int:
-    """The candidate chosen at ``step``: the best gain, ties broken by the step's seeded draw."""
+    """The candidate chosen at ``step``: the best gain, ties broken by the step's seeded draw or,
+    with tie_break 'first', by action order."""
+    if config.tie_break == "first":
+        return int(np.flatnonzero(gains >= gains.max() - config.tie_tolerance)[0])
     return choose(
         gains, lambda: generator(config.seed, Stream.TIE_BREAK, step), config.tie_tolerance
     )

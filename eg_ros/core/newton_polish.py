@@ -233,6 +233,13 @@ def _without_dependent_rows(
 
 
 @njit(cache=True)
+def _more_damping(damping: float, scale: float) -> float:
+    """The next Levenberg-Marquardt damping: ten times the last, starting at DAMPING_START of the
+    Hessian's largest diagonal entry ``scale``."""
+    return max(10.0 * damping, DAMPING_START * scale)
+
+
+@njit(cache=True)
 def _polish_source(
     channel: np.ndarray,
     neg_entropy: np.ndarray,
@@ -291,7 +298,7 @@ def _polish_source(
             if not solved or not np.isfinite(step).all():
                 # Damping makes the system regular (the Hessian is negative semidefinite).
                 if damping < DAMPING_CAP * scale:
-                    damping = max(10.0 * damping, DAMPING_START * scale)
+                    damping = _more_damping(damping, scale)
                     continue
                 return polished
             # The longest step (at most Newton's) that keeps every mass >= 0; then halve while I
@@ -310,7 +317,7 @@ def _polish_source(
                 # that an input's mass blocks it after a sliver of its length, and the step would
                 # empty that input for almost no gain in I. Damping turns the step towards the
                 # gradient (Levenberg-Marquardt).
-                damping = max(10.0 * damping, DAMPING_START * scale)
+                damping = _more_damping(damping, scale)
                 continue
             if hit >= 0 and active[hit] == joining:
                 # Emptying the input that has just joined would repeat the same join every round,
