@@ -24,7 +24,7 @@ import bootstrap  # noqa: E402
 DEFAULT_RUNS, DEFAULT_STEPS = 4, 2000
 QUICK_RUNS, QUICK_STEPS = 2, 120
 #: The verdict runs at the paper's length: seeds, steps and room sizes.
-LONG_RUNS, LONG_STEPS, LONG_SIZES = 3, 50_000, (7, 9)
+LONG_RUNS, LONG_STEPS, LONG_SIZES = 10, 50_000, (7, 9)
 QUICK_LONG_RUNS, QUICK_LONG_STEPS = 2, 300
 
 

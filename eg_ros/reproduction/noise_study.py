@@ -84,7 +84,13 @@ def explorers(world: World, batches: tuple[int, ...]) -> dict[str, dict]:
         if world.noise == "action_small":
             # The other estimator axes, at the lowest noise, where the claim failed.
             found.update(_eg(1, 1, samples=s) for s in (1, 100))
-            found.update(_eg(1, k, gain_mode="predictive") for k in (batches[0], batches[-1]))
+            found.update(
+                _eg(1, k, gain_mode="predictive")
+                for k in sorted({batches[0], min(batches[-1], 4), batches[-1]})
+            )
+            # Ties are frequent where the model is still flat: the first action breaks them
+            # toward up, the noisiest action, which the seeded draw does not.
+            found.update([_eg(1, batches[0], tie_break="first")])
     else:
         # Fig. 4 uses the Appendix B objective at T = 2; the action objective and T = 3 beside it,
         # and both ways of executing a chosen sequence.
@@ -93,6 +99,7 @@ def explorers(world: World, batches: tuple[int, ...]) -> dict[str, dict]:
             _eg(2, k, objective="sequence", sequence_execution="first")
             for k in (batches[0], batches[-1])
         )
+        found.update([_eg(2, batches[0], objective="sequence", tie_break="first")])
         found.update(_eg(t, k) for t in (2, 3) for k in (batches[0], min(batches[-1], 4)))
     if strict:
         found = {
@@ -198,23 +205,31 @@ def seconds_per_step(records: list[RunRecord]) -> dict[str, float]:
     return {label: float(np.mean(values)) for label, values in totals.items()}
 
 
-#: The readings judged at the paper's length: today's default (K = 1) and the screen's runner-up.
-LONG_READINGS = (1, 4)
+def long_readings(figure: str) -> dict[str, dict]:
+    """The readings judged at the paper's length, most important first: the null, today's default
+    (K = 1), the screen's runner-up (K = 4), and per figure the choice its claim may hinge on
+    (Fig. 3: the horizon, which its caption names; Fig. 4: executing only a sequence's first
+    action, the screen's best left-half share)."""
+    if figure == "3":
+        chosen = [_eg(1, 1), _eg(1, 4), _eg(2, 1), _eg(3, 1)]
+    else:
+        sequence = {"objective": "sequence"}
+        chosen = [
+            _eg(2, 1, **sequence),
+            _eg(2, 4, **sequence),
+            _eg(2, 1, **sequence, sequence_execution="first"),
+        ]
+    return {NULL: {"criterion": "random"}, **dict(chosen)}
 
 
 def long_specifications(runs: int, steps: int, sizes: tuple[int, ...]) -> list[RunSpec]:
-    """The verdict runs: the null and EG under each of LONG_READINGS in Fig. 3 at p_a = 0.05
-    (T = 1), the noise level where the default's preference had the wrong sign, and in Fig. 4
-    (T = 2, the sequence objective), seeds 1..runs."""
+    """The verdict runs: long_readings() in Fig. 3 at p_a = 0.05, the noise level where the
+    default's preference had the wrong sign, and in Fig. 4, seeds 1..runs."""
     specs = []
     for world in worlds(sizes):
         if not world.name.startswith(("fig3_p0.05_", "fig4_")) or "strict" in world.name:
             continue
-        sequence = {"objective": "sequence"} if world.figure == "4" else {}
-        horizon = 2 if world.figure == "4" else 1
-        chosen = {NULL: {"criterion": "random"}}
-        chosen.update(_eg(horizon, k, **sequence) for k in LONG_READINGS)
-        for label, settings in chosen.items():
+        for label, settings in long_readings(world.figure).items():
             for seed in range(1, runs + 1):
                 specs.append(
                     RunSpec(
