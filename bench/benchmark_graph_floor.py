@@ -144,9 +144,8 @@ def run_role(role: str, steps: int, design: str = "graph", executor_kind: str = 
     time.sleep(1.0)  # let the topics match too
 
     def wait(future) -> None:
-        while (
-            not future.done()
-        ):  # in slices, as the explorer waits (and EventsExecutor needs a timeout)
+        # In slices, as the explorer waits (and EventsExecutor needs a timeout)
+        while not future.done():
             executor.spin_until_future_complete(future, timeout_sec=0.25)
 
     seconds = []

@@ -99,9 +99,8 @@ def stress(
     from eg_ros_interfaces.srv import ComputeGains, GetTransitions
 
     (folder / "logs").mkdir(parents=True, exist_ok=True)
-    os.environ.setdefault(
-        "ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"
-    )  # this process's client, too
+    # This process's client, too
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     call_log = folder / "explorer_calls.csv"
     domain, lock = claim_domain_id(None)
     env = node_environment(domain)

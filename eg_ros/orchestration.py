@@ -314,7 +314,7 @@ class Graph:
             tail = "\n".join((self.folder / "logs" / f"{node}.log").read_text().splitlines()[-15:])
             if self.respawn and node in RESPAWNABLE and self.respawns.get(node, 0) < MAX_RESPAWNS:
                 self.respawns[node] = self.respawns.get(node, 0) + 1
-                # A node that ended itself (code > 0) says why in its last lines; a signal does not.
+                # A node that ended itself (code > 0) gave its reason in its last log lines.
                 why = ""
                 if process.returncode > 0:
                     why = "; its last log lines:\n" + "\n".join(tail.splitlines()[-3:])

@@ -78,6 +78,5 @@ def two_hosts(tag: str) -> Iterator[tuple[Host, Host]]:
         yield hosts
     finally:
         for name in made:
-            subprocess.run(
-                ["ip", "netns", "del", name], capture_output=True
-            )  # takes its end of the pair along
+            # Takes its end of the pair along
+            subprocess.run(["ip", "netns", "del", name], capture_output=True)

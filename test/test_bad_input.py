@@ -210,9 +210,8 @@ def test_a_transition_that_does_not_fit_the_model_is_not_applied_and_the_model_k
         snapshot = node.create_client(GetSnapshot, "model/snapshot", qos_profile=SERVICE_QOS)
         assert snapshot.wait_for_service(timeout_sec=60)
         publisher = node.create_publisher(Transition, "transition", STREAM_QOS)
-        unfit = Transition(
-            step=0, state=0, action=1, next_state=500, reset_to=-1
-        )  # the room has 81 states
+        # The room has 81 states
+        unfit = Transition(step=0, state=0, action=1, next_state=500, reset_to=-1)
         deadline = time.monotonic() + 30
         while "does not fit this model of 81 states" not in log.read_text():
             publisher.publish(unfit)
@@ -225,9 +224,8 @@ def test_a_transition_that_does_not_fit_the_model_is_not_applied_and_the_model_k
             1.0,
             time.monotonic() + 30,
         )
-        assert (
-            response is not None and response.sequence == 0 and model.poll() is None
-        )  # not applied; serving
+        # Not applied; serving
+        assert response is not None and response.sequence == 0 and model.poll() is None
         assert log.read_text().count("does not fit") == 1 and "Traceback" not in log.read_text()
     finally:
         rclpy.shutdown(context=context)
@@ -260,9 +258,8 @@ def test_every_node_refuses_bad_values_at_run_time_and_keeps_its_own(graph):  # 
             criterion="eg", state=3, horizon=1, samples=3, gain_mode="predictive"
         ),
     )
-    assert (
-        answer.success and answer.units == "bits"
-    ), answer.message  # an accepted value takes effect
+    # An accepted value takes effect
+    assert answer.success and answer.units == "bits", answer.message
     running.check_alive()
 
 
@@ -300,9 +297,8 @@ def test_bad_requests_and_a_stale_sequence_are_answered_and_nodes_serve_on(graph
     for service, request, message in bad:
         response = client.call(service, request)
         assert not response.success and message in response.message, (service, response.message)
-    wait_for_progress(
-        client, lambda p: p.steps_done >= 100, timeout=120
-    )  # the explorer may start late
+    # The explorer may start late
+    wait_for_progress(client, lambda p: p.steps_done >= 100, timeout=120)
     good = client.call("gridworld/transitions", GetTransitions.Request(first_step=0, count=3))
     assert good.success and [t.step for t in good.transitions] == [0, 1, 2]
     running.check_alive()

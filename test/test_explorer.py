@@ -84,9 +84,8 @@ def test_fast_path_decides_exactly_as_the_reference(case):
     case = dict(case)
     noise = case.pop("noise", "none")
     steps = case.pop("steps", 40)
-    case.setdefault(
-        "max_iterations", 2000
-    )  # the budget bounds the reference's time on flat channels
+    # The budget bounds the reference's time on flat channels
+    case.setdefault("max_iterations", 2000)
     config = ExplorerConfig(seed=3, **case)
     fast = explore(small_world(5, noise), config, steps)
     plain = reference_impl.explore(small_world(5, noise), steps=steps, seed=3, **case)
@@ -172,10 +171,8 @@ def test_only_executed_transitions_reach_the_model_and_resets_are_unseen():
 def test_eg_at_the_start_is_equal_for_every_action():
     # Under the uniform prior it does not matter which state a sharpened row points to: all gains
     # tie, and the tie-break spreads the first choices.
-    for support, least in (
-        ("all", 0.5),
-        ("neighbours", 0.1),
-    ):  # every row of the start: the same support
+    # Every row of the start: the same support
+    for support, least in (("all", 0.5), ("neighbours", 0.1)):
         world = GridWorld.from_preset("open_room", seed=0)
         explorer = Explorer(
             world, ExplorerConfig(criterion="eg", horizon=1, support=support, seed=0)

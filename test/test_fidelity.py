@@ -126,9 +126,8 @@ def test_eg_beyond_one_step_prefers_learning_moves_into_known_cells():
                     for a in range(5):
                         model.update(s, a, int(world.next_state_table[s, a]), 10.0)
         samples = np.repeat(world.next_state_table[centre][:, None, None], 10, axis=1)
-        left, right = ACTIONS.index("left"), ACTIONS.index(
-            "right"
-        )  # (2, 3) known, (4, 3) unvisited
+        # (2, 3) known, (4, 3) unvisited
+        left, right = ACTIONS.index("left"), ACTIONS.index("right")
         one = compute_gains(model, centre, GainSettings("eg", 1), samples).gains
         assert one[left] == pytest.approx(one[right], abs=1e-6)
         for horizon in (2, 3):

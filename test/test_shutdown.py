@@ -115,9 +115,8 @@ def test_the_executor_is_chosen_by_the_environment_and_a_bad_choice_is_named(mon
     rclpy.init(context=context, domain_id=0)
     try:
         monkeypatch.delenv(EXECUTOR_VARIABLE, raising=False)
-        assert isinstance(
-            make_executor(context), type(EventsExecutor(context=context))
-        )  # a factory, not a class
+        # A factory, not a class
+        assert isinstance(make_executor(context), type(EventsExecutor(context=context)))
         monkeypatch.setenv(EXECUTOR_VARIABLE, "single")
         assert isinstance(make_executor(context), SingleThreadedExecutor)
         monkeypatch.setenv(EXECUTOR_VARIABLE, "multi")

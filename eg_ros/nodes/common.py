@@ -281,9 +281,8 @@ def spin(node_factory: Callable[[], Node], args: list[str] | None = None) -> int
         executor = make_executor(context)
         executor.add_node(node)
         if hasattr(node, "drive"):
-            node.drive(
-                executor
-            )  # a script-style node (the explorer) runs its loop in this thread first
+            # A script-style node (the explorer) runs its loop in this thread first
+            node.drive(executor)
         serve(executor, context)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

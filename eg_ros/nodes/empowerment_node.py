@@ -239,9 +239,8 @@ class EmpowermentNode(Node):
                 response.novelty = np.asarray(to_units(parts.novelty, units)).tolist()
                 response.progress = np.asarray(to_units(parts.progress, units)).tolist()
             response.success = True
-        except (
-            Exception
-        ) as error:  # noqa: BLE001 - every request is answered, and the node keeps serving
+        # Every request is answered, and the node keeps serving.
+        except Exception as error:  # noqa: BLE001
             return refuse(self, response, error, "compute_gains")
         return response
 

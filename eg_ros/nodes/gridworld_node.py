@@ -142,9 +142,8 @@ class GridworldNode(Node):
                     check("samples", int(request.try_outs))
                     try_outs = self.world.probe(int(request.try_outs))[int(request.action)]
                 transition = Step.of(self.world.step(int(request.action)), try_outs)
-                self.history.append(
-                    transition
-                )  # durable (with a record) before the step is announced
+                # Durable (with a record) before the step is announced
+                self.history.append(transition)
                 # One message and one stamp for the stream, the answer and the state.
                 response.transition = transition_to_msg(
                     transition, self.get_clock().now().to_msg()
@@ -158,9 +157,8 @@ class GridworldNode(Node):
                     int(request.probe_samples), max(1, int(request.probe_horizon))
                 )
             response.success = True
-        except (
-            Exception
-        ) as error:  # noqa: BLE001 - every request is answered, and the node keeps serving
+        # Every request is answered, and the node keeps serving.
+        except Exception as error:  # noqa: BLE001
             return refuse(self, response, error, "execute")
         return response
 
@@ -173,9 +171,8 @@ class GridworldNode(Node):
                 )
             response.probe = self._probe(int(request.samples), max(1, int(request.horizon)))
             response.success = True
-        except (
-            Exception
-        ) as error:  # noqa: BLE001 - every request is answered, and the node keeps serving
+        # Every request is answered, and the node keeps serving.
+        except Exception as error:  # noqa: BLE001
             return refuse(self, response, error, "probe")
         return response
 

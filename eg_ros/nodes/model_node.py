@@ -248,9 +248,8 @@ class ModelNode(Node):
             response.gains = result.gains.tolist()
             response.gaps = [0.0] * len(result.gains)
             response.success, response.certified = True, True
-        except (
-            Exception
-        ) as error:  # noqa: BLE001 - every request is answered, and the node keeps serving
+        # Every request is answered, and the node keeps serving.
+        except Exception as error:  # noqa: BLE001
             return refuse(self, response, error, "compute_gains")
         return response
 
