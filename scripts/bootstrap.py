@@ -28,22 +28,32 @@ VENV = ROOT / ".venv"
 INSTALL = ROOT / "install"
 VENV_PYTHON = VENV / "bin" / "python"
 REQUIREMENTS = ROOT / "requirements.lock"
-PYTHON_ONLY = [
-    "numpy==2.4.6",
-    "scipy==1.17.1",
-    "numba==0.68.1",
-    "matplotlib==3.11.2",
-    "pytest==9.2.0",
-    "rosbags==0.11.9",
-    "tqdm==4.70.1",
-    "PyYAML==6.0.4",
-    "flake8==7.5.0",
-    "pydocstyle==6.3.0",
-    "vulture==2.16",
-    "Pillow==13.0.0",
-    "dask==2026.11.0",
-    "distributed==2026.11.0",
-]
+#: The direct dependencies, pinned: the one place their versions are written (requirements.lock
+#: pins them and what they pull; a test checks the two agree).
+DIRECT_REQUIREMENTS = ROOT / "requirements.txt"
+
+
+def pinned(path: Path) -> dict[str, str]:
+    """The ``name==version`` lines of a requirements file: {name: version}."""
+    pins = {}
+    for line in path.read_text().splitlines():
+        line = line.split("#", 1)[0].strip()
+        if "==" in line:
+            name, version = line.split("==", 1)
+            pins[name.strip()] = version.strip()
+    return pins
+
+
+def python_only() -> list[str]:
+    """The direct dependencies that are not ROS 2 packages (nor colcon): what a system ROS 2
+    installation lacks."""
+    return [
+        f"{name}=={version}"
+        for name, version in pinned(DIRECT_REQUIREMENTS).items()
+        if not name.startswith(("ros-", "colcon"))
+    ]
+
+
 BUILD_INPUTS = [
     "package.xml",
     "setup.py",
@@ -113,7 +123,11 @@ def sourced_environment(setup_files: list[Path], base: dict[str, str]) -> dict[s
 
 def ensure_venv(ros_setup: Path | None) -> None:
     inputs = json.dumps(
-        {"lock": digest([REQUIREMENTS]), "system_ros": str(ros_setup), "python": sys.version}
+        {
+            "lock": digest([REQUIREMENTS, DIRECT_REQUIREMENTS]),
+            "system_ros": str(ros_setup),
+            "python": sys.version,
+        }
     )
     stamp = VENV / ".eg_ros_requirements"
     if VENV_PYTHON.exists() and stamp.exists() and stamp.read_text() == inputs:
@@ -127,7 +141,7 @@ def ensure_venv(ros_setup: Path | None) -> None:
         run(pip + ["-r", str(REQUIREMENTS)], what="install the pinned ROS 2 wheels and libraries")
         fix_wheel_cmake_exports()
     else:
-        run(pip + PYTHON_ONLY, what=f"install the Python libraries beside {ros_setup.parent}")
+        run(pip + python_only(), what=f"install the Python libraries beside {ros_setup.parent}")
     stamp.write_text(inputs)
 
 

@@ -4,6 +4,7 @@ ament_flake8 and ament_pep257 (where pep257 fits our docstrings), and holds no d
 from __future__ import annotations
 
 import ast
+import re
 import sys
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
@@ -129,3 +130,23 @@ def test_there_is_no_dead_code():
         if "vulture_whitelist" not in str(item.filename)
     ]
     assert not unused, "\n".join(unused)
+
+
+def test_every_direct_dependency_is_pinned_once_and_the_lock_agrees():
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import bootstrap
+
+    def canonical(name: str) -> str:
+        return re.sub(r"[-_.]+", "-", name).lower()
+
+    direct = bootstrap.pinned(ROOT / "requirements.txt")
+    locked = {canonical(n): v for n, v in bootstrap.pinned(ROOT / "requirements.lock").items()}
+    assert "numpy" in direct and "ros-rclpy" in direct
+    disagree = {n: (v, locked.get(canonical(n))) for n, v in direct.items()
+                if locked.get(canonical(n)) != v}
+    assert disagree == {}, "requirements.txt and requirements.lock pin these differently"
+    # The set-up reads the pins from requirements.txt instead of writing its own.
+    assert not re.search(r"\"[A-Za-z][\w.-]*==\d", (ROOT / "scripts" / "bootstrap.py").read_text())
+    python_only = set(bootstrap.python_only())
+    assert {f"numpy=={direct['numpy']}", f"pytest=={direct['pytest']}"} <= python_only
+    assert not any(pin.startswith("ros-") for pin in python_only)
