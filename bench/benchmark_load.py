@@ -19,7 +19,7 @@ import bootstrap  # noqa: E402
 
 if __name__ == "__main__":
     bootstrap.reexec_in_environment(__file__, sys.argv[1:])
-    from eg_ros.load import CALL_BOUND, stress
+    from cpu_load import CALL_BOUND, stress
 
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter

@@ -39,7 +39,7 @@ if __name__ == "__main__":
         for argument in arguments
         if not argument.startswith("-")
     )
-    from eg_ros.load import busy_cores
+    from cpu_load import busy_cores
 
     with busy_cores(load):
         code = pytest.main(

@@ -32,8 +32,18 @@ PYTHON_KEYS = {
 #: ROS packages the launch file imports: on no registry reached here (the launch tests build them
 #: into build/launch, outside the ament index this test reads), in every ROS 2 installation.
 LAUNCH_PACKAGES = {"launch", "launch_ros"}
-#: Our own modules, the test helpers beside the tests and the benchmarks' map generator.
-LOCAL = {"eg_ros", "bootstrap", "reference_impl", "test_graph", "conftest", "office_map"}
+#: Our own modules, the test helpers beside the tests, the scripts' modules and the benchmarks' map
+#: generator.
+LOCAL = {
+    "eg_ros",
+    "bootstrap",
+    "cpu_load",
+    "reference_impl",
+    "two_hosts",
+    "test_graph",
+    "conftest",
+    "office_map",
+}
 #: pydocstyle checks that do not fit our docstrings: one-line summaries that may wrap (D205, D400,
 #: D415), noun-phrase summaries (D401), identifiers as first words (D403), and the closing quotes
 #: on the last line of text (D209, D213); plus the section layout of numpy's convention (D406,
@@ -150,3 +160,36 @@ def test_every_direct_dependency_is_pinned_once_and_the_lock_agrees():
     python_only = set(bootstrap.python_only())
     assert {f"numpy=={direct['numpy']}", f"pytest=={direct['pytest']}"} <= python_only
     assert not any(pin.startswith("ros-") for pin in python_only)
+
+
+def test_every_module_of_the_runtime_package_serves_the_runtime():
+    """A module of eg_ros that only tests or benchmarks import belongs beside them."""
+    runtime = [p for p in python_files() if p.parts[len(ROOT.parts)] in ("eg_ros", "launch")]
+    runtime += [p for p in (ROOT / "scripts").glob("*.py") if p.name != "run_tests.py"]
+    imported = set()
+    for path in runtime:
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                # A relative import names a module of the importing file's package.
+                package = path.relative_to(ROOT).parent.parts
+                base = ".".join(package[: len(package) - node.level + 1] if node.level else ())
+                module = ".".join(filter(None, (base, node.module)))
+                imported.add(module)
+                imported |= {f"{module}.{alias.name}" for alias in node.names}
+            elif isinstance(node, ast.Import):
+                imported |= {alias.name for alias in node.names}
+    # The nodes' console scripts (setup.py's entry points) start the node modules.
+    setup = ast.parse((ROOT / "setup.py").read_text())
+    nodes = next(
+        ast.literal_eval(n.value)
+        for n in setup.body
+        if isinstance(n, ast.Assign) and getattr(n.targets[0], "id", "") == "NODES"
+    )
+    imported |= {f"eg_ros.nodes.{node}_node" for node in nodes}
+    modules = {
+        ".".join(p.relative_to(ROOT).with_suffix("").parts)
+        for p in (ROOT / "eg_ros").rglob("*.py")
+        if p.name != "__init__.py"
+    }
+    assert "eg_ros.core.criteria" in modules and "eg_ros.nodes.model_node" in imported
+    assert sorted(modules - imported) == []

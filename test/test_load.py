@@ -8,7 +8,7 @@ import pytest
 
 pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
 
-from eg_ros.load import CALL_BOUND, stress  # noqa: E402
+from cpu_load import CALL_BOUND, stress  # noqa: E402
 
 
 def test_every_service_call_is_answered_within_the_bound_with_a_core_kept_busy(tmp_path):

@@ -16,7 +16,7 @@ import pytest
 pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
 
 from eg_ros.orchestration import claim_domain_id, executable, node_environment  # noqa: E402
-from eg_ros.two_hosts import Host, two_hosts, why_not_possible  # noqa: E402
+from two_hosts import Host, two_hosts, why_not_possible  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 DISCOVERY = {
