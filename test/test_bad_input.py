@@ -291,12 +291,15 @@ def test_bad_requests_and_a_stale_sequence_are_answered_and_nodes_serve_on(graph
                 gain_mode="predictive",
                 expected_sequence=10**12,
             ),
-            "retry",
+            "still waiting after 0.5 s",
         ),
     ]
     for service, request, message in bad:
         response = client.call(service, request)
         assert not response.success and message in response.message, (service, response.message)
+        # Only a node that is still waiting asks to be asked again; a wrong request is refused.
+        waiting = message.startswith("still waiting")
+        assert response.status == (response.RETRY_LATER if waiting else response.REFUSED), service
     # The explorer may start late
     wait_for_progress(client, lambda p: p.steps_done >= 100, timeout=120)
     good = client.call("gridworld/transitions", GetTransitions.Request(first_step=0, count=3))

@@ -76,3 +76,54 @@ def test_lava_entries_count_steps_into_lava_from_outside_for_single_steps_and_ar
     assert grid.lava_entries(states, next_states) == 2
     assert grid.lava_entries(states, next_states) == sum(
         grid.lava_entries(s, n) for s, n in zip(states, next_states))
+
+
+def test_every_service_callback_answers_with_a_typed_status_and_keeps_serving():
+    pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
+    from eg_ros.nodes.answers import RetryLater, answers
+    from eg_ros_interfaces.srv import ComputeGains, Execute
+
+    class Logger:
+        def __init__(self):
+            self.lines = []
+
+        def warning(self, text):
+            self.lines.append(("warning", text))
+
+        def error(self, text):
+            self.lines.append(("error", text))
+
+    class Node:
+        def __init__(self):
+            self.logger = Logger()
+
+        def get_logger(self):
+            return self.logger
+
+        @answers("execute")
+        def execute(self, request, response):
+            if request.action == 9:
+                raise ValueError("action index 9 out of range")
+            if request.action == 8:
+                raise KeyError("a bug")
+            response.message = "done"
+            return response
+
+        @answers("compute_gains")
+        async def compute_gains(self, request, response):
+            raise RetryLater("still waiting after 1 s")
+
+    node = Node()
+    answer = node.execute(Execute.Request(action=1), Execute.Response())
+    assert (answer.success, answer.status, answer.message) == (True, answer.OK, "done")
+    refused = node.execute(Execute.Request(action=9), Execute.Response())
+    assert (refused.success, refused.status) == (False, refused.REFUSED)
+    assert refused.message == "action index 9 out of range"
+    broken = node.execute(Execute.Request(action=8), Execute.Response())
+    assert broken.status == broken.REFUSED
+    assert broken.message.startswith("internal error: KeyError")
+    assert [level for level, _ in node.logger.lines] == ["warning", "error"]
+    assert "Traceback" in node.logger.lines[1][1]
+    finished, later = step(node.compute_gains(ComputeGains.Request(), ComputeGains.Response()))
+    assert finished and (later.success, later.status) == (False, later.RETRY_LATER)
+    assert later.message == "still waiting after 1 s"

@@ -8,7 +8,6 @@ import math
 import os
 import sys
 import time
-import traceback
 from typing import Callable
 
 import numpy as np
@@ -138,19 +137,6 @@ def request_samples(model: DirichletModel, request, settings: GainSettings) -> n
             generator(int(request.seed), Stream.PREDICTIVE, int(request.step)),
         )
     return probe_from_msg(request.probe)
-
-
-def refuse(node: Node, response, error: Exception, what: str):
-    """Answer a failed request with its reason (the node goes on serving); unexpected errors are
-    logged with their traceback."""
-    response.success = False
-    if isinstance(error, (ValueError, MemoryError)):
-        response.message = str(error)
-        node.get_logger().warning(f"{what} refused: {error}")
-    else:
-        response.message = f"internal error: {error!r}"
-        node.get_logger().error(f"{what} failed: {traceback.format_exc()}")
-    return response
 
 
 def grid_message(grid: GridMap, values: np.ndarray | None, stamp: Time) -> OccupancyGrid:

@@ -18,6 +18,7 @@ from eg_ros.core.explorer import LANDSCAPE_MAX_ITERATIONS, learn
 from eg_ros.core.empowerment import model_landscape
 from eg_ros.nodes.parameters import declare_settings
 from eg_ros.settings import NODE_SETTINGS, default
+from eg_ros.nodes.answers import RetryLater, answers
 from eg_ros.nodes.common import (
     LATCHED_QOS,
     SERVICE_QOS,
@@ -26,7 +27,6 @@ from eg_ros.nodes.common import (
     exit_with,
     grid_message,
     learn_grid,
-    refuse,
     request_samples,
     spin,
     transition_from_msg,
@@ -201,47 +201,42 @@ class EmpowermentNode(Node):
         timeout = self.values["wait_timeout"]
         if not await self.mirrored.reached(expected, timeout):
             if self.model is None:
-                raise ValueError(
-                    f"no snapshot of the model after {timeout} s (is model/snapshot served?);"
-                    " retry"
+                raise RetryLater(
+                    f"no snapshot of the model after {timeout} s (is model/snapshot served?)"
                 )
-            raise ValueError(
+            raise RetryLater(
                 f"the mirror has {self.mirrored.value} transitions, the request expects"
-                f" {expected}; still waiting after {timeout} s, retry"
+                f" {expected}; still waiting after {timeout} s"
             )
 
+    @answers("compute_gains")
     async def compute_gains(
         self, request: ComputeGains.Request, response: ComputeGains.Response
     ) -> ComputeGains.Response:
         units = self.values["units"]
         response.units = units
-        try:
-            if request.criterion != "eg":
-                raise ValueError(
-                    f"criterion '{request.criterion}' is not served here; the empowerment node"
-                    " serves eg (ig, pe, novelty: model/compute_gains)"
-                )
-            settings = self.settings_for(request)
-            await self._wait_for(int(request.expected_sequence))
-            self.model.check_state(request.state)
-            samples = request_samples(self.model, request, settings)
-            warm = self.warm_starts.get(int(request.state), settings.horizon)
-            result = compute_gains(self.model, int(request.state), settings, samples, warm)
-            self.warm_starts.put(int(request.state), settings.horizon, result)
-            response.sequence = self.mirrored.value
-            response.gains = np.asarray(to_units(result.gains, units)).tolist()
-            response.gaps = np.asarray(to_units(result.candidate_gaps, units)).tolist()
-            response.empowerment = float(to_units(result.empowerment, units))
-            response.empowerment_gap = float(to_units(result.empowerment_gap, units))
-            response.iterations, response.certified = result.iterations, result.certified
-            parts = result.decomposition()
-            if parts is not None:
-                response.novelty = np.asarray(to_units(parts.novelty, units)).tolist()
-                response.progress = np.asarray(to_units(parts.progress, units)).tolist()
-            response.success = True
-        # Every request is answered, and the node keeps serving.
-        except Exception as error:  # noqa: BLE001
-            return refuse(self, response, error, "compute_gains")
+        if request.criterion != "eg":
+            raise ValueError(
+                f"criterion '{request.criterion}' is not served here; the empowerment node"
+                " serves eg (ig, pe, novelty: model/compute_gains)"
+            )
+        settings = self.settings_for(request)
+        await self._wait_for(int(request.expected_sequence))
+        self.model.check_state(request.state)
+        samples = request_samples(self.model, request, settings)
+        warm = self.warm_starts.get(int(request.state), settings.horizon)
+        result = compute_gains(self.model, int(request.state), settings, samples, warm)
+        self.warm_starts.put(int(request.state), settings.horizon, result)
+        response.sequence = self.mirrored.value
+        response.gains = np.asarray(to_units(result.gains, units)).tolist()
+        response.gaps = np.asarray(to_units(result.candidate_gaps, units)).tolist()
+        response.empowerment = float(to_units(result.empowerment, units))
+        response.empowerment_gap = float(to_units(result.empowerment_gap, units))
+        response.iterations, response.certified = result.iterations, result.certified
+        parts = result.decomposition()
+        if parts is not None:
+            response.novelty = np.asarray(to_units(parts.novelty, units)).tolist()
+            response.progress = np.asarray(to_units(parts.progress, units)).tolist()
         return response
 
     def _landscape(self, horizon: int):
@@ -264,22 +259,19 @@ class EmpowermentNode(Node):
             grid_message(self.grid, result.capacity, self.get_clock().now().to_msg())
         )
 
+    @answers("landscape")
     def landscape(
         self, request: GetLandscape.Request, response: GetLandscape.Response
     ) -> GetLandscape.Response:
         units = self.values["units"]
         response.units = units
-        try:
-            horizon = int(request.horizon) or self.values["landscape_horizon"]
-            result, response.sequence = self._landscape(horizon)
-            response.empowerment = np.asarray(to_units(result.capacity, units)).tolist()
-            response.gaps = np.asarray(to_units(result.gap, units)).tolist()
-            self.landscape_pub.publish(
-                grid_message(self.grid, result.capacity, self.get_clock().now().to_msg())
-            )
-            response.success = True
-        except (ValueError, MemoryError) as error:
-            response.success, response.message = False, str(error)
+        horizon = int(request.horizon) or self.values["landscape_horizon"]
+        result, response.sequence = self._landscape(horizon)
+        response.empowerment = np.asarray(to_units(result.capacity, units)).tolist()
+        response.gaps = np.asarray(to_units(result.gap, units)).tolist()
+        self.landscape_pub.publish(
+            grid_message(self.grid, result.capacity, self.get_clock().now().to_msg())
+        )
         return response
 
 

@@ -21,6 +21,7 @@ from eg_ros.core.channel import channel_states
 from eg_ros.core.world import N_ACTIONS, Transition
 from eg_ros.nodes.parameters import declare_settings
 from eg_ros.settings import NODE_SETTINGS
+from eg_ros.nodes.answers import RETRY_LATER
 from eg_ros.nodes.common import (
     LATCHED_QOS,
     SERVICE_QOS,
@@ -139,8 +140,8 @@ class ExplorerNode(Node):
     # ---------------------------------------------------------------------
     def call(self, client, request, what: str):
         """The answer to ``request``: a lost answer is made up for by sending the request again
-        after ``resend_after`` s, a server's "retry" or absence by waiting ``max_backoff``-bounded
-        backoffs."""
+        after ``resend_after`` s, a server's RETRY_LATER or absence by waiting backoffs of at most
+        ``max_backoff``."""
         backoff, started, sends = 0.1, time.monotonic(), 0
         for attempt in range(1, self.max_attempts + 1):
             if client.wait_for_service(timeout_sec=backoff if attempt > 1 else 1.0):
@@ -153,7 +154,7 @@ class ExplorerNode(Node):
                     client.service_is_ready,
                 )
                 sends += sent
-                if response is not None and (response.success or "retry" not in response.message):
+                if response is not None and response.status != RETRY_LATER:
                     self.call_times.add(client.srv_name, time.monotonic() - started, sends)
                     return response
                 # No answer: the server is gone (its respawned successor gets the request again) or

@@ -9,6 +9,7 @@ from rclpy.node import Node
 
 from eg_ros.core.world import GridWorld, action_index, noise_spec
 from eg_ros.transition_record import Step, TransitionLog, TransitionRecord
+from eg_ros.nodes.answers import answers
 from eg_ros.nodes.common import (
     FRAME,
     LATCHED_QOS,
@@ -23,7 +24,6 @@ from eg_ros.nodes.common import (
     wait_for_map,
     record_identity,
     probe_to_msg,
-    refuse,
     spin,
     transition_to_msg,
 )
@@ -115,67 +115,60 @@ class GridworldNode(Node):
         )
         return probe_to_msg(data, self.world.step_count, self.world.state)
 
+    @answers("execute")
     def execute(self, request: Execute.Request, response: Execute.Response) -> Execute.Response:
         step = int(request.step)
-        try:
-            action_index(int(request.action))  # ValueError naming the valid actions
-            if step < self.world.step_count:
-                # A retried request: answer with what happened, never step twice.
-                transition = self.history[step]
-                if transition.action != request.action:
-                    raise ValueError(
-                        f"step {step} was already executed with action {transition.action}, "
-                        f"not {request.action}"
-                    )
-                response.transition = transition_to_msg(
-                    transition, self.get_clock().now().to_msg()
-                )
-                response.message = f"step {step} was already executed; returning its transition"
-            elif step > self.world.step_count:
+        action_index(int(request.action))  # ValueError naming the valid actions
+        if step < self.world.step_count:
+            # A retried request: answer with what happened, never step twice.
+            transition = self.history[step]
+            if transition.action != request.action:
                 raise ValueError(
-                    f"step {step} is ahead of the world, which has executed"
-                    f" {self.world.step_count} steps; execute steps in order"
+                    f"step {step} was already executed with action {transition.action}, "
+                    f"not {request.action}"
                 )
-            else:
-                try_outs = ()
-                if request.try_outs > 0:
-                    check("samples", int(request.try_outs))
-                    try_outs = self.world.probe(int(request.try_outs))[int(request.action)]
-                transition = Step.of(self.world.step(int(request.action)), try_outs)
-                # Durable (with a record) before the step is announced
-                self.history.append(transition)
-                # One message and one stamp for the stream, the answer and the state.
-                response.transition = transition_to_msg(
-                    transition, self.get_clock().now().to_msg()
-                )
-                self.transition_pub.publish(response.transition)
-                self.publish_state(
-                    reset=transition.reset_to >= 0, stamp=response.transition.header.stamp
-                )
-            if request.probe_samples > 0 and step + 1 == self.world.step_count:
-                response.probe = self._probe(
-                    int(request.probe_samples), max(1, int(request.probe_horizon))
-                )
-            response.success = True
-        # Every request is answered, and the node keeps serving.
-        except Exception as error:  # noqa: BLE001
-            return refuse(self, response, error, "execute")
+            response.transition = transition_to_msg(
+                transition, self.get_clock().now().to_msg()
+            )
+            response.message = f"step {step} was already executed; returning its transition"
+        elif step > self.world.step_count:
+            raise ValueError(
+                f"step {step} is ahead of the world, which has executed"
+                f" {self.world.step_count} steps; execute steps in order"
+            )
+        else:
+            try_outs = ()
+            if request.try_outs > 0:
+                check("samples", int(request.try_outs))
+                try_outs = self.world.probe(int(request.try_outs))[int(request.action)]
+            transition = Step.of(self.world.step(int(request.action)), try_outs)
+            # Durable (with a record) before the step is announced
+            self.history.append(transition)
+            # One message and one stamp for the stream, the answer and the state.
+            response.transition = transition_to_msg(
+                transition, self.get_clock().now().to_msg()
+            )
+            self.transition_pub.publish(response.transition)
+            self.publish_state(
+                reset=transition.reset_to >= 0, stamp=response.transition.header.stamp
+            )
+        if request.probe_samples > 0 and step + 1 == self.world.step_count:
+            response.probe = self._probe(
+                int(request.probe_samples), max(1, int(request.probe_horizon))
+            )
         return response
 
+    @answers("probe")
     def probe(self, request: Probe.Request, response: Probe.Response) -> Probe.Response:
-        try:
-            if request.step != self.world.step_count:
-                raise ValueError(
-                    f"probe for step {request.step}, but the world is at step"
-                    f" {self.world.step_count}"
-                )
-            response.probe = self._probe(int(request.samples), max(1, int(request.horizon)))
-            response.success = True
-        # Every request is answered, and the node keeps serving.
-        except Exception as error:  # noqa: BLE001
-            return refuse(self, response, error, "probe")
+        if request.step != self.world.step_count:
+            raise ValueError(
+                f"probe for step {request.step}, but the world is at step"
+                f" {self.world.step_count}"
+            )
+        response.probe = self._probe(int(request.samples), max(1, int(request.horizon)))
         return response
 
+    @answers("transitions")
     def transitions(
         self, request: GetTransitions.Request, response: GetTransitions.Response
     ) -> GetTransitions.Response:
@@ -183,15 +176,10 @@ class GridworldNode(Node):
             int(request.count), MAX_TRANSITIONS_PER_REQUEST
         )
         if first > len(self.history):
-            response.success, response.message = (
-                False,
-                f"first_step {first} beyond the {len(self.history)} executed",
-            )
-            return response
+            raise ValueError(f"first_step {first} beyond the {len(self.history)} executed")
         chosen = self.history[first:first + count]
         stamp = self.get_clock().now().to_msg()
         response.transitions = [transition_to_msg(t, stamp) for t in chosen]
-        response.success = True
         return response
 
 

@@ -16,13 +16,13 @@ from eg_ros.core.world import N_ACTIONS, Transition
 from eg_ros.transition_record import Step, TransitionRecord
 from eg_ros.nodes.parameters import declare_settings
 from eg_ros.settings import default
+from eg_ros.nodes.answers import RetryLater, answers
 from eg_ros.nodes.common import (
     SERVICE_QOS,
     STREAM_QOS,
     SequenceGate,
     exit_with,
     learn_grid,
-    refuse,
     request_samples,
     spin,
     transition_from_msg,
@@ -128,7 +128,7 @@ class ModelNode(Node):
         """Whether this model can learn ``transition``; if not, say so once for its step.
 
         A transition that does not fit is neither applied nor queued: the gridworld keeps the step,
-        and gains requests expecting it are refused with "retry" until the explorer gives up and
+        and gains requests expecting it are answered RETRY_LATER until the explorer gives up and
         names the reason."""
         states = (transition.state, transition.next_state, *transition.try_outs)
         if max(states) < self.model.n_states and 0 <= transition.action < N_ACTIONS:
@@ -207,50 +207,47 @@ class ModelNode(Node):
         response.counts = counts.tolist()
         return response
 
+    @answers("compute_gains")
     async def compute_gains(
         self, request: ComputeGains.Request, response: ComputeGains.Response
     ) -> ComputeGains.Response:
         response.units = "nats"
-        try:
-            if request.criterion not in MODEL_CRITERIA:
-                raise ValueError(
-                    f"criterion '{request.criterion}' is not served here; the model serves "
-                    f"{', '.join(MODEL_CRITERIA)} (eg: empowerment/compute_gains)"
-                )
-            settings = GainSettings(
-                criterion=request.criterion,
-                horizon=max(1, request.horizon),
-                objective=request.objective or default("objective"),
-                samples=max(1, request.samples),
-                gain_mode=request.gain_mode or default("gain_mode"),
-                batches=max(1, request.batches),
+        if request.criterion not in MODEL_CRITERIA:
+            raise ValueError(
+                f"criterion '{request.criterion}' is not served here; the model serves "
+                f"{', '.join(MODEL_CRITERIA)} (eg: empowerment/compute_gains)"
             )
-            timeout = self.get_parameter("wait_timeout").value
-            expected = int(request.expected_sequence)
-            if (
-                expected > self.applied.value
-                and not self._repairing
-                and self.history_client.service_is_ready()
-            ):
-                # The caller has seen transitions this node has not (lost messages, or a restart):
-                # fetch them.
-                self._repairing = True
-                self._request_repair(self.applied.value, expected - self.applied.value)
-            if not await self.applied.reached(expected, timeout):
-                raise ValueError(
-                    f"the model has applied {self.applied.value} transitions, the request expects "
-                    f"{request.expected_sequence}; still waiting after {timeout} s, retry"
-                )
-            self.model.check_state(request.state)
-            samples = request_samples(self.model, request, settings)
-            result = compute_gains(self.model, int(request.state), settings, samples)
-            response.sequence = self.applied.value
-            response.gains = result.gains.tolist()
-            response.gaps = [0.0] * len(result.gains)
-            response.success, response.certified = True, True
-        # Every request is answered, and the node keeps serving.
-        except Exception as error:  # noqa: BLE001
-            return refuse(self, response, error, "compute_gains")
+        settings = GainSettings(
+            criterion=request.criterion,
+            horizon=max(1, request.horizon),
+            objective=request.objective or default("objective"),
+            samples=max(1, request.samples),
+            gain_mode=request.gain_mode or default("gain_mode"),
+            batches=max(1, request.batches),
+        )
+        timeout = self.get_parameter("wait_timeout").value
+        expected = int(request.expected_sequence)
+        if (
+            expected > self.applied.value
+            and not self._repairing
+            and self.history_client.service_is_ready()
+        ):
+            # The caller has seen transitions this node has not (lost messages, or a restart):
+            # fetch them.
+            self._repairing = True
+            self._request_repair(self.applied.value, expected - self.applied.value)
+        if not await self.applied.reached(expected, timeout):
+            raise RetryLater(
+                f"the model has applied {self.applied.value} transitions, the request expects "
+                f"{request.expected_sequence}; still waiting after {timeout} s"
+            )
+        self.model.check_state(request.state)
+        samples = request_samples(self.model, request, settings)
+        result = compute_gains(self.model, int(request.state), settings, samples)
+        response.sequence = self.applied.value
+        response.gains = result.gains.tolist()
+        response.gaps = [0.0] * len(result.gains)
+        response.certified = True
         return response
 
 
