@@ -5,6 +5,11 @@ Extra arguments go to pytest; test files or folders named among them run instead
 DDS discovery stays on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST unless set); every
 graph the tests start gets its own ROS_DOMAIN_ID.
 
+The tests run on one pytest-xdist worker per core (``-n N`` chooses, ``-n 0`` runs them in this
+process); a file's tests that start processes (marker ``process``) stay on one worker. ``--quick``
+runs only the tests that start no process and leaves out the long reference comparisons (marker
+``slow``).
+
 ``--with-load N`` keeps N cores busy (one ``while True: pass`` process each) for the whole run: the
 suite must pass on a shared machine too."""
 
@@ -33,6 +38,12 @@ if __name__ == "__main__":
             )
         load = int(arguments.pop(at + 1))
         arguments.pop(at)
+    selection = []
+    if "--quick" in arguments:
+        arguments.remove("--quick")
+        selection = ["-m", "not process and not slow"]
+    if not any(a == "-n" or a.startswith(("-n=", "--numprocesses")) for a in arguments):
+        selection += ["-n", str(len(os.sched_getaffinity(0)))]
     # Test files or folders named on the command line replace the whole suite (test/).
     named = any(
         Path(argument.split("::")[0]).exists()
@@ -43,7 +54,16 @@ if __name__ == "__main__":
 
     with busy_cores(load):
         code = pytest.main(
-            ["-q", "-p", "no:cacheprovider", *([] if named else ["test"]), *arguments]
+            [
+                "-q",
+                "-p",
+                "no:cacheprovider",
+                "--dist",
+                "loadgroup",
+                *selection,
+                *([] if named else ["test"]),
+                *arguments,
+            ]
         )
     # pytest's "no tests collected" (5) is a failure here: a green run must have tested something.
     raise SystemExit(1 if code == 5 else int(code))

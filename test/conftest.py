@@ -1,8 +1,56 @@
 """Shared test set-up: the helpers beside the tests (the reference implementation, two_hosts) and
-the scripts' modules (bootstrap, cpu_load) are importable as modules."""
+the scripts' modules (bootstrap, cpu_load) are importable as modules; tests that start processes
+carry the ``process`` marker, and no other test may start one."""
 
+import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 HERE = Path(__file__).resolve().parent
+#: Programs that libraries run to look for a shared library (ctypes.util.find_library): not
+#: processes a test starts.
+LIBRARY_PROBES = {"ldconfig", "gcc", "cc", "ld", "objdump"}
 sys.path[:0] = [str(HERE), str(HERE.parent / "scripts")]
+
+
+def pytest_configure(config):
+    config.addinivalue_line(
+        "markers",
+        "process: starts processes (nodes, a launch, a run script, a cluster); "
+        "scripts/run_tests.py --quick leaves these tests out",
+    )
+    config.addinivalue_line(
+        "markers", "slow: a long comparison with the reference; --quick leaves it out"
+    )
+
+
+def pytest_collection_modifyitems(config, items):
+    # Under pytest-xdist (--dist loadgroup) a file's tests that start processes stay on one
+    # worker, one after another: its module-scoped graph starts once, and no file runs two graphs
+    # at a time. The other tests spread over every worker.
+    for item in items:
+        if item.get_closest_marker("process"):
+            item.add_marker(pytest.mark.xdist_group(item.module.__name__))
+
+
+@pytest.fixture(autouse=True)
+def _processes_only_where_marked(request, monkeypatch):
+    """A test without the ``process`` marker that starts a process fails, naming the marker, so
+    that --quick stays the set of tests that start none."""
+    if request.node.get_closest_marker("process") is not None:
+        return
+
+    start = subprocess.Popen.__init__
+
+    def refuse(popen, command, *args, **kwargs):
+        first = command[0] if isinstance(command, (list, tuple)) else str(command).split()[0]
+        program = Path(str(first))
+        if program.name in LIBRARY_PROBES:
+            return start(popen, command, *args, **kwargs)
+        raise AssertionError(
+            f"{request.node.nodeid} starts a process: mark it @pytest.mark.process"
+        )
+
+    monkeypatch.setattr(subprocess.Popen, "__init__", refuse)

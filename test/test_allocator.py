@@ -6,6 +6,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
+pytestmark = pytest.mark.process
+
 ROOT = Path(__file__).resolve().parents[1]
 PROBE = "from eg_ros.core.allocator import reuse_freed_memory as r; print(r(), r())"
 

@@ -14,6 +14,8 @@ import time
 
 import pytest
 
+pytestmark = pytest.mark.process
+
 rclpy = pytest.importorskip(
     "rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2"
 )

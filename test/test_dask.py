@@ -9,6 +9,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.process
+
 distributed = pytest.importorskip("distributed", reason="installed by scripts/bootstrap.py")
 
 ROOT = Path(__file__).resolve().parents[1]

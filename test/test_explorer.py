@@ -79,7 +79,15 @@ CASES = [
 ]
 
 
-@pytest.mark.parametrize("case", CASES, ids=lambda c: "-".join(str(v) for v in c.values()))
+def _marked(case: dict):
+    """EG beyond one step: the reference runs Blahut-Arimoto in plain numpy on A**T candidates."""
+    slow = case["criterion"] == "eg" and case["horizon"] >= 2
+    return pytest.param(case, marks=pytest.mark.slow) if slow else case
+
+
+@pytest.mark.parametrize(
+    "case", [_marked(c) for c in CASES], ids=lambda c: "-".join(str(v) for v in c.values())
+)
 def test_fast_path_decides_exactly_as_the_reference(case):
     case = dict(case)
     noise = case.pop("noise", "none")

@@ -4,6 +4,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from eg_ros.core import kernel_cache
 from eg_ros.core.kernel_cache import STAMP_NAME, clear_stale_kernels, sources_digest
 
@@ -41,6 +43,7 @@ def test_the_digest_covers_every_source_name_and_content(tmp_path):
     assert len({before, renamed, sources_digest(package)}) == 3
 
 
+@pytest.mark.process
 def test_importing_the_core_leaves_its_cache_stamped_with_its_sources():
     subprocess.run(
         [sys.executable, "-c", "import eg_ros.core"], check=True, cwd=CORE.parent.parent

@@ -23,6 +23,8 @@ from eg_ros.core.world import GridWorld
 from eg_ros.orchestration import claim_domain_id, node_environment
 from eg_ros.transition_record import read_transitions
 
+pytestmark = pytest.mark.process
+
 ROOT = Path(__file__).resolve().parents[1]
 BUILD_SCRIPT = ROOT.parent / "shared" / "ros-launch" / "build.sh"
 PREFIX = ROOT / "build" / "launch"

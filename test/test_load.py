@@ -10,6 +10,8 @@ pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which set
 
 from cpu_load import CALL_BOUND, stress  # noqa: E402
 
+pytestmark = pytest.mark.process
+
 
 def test_every_service_call_is_answered_within_the_bound_with_a_core_kept_busy(tmp_path):
     steps = 1500

@@ -13,6 +13,8 @@ import pytest
 from eg_ros.core.world import GridWorld
 from eg_ros.reproduction import metrics
 
+pytestmark = pytest.mark.process
+
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "scripts" / "reproduce_paper.py"
 

@@ -25,6 +25,8 @@ from eg_ros.nodes.common import (  # noqa: E402
 )  # noqa: E402
 from eg_ros.orchestration import claim_domain_id, node_environment  # noqa: E402
 
+pytestmark = pytest.mark.process
+
 # The C-level shutdown that rclpy's signal thread makes: the context's own handle, not
 # Context.shutdown() (which would also run the on-shutdown callbacks and wake the executor, hiding
 # the fault).

@@ -18,6 +18,8 @@ pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which set
 from eg_ros.orchestration import claim_domain_id, executable, node_environment  # noqa: E402
 from two_hosts import Host, two_hosts, why_not_possible  # noqa: E402
 
+pytestmark = pytest.mark.process
+
 ROOT = Path(__file__).resolve().parents[1]
 DISCOVERY = {
     "subnet": {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"},

@@ -1,5 +1,5 @@
 """Names vulture cannot see used: fields of ROS messages, which their subscribers and `ros2 topic
-echo` read."""
+echo` read, and the hooks, fixtures and marks that pytest looks up by name."""
 
 from types import SimpleNamespace
 
@@ -8,3 +8,7 @@ _.resolution  # nav_msgs/MapMetaData
 _.gaps  # eg_ros_interfaces ComputeGains and GetLandscape responses
 _.steps_per_second  # eg_ros_interfaces/Progress
 _.generate_launch_description  # launch/eg_ros.launch.py: ros2 launch calls it
+_.pytestmark  # pytest reads a module's marks from it
+_.pytest_configure  # conftest.py: hooks and fixtures pytest calls
+_.pytest_collection_modifyitems
+_._processes_only_where_marked
