@@ -65,6 +65,11 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
         action="store_true",
         help="judge only the verdict runs already in the cache; the report lists the others",
     )
+    parser.add_argument(
+        "--screen-cached-only",
+        action="store_true",
+        help="report only the screen's runs already in the cache; the report counts the others",
+    )
     add_dask_argument(parser)
     parser.add_argument(
         "--workers", type=int, default=os.cpu_count() or 1, help="parallel runs (default: cores)"
@@ -90,6 +95,16 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
     return arguments
 
 
+def cached_and_missing(specs: list, cache: Path) -> tuple[list, list[str]]:
+    """The specs whose runs are in ``cache``, and a line naming each of the others."""
+    from eg_ros.reproduction.runner import core_version
+
+    version = core_version()
+    cached = [(cache / f"{s.key(version)}.npz").exists() for s in specs]
+    missing = [f"{s.experiment} {s.label} seed {s.seed}" for s, c in zip(specs, cached) if not c]
+    return [s for s, c in zip(specs, cached) if c], missing
+
+
 def main(argv: list[str]) -> int:
     arguments = parse_arguments(argv)
     from eg_ros.reproduction import noise_report, noise_study
@@ -101,6 +116,9 @@ def main(argv: list[str]) -> int:
     batches = tuple(arguments.batches)
     out = arguments.out or ROOT / "reports" / ("noise_quick" if arguments.quick else "noise")
     specs = noise_study.specifications(runs, steps, batches, sizes)
+    screen_missing = []
+    if arguments.screen_cached_only:
+        specs, screen_missing = cached_and_missing(specs, arguments.cache)
     started = time.perf_counter()
 
     def progress(record, done: int, total: int) -> None:
@@ -122,11 +140,7 @@ def main(argv: list[str]) -> int:
         print(f"verdict runs: {long_runs} seed(s) x {long_steps} steps", flush=True)
         long_specs = noise_study.long_specifications(long_runs, long_steps, long_sizes)
         if arguments.long_cached_only:
-            version = core_version()
-            cached = [(arguments.cache / f"{s.key(version)}.npz").exists() for s in long_specs]
-            missing = [f"{s.experiment} {s.label} seed {s.seed}" for s, c in
-                       zip(long_specs, cached) if not c]
-            long_specs = [s for s, c in zip(long_specs, cached) if c]
+            long_specs, missing = cached_and_missing(long_specs, arguments.cache)
         long_records = run_all(
             long_specs,
             arguments.cache,
@@ -156,6 +170,7 @@ def main(argv: list[str]) -> int:
         "wall_seconds": time.perf_counter() - started,
         "cpu_seconds": sum(r.seconds for r in records + long_records),
         "seconds_per_step": noise_study.seconds_per_step(records),
+        "screen not run": screen_missing,
         "long": {
             "runs": long_runs,
             "steps": long_steps,

@@ -183,3 +183,22 @@ def test_the_winners_curse_is_measured_on_independent_batches():
     # Noise spreads a noisy action's try-outs, so its batches' gains vary; a reliable action's
     # try-outs are all the same in a learnt cell.
     assert found["noisy"]["sd_gain"] > found["reliable"]["sd_gain"]
+
+
+def test_the_verdict_runs_judge_the_default_beside_the_readings_it_may_hinge_on():
+    from eg_ros.reproduction import noise_study
+
+    specs = noise_study.long_specifications(10, 50_000, (7, 9))
+    labels: dict[str, set] = {}
+    for spec in specs:
+        labels.setdefault(spec.experiment.split("_")[0], set()).add(spec.label)
+    assert labels["fig3"] == {"random", "EG T=1 K=1", "EG T=1 K=4", "EG T=2 K=1", "EG T=3 K=1"}
+    assert labels["fig4"] == {
+        "random",
+        "EG T=2 seq K=1",
+        "EG T=2 seq K=4",
+        "EG T=2 seq K=1 sequence_execution=first",
+    }
+    assert len(specs) == (5 + 4) * 2 * 10 and {s.seed for s in specs} == set(range(1, 11))
+    assert {s.experiment for s in specs} == {"fig3_p0.05_7", "fig3_p0.05_9", "fig4_7", "fig4_9"}
+    assert all(s.steps == 50_000 for s in specs)

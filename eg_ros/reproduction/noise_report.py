@@ -162,6 +162,15 @@ def write(
         "and the largest single-cell share of the visits the highest of any size, so that a "
         "preference won by getting stuck shows.",
         "",
+    ]
+    if setup.get("screen not run"):
+        lines += [
+            f"Screen runs not run yet at this core: {len(setup['screen not run'])} "
+            "(`--screen-cached-only` left them out; an earlier core's full screen is in git "
+            "history).",
+            "",
+        ]
+    lines += [
         "## Fig. 3: reliable actions (bottom right, away from the walls)",
         "",
         *table(whole, "3"),
@@ -221,8 +230,9 @@ def write(
             f"## Verdicts at {long['steps']} steps ({long['runs']} seeds, rooms of "
             f"{', '.join(map(str, long['sizes']))})",
             "",
-            "Today's default (K = 1) and the screen's runner-up (K = 4), on the whole run and on "
-            "three windows.",
+            "The null, today's default (K = 1), the screen's runner-up (K = 4) and the choice "
+            "each figure may hinge on (Fig. 3: the horizon T; Fig. 4: executing only a chosen "
+            "sequence's first action), on the whole run and on three windows.",
             "",
         ]
         if long.get("not run"):
