@@ -20,7 +20,8 @@ empowerment ``transition``, empowerment -> explorer ``gains``), the empowerment 
 transitions itself.
 
 ``--executor single`` runs every process on rclpy's SingleThreadedExecutor instead of the
-EventsExecutor the nodes use (eg_ros.nodes.common.make_executor), to compare the two side by side.
+EventsExecutor the nodes use (eg_ros.nodes.executor.make_executor), to compare the two side by
+side.
 
 Prints the median and mean per step (ms) and each process's CPU time per step. Discovery stays on
 this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) on a domain of its own (EG_ROS_FLOOR_DOMAIN,
@@ -51,7 +52,9 @@ def run_role(role: str, steps: int, design: str = "graph", executor_kind: str = 
     from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
 
-    from eg_ros.nodes.common import STREAM_QOS, SequenceGate, serve
+    from eg_ros.nodes.executor import serve
+    from eg_ros.nodes.gate import SequenceGate
+    from eg_ros.nodes.qos import STREAM_QOS
     from eg_ros_interfaces.msg import ModelUpdate, Transition
     from eg_ros_interfaces.srv import ComputeGains, Execute
 

@@ -52,7 +52,7 @@ def idle_client(qos_name: str, trials: int, pause: float) -> int:
     import rclpy
     from rcl_interfaces.srv import GetParameterTypes
     from rclpy.qos import qos_profile_services_default
-    from eg_ros.nodes.common import SERVICE_QOS
+    from eg_ros.nodes.qos import SERVICE_QOS
 
     qos = {"services default": qos_profile_services_default, "SERVICE_QOS": SERVICE_QOS}[qos_name]
     node = rclpy.create_node("loss_idle")

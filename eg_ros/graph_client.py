@@ -11,7 +11,8 @@ import rclpy
 from rclpy.client import Client
 from rclpy.node import Node
 
-from eg_ros.nodes.common import LATCHED_QOS, SERVICE_QOS, CallTimes, call_until_answered
+from eg_ros.nodes.calls import call_until_answered, CallTimes
+from eg_ros.nodes.qos import LATCHED_QOS, SERVICE_QOS
 from eg_ros_interfaces.msg import Progress
 from rcl_interfaces.srv import SetParameters
 from eg_ros_interfaces.srv import (

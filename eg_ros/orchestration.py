@@ -195,7 +195,7 @@ def check_arguments(arguments: argparse.Namespace) -> None:
 
 
 def make_core_world(arguments: argparse.Namespace) -> GridWorld:
-    from eg_ros.nodes.common import make_world
+    from eg_ros.worlds import make_world
 
     return make_world(
         arguments.settings, arguments.noise, arguments.lava_reset_after, arguments.seed

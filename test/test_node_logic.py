@@ -24,7 +24,7 @@ def step(coroutine):
 
 def test_the_sequence_gate_releases_a_waiter_when_reached_and_times_out_otherwise():
     pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
-    from eg_ros.nodes.common import SequenceGate
+    from eg_ros.nodes.gate import SequenceGate
     gate = SequenceGate()
     assert step(gate.reached(0, 1.0)) == (True, True)  # already there: no wait at all
     waiting, expiring = gate.reached(3, 10.0), gate.reached(9, 0.0)
@@ -127,3 +127,25 @@ def test_every_service_callback_answers_with_a_typed_status_and_keeps_serving():
     finished, later = step(node.compute_gains(ComputeGains.Request(), ComputeGains.Response()))
     assert finished and (later.success, later.status) == (False, later.RETRY_LATER)
     assert later.message == "still waiting after 1 s"
+
+
+def test_every_cell_kind_survives_the_map_topic_encoding():
+    pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
+    from builtin_interfaces.msg import Time
+
+    from eg_ros.core.gridmap import FREE, LAVA, START, WALL, parse_map
+    from eg_ros.nodes.messages import MAP_VALUES, grid_message, grid_of_message
+
+    text = "\n".join(["#####", "#S.L#", "#.#.#", "#L..#", "#####"])
+    assert {WALL, FREE, LAVA, START} <= set(text)
+    grid = parse_map(text, "every kind").placed(0.5, (1.0, -2.0, 0.3), None)
+    msg = grid_message(grid, None, Time())
+    assert set(msg.data) == set(MAP_VALUES.values())
+    decoded = grid_of_message(msg, "decoded")
+    # The same states in the same order, lava where it was, walls where they were, in the same
+    # metric frame; the start is a free cell to every node but the gridworld.
+    assert np.array_equal(decoded.cells, grid.cells)
+    assert np.array_equal(decoded.lava, grid.lava) and grid.lava.sum() == 2
+    assert decoded.rows == tuple(row.replace(START, FREE) for row in grid.rows)
+    assert decoded.resolution == grid.resolution
+    assert np.allclose(decoded.origin, grid.origin)

@@ -117,7 +117,7 @@ def test_a_png_with_transparency_counts_transparent_pixels_as_unknown(tmp_path):
 
 
 def test_the_published_map_keeps_the_metric_frame(tmp_path):
-    from eg_ros.nodes.common import cell_centre, grid_message
+    from eg_ros.nodes.messages import cell_centre, grid_message
 
     write_pgm(tmp_path / "map.pgm", room_pixels(3, 2, 10, [(0, 0)]))
     path = write_yaml(tmp_path, "map.pgm", origin=[4.0, -3.0, 0.0])
@@ -208,7 +208,9 @@ def test_the_gridworld_takes_a_live_map_and_the_others_learn_its_geometry():
     from nav_msgs.msg import OccupancyGrid
     from rclpy.parameter import Parameter
 
-    from eg_ros.nodes.common import LATCHED_QOS, grid_of_message, wait_for_map
+    from eg_ros.nodes.maps import wait_for_map
+    from eg_ros.nodes.messages import grid_of_message
+    from eg_ros.nodes.qos import LATCHED_QOS
     from eg_ros.nodes.gridworld_node import GridworldNode
     from eg_ros.nodes.model_node import ModelNode
     from eg_ros.orchestration import claim_domain_id

@@ -19,7 +19,8 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import qos_profile_services_default  # noqa: E402
 from rcl_interfaces.srv import GetParameterTypes  # noqa: E402
 
-from eg_ros.nodes.common import SERVICE_QOS, call_until_answered  # noqa: E402
+from eg_ros.nodes.calls import call_until_answered  # noqa: E402
+from eg_ros.nodes.qos import SERVICE_QOS  # noqa: E402
 from eg_ros.orchestration import claim_domain_id  # noqa: E402
 
 FLOOD = 50  # answers to the other client while ours waits: five times the default history's depth

@@ -6,7 +6,7 @@ guard conditions, then shuts every context down at the C level, which calls no P
 callback and so wakes no executor. An executor woken by the trigger before the shutdown waits again
 with nothing to wake it; a node being built when the shutdown lands gets "context is invalid" from
 whatever it was creating. Each test below does what that thread does, at the moment that used to go
-wrong, to a node run by ``eg_ros.nodes.common.spin`` in a process of its own."""
+wrong, to a node run by ``eg_ros.nodes.executor.spin`` in a process of its own."""
 
 from __future__ import annotations
 
@@ -18,11 +18,11 @@ import pytest
 
 pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
 
-from eg_ros.nodes.common import (  # noqa: E402
+from eg_ros.nodes.executor import (  # noqa: E402
     EXECUTOR_VARIABLE,
-    SHUTDOWN_CHECK_PERIOD,
     make_executor,
-)  # noqa: E402
+    SHUTDOWN_CHECK_PERIOD,
+)
 from eg_ros.orchestration import claim_domain_id, node_environment  # noqa: E402
 
 pytestmark = pytest.mark.process
@@ -50,7 +50,7 @@ def run_spin(env, node_factory_source: str) -> tuple[subprocess.CompletedProcess
         import rclpy
         from rclpy.node import Node
         from std_msgs.msg import String
-        from eg_ros.nodes.common import spin
+        from eg_ros.nodes.executor import spin
         shut_down_at = []
         def shut_down():
             shut_down_at.append(time.monotonic())

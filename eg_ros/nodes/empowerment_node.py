@@ -19,18 +19,11 @@ from eg_ros.core.empowerment import model_landscape
 from eg_ros.nodes.parameters import declare_settings
 from eg_ros.settings import NODE_SETTINGS, default
 from eg_ros.nodes.answers import RetryLater, answers
-from eg_ros.nodes.common import (
-    LATCHED_QOS,
-    SERVICE_QOS,
-    STREAM_QOS,
-    SequenceGate,
-    exit_with,
-    grid_message,
-    learn_grid,
-    request_samples,
-    spin,
-    transition_from_msg,
-)
+from eg_ros.nodes.executor import exit_with, spin
+from eg_ros.nodes.gate import SequenceGate
+from eg_ros.nodes.maps import learn_grid
+from eg_ros.nodes.messages import grid_message, request_samples, transition_from_msg
+from eg_ros.nodes.qos import LATCHED_QOS, SERVICE_QOS, STREAM_QOS
 from eg_ros_interfaces.msg import ModelUpdate
 from eg_ros_interfaces.srv import ComputeGains, GetLandscape, GetSnapshot
 

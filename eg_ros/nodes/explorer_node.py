@@ -22,18 +22,11 @@ from eg_ros.core.world import N_ACTIONS, Transition
 from eg_ros.nodes.parameters import declare_settings
 from eg_ros.settings import NODE_SETTINGS
 from eg_ros.nodes.answers import RETRY_LATER
-from eg_ros.nodes.common import (
-    LATCHED_QOS,
-    SERVICE_QOS,
-    CallTimes,
-    exit_with,
-    call_until_answered,
-    grid_message,
-    learn_grid,
-    probe_from_msg,
-    spin,
-    transition_from_msg,
-)
+from eg_ros.nodes.calls import call_until_answered, CallTimes
+from eg_ros.nodes.executor import exit_with, spin
+from eg_ros.nodes.maps import learn_grid
+from eg_ros.nodes.messages import grid_message, probe_from_msg, transition_from_msg
+from eg_ros.nodes.qos import LATCHED_QOS, SERVICE_QOS
 from eg_ros_interfaces.msg import Progress, State
 from eg_ros_interfaces.srv import ComputeGains, Execute, GetTransitions, Probe
 

@@ -10,23 +10,11 @@ from rclpy.node import Node
 from eg_ros.core.world import GridWorld, action_index, noise_spec
 from eg_ros.transition_record import Step, TransitionLog, TransitionRecord
 from eg_ros.nodes.answers import answers
-from eg_ros.nodes.common import (
-    FRAME,
-    LATCHED_QOS,
-    SERVICE_QOS,
-    STREAM_QOS,
-    exit_with,
-    cell_centre,
-    grid_message,
-    check_live_thresholds,
-    grid_of_live_map,
-    make_world,
-    wait_for_map,
-    record_identity,
-    probe_to_msg,
-    spin,
-    transition_to_msg,
-)
+from eg_ros.nodes.executor import exit_with, spin
+from eg_ros.nodes.maps import check_live_thresholds, grid_of_live_map, wait_for_map
+from eg_ros.nodes.messages import cell_centre, FRAME, grid_message, probe_to_msg, transition_to_msg
+from eg_ros.nodes.qos import LATCHED_QOS, SERVICE_QOS, STREAM_QOS
+from eg_ros.worlds import make_world, record_identity
 from eg_ros.nodes.parameters import declare_settings
 from eg_ros.settings import check
 from eg_ros_interfaces.msg import State, Transition as TransitionMsg

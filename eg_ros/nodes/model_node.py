@@ -17,17 +17,11 @@ from eg_ros.transition_record import Step, TransitionRecord
 from eg_ros.nodes.parameters import declare_settings
 from eg_ros.settings import default
 from eg_ros.nodes.answers import RetryLater, answers
-from eg_ros.nodes.common import (
-    SERVICE_QOS,
-    STREAM_QOS,
-    SequenceGate,
-    exit_with,
-    learn_grid,
-    request_samples,
-    spin,
-    transition_from_msg,
-    transition_to_msg,
-)
+from eg_ros.nodes.executor import exit_with, spin
+from eg_ros.nodes.gate import SequenceGate
+from eg_ros.nodes.maps import learn_grid
+from eg_ros.nodes.messages import request_samples, transition_from_msg, transition_to_msg
+from eg_ros.nodes.qos import SERVICE_QOS, STREAM_QOS
 from eg_ros_interfaces.msg import ModelUpdate, Transition as TransitionMsg
 from eg_ros_interfaces.srv import ComputeGains, GetSnapshot, GetTransitions
 
