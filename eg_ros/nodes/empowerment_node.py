@@ -17,7 +17,7 @@ from eg_ros.core.dirichlet import DirichletModel, model_from_counts
 from eg_ros.core.explorer import LANDSCAPE_MAX_ITERATIONS, learn
 from eg_ros.core.empowerment import model_landscape
 from eg_ros.nodes.parameters import declare_settings
-from eg_ros.settings import NODE_SETTINGS, default
+from eg_ros.settings import default
 from eg_ros.nodes.answers import RetryLater, answers
 from eg_ros.nodes.executor import exit_with, spin
 from eg_ros.nodes.gate import SequenceGate
@@ -36,9 +36,12 @@ NO_SNAPSHOT = -1
 class EmpowermentNode(Node):
     def __init__(self, **node_options) -> None:
         super().__init__("empowerment", **node_options)
-        declare_settings(self, "empowerment")
-        self.add_post_set_parameters_callback(lambda _: self.refresh())
-        self.refresh()
+        self.values = declare_settings(self, "empowerment")
+        # Settings built from the parameters, per request kind: rebuilt after every accepted
+        # change, not per request (a validated GainSettings would cost each gains request more
+        # than its bookkeeping).
+        self._settings: dict[tuple, GainSettings] = {}
+        self.add_post_set_parameters_callback(lambda _: self._settings.clear())
         self.grid = learn_grid(self)
         # Before serving: the first gains request would otherwise compile numba's kernels (tens of
         # seconds without numba's cache, which set-up fills; well under one to load it).
@@ -84,15 +87,6 @@ class EmpowermentNode(Node):
         self._snapshot_sent = 0.0
         self.create_timer(0.1, self.housekeeping, callback_group=group)
         self.resync("start")
-
-    def refresh(self) -> None:
-        """Read the parameters into ``self.values`` and forget the settings built from them: at
-        start and after every accepted change, not per request (parameter look-ups and a validated
-        GainSettings would cost each gains request more than its bookkeeping)."""
-        self.values = {
-            name: self.get_parameter(name).value for name in NODE_SETTINGS["empowerment"]
-        }
-        self._settings: dict[tuple, GainSettings] = {}
 
     def settings_for(self, request: ComputeGains.Request) -> GainSettings:
         """The GainSettings of a gains request (ValueError naming a bad field), reused across

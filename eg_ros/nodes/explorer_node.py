@@ -43,7 +43,7 @@ class ServiceUnavailable(RuntimeError):
 class ExplorerNode(Node):
     def __init__(self, **node_options) -> None:
         super().__init__("explorer", **node_options)
-        declare_settings(self, "explorer")
+        self.values = declare_settings(self, "explorer")
         self.grid = None
         self.refresh()
         self.check_fits(self.config)  # a horizon too large for any map: refused before waiting
@@ -83,7 +83,7 @@ class ExplorerNode(Node):
     # -- parameters
     # -----------------------------------------------------------------------------------
     def current_config(self, overrides: dict | None = None) -> ExplorerConfig:
-        values = {name: self.get_parameter(name).value for name in CONFIG_PARAMETERS}
+        values = {name: self.values[name] for name in CONFIG_PARAMETERS}
         values.update(overrides or {})
         return ExplorerConfig(**values)
 
@@ -108,20 +108,10 @@ class ExplorerNode(Node):
         return SetParametersResult(successful=True)
 
     def refresh(self) -> None:
-        """Read the parameters the loop uses into attributes: at start and after every accepted
-        change, not at every step (a dozen parameter look-ups and a validated configuration per
-        step are not free)."""
+        """The configuration the loop decides with, from the current parameters: at start and
+        after every accepted change, not at every step (a validated configuration per step is not
+        free)."""
         self.config = self.current_config()
-        get = self.get_parameter
-        self.progress_every, self.max_attempts = (
-            get("progress_every").value,
-            get("max_attempts").value,
-        )
-        self.service_timeout, self.max_backoff = (
-            get("service_timeout").value,
-            get("max_backoff").value,
-        )
-        self.resend_after = get("resend_after").value
 
     def announce(self, parameters) -> None:
         self.refresh()
@@ -136,14 +126,14 @@ class ExplorerNode(Node):
         after ``resend_after`` s, a server's RETRY_LATER or absence by waiting backoffs of at most
         ``max_backoff``."""
         backoff, started, sends = 0.1, time.monotonic(), 0
-        for attempt in range(1, self.max_attempts + 1):
+        for attempt in range(1, self.values["max_attempts"] + 1):
             if client.wait_for_service(timeout_sec=backoff if attempt > 1 else 1.0):
                 response, sent = call_until_answered(
                     client,
                     request,
                     self.executor_.spin_until_future_complete,
-                    self.resend_after,
-                    time.monotonic() + self.service_timeout,
+                    self.values["resend_after"],
+                    time.monotonic() + self.values["service_timeout"],
                     client.service_is_ready,
                 )
                 sends += sent
@@ -159,8 +149,9 @@ class ExplorerNode(Node):
                 f"{what}: {reason}; retrying in {backoff:.1f} s (attempt {attempt})"
             )
             self._spin_for(backoff)
-            backoff = min(backoff * 2, self.max_backoff)
-        raise ServiceUnavailable(f"{what}: no answer after {self.max_attempts} attempts")
+            backoff = min(backoff * 2, self.values["max_backoff"])
+        attempts = self.values["max_attempts"]
+        raise ServiceUnavailable(f"{what}: no answer after {attempts} attempts")
 
     def _spin_for(self, seconds: float) -> None:
         """Serve callbacks (parameter requests, ...) for ``seconds`` instead of sleeping."""
@@ -280,9 +271,9 @@ class ExplorerNode(Node):
             raise SystemExit(1) from None
         finally:
             self.get_logger().info(self.call_times.summary())
-            if self.get_parameter("call_log").value:
-                self.call_times.write(self.get_parameter("call_log").value)
-        if self.get_parameter("exit_when_done").value:
+            if self.values["call_log"]:
+                self.call_times.write(self.values["call_log"])
+        if self.values["exit_when_done"]:
             raise SystemExit(0)
 
     def _run(self) -> None:
@@ -290,7 +281,7 @@ class ExplorerNode(Node):
             self.executor_.spin_once(timeout_sec=0.25)
         self.destroy_subscription(self._state_subscription)
         step, state = int(self._first_state.step), int(self._first_state.state)
-        total = self.get_parameter("steps").value
+        total = self.values["steps"]
         self.get_logger().info(f"exploring from state {state} at step {step} for {total} steps")
         if step:
             self.recount(step)
@@ -323,7 +314,7 @@ class ExplorerNode(Node):
             probe = response.probe if probe_next else None
             if transition.reset_to >= 0 and plan:
                 plan, probe = [], None  # a lava reset cuts a sequence short; probe the new cell
-            if step % self.progress_every == 0 or step == total:
+            if step % self.values["progress_every"] == 0 or step == total:
                 self.publish_progress(
                     step, total, (step - first) / max(time.monotonic() - started, 1e-9)
                 )

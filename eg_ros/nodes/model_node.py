@@ -36,7 +36,7 @@ REPAIR_TIMEOUT = 5.0
 class ModelNode(Node):
     def __init__(self, **node_options) -> None:
         super().__init__("model", **node_options)
-        values = declare_settings(self, "model")
+        self.values = values = declare_settings(self, "model")
         grid = learn_grid(self)
         support = values["support"]
         self.model = forward_model(grid, values["alpha"], support, values["model_storage"])
@@ -219,7 +219,7 @@ class ModelNode(Node):
             gain_mode=request.gain_mode or default("gain_mode"),
             batches=max(1, request.batches),
         )
-        timeout = self.get_parameter("wait_timeout").value
+        timeout = self.values["wait_timeout"]
         expected = int(request.expected_sequence)
         if (
             expected > self.applied.value

@@ -21,9 +21,10 @@ def descriptor(setting: Setting) -> ParameterDescriptor:
 
 
 def declare_settings(node: Node, node_name: str | None = None) -> dict[str, Value]:
-    """Declare the node's parameters and check their values; returns them by name. ValueError at
-    start (naming the parameter and what it must be); at run time a bad value is refused with that
-    reason."""
+    """Declare the node's parameters and check their values; returns them by name, a dict that an
+    accepted change updates before any post-set callback the node adds runs (the one way a node
+    reads its parameters). ValueError at start (naming the parameter and what it must be); at run
+    time a bad value is refused with that reason."""
     names = NODE_SETTINGS[node_name or node.get_name()]
     for name in names:
         node.declare_parameter(name, SETTINGS[name].default, descriptor(SETTINGS[name]))
@@ -38,5 +39,11 @@ def declare_settings(node: Node, node_name: str | None = None) -> dict[str, Valu
                     return SetParametersResult(successful=False, reason=str(error))
         return SetParametersResult(successful=True)
 
+    def keep_current(parameters) -> None:
+        for parameter in parameters:
+            if parameter.name in values:
+                values[parameter.name] = SETTINGS[parameter.name].check(parameter.value)
+
     node.add_on_set_parameters_callback(refuse_bad_values)
+    node.add_post_set_parameters_callback(keep_current)
     return values
