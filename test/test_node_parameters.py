@@ -123,3 +123,55 @@ def test_the_parameter_files_are_installed_where_ros2_finds_them():
     ]
     for path in shipped:
         assert (installed / path.name).read_text() == path.read_text()
+
+
+@pytest.mark.parametrize("name", ["model", "empowerment", "explorer"])
+def test_a_node_waiting_for_its_map_serves_its_parameters_meanwhile(context, name):
+    import time
+
+    from rcl_interfaces.srv import GetParameters
+    from rclpy.executors import SingleThreadedExecutor
+
+    node = NODES[name](context=context)  # no gridworld: no map comes
+    asker = rclpy.create_node("asker", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    executor.add_node(asker)
+    try:
+        client = asker.create_client(GetParameters, f"/{name}/get_parameters")
+        names = list(NODE_SETTINGS[name][:2])
+        future = client.call_async(GetParameters.Request(names=names))
+        deadline = time.monotonic() + 30
+        while not future.done():
+            assert time.monotonic() < deadline, "no answer while the node waits for its map"
+            executor.spin_once(timeout_sec=0.1)
+        values = [value.type for value in future.result().values]
+        assert len(values) == 2 and 0 not in values  # both set (PARAMETER_NOT_SET is 0)
+        still_waiting = {
+            "model": lambda: not hasattr(node, "model"),
+            "empowerment": lambda: not hasattr(node, "grid"),
+            "explorer": lambda: node.grid is None,
+        }[name]
+        assert still_waiting()
+    finally:
+        executor.shutdown()
+        asker.destroy_node()
+        node.destroy_node()
+
+
+def test_an_accepted_change_is_in_the_values_before_the_node_reacts_to_it(context):
+    from eg_ros.nodes.parameters import declare_settings
+
+    node = rclpy.create_node("model", context=context)
+    try:
+        seen = []
+        values = declare_settings(
+            node, "model", on_change=lambda changed: seen.append(values["wait_timeout"])
+        )
+        assert values["wait_timeout"] == SETTINGS["wait_timeout"].default
+        assert node.set_parameters([Parameter("wait_timeout", value=3.0)])[0].successful
+        assert values["wait_timeout"] == 3.0 and seen == [3.0]
+        refused = node.set_parameters([Parameter("wait_timeout", value=-1.0)])[0]
+        assert not refused.successful and values["wait_timeout"] == 3.0 and seen == [3.0]
+    finally:
+        node.destroy_node()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 
 import numpy as np
@@ -208,7 +209,8 @@ def test_the_gridworld_takes_a_live_map_and_the_others_learn_its_geometry():
     from nav_msgs.msg import OccupancyGrid
     from rclpy.parameter import Parameter
 
-    from eg_ros.nodes.maps import wait_for_map
+    from rclpy.executors import SingleThreadedExecutor
+
     from eg_ros.nodes.messages import grid_of_message
     from eg_ros.nodes.qos import LATCHED_QOS
     from eg_ros.nodes.gridworld_node import GridworldNode
@@ -219,6 +221,15 @@ def test_the_gridworld_takes_a_live_map_and_the_others_learn_its_geometry():
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain)
     nodes = []
+    executor = SingleThreadedExecutor(context=context)
+
+    def spin_until(condition, timeout: float = 60.0) -> None:
+        # The nodes wait for their maps in the executor: their constructors return at once.
+        deadline = time.monotonic() + timeout
+        while not condition():
+            assert time.monotonic() < deadline, "timed out"
+            executor.spin_once(timeout_sec=0.1)
+
     try:
         server = rclpy.create_node("fake_map_server", context=context)
         nodes.append(server)
@@ -240,13 +251,20 @@ def test_the_gridworld_takes_a_live_map_and_the_others_learn_its_geometry():
             ],
         )
         nodes.append(gridworld)
+        executor.add_node(server)
+        executor.add_node(gridworld)
+        spin_until(lambda: hasattr(gridworld, "grid"))
         # 4 x 2 cells of 0.5 m; (0, bottom) occupied, (2, top) unknown.
         expected = {(x + 1, y + 1) for x in range(4) for y in range(2)} - {(1, 2), (3, 1)}
         assert free_cells(gridworld.grid) == expected
         assert gridworld.grid.origin == pytest.approx((1.5, -1.5, 0.0))
         probe = rclpy.create_node("map_reader", context=context)
         nodes.append(probe)
-        published = wait_for_map(probe, "map", "the gridworld's map")
+        received = []
+        probe.create_subscription(OccupancyGrid, "map", received.append, LATCHED_QOS)
+        executor.add_node(probe)
+        spin_until(lambda: received)
+        published = received[0]
         assert published.header.frame_id == "map"
         assert (published.info.resolution, published.info.width, published.info.height) == (
             0.5,
@@ -259,8 +277,11 @@ def test_the_gridworld_takes_a_live_map_and_the_others_learn_its_geometry():
         assert (learnt.lava == gridworld.grid.lava).all()
         model = ModelNode(context=context)
         nodes.append(model)
+        executor.add_node(model)
+        spin_until(lambda: hasattr(model, "model"))
         assert model.model.n_states == gridworld.grid.n_states == 6
     finally:
+        executor.shutdown()
         for node in reversed(nodes):
             node.destroy_node()
         rclpy.shutdown(context=context)

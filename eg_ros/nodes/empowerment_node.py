@@ -36,13 +36,13 @@ NO_SNAPSHOT = -1
 class EmpowermentNode(Node):
     def __init__(self, **node_options) -> None:
         super().__init__("empowerment", **node_options)
-        self.values = declare_settings(self, "empowerment")
         # Settings built from the parameters, per request kind: rebuilt after every accepted
         # change, not per request (a validated GainSettings would cost each gains request more
         # than its bookkeeping).
         self._settings: dict[tuple, GainSettings] = {}
-        self.add_post_set_parameters_callback(lambda _: self._settings.clear())
-        self.grid = learn_grid(self)
+        self.values = declare_settings(
+            self, "empowerment", on_change=lambda _: self._settings.clear()
+        )
         # Before serving: the first gains request would otherwise compile numba's kernels (tens of
         # seconds without numba's cache, which set-up fills; well under one to load it).
         started = time.monotonic()
@@ -51,6 +51,11 @@ class EmpowermentNode(Node):
             self.get_logger().info(
                 f"compiled the numba kernels in {time.monotonic() - started:.1f} s"
             )
+        learn_grid(self, self.start)
+
+    def start(self, grid) -> None:
+        """Mirror the model's posterior on ``grid``: subscribe, serve, and ask for a snapshot."""
+        self.grid = grid
         self.model: DirichletModel | None = None
         self.mirrored = SequenceGate(NO_SNAPSHOT)  # every request waits for the first snapshot
         self.warm_starts = WarmStarts()

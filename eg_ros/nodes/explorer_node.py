@@ -43,15 +43,19 @@ class ServiceUnavailable(RuntimeError):
 class ExplorerNode(Node):
     def __init__(self, **node_options) -> None:
         super().__init__("explorer", **node_options)
-        self.values = declare_settings(self, "explorer")
+        self.values = declare_settings(self, "explorer", on_change=self.announce)
         self.grid = None
         self.refresh()
         self.check_fits(self.config)  # a horizon too large for any map: refused before waiting
-        self.grid = learn_grid(self)
-        self.check_fits(self.config)
         self.add_on_set_parameters_callback(self.validate)
-        self.add_post_set_parameters_callback(self.announce)
         self.call_times = CallTimes()
+        self.executor_: Executor | None = None
+        learn_grid(self, self.start)
+
+    def start(self, grid) -> None:
+        """Explore ``grid``: the clients, publishers and counts (drive() then runs the loop)."""
+        self.grid = grid
+        self.check_fits(self.config)
         self.execute_client = self.create_client(Execute, "execute", qos_profile=SERVICE_QOS)
         self.probe_client = self.create_client(Probe, "probe", qos_profile=SERVICE_QOS)
         self.history_client = self.create_client(
@@ -71,7 +75,6 @@ class ExplorerNode(Node):
         self._state_subscription = self.create_subscription(
             State, "state", self.on_state, LATCHED_QOS
         )
-        self.executor_: Executor | None = None
         n_states = self.grid.n_states
         self.visits = np.zeros(n_states, dtype=np.int64)
         self.action_counts = np.zeros(N_ACTIONS, dtype=np.int64)
@@ -277,7 +280,7 @@ class ExplorerNode(Node):
             raise SystemExit(0)
 
     def _run(self) -> None:
-        while self._first_state is None:
+        while self.grid is None or self._first_state is None:
             self.executor_.spin_once(timeout_sec=0.25)
         self.destroy_subscription(self._state_subscription)
         step, state = int(self._first_state.step), int(self._first_state.state)

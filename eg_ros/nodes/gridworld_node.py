@@ -11,7 +11,7 @@ from eg_ros.core.world import GridWorld, action_index, noise_spec
 from eg_ros.transition_record import Step, TransitionLog, TransitionRecord
 from eg_ros.nodes.answers import answers
 from eg_ros.nodes.executor import exit_with, spin
-from eg_ros.nodes.maps import check_live_thresholds, grid_of_live_map, wait_for_map
+from eg_ros.nodes.maps import check_live_thresholds, grid_of_live_map, when_map_arrives
 from eg_ros.nodes.messages import cell_centre, FRAME, grid_message, probe_to_msg, transition_to_msg
 from eg_ros.nodes.qos import LATCHED_QOS, SERVICE_QOS, STREAM_QOS
 from eg_ros.worlds import make_world, record_identity
@@ -27,23 +27,27 @@ MAX_TRANSITIONS_PER_REQUEST = 100_000
 class GridworldNode(Node):
     def __init__(self, **node_options) -> None:
         super().__init__("gridworld", **node_options)
-        values = declare_settings(self, "gridworld")
+        self.values = values = declare_settings(self, "gridworld")
+        self.record = None
         if values["map_topic"]:
             check_live_thresholds(values)  # before waiting: a bad value is refused at start
-            live = wait_for_map(self, values["map_topic"], "the live map")
-            self.world = GridWorld(
-                grid_of_live_map(live, values, values["map_topic"]),
-                noise_spec(values["noise"]) or "none",
-                values["lava_reset_after"],
-                values["seed"],
-            )
+
+            def from_live_map(live: OccupancyGrid) -> None:
+                grid = grid_of_live_map(live, values, values["map_topic"])
+                noise = noise_spec(values["noise"]) or "none"
+                self.start(GridWorld(grid, noise, values["lava_reset_after"], values["seed"]))
+
+            when_map_arrives(self, values["map_topic"], "the live map", from_live_map)
         else:
-            self.world = make_world(
-                values, values["noise"], values["lava_reset_after"], values["seed"]
+            self.start(
+                make_world(values, values["noise"], values["lava_reset_after"], values["seed"])
             )
-        self.grid = self.world.grid
+
+    def start(self, world: GridWorld) -> None:
+        """Serve ``world``: resume it from the record, then publish and serve."""
+        values = self.values
+        self.world, self.grid = world, world.grid
         # The executed steps: the record when there is one (nothing in memory), else a compact log.
-        self.record = None
         self.history: TransitionLog | TransitionRecord = TransitionLog()
         if values["world_record"]:
             self.record = TransitionRecord(

@@ -4,10 +4,10 @@
 from __future__ import annotations
 
 import time
+from typing import Callable
 
 import numpy as np
 from nav_msgs.msg import OccupancyGrid
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from eg_ros.core.gridmap import GridMap
@@ -41,31 +41,45 @@ def grid_of_live_map(msg: OccupancyGrid, values: dict, topic: str) -> GridMap:
     )
 
 
-def wait_for_map(node: Node, topic: str, whose: str) -> OccupancyGrid:
-    """The first OccupancyGrid on a latched ``topic``, spinning ``node`` alone until it comes and
-    saying every 5 s what it waits for."""
-    received: list[OccupancyGrid] = []
-    subscription = node.create_subscription(OccupancyGrid, topic, received.append, LATCHED_QOS)
-    executor = SingleThreadedExecutor(context=node.context)
-    executor.add_node(node)
-    started = said = time.monotonic()
-    try:
-        while not received:
-            executor.spin_once(timeout_sec=0.2)
-            if time.monotonic() - said > 5.0:
-                said = time.monotonic()
-                node.get_logger().info(
-                    f"waiting for {whose} on {node.resolve_topic_name(topic)}"
-                    f" ({said - started:.0f} s)"
-                )
-    finally:
-        executor.remove_node(node)
-        executor.shutdown()
-        node.destroy_subscription(subscription)
-    return received[0]
+#: Seconds between the log lines of a node that waits for its map.
+REMIND_EVERY = 5.0
 
 
-def learn_grid(node: Node) -> GridMap:
-    """The world's geometry for a node other than the gridworld: from the gridworld's latched
-    ``map``, so that only the gridworld is told the world."""
-    return grid_of_message(wait_for_map(node, "map", "the gridworld's map"), "gridworld map")
+def when_map_arrives(
+    node: Node, topic: str, whose: str, start: Callable[[OccupancyGrid], None]
+) -> None:
+    """Call ``start`` with the first OccupancyGrid on the latched ``topic``, from the node's own
+    executor, saying every REMIND_EVERY s what the node waits for. The node serves its parameters
+    meanwhile (``ros2 param get`` and ``ros2 node list`` see it); what ``start`` raises ends the
+    node's spin, as a constructor's error would."""
+    started = time.monotonic()
+    arrived: list[bool] = []
+
+    def remind() -> None:
+        node.get_logger().info(
+            f"waiting for {whose} on {node.resolve_topic_name(topic)}"
+            f" ({time.monotonic() - started:.0f} s)"
+        )
+
+    reminder = node.create_timer(REMIND_EVERY, remind)
+
+    def on_map(msg: OccupancyGrid) -> None:
+        # Latched, so one message comes; a later one (a republished map) changes nothing. The
+        # subscription stays: destroying it inside its own callback is not safe with every
+        # executor.
+        if arrived:
+            return
+        arrived.append(True)
+        reminder.cancel()
+        start(msg)
+
+    node.create_subscription(OccupancyGrid, topic, on_map, LATCHED_QOS)
+
+
+def learn_grid(node: Node, start: Callable[[GridMap], None]) -> None:
+    """Call ``start`` with the world's geometry, for a node other than the gridworld: from the
+    gridworld's latched ``map``, so that only the gridworld is told the world."""
+    def from_message(msg: OccupancyGrid) -> None:
+        start(grid_of_message(msg, "gridworld map"))
+
+    when_map_arrives(node, "map", "the gridworld's map", from_message)

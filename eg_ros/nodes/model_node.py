@@ -36,8 +36,13 @@ REPAIR_TIMEOUT = 5.0
 class ModelNode(Node):
     def __init__(self, **node_options) -> None:
         super().__init__("model", **node_options)
-        self.values = values = declare_settings(self, "model")
-        grid = learn_grid(self)
+        self.values = declare_settings(self, "model")
+        self.record = None
+        learn_grid(self, self.start)
+
+    def start(self, grid) -> None:
+        """Learn on ``grid``: rebuild the posterior from the record, then subscribe and serve."""
+        values = self.values
         support = values["support"]
         self.model = forward_model(grid, values["alpha"], support, values["model_storage"])
         self.support = support
@@ -46,7 +51,6 @@ class ModelNode(Node):
         self._unfit_step = -1
         self._repairing = False
         self._repair_sent = 0.0
-        self.record = None
         if values["model_record"]:
             self.record = TransitionRecord(
                 values["model_record"],

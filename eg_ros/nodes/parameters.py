@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Callable
+
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 
@@ -20,11 +22,13 @@ def descriptor(setting: Setting) -> ParameterDescriptor:
     )
 
 
-def declare_settings(node: Node, node_name: str | None = None) -> dict[str, Value]:
-    """Declare the node's parameters and check their values; returns them by name, a dict that an
-    accepted change updates before any post-set callback the node adds runs (the one way a node
-    reads its parameters). ValueError at start (naming the parameter and what it must be); at run
-    time a bad value is refused with that reason."""
+def declare_settings(
+    node: Node, node_name: str | None = None, on_change: Callable[[list], None] | None = None
+) -> dict[str, Value]:
+    """Declare the node's parameters and check their values; returns them by name, a dict that
+    every accepted change updates (the one way a node reads its parameters) before it calls
+    ``on_change`` with the changed parameters. ValueError at start (naming the parameter and what
+    it must be); at run time a bad value is refused with that reason."""
     names = NODE_SETTINGS[node_name or node.get_name()]
     for name in names:
         node.declare_parameter(name, SETTINGS[name].default, descriptor(SETTINGS[name]))
@@ -43,6 +47,10 @@ def declare_settings(node: Node, node_name: str | None = None) -> dict[str, Valu
         for parameter in parameters:
             if parameter.name in values:
                 values[parameter.name] = SETTINGS[parameter.name].check(parameter.value)
+        # Here, not in a post-set callback of the node's own: rclpy calls those newest first,
+        # before this one would have updated the values.
+        if on_change is not None:
+            on_change(parameters)
 
     node.add_on_set_parameters_callback(refuse_bad_values)
     node.add_post_set_parameters_callback(keep_current)
