@@ -96,13 +96,19 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
 
 
 def cached_and_missing(specs: list, cache: Path) -> tuple[list, list[str]]:
-    """The specs whose runs are in ``cache``, and a line naming each of the others."""
+    """The specs of the (world, explorer) pairs whose every seed is in ``cache``, so that no row
+    rests on part of its seeds, and a line naming each of the other runs."""
     from eg_ros.reproduction.runner import core_version
 
     version = core_version()
-    cached = [(cache / f"{s.key(version)}.npz").exists() for s in specs]
-    missing = [f"{s.experiment} {s.label} seed {s.seed}" for s, c in zip(specs, cached) if not c]
-    return [s for s, c in zip(specs, cached) if c], missing
+    cached = {id(s): (cache / f"{s.key(version)}.npz").exists() for s in specs}
+    complete: dict[tuple[str, str], bool] = {}
+    for s in specs:
+        pair = (s.experiment, s.label)
+        complete[pair] = complete.get(pair, True) and cached[id(s)]
+    kept = [s for s in specs if complete[(s.experiment, s.label)]]
+    missing = [f"{s.experiment} {s.label} seed {s.seed}" for s in specs if not cached[id(s)]]
+    return kept, missing
 
 
 def main(argv: list[str]) -> int:

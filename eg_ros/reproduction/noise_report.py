@@ -129,6 +129,16 @@ def tradeoff_figure(path: Path, summary: list[dict], batches: list[int]) -> dict
     return numbers
 
 
+def not_run(runs: list[str]) -> str:
+    """Runs named "<world> <explorer> seed <n>", counted per world family and explorer."""
+    counts: dict[str, int] = {}
+    for run in runs:
+        world, rest = run.split(" ", 1)
+        key = f"{rest.rsplit(' seed ', 1)[0]} in {family(world)}"
+        counts[key] = counts.get(key, 0) + 1
+    return "; ".join(f"{key} ({count})" for key, count in counts.items())
+
+
 def write(
     out: Path,
     rows: list[dict],
@@ -186,7 +196,8 @@ def write(
         if explorer_is_null(entry):
             continue
         keys = tuple(FIG3_PREFERENCES if entry["figure"] == "3" else FIG4_PREFERENCES)
-        held = [k for k in keys if holds(entry, (k,))]
+        # Every size of the study, not every size that happened to run.
+        held = [k for k in keys if entry["sizes"] == len(setup["sizes"]) and holds(entry, (k,))]
         if held:
             lines.append(
                 f"- {entry['family']}, {entry['explorer']}: "
@@ -237,8 +248,8 @@ def write(
         ]
         if long.get("not run"):
             lines += [
-                f"Not run yet ({len(long['not run'])}; `--long-cached-only` left them out): "
-                + "; ".join(long["not run"]) + ".",
+                f"Not run yet ({len(long['not run'])} runs; `--long-cached-only` left them "
+                f"out): {not_run(long['not run'])}.",
                 "",
             ]
         for window in ("whole", "first 2000", "middle fifth", "last fifth"):
