@@ -88,8 +88,8 @@ def explorers(world: World, batches: tuple[int, ...]) -> dict[str, dict]:
                 _eg(1, k, gain_mode="predictive")
                 for k in sorted({batches[0], min(batches[-1], 4), batches[-1]})
             )
-            # Ties are frequent where the model is still flat: the first action breaks them
-            # toward up, the noisiest action, which the seeded draw does not.
+            # Ties are frequent where the model is still flat: the first action in order (left,
+            # the noisiest one) takes them all, the seeded draw spreads them.
             found.update([_eg(1, batches[0], tie_break="first")])
     else:
         # Fig. 4 uses the Appendix B objective at T = 2; the action objective and T = 3 beside it,
