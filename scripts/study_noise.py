@@ -98,10 +98,10 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
 def cached_and_missing(specs: list, cache: Path) -> tuple[list, list[str]]:
     """The specs of the (world, explorer) pairs whose every seed is in ``cache``, so that no row
     rests on part of its seeds, and a line naming each of the other runs."""
-    from eg_ros.reproduction.runner import core_version
+    from eg_ros.reproduction.runner import cached_path, core_version
 
     version = core_version()
-    cached = {id(s): (cache / f"{s.key(version)}.npz").exists() for s in specs}
+    cached = {id(s): cached_path(s, cache, version).exists() for s in specs}
     complete: dict[tuple[str, str], bool] = {}
     for s in specs:
         pair = (s.experiment, s.label)

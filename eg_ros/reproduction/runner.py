@@ -188,9 +188,14 @@ def compute(spec: RunSpec, version: str) -> dict:
     return _run_core(spec) if spec.engine == "core" else _run_graph(spec)
 
 
+def cached_path(spec: RunSpec, cache: Path, version: str) -> Path:
+    """Where ``cache`` keeps the run of ``spec`` under core ``version``."""
+    return cache / f"{spec.key(version)}.npz"
+
+
 def store(spec: RunSpec, values: dict, cache: Path, version: str) -> RunRecord:
     """Keep a computed run in ``cache``: the file appears atomically, whole."""
-    path = cache / f"{spec.key(version)}.npz"
+    path = cached_path(spec, cache, version)
     cache.mkdir(parents=True, exist_ok=True)
     partial = path.with_suffix(f".{os.getpid()}.partial.npz")
     np.savez(partial, spec=json.dumps(asdict(spec)), **values)
@@ -262,7 +267,7 @@ def run_all(
     records: dict[int, RunRecord] = {}
     pending = []
     for index, spec in enumerate(specs):
-        path = cache / f"{spec.key(version)}.npz"
+        path = cached_path(spec, cache, version)
         if path.exists():
             records[index] = load(spec, path)
             if report:
