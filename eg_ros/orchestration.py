@@ -206,7 +206,11 @@ def claim_domain_id(requested: int | None):
     """A domain id and the lock that keeps other runs of this machine off it while we hold it."""
     locks = Path(tempfile.gettempdir()) / "eg_ros_domains"
     locks.mkdir(exist_ok=True)
-    candidates = [requested] if requested is not None else list(DOMAIN_IDS)
+    # Each process starts its search at its own place: a domain that a test frees for the run
+    # script it starts is then not the first one every other process would take meanwhile.
+    start = os.getpid() % len(DOMAIN_IDS)
+    ordered = list(DOMAIN_IDS[start:]) + list(DOMAIN_IDS[:start])
+    candidates = [requested] if requested is not None else ordered
     for domain in candidates:
         handle = open(locks / f"{domain}.lock", "w")
         try:
