@@ -180,7 +180,7 @@ def test_a_transition_that_does_not_fit_the_model_is_not_applied_and_the_model_k
 ):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from eg_ros.core.gridmap import load_map
+    from eg_ros.core.map_loader import load_map
     from eg_ros.nodes.calls import call_until_answered
     from eg_ros.nodes.messages import grid_message
     from eg_ros.nodes.qos import LATCHED_QOS, SERVICE_QOS, STREAM_QOS

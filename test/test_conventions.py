@@ -4,6 +4,7 @@ ament_flake8 and ament_pep257 (where pep257 fits our docstrings), and holds no d
 from __future__ import annotations
 
 import ast
+import graphlib
 import re
 import sys
 import xml.etree.ElementTree as ElementTree
@@ -162,22 +163,44 @@ def test_every_direct_dependency_is_pinned_once_and_the_lock_agrees():
     assert not any(pin.startswith("ros-") for pin in python_only)
 
 
+def imports_of(path: Path) -> set[str]:
+    """Every module name a file imports, at its top or inside functions, and for ``from m import
+    n`` also m.n (which may be a module)."""
+    imported = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom):
+            # A relative import names a module of the importing file's package.
+            package = path.relative_to(ROOT).parent.parts
+            base = ".".join(package[: len(package) - node.level + 1] if node.level else ())
+            module = ".".join(filter(None, (base, node.module)))
+            imported.add(module)
+            imported |= {f"{module}.{alias.name}" for alias in node.names}
+        elif isinstance(node, ast.Import):
+            imported |= {alias.name for alias in node.names}
+    return imported
+
+
+def test_no_module_of_the_runtime_package_imports_itself_back():
+    """No import circle in eg_ros, counting imports inside functions: the modules form layers."""
+    modules = {}
+    for path in (ROOT / "eg_ros").rglob("*.py"):
+        parts = path.relative_to(ROOT).with_suffix("").parts
+        modules[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+    graph = {
+        name: (imports_of(path) & modules.keys()) - {name} for name, path in modules.items()
+    }
+    assert "eg_ros.core.criteria" in graph["eg_ros.nodes.model_node"]
+    try:
+        tuple(graphlib.TopologicalSorter(graph).static_order())
+    except graphlib.CycleError as error:
+        pytest.fail(f"import circle: {' -> '.join(error.args[1])}")
+
+
 def test_every_module_of_the_runtime_package_serves_the_runtime():
     """A module of eg_ros that only tests or benchmarks import belongs beside them."""
     runtime = [p for p in python_files() if p.parts[len(ROOT.parts)] in ("eg_ros", "launch")]
     runtime += [p for p in (ROOT / "scripts").glob("*.py") if p.name != "run_tests.py"]
-    imported = set()
-    for path in runtime:
-        for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.ImportFrom):
-                # A relative import names a module of the importing file's package.
-                package = path.relative_to(ROOT).parent.parts
-                base = ".".join(package[: len(package) - node.level + 1] if node.level else ())
-                module = ".".join(filter(None, (base, node.module)))
-                imported.add(module)
-                imported |= {f"{module}.{alias.name}" for alias in node.names}
-            elif isinstance(node, ast.Import):
-                imported |= {alias.name for alias in node.names}
+    imported = set().union(*(imports_of(path) for path in runtime))
     # The nodes' console scripts (setup.py's entry points) start the node modules.
     setup = ast.parse((ROOT / "setup.py").read_text())
     nodes = next(

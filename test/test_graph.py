@@ -318,7 +318,7 @@ def test_services_refuse_bad_requests_and_keep_serving(graph):
         (
             "empowerment/compute_gains",
             ComputeGains.Request(criterion="ig", state=0, horizon=1),
-            "not served here",
+            "is not served by",
         ),
         (
             "model/compute_gains",
@@ -328,7 +328,7 @@ def test_services_refuse_bad_requests_and_keep_serving(graph):
         (
             "model/compute_gains",
             ComputeGains.Request(criterion="eg", state=0, horizon=1),
-            "not served here",
+            "is not served by",
         ),
     ]
     for service, request, message in bad:

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from eg_ros.core.gridmap import MapError, load_map
+from eg_ros.core.gridmap import MapError
+from eg_ros.core.map_loader import load_map
 from eg_ros.core.ros_map import grid_of_occupancy, occupancy_of_grid_message
 from eg_ros.core.world import GridWorld
 

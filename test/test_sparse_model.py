@@ -8,8 +8,10 @@ import pytest
 from eg_ros.core import Explorer, ExplorerConfig, GridWorld
 from eg_ros.core.blahut_arimoto import blahut_arimoto
 from eg_ros.core.channel import compose_channels
-from eg_ros.core.dirichlet import DirichletModel, forward_model, model_from_counts
-from eg_ros.core.gridmap import MAX_DENSE_STATES, load_map, open_room_text, parse_map
+from eg_ros.core.dirichlet import DirichletModel
+from eg_ros.core.models import forward_model, model_from_counts
+from eg_ros.core.gridmap import MAX_DENSE_STATES, open_room_text, parse_map
+from eg_ros.core.map_loader import load_map
 from eg_ros.core.sparse_model import SparseDirichletModel
 
 
@@ -51,11 +53,11 @@ def test_the_sparse_model_gives_the_dense_models_numbers_to_the_bit(support):
 def test_a_snapshot_rebuilds_either_model():
     world, dense, sparse = learnt_pair("neighbours", seed=2)
     indices, values = dense.nonzero_counts()
-    rebuilt = model_from_counts(world.grid, 5, indices, values, 0.01, "neighbours", "sparse")
+    rebuilt = model_from_counts(world.grid, indices, values, 0.01, "neighbours", "sparse")
     assert (rebuilt.posterior(3, 1) == dense.posterior(3, 1)).all()
     assert rebuilt.n_updates == dense.n_updates
     again = model_from_counts(
-        world.grid, 5, *rebuilt.nonzero_counts(), 0.01, "neighbours", "dense"
+        world.grid, *rebuilt.nonzero_counts(), 0.01, "neighbours", "dense"
     )
     assert (again.mean() == dense.mean()).all()
 

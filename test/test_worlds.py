@@ -3,14 +3,8 @@
 import numpy as np
 import pytest
 
-from eg_ros.core.gridmap import (
-    MapError,
-    builtin_map_names,
-    load_map,
-    open_room_text,
-    parse_map,
-    with_start,
-)
+from eg_ros.core.gridmap import MapError, open_room_text, parse_map, with_start
+from eg_ros.core.map_loader import builtin_map_names, load_map
 from eg_ros.core.world import ACTIONS, WORLD_PRESETS, GridWorld, action_sequences, noise_matrix
 
 

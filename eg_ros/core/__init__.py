@@ -22,7 +22,8 @@ from .decomposition import GainDecomposition, decompose_gain  # noqa: E402
 from .dirichlet import DirichletModel, dirichlet_kl  # noqa: E402
 from .empowerment import empowerment, empowerment_landscape  # noqa: E402
 from .explorer import ExplorationResult, Explorer, ExplorerConfig, explore  # noqa: E402
-from .gridmap import GridMap, MapError, builtin_map_names, load_map, parse_map  # noqa: E402
+from .gridmap import GridMap, MapError, parse_map  # noqa: E402
+from .map_loader import builtin_map_names, load_map  # noqa: E402
 from .world import (  # noqa: E402
     ACTIONS,
     NOISE_PRESETS,

@@ -15,7 +15,10 @@ needing no oracle).
 - ``novelty``: count-based novelty -log((N(s') + 1) / (N + S)) of the states the samples reach,
   with N(s') the observed arrivals at s' and N all arrivals; summed and averaged like ``pe``.
 - ``random``: every gain 0, so the seeded tie-break picks uniformly.
-All gains are in nats."""
+
+Each is one entry of ``CRITERION_TABLE`` (its gain function, the node that serves it, whether it
+needs try-outs), which ``compute_gains``, the nodes, the explorer and the runner read. All gains
+are in nats."""
 
 from __future__ import annotations
 
@@ -38,7 +41,8 @@ from .blahut_arimoto import compile_kernels as compile_ba_kernels
 from .certify_means import certify_near_best_means
 from .channel import RowChanges, check_channel_fits, compose_channels
 from .decomposition import Decomposer, GainDecomposition, decompose_gain
-from .dirichlet import DirichletModel, dirichlet_kl
+from .dirichlet import dirichlet_kl
+from .forward_model import ForwardModel
 from .world import action_sequences
 
 #: Iteration budget of the baseline E^T(s), which only shifts every gain equally (the paper's
@@ -73,8 +77,13 @@ class GainSettings:
             check(name, getattr(self, name))
 
     @property
+    def criterion_entry(self) -> Criterion:
+        """This criterion's entry in CRITERION_TABLE."""
+        return CRITERION_TABLE[self.criterion]
+
+    @property
     def trajectory_length(self) -> int:
-        return self.horizon if self.objective == "sequence" else 1
+        return self.criterion_entry.trajectory_length(self)
 
     @property
     def draws(self) -> int:
@@ -89,11 +98,12 @@ class GainSettings:
         return action_sequences(self.horizon)
 
     def needs_samples(self) -> bool:
-        return self.criterion != "random"
+        return self.criterion_entry.needs_samples
 
     def check_fits(self, n_actions: int, n_states: int) -> None:
-        """ChannelTooLargeError if an ``eg`` request at this horizon would not fit in memory."""
-        if self.criterion == "eg":
+        """ChannelTooLargeError if a request of a criterion that builds channels would not fit in
+        memory at this horizon."""
+        if self.criterion_entry.builds_channels:
             n_candidates = len(self.candidates(n_actions)) * self.batches + 1
             check_channel_fits(
                 n_actions, n_states, self.horizon, n_candidates, self.max_channel_bytes
@@ -128,7 +138,7 @@ class GainResult:
 
 
 def predictive_samples(
-    model: DirichletModel,
+    model: ForwardModel,
     state: int,
     sequences: np.ndarray,
     n_samples: int,
@@ -177,7 +187,7 @@ def predictive_samples(
 
 
 def draw_predictive(
-    model: DirichletModel, state: int, settings: GainSettings, rng: np.random.Generator
+    model: ForwardModel, state: int, settings: GainSettings, rng: np.random.Generator
 ) -> np.ndarray:
     """(C, K n, L) predictive samples of ``settings``' candidates: each of the K batches of a
     candidate draws its own thetas, so that the batches are independent given the posterior.
@@ -222,7 +232,7 @@ def check_samples(
 
 
 def _hypothetical_rows(
-    model: DirichletModel, state: int, sequences: np.ndarray, samples: np.ndarray
+    model: ForwardModel, state: int, sequences: np.ndarray, samples: np.ndarray
 ):
     """Group the candidates' hypothetical transitions by (candidate, s, a).
 
@@ -281,7 +291,7 @@ def split_batches(
 
 
 def compute_gains(
-    model: DirichletModel,
+    model: ForwardModel,
     state: int,
     settings: GainSettings,
     samples: np.ndarray | None,
@@ -289,55 +299,79 @@ def compute_gains(
 ) -> GainResult:
     """Gains of every candidate of ``settings`` at ``state``, from (C, K n, L) hypothetical
     ``samples`` (K = ``settings.batches``; each batch's gain is computed on its own and the K are
-    averaged).
+    averaged), by the criterion's entry in CRITERION_TABLE.
 
     ``initial_source`` (A**T,) warm-starts Blahut-Arimoto of every ``eg`` channel; it is ignored
     under the ``change`` stopping rule, whose answer depends on the start (the paper starts from
     uniform)."""
     state = model.check_state(state)
     sequences = settings.candidates(model.n_actions)
-    n_candidates = len(sequences)
-    if settings.criterion == "random":
-        return GainResult(np.zeros(n_candidates))
-    samples = check_samples(samples, n_candidates, settings.trajectory_length, model.n_states)
-    if settings.criterion == "pe":
-        # The mean over K equal batches of per-batch means is the mean over all their samples.
-        sources = np.concatenate(
-            [np.full(samples.shape[:2] + (1,), state), samples[:, :, :-1]], axis=2
+    criterion = CRITERION_TABLE[settings.criterion]
+    if criterion.needs_samples:
+        samples = check_samples(
+            samples, len(sequences), criterion.trajectory_length(settings), model.n_states
         )
-        actions = np.broadcast_to(sequences[:, None, :], samples.shape)
-        return GainResult(_trajectory_mean(-np.log(model.mean_at(actions, sources, samples))))
-    if settings.criterion == "novelty":
-        arrivals = model.arrival_counts()
-        novelty = -np.log((arrivals + 1.0) / (arrivals.sum() + model.n_states))
-        return GainResult(_trajectory_mean(novelty[samples]))
-    batches = settings.batches
-    if batches > 1:
-        samples, sequences = split_batches(samples, sequences, batches)
-    result = _model_gains(model, state, settings, sequences, samples, initial_source)
-    if batches > 1 and settings.criterion == "ig":
-        return GainResult(result.gains.reshape(n_candidates, batches).mean(axis=1))
-    return result
+    return criterion.gains(model, state, settings, sequences, samples, initial_source)
 
 
-def _model_gains(
-    model: DirichletModel,
+def random_gains(model, state, settings, sequences, samples, initial_source) -> GainResult:
+    """Every gain 0 (C,), so that the seeded tie-break picks uniformly; needs no model."""
+    return GainResult(np.zeros(len(sequences)))
+
+
+def prediction_error_gains(
+    model, state, settings, sequences, samples, initial_source
+) -> GainResult:
+    """(C,) -log p(s' | s, a) of the samples under the current model, in nats, summed over a
+    trajectory's steps and averaged over its trajectories: over all K batches at once, which is
+    the mean of the K batches' means."""
+    sources = np.concatenate(
+        [np.full(samples.shape[:2] + (1,), state), samples[:, :, :-1]], axis=2
+    )
+    actions = np.broadcast_to(sequences[:, None, :], samples.shape)
+    return GainResult(_trajectory_mean(-np.log(model.mean_at(actions, sources, samples))))
+
+
+def novelty_gains(model, state, settings, sequences, samples, initial_source) -> GainResult:
+    """(C,) count-based novelty -log((N(s') + 1) / (N + S)) of the states the samples reach, in
+    nats, summed and averaged like prediction error."""
+    arrivals = model.arrival_counts()
+    novelty = -np.log((arrivals + 1.0) / (arrivals.sum() + model.n_states))
+    return GainResult(_trajectory_mean(novelty[samples]))
+
+
+def information_gain_gains(
+    model, state, settings, sequences, samples, initial_source
+) -> GainResult:
+    """(C,) KL(updated posterior || current posterior) in nats, summed over the (s, a) a batch
+    touches, averaged over the K batches."""
+    n_candidates, batches = len(sequences), settings.batches
+    samples, sequences = split_batches(samples, sequences, batches)
+    rows_candidate, rows_state, rows_action, added = _hypothetical_rows(
+        model, state, sequences, samples
+    )
+    current = model.posterior(rows_state, rows_action)  # (J, S)
+    kl = dirichlet_kl(current + added, current)
+    gains = np.bincount(rows_candidate, weights=kl, minlength=n_candidates * batches)
+    return GainResult(gains.reshape(n_candidates, batches).mean(axis=1))
+
+
+def empowerment_gains(
+    model: ForwardModel,
     state: int,
     settings: GainSettings,
     sequences: np.ndarray,
     samples: np.ndarray,
     initial_source: np.ndarray | None,
 ) -> GainResult:
-    """ig or eg gains of the (C, L) candidate ``sequences``, each updated by its own (C, n, L)
-    ``samples``."""
-    n_candidates = len(sequences)
+    """(C,) E^T(s) under the model updated with each batch of a candidate's samples minus E^T(s)
+    now, in nats, averaged over the K batches; certified as GainResult says."""
+    n_candidates = len(sequences) * settings.batches
+    samples, sequences = split_batches(samples, sequences, settings.batches)
     rows_candidate, rows_state, rows_action, added = _hypothetical_rows(
         model, state, sequences, samples
     )
     current = model.posterior(rows_state, rows_action)  # (J, S)
-    if settings.criterion == "ig":
-        kl = dirichlet_kl(current + added, current)
-        return GainResult(np.bincount(rows_candidate, weights=kl, minlength=n_candidates))
     updated = (current + added) / (current + added).sum(axis=1, keepdims=True)
     deltas = updated - model.mean_rows(rows_state, rows_action)
     mean, start, rows_state, deltas, kept = model.channel_model(
@@ -471,6 +505,85 @@ class BatchMeans:
                 for name in ("gain", "novelty", "progress", "residual")
             )
         )
+
+
+GainFunction = Callable[
+    [ForwardModel, int, GainSettings, np.ndarray, "np.ndarray | None", "np.ndarray | None"],
+    GainResult,
+]
+
+
+def candidate_length(settings: GainSettings) -> int:
+    """Steps of one hypothetical trajectory: a candidate's length, T for the sequence objective
+    and 1 for the action objective."""
+    return settings.horizon if settings.objective == "sequence" else 1
+
+
+@dataclass(frozen=True)
+class Criterion:
+    """One exploration criterion, as everything that serves it reads it.
+
+    ``server``: the node whose ``compute_gains`` answers it (``empowerment`` or ``model``), or None
+    when the explorer computes it itself, with no model. ``needs_samples``: whether its gains need
+    hypothetical try-outs (oracle probes or predictive draws). ``gains(model, state, settings,
+    sequences, samples, initial_source)``: its gain function, (C,) gains in nats of the (C, L)
+    candidate ``sequences`` from (C, K n, L) ``samples``. ``builds_channels``: whether a request
+    composes T-step channels, whose memory ``GainSettings.check_fits`` bounds and whose cost grows
+    as A**T per candidate. ``trajectory_length``: the steps of one hypothetical trajectory."""
+
+    name: str
+    server: str | None
+    needs_samples: bool
+    gains: GainFunction
+    builds_channels: bool = False
+    trajectory_length: Callable[[GainSettings], int] = candidate_length
+
+
+#: Every criterion, once: a new one is an entry here plus its gain function (and its name in
+#: the ``criterion`` setting's choices, which ``eg_ros.settings`` holds without importing the
+#: core; a test checks that the two agree).
+CRITERION_TABLE: dict[str, Criterion] = {
+    entry.name: entry
+    for entry in (
+        Criterion("eg", "empowerment", True, empowerment_gains, builds_channels=True),
+        Criterion("ig", "model", True, information_gain_gains),
+        Criterion("pe", "model", True, prediction_error_gains),
+        Criterion("novelty", "model", True, novelty_gains),
+        Criterion("random", None, False, random_gains),
+    )
+}
+
+
+def criterion_named(name: str) -> Criterion:
+    """The table entry of ``name``; ValueError naming the criteria otherwise."""
+    if name not in CRITERION_TABLE:
+        raise ValueError(
+            f"unknown criterion '{name}'; the criteria are {', '.join(CRITERION_TABLE)}"
+        )
+    return CRITERION_TABLE[name]
+
+
+def served_by(server: str) -> tuple[str, ...]:
+    """The names of the criteria that ``server``'s compute_gains answers."""
+    return tuple(name for name, entry in CRITERION_TABLE.items() if entry.server == server)
+
+
+def gain_servers() -> tuple[str, ...]:
+    """The nodes whose compute_gains serve some criterion, in table order."""
+    return tuple(dict.fromkeys(e.server for e in CRITERION_TABLE.values() if e.server))
+
+
+def check_served(name: str, server: str) -> Criterion:
+    """The entry of ``name`` where ``server``'s compute_gains answers it; ValueError naming who
+    does otherwise."""
+    entry = criterion_named(name)
+    if entry.server != server:
+        where = f"{entry.server}/compute_gains" if entry.server else "the explorer itself"
+        raise ValueError(
+            f"criterion '{name}' is not served by {server}/compute_gains, which serves "
+            f"{', '.join(served_by(server))}; {name} is answered by {where}"
+        )
+    return entry
 
 
 def choose(

@@ -22,18 +22,15 @@ action a."""
 
 from __future__ import annotations
 
+from typing import Iterator
+
 import numpy as np
 from scipy.special import digamma, gammaln
 
 from eg_ros.settings import check, default
 
-from .channel import reachable_states
-from .world import N_ACTIONS
-
-
-def check_alpha(alpha: float) -> float:
-    """``alpha`` as a float; ValueError unless it is a positive finite Dirichlet concentration."""
-    return float(check("alpha", alpha))
+from .channel import channel_bytes, check_channel_fits, compose_channels, reachable_states
+from .forward_model import ForwardModel, check_alpha, draw_dirichlet_rows
 
 
 def support_mask(grid, support: str) -> np.ndarray | None:
@@ -60,35 +57,6 @@ def dirichlet_kl(posterior: np.ndarray, prior: np.ndarray) -> np.ndarray:
         + (posterior - prior) * (digamma(posterior) - digamma(post0)[..., None])
     )
     return gammaln(post0) - gammaln(prior0) + np.where(present, terms, 0.0).sum(-1)
-
-
-class ForwardModel:
-    """What both stores of the forward model share: index checks, and batched updates through
-    the store's own ``update``."""
-
-    n_states: int
-    n_actions: int
-
-    def check_state(self, state: int, what: str = "state") -> int:
-        if int(state) != state or not 0 <= state < self.n_states:
-            raise ValueError(f"{what} {state} out of range: states are 0..{self.n_states - 1}")
-        return int(state)
-
-    def check_action(self, action: int) -> int:
-        if int(action) != action or not 0 <= action < self.n_actions:
-            raise ValueError(f"action {action} out of range: actions are 0..{self.n_actions - 1}")
-        return int(action)
-
-    def update_many(self, state: int, action: int, next_states: np.ndarray) -> None:
-        """Add one observation of state --action--> s' for every s' of ``next_states`` (n,)."""
-        next_states = np.asarray(next_states, dtype=np.int64)
-        if next_states.ndim != 1 or not len(next_states):
-            raise ValueError(
-                "next_states must be a non-empty 1-D array of states, got shape"
-                f" {next_states.shape}"
-            )
-        for s_next in np.unique(next_states):
-            self.update(state, action, int(s_next), float((next_states == s_next).sum()))
 
 
 class DirichletModel(ForwardModel):
@@ -136,15 +104,24 @@ class DirichletModel(ForwardModel):
                 f"counts must be a non-negative (A, S, S) array, got shape {counts.shape}"
             )
         model = cls(counts.shape[1], counts.shape[0], alpha, support)
-        if (counts[:, ~model.support] != 0).any():
-            raise ValueError("counts have transitions outside the model's support")
-        model.counts = counts.copy()
-        model.row_totals = counts.sum(-1)
-        model._mean = (counts + model.prior) / (
-            model.row_totals[..., None] + model.prior.sum(1)[:, None]
-        )
-        model.n_updates = int(round(counts.sum()))
+        model._set_counts(counts)
         return model
+
+    def load_counts(self, indices: np.ndarray, values: np.ndarray) -> None:
+        """Replace the counts by (K,) ``values`` at flat (A, S, S) ``indices`` (a snapshot's)."""
+        counts = np.zeros(self.counts.size)
+        counts[indices] = values
+        self._set_counts(counts.reshape(self.counts.shape))
+
+    def _set_counts(self, counts: np.ndarray) -> None:
+        if (counts[:, ~self.support] != 0).any():
+            raise ValueError("counts have transitions outside the model's support")
+        self.counts = counts.copy()
+        self.row_totals = counts.sum(-1)
+        self._mean = (counts + self.prior) / (
+            self.row_totals[..., None] + self.prior.sum(1)[:, None]
+        )
+        self.n_updates = int(round(counts.sum()))
 
     def update(self, state: int, action: int, next_state: int, count: float = 1.0) -> None:
         """Add ``count`` observations of state --action--> next_state; only that mean row is
@@ -256,61 +233,12 @@ class DirichletModel(ForwardModel):
         mean = self._mean[:, local][:, :, local]
         return mean, int(position[state]), position[rows_state[kept]], deltas[kept][:, local], kept
 
-
-def draw_dirichlet_rows(parameters: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """(K, S) theta ~ Dir(parameters[k]) per row, 0 where a parameter is 0: normalised gamma
-    variates, one generator call for all rows (a zero shape draws nothing)."""
-    gammas = rng.standard_gamma(parameters)
-    totals = gammas.sum(axis=1, keepdims=True)
-    for row in np.flatnonzero(totals[:, 0] == 0):
-        # Every variate underflowed (all parameters tiny): numpy's dirichlet draws such rows
-        # stably.
-        positive = parameters[row] > 0
-        gammas[row, positive], totals[row] = rng.dirichlet(parameters[row, positive]), 1.0
-    return gammas / totals
-
-
-def forward_model(grid, alpha: float, support: str, storage: str):
-    """The model of ``grid`` (a GridMap): a DirichletModel, or a SparseDirichletModel where
-    ``storage`` is sparse, or auto on a grid over MAX_DENSE_STATES states."""
-    from .gridmap import MAX_DENSE_STATES
-    from .sparse_model import SparseDirichletModel
-
-    storage, support = check("model_storage", storage), check("support", support)
-    if storage == "auto":
-        storage = "dense" if grid.n_states <= MAX_DENSE_STATES else "sparse"
-    if storage == "dense":
-        if grid.n_states > MAX_DENSE_STATES:
-            raise ValueError(
-                f"model_storage 'dense' holds |S|^2 x 5 counts, at most {MAX_DENSE_STATES}"
-                f" states; this world has {grid.n_states}: use model_storage 'sparse' or 'auto'"
-            )
-        return DirichletModel(grid.n_states, N_ACTIONS, alpha, support_mask(grid, support))
-    neighbours = None if support == "all" else grid.neighbours()
-    return SparseDirichletModel(grid.n_states, N_ACTIONS, alpha, neighbours)
-
-
-def model_from_counts(
-    grid,
-    n_actions: int,
-    indices: np.ndarray,
-    values: np.ndarray,
-    alpha: float,
-    support: str,
-    storage: str,
-):
-    """A model of ``grid`` holding the counts given as flat (A, S, S) indices and values (a
-    snapshot's), stored as ``storage`` says."""
-    model = forward_model(grid, alpha, support, storage)
-    if isinstance(model, DirichletModel):
-        counts = np.zeros(n_actions * grid.n_states * grid.n_states)
-        counts[indices] = values
-        return DirichletModel.from_counts(
-            counts.reshape(n_actions, grid.n_states, grid.n_states), alpha, model.support
-        )
-    for index, value in zip(np.asarray(indices, dtype=np.int64), values):
-        a, rest = divmod(int(index), grid.n_states * grid.n_states)
-        s, t = divmod(rest, grid.n_states)
-        model.update(s, a, t, float(value))
-    model.n_updates = int(round(float(np.sum(values))))
-    return model
+    def landscape_channels(self, horizon: int, max_channel_bytes: int) -> Iterator[np.ndarray]:
+        """The (B, A**T, S) T-step channels of every state under the posterior mean, in batches
+        of consecutive states that fit ``max_channel_bytes``."""
+        check_channel_fits(self.n_actions, self.n_states, horizon, 1, max_channel_bytes)
+        size = channel_bytes(self.n_actions, self.n_states, horizon)
+        batch = max(1, min(self.n_states, max_channel_bytes // size))
+        for first in range(0, self.n_states, batch):
+            starts = np.arange(first, min(first + batch, self.n_states))
+            yield compose_channels(self._mean, starts, horizon, len(starts))

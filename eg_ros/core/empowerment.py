@@ -8,6 +8,7 @@ from eg_ros.settings import default
 
 from .blahut_arimoto import CapacityResult, blahut_arimoto
 from .channel import channel_bytes, check_channel_fits, compose_channels
+from .forward_model import ForwardModel
 
 
 def empowerment(
@@ -57,24 +58,16 @@ def _joined(parts: list[CapacityResult]) -> CapacityResult:
 
 
 def model_landscape(
-    model,
+    model: ForwardModel,
     horizon: int,
     tolerance: float = default("tolerance"),
     max_iterations: int = default("max_iterations"),
     stopping: str = default("stopping"),
+    max_channel_bytes: int = default("max_channel_bytes"),
 ) -> CapacityResult:
-    """Empowerment of every state under a model's posterior mean, (S,) arrays: the dense model's
-    (A, S, S) mean at once, a sparse model's one state at a time over its few states."""
-    if hasattr(model, "mean"):
-        return empowerment_landscape(
-            model.mean(), horizon, tolerance, max_iterations, stopping=stopping
-        )
-    nothing = np.zeros(0, dtype=np.int64)
-    parts = []
-    for state in range(model.n_states):
-        mean, start, *_ = model.channel_model(
-            state, horizon, nothing, nothing, np.zeros((0, model.n_states))
-        )
-        channel = compose_channels(mean, start, horizon, 1)
-        parts.append(blahut_arimoto(channel, tolerance, max_iterations, stopping=stopping))
-    return _joined(parts)
+    """Empowerment of every state under a model's posterior mean, (S,) arrays, from the channels
+    the model's store composes (:meth:`ForwardModel.landscape_channels`)."""
+    return _joined([
+        blahut_arimoto(channels, tolerance, max_iterations, stopping=stopping)
+        for channels in model.landscape_channels(horizon, max_channel_bytes)
+    ])

@@ -22,6 +22,7 @@ from eg_ros.settings import check, default
 from .allocator import reuse_freed_memory
 from .blahut_arimoto import PAPER_MAX_ITERATIONS
 from .criteria import (
+    CRITERION_TABLE,
     GainResult,
     GainSettings,
     WarmStarts,
@@ -30,7 +31,8 @@ from .criteria import (
     draw_predictive,
 )
 from .channel import channel_states
-from .dirichlet import DirichletModel, forward_model  # noqa: F401
+from .forward_model import ForwardModel
+from .models import forward_model
 from .empowerment import model_landscape
 from .rng import Stream, generator
 from .world import N_ACTIONS, GridWorld, Transition
@@ -90,8 +92,13 @@ class ExplorerConfig:
         actions out in the world (the oracle mode of a criterion with samples); otherwise it learns
         the transition."""
         return (
-            self.update == "try_outs" and self.gain_mode == "oracle" and self.criterion != "random"
+            self.update == "try_outs" and self.gain_mode == "oracle" and self.needs_samples
         )
+
+    @property
+    def needs_samples(self) -> bool:
+        """Whether the criterion's gains need hypothetical try-outs (its CRITERION_TABLE entry)."""
+        return CRITERION_TABLE[self.criterion].needs_samples
 
 
 def plan_from_gains(config: ExplorerConfig, gains: np.ndarray, step: int) -> list[int]:
@@ -149,7 +156,7 @@ class ExplorationResult:
 
 
 class Explorer:
-    """Runs Algorithm 1 over a GridWorld with a DirichletModel, step by step."""
+    """Runs Algorithm 1 over a GridWorld with a forward model (:mod:`.models`), step by step."""
 
     def __init__(self, world: GridWorld, config: ExplorerConfig):
         reuse_freed_memory()  # a long loop of large temporaries: see eg_ros.core.allocator
@@ -271,7 +278,7 @@ class Explorer:
 
 
 def learn(
-    model: DirichletModel, transition: Transition, try_outs: np.ndarray | None = None
+    model: ForwardModel, transition: Transition, try_outs: np.ndarray | None = None
 ) -> None:
     """Teach ``model`` one executed step: its transition, or the (n,) next states of its
     try-outs."""

@@ -22,9 +22,12 @@ decomposition is that of the merged channel."""
 
 from __future__ import annotations
 
+from typing import Iterator
+
 import numpy as np
 
-from .dirichlet import ForwardModel, check_alpha
+from .channel import compose_channels
+from .forward_model import ForwardModel, check_alpha, draw_dirichlet_rows
 
 
 class SparseDirichletModel(ForwardModel):
@@ -149,8 +152,6 @@ class SparseDirichletModel(ForwardModel):
         self, states: np.ndarray, actions: np.ndarray, rng: np.random.Generator
     ) -> np.ndarray:
         """(K, S) theta ~ Dir(posterior) per row, drawn exactly as the dense model draws them."""
-        from .dirichlet import draw_dirichlet_rows
-
         return draw_dirichlet_rows(self.posterior(states, actions), rng)
 
     def nonzero_counts(self) -> tuple[np.ndarray, np.ndarray]:
@@ -170,6 +171,25 @@ class SparseDirichletModel(ForwardModel):
     def observed_rows(self) -> int:
         """How many (s, a) have counts: what the model's memory grows with."""
         return len(self._counts)
+
+    def load_counts(self, indices: np.ndarray, values: np.ndarray) -> None:
+        """Add (K,) ``values`` at flat (A, S, S) ``indices`` (a snapshot's) to an empty model."""
+        n_states = self.n_states
+        for index, value in zip(np.asarray(indices, dtype=np.int64), values):
+            a, rest = divmod(int(index), n_states * n_states)
+            s, t = divmod(rest, n_states)
+            self.update(s, a, t, float(value))
+        self.n_updates = int(round(float(np.sum(values))))
+
+    def landscape_channels(self, horizon: int, max_channel_bytes: int) -> Iterator[np.ndarray]:
+        """The (1, A**T, L) T-step channel of each state in turn, on its few states (see
+        :meth:`channel_model`): one at a time, each far below ``max_channel_bytes``."""
+        nothing = np.zeros(0, dtype=np.int64)
+        for state in range(self.n_states):
+            mean, start, *_ = self.channel_model(
+                state, horizon, nothing, nothing, np.zeros((0, self.n_states))
+            )
+            yield compose_channels(mean, start, horizon, 1)
 
     # -- channels over few states
     def channel_model(

@@ -20,7 +20,8 @@ import numpy as np
 
 from eg_ros.settings import check, default
 
-from .gridmap import GridMap, load_map
+from .gridmap import GridMap
+from .map_loader import load_map
 from .rng import Stream, generator
 
 ACTIONS: tuple[str, ...] = ("left", "right", "up", "down", "stay")

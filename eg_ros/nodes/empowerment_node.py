@@ -12,8 +12,15 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 from eg_ros.core.blahut_arimoto import to_units
-from eg_ros.core.criteria import GainSettings, WarmStarts, compile_kernels, compute_gains
-from eg_ros.core.dirichlet import DirichletModel, model_from_counts
+from eg_ros.core.criteria import (
+    GainSettings,
+    WarmStarts,
+    check_served,
+    compile_kernels,
+    compute_gains,
+)
+from eg_ros.core.forward_model import ForwardModel
+from eg_ros.core.models import model_from_counts
 from eg_ros.core.explorer import LANDSCAPE_MAX_ITERATIONS, learn
 from eg_ros.core.empowerment import model_landscape
 from eg_ros.nodes.parameters import declare_settings
@@ -56,7 +63,7 @@ class EmpowermentNode(Node):
     def start(self, grid) -> None:
         """Mirror the model's posterior on ``grid``: subscribe, serve, and ask for a snapshot."""
         self.grid = grid
-        self.model: DirichletModel | None = None
+        self.model: ForwardModel | None = None
         self.mirrored = SequenceGate(NO_SNAPSHOT)  # every request waits for the first snapshot
         self.warm_starts = WarmStarts()
         self._resyncing = False
@@ -154,7 +161,6 @@ class EmpowermentNode(Node):
             return  # asked again at the next housekeeping
         model = model_from_counts(
             self.grid,
-            int(response.n_actions),
             np.asarray(response.indices, dtype=np.int64),
             np.asarray(response.counts, dtype=float),
             response.alpha,
@@ -207,11 +213,7 @@ class EmpowermentNode(Node):
     ) -> ComputeGains.Response:
         units = self.values["units"]
         response.units = units
-        if request.criterion != "eg":
-            raise ValueError(
-                f"criterion '{request.criterion}' is not served here; the empowerment node"
-                " serves eg (ig, pe, novelty: model/compute_gains)"
-            )
+        check_served(request.criterion, "empowerment")
         settings = self.settings_for(request)
         await self._wait_for(int(request.expected_sequence))
         self.model.check_state(request.state)

@@ -16,6 +16,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.executors import Executor
 from rclpy.node import Node
 
+from eg_ros.core.criteria import gain_servers
 from eg_ros.core.explorer import ExplorerConfig, plan_from_gains
 from eg_ros.core.channel import channel_states
 from eg_ros.core.world import N_ACTIONS, Transition
@@ -65,7 +66,7 @@ class ExplorerNode(Node):
             name: self.create_client(
                 ComputeGains, f"{name}/compute_gains", qos_profile=SERVICE_QOS
             )
-            for name in ("model", "empowerment")
+            for name in gain_servers()
         }
         self.progress_pub = self.create_publisher(Progress, "progress", LATCHED_QOS)
         self.visitation_pub = self.create_publisher(OccupancyGrid, "visitation", LATCHED_QOS)
@@ -171,8 +172,12 @@ class ExplorerNode(Node):
     def gains(self, config: ExplorerConfig, state: int, step: int, probe) -> np.ndarray:
         settings = config.gain_settings()
         n_candidates = len(settings.candidates(N_ACTIONS))
-        if config.criterion == "random":
-            return np.zeros(n_candidates)
+        criterion = settings.criterion_entry
+        if criterion.server is None:
+            # Computed here, with no model: the table's gain function of such a criterion needs
+            # none.
+            sequences = settings.candidates(N_ACTIONS)
+            return criterion.gains(None, state, settings, sequences, None, None).gains
         request = ComputeGains.Request(
             criterion=config.criterion,
             state=state,
@@ -202,7 +207,7 @@ class ExplorerNode(Node):
                     raise RuntimeError(f"probe refused: {response.message}")
                 probe = response.probe
             request.probe = probe
-        server = "empowerment" if config.criterion == "eg" else "model"
+        server = criterion.server
         response = self.call(self.gain_clients[server], request, f"{server}/compute_gains")
         if not response.success:
             raise RuntimeError(f"{server}/compute_gains refused: {response.message}")
@@ -295,7 +300,7 @@ class ExplorerNode(Node):
             if not plan:
                 plan = plan_from_gains(config, self.gains(config, state, step, probe), step)
             action = plan.pop(0)
-            probe_next = not plan and config.criterion != "random" and config.gain_mode == "oracle"
+            probe_next = not plan and config.needs_samples and config.gain_mode == "oracle"
             length = config.horizon if config.objective == "sequence" else 1
             response = self.call(
                 self.execute_client,

@@ -10,7 +10,7 @@ from builtin_interfaces.msg import Time
 from nav_msgs.msg import OccupancyGrid
 
 from eg_ros.core.criteria import GainSettings, draw_predictive
-from eg_ros.core.dirichlet import DirichletModel
+from eg_ros.core.forward_model import ForwardModel
 from eg_ros.core.gridmap import FREE, LAVA, WALL, GridMap, parse_map
 from eg_ros.core.rng import Stream, generator
 from eg_ros.core.world import Transition
@@ -65,7 +65,7 @@ def probe_from_msg(msg: ProbeResult) -> np.ndarray:
     return data.reshape(shape)
 
 
-def request_samples(model: DirichletModel, request, settings: GainSettings) -> np.ndarray:
+def request_samples(model: ForwardModel, request, settings: GainSettings) -> np.ndarray:
     """(C, n, L) hypothetical samples of a ComputeGains request: drawn from the posterior
     (predictive mode, seeded by the request's seed and step, as the in-process explorer draws them)
     or carried in its probe."""

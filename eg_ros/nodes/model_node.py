@@ -9,8 +9,8 @@ import numpy as np
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
-from eg_ros.core.criteria import GainSettings, compute_gains
-from eg_ros.core.dirichlet import forward_model
+from eg_ros.core.criteria import GainSettings, check_served, compute_gains
+from eg_ros.core.models import forward_model
 from eg_ros.core.explorer import learn
 from eg_ros.core.world import N_ACTIONS, Transition
 from eg_ros.transition_record import Step, TransitionRecord
@@ -25,7 +25,6 @@ from eg_ros.nodes.qos import SERVICE_QOS, STREAM_QOS
 from eg_ros_interfaces.msg import ModelUpdate, Transition as TransitionMsg
 from eg_ros_interfaces.srv import ComputeGains, GetSnapshot, GetTransitions
 
-MODEL_CRITERIA = ("ig", "pe", "novelty")
 #: Transitions fetched per catch-up request (the gridworld caps a response too).
 MAX_CATCH_UP = 10_000
 CATCH_UP_PERIOD = 0.5
@@ -210,11 +209,7 @@ class ModelNode(Node):
         self, request: ComputeGains.Request, response: ComputeGains.Response
     ) -> ComputeGains.Response:
         response.units = "nats"
-        if request.criterion not in MODEL_CRITERIA:
-            raise ValueError(
-                f"criterion '{request.criterion}' is not served here; the model serves "
-                f"{', '.join(MODEL_CRITERIA)} (eg: empowerment/compute_gains)"
-            )
+        check_served(request.criterion, "model")
         settings = GainSettings(
             criterion=request.criterion,
             horizon=max(1, request.horizon),

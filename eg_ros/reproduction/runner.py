@@ -24,11 +24,13 @@ from typing import Callable
 
 import numpy as np
 
+from eg_ros.core.criteria import CRITERION_TABLE
 from eg_ros.core.explorer import ExplorerConfig, explore
 from eg_ros.core.gridmap import is_map_file
 from eg_ros.core.ros_map import read_map_yaml
 from eg_ros.core.kernel_cache import sources_digest
 from eg_ros.core.world import GridWorld, noise_spec
+from eg_ros.settings import default
 
 ENGINES = ("core", "ros")
 
@@ -315,7 +317,7 @@ def expected_cost(spec: RunSpec) -> float:
     """A rough relative cost of a run, only to order the queue: EG grows with the number of
     sequences."""
     settings = spec.settings
-    if settings.get("criterion") != "eg":
+    if not CRITERION_TABLE[settings.get("criterion", default("criterion"))].builds_channels:
         return spec.steps * 0.1
     candidates = 5 ** settings.get("horizon", 1) if settings.get("objective") == "sequence" else 5
     return spec.steps * candidates * 5 ** settings.get("horizon", 1)
