@@ -202,12 +202,26 @@ def make_core_world(arguments: argparse.Namespace) -> GridWorld:
     )
 
 
+#: Set by a process that holds a domain's lock for a run script it starts: "<domain>:<fd>", the
+#: lock's file descriptor passed to the child (``subprocess.Popen(pass_fds=...)``).
+INHERITED_LOCK = "EG_ROS_DOMAIN_LOCK"
+
+
 def claim_domain_id(requested: int | None):
-    """A domain id and the lock that keeps other runs of this machine off it while we hold it."""
+    """A domain id and the lock that keeps other runs of this machine off it while we hold it.
+
+    A requested domain whose lock this process inherited (``INHERITED_LOCK``) is taken over: the
+    parent keeps it held from before the child starts until after it ends, so no other run can
+    take the domain in between."""
+    inherited = os.environ.get(INHERITED_LOCK, "")
+    if requested is not None and inherited.startswith(f"{requested}:"):
+        handle = os.fdopen(int(inherited.split(":", 1)[1]), "w")
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)  # its own open file: held already
+        return requested, handle
     locks = Path(tempfile.gettempdir()) / "eg_ros_domains"
     locks.mkdir(exist_ok=True)
-    # Each process starts its search at its own place: a domain that a test frees for the run
-    # script it starts is then not the first one every other process would take meanwhile.
+    # Each process starts its search at its own place, so that processes started together do not
+    # all contend for the same first domain.
     start = os.getpid() % len(DOMAIN_IDS)
     ordered = list(DOMAIN_IDS[start:]) + list(DOMAIN_IDS[:start])
     candidates = [requested] if requested is not None else ordered
@@ -223,6 +237,12 @@ def claim_domain_id(requested: int | None):
         if requested is not None
         else "no free ROS_DOMAIN_ID: too many eg_ros runs on this machine"
     )
+
+
+def handing_over(domain: int, lock) -> dict[str, str]:
+    """The environment entry that lets a run script started with ``pass_fds=(lock.fileno(),)``
+    take over ``lock``, this process's claim on ``domain``."""
+    return {INHERITED_LOCK: f"{domain}:{lock.fileno()}"}
 
 
 def node_environment(domain: int) -> dict[str, str]:

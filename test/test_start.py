@@ -1,9 +1,13 @@
 """A clean start: logs a user can follow while a node runs, and a gains request that comes before
-the empowerment node's first snapshot waits for it, or says truthfully that none came. Real
-processes, each test on a domain of its own, loopback only."""
+the empowerment node's first snapshot waits for it, or says truthfully that none came; a run script
+takes over the domain its parent claimed for it. Real processes, each test on a domain of its own,
+loopback only."""
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import time
 
 import pytest
@@ -14,7 +18,12 @@ rclpy = pytest.importorskip(
     "rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2"
 )
 
-from eg_ros.orchestration import Graph, claim_domain_id, node_environment  # noqa: E402
+from eg_ros.orchestration import (  # noqa: E402
+    Graph,
+    claim_domain_id,
+    handing_over,
+    node_environment,
+)
 
 
 def test_a_node_log_shows_its_lines_while_the_node_runs(tmp_path, monkeypatch):
@@ -84,3 +93,30 @@ def test_a_gains_request_before_the_first_snapshot_waits_for_it_and_says_so_trut
         rclpy.try_shutdown()
         graph.stop()
         lock.close()
+
+
+CLAIM = (
+    "import sys; from eg_ros.orchestration import claim_domain_id;"
+    " claim_domain_id(int(sys.argv[1]))"
+)
+
+
+def test_a_run_script_takes_over_the_domain_its_parent_holds_and_no_other_process_can():
+    domain, lock = claim_domain_id(None)
+    with lock:
+        handed = subprocess.run(
+            [sys.executable, "-c", CLAIM, str(domain)],
+            env={**os.environ, **handing_over(domain, lock)},
+            pass_fds=(lock.fileno(),),
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        other = subprocess.run(
+            [sys.executable, "-c", CLAIM, str(domain)],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+    assert handed.returncode == 0, handed.stderr
+    assert other.returncode != 0 and f"ROS_DOMAIN_ID {domain} is in use" in other.stderr

@@ -15,7 +15,12 @@ import pytest
 
 pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
 
-from eg_ros.orchestration import claim_domain_id, executable, node_environment  # noqa: E402
+from eg_ros.orchestration import (  # noqa: E402
+    claim_domain_id,
+    executable,
+    handing_over,
+    node_environment,
+)
 from two_hosts import Host, two_hosts, why_not_possible  # noqa: E402
 
 pytestmark = pytest.mark.process
@@ -57,7 +62,6 @@ def test_a_graph_split_over_two_hosts_equals_the_core_run(tmp_path, discovery):
             stdin=subprocess.DEVNULL,
         )
         try:
-            lock.close()  # run_experiment.py claims the same domain for its own nodes
             result = subprocess.run(
                 host_a.command([
                     sys.executable,
@@ -81,7 +85,10 @@ def test_a_graph_split_over_two_hosts_equals_the_core_run(tmp_path, discovery):
                     "--compare-core",
                     "--quiet",
                 ]),
-                env=host_environment(domain, discovery, host_a),
+                # run_experiment.py takes over this test's claim on the domain: no other run can
+                # take it between the two.
+                env={**host_environment(domain, discovery, host_a), **handing_over(domain, lock)},
+                pass_fds=(lock.fileno(),),
                 capture_output=True,
                 text=True,
                 timeout=300,
@@ -90,6 +97,7 @@ def test_a_graph_split_over_two_hosts_equals_the_core_run(tmp_path, discovery):
             empowerment.terminate()
             empowerment.wait(timeout=10)
             log.close()
+            lock.close()
     empowerment_log = (tmp_path / "empowerment.log").read_text()
     assert result.returncode == 0, result.stderr[-3000:] + empowerment_log[-2000:]
     summary = json.loads((out / "summary.json").read_text())
