@@ -1,9 +1,8 @@
-"""A deliberately simple reference of Blahut-Arimoto and Algorithm 1: loops, no caching, no
-batching.
+"""A deliberately simple reference of Blahut-Arimoto and Algorithm 1: loops, no caching.
 
 It copies the whole model for every candidate, recomputes every mean from the counts, composes each
-channel sequence by sequence and runs Blahut-Arimoto on one channel at a time from the uniform
-source. It shares with the fast path only the world and the random draws (probes, predictive
+channel sequence by sequence and runs plain Blahut-Arimoto from the uniform source on every channel
+of a decision side by side, each stopped by its own rule. It shares with the fast path only the world and the random draws (probes, predictive
 samples, tie-break streams), so that both face the same experience; everything computed from it is
 written again here. The fast path in ``eg_ros.core`` must make the same decisions."""
 
@@ -20,33 +19,54 @@ from eg_ros.core.rng import Stream, generator
 from eg_ros.core.world import GridWorld, action_sequences
 
 
+def capacities(
+    channels: np.ndarray, tolerance: float, max_iterations: int, stopping: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(C,) capacity lower bounds, gaps and iterations of (C, X, Y) channels, nats, each from the
+    uniform source and stopped by its own rule: the channels run side by side, sharing nothing but
+    the loop."""
+    n_channels, n_inputs, _ = channels.shape
+    source = np.full((n_channels, n_inputs), 1.0 / n_inputs)
+    logs = np.log(np.where(channels > 0, channels, 1.0))
+    information = np.zeros(n_channels)
+    best_upper = np.full(n_channels, np.inf)
+    previous = np.full(n_channels, np.nan)
+    iterations = np.zeros(n_channels, dtype=np.int64)
+    running = np.arange(n_channels)
+    for iteration in range(1, max_iterations + 1):
+        channel, source_now = channels[running], source[running]
+        output = np.einsum("cx,cxy->cy", source_now, channel)[:, None, :]
+        divergence = (
+            channel * (logs[running] - np.log(np.where(channel > 0, output, 1.0)))
+        ).sum(axis=2)
+        now = np.einsum("cx,cx->c", source_now, divergence)
+        upper = np.minimum(best_upper[running], divergence.max(axis=1))
+        information[running], best_upper[running], iterations[running] = now, upper, iteration
+        if stopping == "gap":
+            done = upper - now <= tolerance
+        else:
+            done = np.abs(now - previous[running]) < tolerance  # False while previous is nan
+        previous[running] = now
+        go_on = ~done
+        moved = source_now[go_on] * np.exp(
+            divergence[go_on] - divergence[go_on].max(axis=1, keepdims=True)
+        )
+        source[running[go_on]] = moved / moved.sum(axis=1, keepdims=True)
+        running = running[go_on]
+        if not len(running):
+            break
+    return information, np.maximum(best_upper - information, 0.0), iterations
+
+
 def capacity(
     channel: np.ndarray, tolerance: float, max_iterations: int, stopping: str
 ) -> tuple[float, float, int]:
     """(capacity lower bound, gap, iterations) of one (X, Y) channel, nats, from the uniform
     source."""
-    n_inputs = channel.shape[0]
-    source = np.full(n_inputs, 1.0 / n_inputs)
-    previous = None
-    best_upper = np.inf
-    logs = np.log(np.where(channel > 0, channel, 1.0))
-    for iteration in range(1, max_iterations + 1):
-        output = source @ channel
-        divergence = (channel * (logs - np.log(np.where(channel > 0, output, 1.0)))).sum(axis=1)
-        information = float(np.dot(source, divergence))
-        best_upper = min(best_upper, float(divergence.max()))
-        if stopping == "gap" and best_upper - information <= tolerance:
-            break
-        if (
-            stopping == "change"
-            and previous is not None
-            and abs(information - previous) < tolerance
-        ):
-            break
-        previous = information
-        source = source * np.exp(divergence - divergence.max())
-        source /= source.sum()
-    return information, max(best_upper - information, 0.0), iteration
+    information, gap, iterations = capacities(
+        channel[None], tolerance, max_iterations, stopping
+    )
+    return float(information[0]), float(gap[0]), int(iterations[0])
 
 
 def prior_of(world: GridWorld, alpha: float, support: str) -> np.ndarray:
@@ -112,8 +132,7 @@ def gains(
         return np.zeros(len(sequences))
     mean = mean_of(counts, prior)
     arrivals = counts.sum(axis=(0, 1))
-    empowerment_now = None
-    result = []
+    result, channels = [], []
     for c, sequence in enumerate(sequences):
         updated = counts.copy()
         value = 0.0
@@ -134,17 +153,13 @@ def gains(
                     if not np.array_equal(updated[a, s], counts[a, s]):
                         value += dirichlet_kl(updated[a, s] + prior[s], counts[a, s] + prior[s])
         if criterion == "eg":
-            if empowerment_now is None:
-                empowerment_now = capacity(
-                    channel_of(counts, prior, state, horizon), tolerance, max_iterations, stopping
-                )[0]
-            value = (
-                capacity(
-                    channel_of(updated, prior, state, horizon), tolerance, max_iterations, stopping
-                )[0]
-                - empowerment_now
-            )
+            channels.append(channel_of(updated, prior, state, horizon))
         result.append(value)
+    if criterion == "eg":
+        # Every candidate's channel and, last, the current model's: E^T(s) now.
+        channels.append(channel_of(counts, prior, state, horizon))
+        empowerment = capacities(np.array(channels), tolerance, max_iterations, stopping)[0]
+        return empowerment[:-1] - empowerment[-1]
     return np.array(result)
 
 
