@@ -58,7 +58,12 @@ class SparseDirichletModel(ForwardModel):
             self._slots = np.full((self.n_states, width), -1, dtype=np.int64)
             for s, near in enumerate(neighbours):
                 self._slots[s, : len(near)] = near
-            self._slot_counts: dict[int, np.ndarray] = {}
+            # The counts of every row by slot, (S, A, K), and their totals (S, A): what composing
+            # a channel reads, at 8 (K + 1) bytes per (s, a), far below the dense (A, S, S).
+            self._slot_counts = np.zeros((self.n_states, self.n_actions, width))
+            self._slot_totals = np.zeros((self.n_states, self.n_actions))
+            self._prior_total_of = np.full(self.n_states, np.nan)  # prior_total, as known
+            self._reach: dict[tuple[int, int], np.ndarray] = {}  # _within's answers
 
     # -- the dense model's numbers, row by row
     def prior_row(self, state: int) -> np.ndarray:
@@ -104,15 +109,17 @@ class SparseDirichletModel(ForwardModel):
         self._totals[key] = self._totals.get(key, 0.0) + count
         self._arrivals[s_next] += count
         if self.neighbours is not None:
-            slot_counts = self._slot_counts.get(key)
-            if slot_counts is None:
-                slot_counts = self._slot_counts[key] = np.zeros(self._slots.shape[1])
-            slot_counts[int(np.flatnonzero(self._slots[s] == s_next)[0])] += count
+            self._slot_counts[s, a, int(np.flatnonzero(self._slots[s] == s_next)[0])] += count
+            self._slot_totals[s, a] += count
         self.n_updates += 1
 
     def posterior(self, states: np.ndarray | int, actions: np.ndarray | int) -> np.ndarray:
         """(..., S) Dirichlet parameters (counts + prior) of the rows (states, actions)."""
         states, actions = np.broadcast_arrays(np.asarray(states), np.asarray(actions))
+        if self.neighbours is not None:
+            rows, (j, slot), s, a = self._support_rows(states.ravel(), actions.ravel())
+            rows[j, self._slots[s[j], slot]] = self._slot_counts[s[j], a[j], slot] + self.alpha
+            return rows.reshape(states.shape + (self.n_states,))
         rows = [
             self.count_row(int(s), int(a)) + self.prior_row(int(s))
             for s, a in zip(states.ravel(), actions.ravel())
@@ -128,6 +135,13 @@ class SparseDirichletModel(ForwardModel):
 
     def mean_rows(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """(J, S) posterior means of the rows (states[j], actions[j])."""
+        if self.neighbours is not None:
+            rows, (j, slot), s, a = self._support_rows(states, actions)
+            totals = self._slot_totals[s, a] + self._prior_totals_at(s)
+            rows[j, self._slots[s[j], slot]] = (
+                self._slot_counts[s[j], a[j], slot] + self.alpha
+            ) / totals[j]
+            return rows
         return np.array(
             [self.mean_row(int(s), int(a), None) for s, a in zip(states, actions)]
         ).reshape(len(states), self.n_states)
@@ -245,20 +259,12 @@ class SparseDirichletModel(ForwardModel):
     def _fill_neighbours(self, mean: np.ndarray, local: np.ndarray, position: np.ndarray) -> None:
         """Rows of ``local`` states over ``local`` columns into ``mean`` (A, L, L), at once: the
         neighbours support's rows have at most K entries each."""
-        n_actions = self.n_actions
         slots = self._slots[local]  # (L, K)
         columns = np.where(slots >= 0, position[np.maximum(slots, 0)], -1)
-        counts = np.zeros((n_actions, len(local), slots.shape[1]))
-        totals = np.zeros((n_actions, len(local)))
-        prior_totals = np.empty(len(local))
-        for i, u in enumerate(local.tolist()):
-            prior_totals[i] = self.prior_total(u)
-            for a in range(n_actions):
-                slot_counts = self._slot_counts.get(u * n_actions + a)
-                if slot_counts is not None:
-                    counts[a, i], totals[a, i] = slot_counts, self._totals[u * n_actions + a]
+        counts = self._slot_counts[local].transpose(1, 0, 2)  # (A, L, K)
+        totals = self._slot_totals[local].T  # (A, L)
         # Elementwise as the dense model: (count + alpha) / (total + prior total).
-        values = (counts + self.alpha) / (totals + prior_totals)[:, :, None]
+        values = (counts + self.alpha) / (totals + self._prior_totals_at(local))[:, :, None]
         rows, entries = np.nonzero(columns >= 0)
         mean[:, rows, columns[rows, entries]] = values[:, rows, entries]
 
@@ -281,8 +287,26 @@ class SparseDirichletModel(ForwardModel):
         if rest:
             mean[:, :n, -1] = rest * (self.alpha / row_totals)
 
+    def _support_rows(self, states: np.ndarray, actions: np.ndarray):
+        """Zero (J, S) rows for (states[j], actions[j]) under the neighbours support, the (row,
+        slot) pairs of their supports, and the states and actions as int arrays."""
+        s = np.asarray(states, dtype=np.int64).ravel()
+        a = np.asarray(actions, dtype=np.int64).ravel()
+        return np.zeros((len(s), self.n_states)), np.nonzero(self._slots[s] >= 0), s, a
+
+    def _prior_totals_at(self, states: np.ndarray) -> np.ndarray:
+        """(L,) prior_total of each of ``states``, computed once per state."""
+        known = self._prior_total_of[states]
+        for i in np.flatnonzero(np.isnan(known)):
+            known[i] = self._prior_total_of[states[i]] = self.prior_total(int(states[i]))
+        return known
+
     def _within(self, state: int, horizon: int) -> np.ndarray:
-        """Sorted states within ``horizon`` steps of ``state`` on the support."""
+        """Sorted states within ``horizon`` steps of ``state`` on the support: geometry only, so
+        computed once per (state, horizon)."""
+        known = self._reach.get((state, horizon))
+        if known is not None:
+            return known
         reached, frontier = {int(state)}, [int(state)]
         for _ in range(horizon):
             grown = []
@@ -294,4 +318,6 @@ class SparseDirichletModel(ForwardModel):
             if not grown:
                 break
             frontier = grown
-        return np.array(sorted(reached), dtype=np.int64)
+        known = self._reach[state, horizon] = np.array(sorted(reached), dtype=np.int64)
+        known.flags.writeable = False
+        return known
