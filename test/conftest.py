@@ -24,15 +24,34 @@ def pytest_configure(config):
     config.addinivalue_line(
         "markers", "slow: a long comparison with the reference; --quick leaves it out"
     )
+    config.addinivalue_line(
+        "markers",
+        "default_context: holds rclpy's default context in the test process, which a process"
+        " can hold only once at a time: kept with its file's tests, one after another",
+    )
 
 
 def pytest_collection_modifyitems(config, items):
-    # Under pytest-xdist (--dist loadgroup) a file's tests that start processes stay on one
-    # worker, one after another: its module-scoped graph starts once, and no file runs two graphs
-    # at a time. The other tests spread over every worker.
+    # Under pytest-xdist (--dist loadgroup) a file's tests that share a module-scoped fixture (a
+    # graph, a reproduction) or rclpy's default context stay on one worker, one after another, so
+    # that the fixture starts once and the context is held once; every other test, each graph on
+    # its own domain, spreads over every worker.
     for item in items:
-        if item.get_closest_marker("process"):
+        if item.get_closest_marker("process") and (
+            _uses_module_fixture(item) or item.get_closest_marker("default_context")
+        ):
             item.add_marker(pytest.mark.xdist_group(item.module.__name__))
+
+
+def _uses_module_fixture(item) -> bool:
+    definitions = getattr(item, "_fixtureinfo", None)
+    if definitions is None:
+        return False
+    return any(
+        fixture.scope == "module"
+        for fixtures in definitions.name2fixturedefs.values()
+        for fixture in fixtures
+    )
 
 
 @pytest.fixture(autouse=True)

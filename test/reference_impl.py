@@ -2,9 +2,10 @@
 
 It copies the whole model for every candidate, recomputes every mean from the counts, composes each
 channel sequence by sequence and runs plain Blahut-Arimoto from the uniform source on every channel
-of a decision side by side, each stopped by its own rule. It shares with the fast path only the world and the random draws (probes, predictive
-samples, tie-break streams), so that both face the same experience; everything computed from it is
-written again here. The fast path in ``eg_ros.core`` must make the same decisions."""
+of a decision side by side, each stopped by its own rule. It shares with the fast path only the
+world and the random draws (probes, predictive samples, tie-break streams), so that both face the
+same experience; everything computed from it is written again here. The fast path in
+``eg_ros.core`` must make the same decisions."""
 
 from __future__ import annotations
 

@@ -99,6 +99,7 @@ def ros_arguments(parameters: dict) -> list[str]:
     return arguments
 
 
+@pytest.mark.default_context
 @pytest.mark.parametrize(
     "node, parameters, message",
     START_CASES,

@@ -39,6 +39,7 @@ LOCAL = {
     "eg_ros",
     "bootstrap",
     "cpu_load",
+    "reproduce_paper",
     "reference_impl",
     "two_hosts",
     "test_graph",

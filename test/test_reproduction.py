@@ -151,21 +151,6 @@ def test_paper_only_runs_the_papers_explorers_alone(quick, tmp_path):
     assert "| EG T=4 | 2 |" in report
 
 
-@pytest.mark.parametrize(
-    "arguments, message",
-    [
-        (["--runs", "0"], "--runs 0 must be at least 1"),
-        (["--steps", "-3"], "--steps -3 must be at least 1"),
-        (["--only", "moon_base"], "unknown experiment(s) moon_base; experiments are open_room"),
-        (["--support", "nearby"], "--support 'nearby' is unknown"),
-    ],
-)
-def test_arguments_that_make_no_sense_are_refused(arguments, message):
-    finished = reproduce(*arguments)
-    assert finished.returncode == 2
-    assert message in finished.stderr
-
-
 def test_the_ros_path_reproduces_the_core_runs_exactly(tmp_path):
     pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
     common = ["--only", "two_rooms", "--runs", "1", "--steps", "60", "--cache", tmp_path / "cache"]

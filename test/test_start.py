@@ -46,6 +46,7 @@ def test_a_node_log_shows_its_lines_while_the_node_runs(tmp_path, monkeypatch):
         lock.close()
 
 
+@pytest.mark.default_context
 def test_a_gains_request_before_the_first_snapshot_waits_for_it_and_says_so_truthfully(tmp_path):
     from eg_ros.graph_client import GraphClient
     from eg_ros_interfaces.srv import ComputeGains

@@ -8,6 +8,7 @@ _.resolution  # nav_msgs/MapMetaData
 _.gaps  # eg_ros_interfaces ComputeGains and GetLandscape responses
 _.steps_per_second  # eg_ros_interfaces/Progress
 _.generate_launch_description  # launch/eg_ros.launch.py: ros2 launch calls it
+_.__class__  # eg_ros/core/__init__.py: a module whose class Python consults for its attributes
 _.pytestmark  # pytest reads a module's marks from it
 _.pytest_configure  # conftest.py: hooks and fixtures pytest calls
 _.pytest_collection_modifyitems

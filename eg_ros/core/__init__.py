@@ -5,7 +5,10 @@ channels (:mod:`.channel`), Blahut-Arimoto (:mod:`.blahut_arimoto`), empowerment
 (:mod:`.empowerment`), the criteria (:mod:`.criteria`) and the exploration loop of Algorithm 1
 (:mod:`.explorer`). Values in nats."""
 
+import sys as _sys
+from importlib import import_module as _import_module
 from pathlib import Path as _Path
+from types import ModuleType as _ModuleType
 
 from eg_ros.settings import CRITERIA, GAIN_MODES, OBJECTIVES
 
@@ -15,23 +18,38 @@ from .kernel_cache import clear_stale_kernels as _clear_stale_kernels
 # changed.
 _clear_stale_kernels(_Path(__file__).parent)
 
-from .blahut_arimoto import CapacityResult, blahut_arimoto, to_units  # noqa: E402
-from .channel import ChannelTooLargeError, compose_channels  # noqa: E402
-from .criteria import GainResult, GainSettings, choose, compute_gains  # noqa: E402
-from .decomposition import GainDecomposition, decompose_gain  # noqa: E402
-from .dirichlet import DirichletModel, dirichlet_kl  # noqa: E402
-from .empowerment import empowerment, empowerment_landscape  # noqa: E402
-from .explorer import ExplorationResult, Explorer, ExplorerConfig, explore  # noqa: E402
-from .gridmap import GridMap, MapError, parse_map  # noqa: E402
-from .map_loader import builtin_map_names, load_map  # noqa: E402
-from .world import (  # noqa: E402
-    ACTIONS,
-    NOISE_PRESETS,
-    WORLD_PRESETS,
-    GridWorld,
-    Transition,
-    action_sequences,
-)
+#: Where each name of the package lives. They are imported on first use, so that a process that
+#: needs only the world (the gridworld node) does not load numba and scipy.
+_HOMES = {
+    "blahut_arimoto": ("CapacityResult", "blahut_arimoto", "to_units"),
+    "channel": ("ChannelTooLargeError", "compose_channels"),
+    "criteria": ("GainResult", "GainSettings", "choose", "compute_gains"),
+    "decomposition": ("GainDecomposition", "decompose_gain"),
+    "dirichlet": ("DirichletModel", "dirichlet_kl"),
+    "empowerment": ("empowerment", "empowerment_landscape"),
+    "explorer": ("ExplorationResult", "Explorer", "ExplorerConfig", "explore"),
+    "gridmap": ("GridMap", "MapError", "parse_map"),
+    "map_loader": ("builtin_map_names", "load_map"),
+    "world": (
+        "ACTIONS", "NOISE_PRESETS", "WORLD_PRESETS", "GridWorld", "Transition", "action_sequences"
+    ),
+}
+_HOME_OF = {name: module for module, names in _HOMES.items() for name in names}
+
+
+class _Package(_ModuleType):
+    """This package, whose names load their module when first read. Looked up before the
+    package's own attributes: ``empowerment`` and ``blahut_arimoto`` name a function and the
+    module that holds it, and importing the module sets the package's attribute to the module."""
+
+    def __getattribute__(self, name: str):
+        home = _HOME_OF.get(name)
+        if home is None:
+            return super().__getattribute__(name)
+        return getattr(_import_module(f"{__name__}.{home}"), name)
+
+
+_sys.modules[__name__].__class__ = _Package
 
 __all__ = [
     "ACTIONS",

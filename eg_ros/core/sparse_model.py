@@ -319,5 +319,5 @@ class SparseDirichletModel(ForwardModel):
                 break
             frontier = grown
         known = self._reach[state, horizon] = np.array(sorted(reached), dtype=np.int64)
-        known.flags.writeable = False
+        known.setflags(write=False)
         return known

@@ -29,7 +29,8 @@ from eg_ros.nodes.answers import RetryLater, answers
 from eg_ros.nodes.executor import exit_with, spin
 from eg_ros.nodes.gate import SequenceGate
 from eg_ros.nodes.maps import learn_grid
-from eg_ros.nodes.messages import grid_message, request_samples, transition_from_msg
+from eg_ros.nodes.messages import grid_message, transition_from_msg
+from eg_ros.nodes.samples import request_samples
 from eg_ros.nodes.qos import LATCHED_QOS, SERVICE_QOS, STREAM_QOS
 from eg_ros_interfaces.msg import ModelUpdate
 from eg_ros_interfaces.srv import ComputeGains, GetLandscape, GetSnapshot

@@ -9,10 +9,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from nav_msgs.msg import OccupancyGrid
 
-from eg_ros.core.criteria import GainSettings, draw_predictive
-from eg_ros.core.forward_model import ForwardModel
 from eg_ros.core.gridmap import FREE, LAVA, WALL, GridMap, parse_map
-from eg_ros.core.rng import Stream, generator
 from eg_ros.core.world import Transition
 from eg_ros.transition_record import Step
 from eg_ros_interfaces.msg import ProbeResult, Transition as TransitionMsg
@@ -63,20 +60,6 @@ def probe_from_msg(msg: ProbeResult) -> np.ndarray:
             f"probe holds {data.size} states, but candidates x samples x length = {shape}"
         )
     return data.reshape(shape)
-
-
-def request_samples(model: ForwardModel, request, settings: GainSettings) -> np.ndarray:
-    """(C, n, L) hypothetical samples of a ComputeGains request: drawn from the posterior
-    (predictive mode, seeded by the request's seed and step, as the in-process explorer draws them)
-    or carried in its probe."""
-    if settings.gain_mode == "predictive":
-        return draw_predictive(
-            model,
-            int(request.state),
-            settings,
-            generator(int(request.seed), Stream.PREDICTIVE, int(request.step)),
-        )
-    return probe_from_msg(request.probe)
 
 
 def grid_message(grid: GridMap, values: np.ndarray | None, stamp: Time) -> OccupancyGrid:

@@ -20,7 +20,8 @@ from eg_ros.nodes.answers import RetryLater, answers
 from eg_ros.nodes.executor import exit_with, spin
 from eg_ros.nodes.gate import SequenceGate
 from eg_ros.nodes.maps import learn_grid
-from eg_ros.nodes.messages import request_samples, transition_from_msg, transition_to_msg
+from eg_ros.nodes.messages import transition_from_msg, transition_to_msg
+from eg_ros.nodes.samples import request_samples
 from eg_ros.nodes.qos import SERVICE_QOS, STREAM_QOS
 from eg_ros_interfaces.msg import ModelUpdate, Transition as TransitionMsg
 from eg_ros_interfaces.srv import ComputeGains, GetSnapshot, GetTransitions
