@@ -2,7 +2,8 @@
 
 It copies the whole model for every candidate, recomputes every mean from the counts, composes each
 channel sequence by sequence and runs plain Blahut-Arimoto from the uniform source on every channel
-of a decision side by side, each stopped by its own rule. It shares with the fast path only the
+of a decision, each stopped by its own rule (element by element, compiled: no Newton polish, no
+certified triage, no warm start). It shares with the fast path only the
 world and the random draws (probes, predictive samples, tie-break streams), so that both face the
 same experience; everything computed from it is written again here. The fast path in
 ``eg_ros.core`` must make the same decisions."""
@@ -12,6 +13,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from numba import njit
 from scipy.special import digamma, gammaln
 
 from eg_ros.settings import default
@@ -24,39 +26,74 @@ def capacities(
     channels: np.ndarray, tolerance: float, max_iterations: int, stopping: str
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(C,) capacity lower bounds, gaps and iterations of (C, X, Y) channels, nats, each from the
-    uniform source and stopped by its own rule: the channels run side by side, sharing nothing but
-    the loop."""
-    n_channels, n_inputs, _ = channels.shape
-    source = np.full((n_channels, n_inputs), 1.0 / n_inputs)
-    logs = np.log(np.where(channels > 0, channels, 1.0))
-    information = np.zeros(n_channels)
-    best_upper = np.full(n_channels, np.inf)
-    previous = np.full(n_channels, np.nan)
+    uniform source and stopped by its own rule."""
+    channels = np.ascontiguousarray(channels, dtype=np.float64)
+    n_channels = len(channels)
+    information, gap = np.zeros(n_channels), np.zeros(n_channels)
     iterations = np.zeros(n_channels, dtype=np.int64)
-    running = np.arange(n_channels)
-    for iteration in range(1, max_iterations + 1):
-        channel, source_now = channels[running], source[running]
-        output = np.einsum("cx,cxy->cy", source_now, channel)[:, None, :]
-        divergence = (
-            channel * (logs[running] - np.log(np.where(channel > 0, output, 1.0)))
-        ).sum(axis=2)
-        now = np.einsum("cx,cx->c", source_now, divergence)
-        upper = np.minimum(best_upper[running], divergence.max(axis=1))
-        information[running], best_upper[running], iterations[running] = now, upper, iteration
-        if stopping == "gap":
-            done = upper - now <= tolerance
-        else:
-            done = np.abs(now - previous[running]) < tolerance  # False while previous is nan
-        previous[running] = now
-        go_on = ~done
-        moved = source_now[go_on] * np.exp(
-            divergence[go_on] - divergence[go_on].max(axis=1, keepdims=True)
+    for c in range(n_channels):
+        information[c], gap[c], iterations[c] = _capacity(
+            channels[c], float(tolerance), int(max_iterations), stopping == "gap"
         )
-        source[running[go_on]] = moved / moved.sum(axis=1, keepdims=True)
-        running = running[go_on]
-        if not len(running):
+    return information, gap, iterations
+
+
+@njit(cache=True)
+def _capacity(
+    channel: np.ndarray, tolerance: float, max_iterations: int, gap_rule: bool
+) -> tuple[float, float, int]:
+    """Plain Blahut-Arimoto on one (X, Y) channel, element by element: compiled, because the
+    flat channels of a fresh model take the whole budget, and numpy's per-call cost on these
+    small arrays made the long comparisons the suite's largest share."""
+    n_inputs, n_outputs = channel.shape
+    source = np.full(n_inputs, 1.0 / n_inputs)
+    output = np.zeros(n_outputs)
+    divergence = np.zeros(n_inputs)
+    log_output = np.zeros(n_outputs)
+    # KL(p(.|x) || q) = sum_y p log p - sum_y p log q: the first sum once per row.
+    neg_entropy = np.zeros(n_inputs)
+    for x in range(n_inputs):
+        for y in range(n_outputs):
+            if channel[x, y] > 0.0:
+                neg_entropy[x] += channel[x, y] * np.log(channel[x, y])
+    information, best_upper, previous = 0.0, np.inf, np.nan
+    iteration = 0
+    for iteration in range(1, max_iterations + 1):
+        output[:] = 0.0
+        for x in range(n_inputs):
+            for y in range(n_outputs):
+                output[y] += source[x] * channel[x, y]
+        for y in range(n_outputs):
+            log_output[y] = np.log(output[y]) if output[y] > 0.0 else 0.0
+        for x in range(n_inputs):
+            value = neg_entropy[x]
+            for y in range(n_outputs):
+                if channel[x, y] > 0.0:
+                    # Infinite where no used input reaches y.
+                    value -= channel[x, y] * log_output[y] if output[y] > 0.0 else -np.inf
+            divergence[x] = value
+        now = 0.0
+        for x in range(n_inputs):
+            if source[x] > 0:
+                now += source[x] * divergence[x]
+        top = divergence.max()
+        best_upper = min(best_upper, top)
+        information = now
+        if gap_rule and best_upper - now <= tolerance:
             break
-    return information, np.maximum(best_upper - information, 0.0), iterations
+        if not gap_rule and abs(now - previous) < tolerance:  # False while previous is nan
+            break
+        previous = now
+        largest = -np.inf
+        for x in range(n_inputs):
+            if source[x] > 0 and divergence[x] > largest:
+                largest = divergence[x]
+        total = 0.0
+        for x in range(n_inputs):
+            source[x] = source[x] * np.exp(divergence[x] - largest) if source[x] > 0 else 0.0
+            total += source[x]
+        source /= total
+    return information, max(best_upper - information, 0.0), iteration
 
 
 def capacity(

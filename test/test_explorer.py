@@ -80,7 +80,8 @@ CASES = [
 
 
 def _marked(case: dict):
-    """EG beyond one step: the reference runs Blahut-Arimoto in plain numpy on A**T candidates."""
+    """EG beyond one step: the reference runs plain Blahut-Arimoto on A**T candidates, up to its
+    budget on the flat channels of a fresh model."""
     slow = case["criterion"] == "eg" and case["horizon"] >= 2
     return pytest.param(case, marks=pytest.mark.slow) if slow else case
 
