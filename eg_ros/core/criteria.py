@@ -306,10 +306,10 @@ def compute_gains(
     uniform)."""
     state = model.check_state(state)
     sequences = settings.candidates(model.n_actions)
-    criterion = CRITERION_TABLE[settings.criterion]
+    criterion = settings.criterion_entry
     if criterion.needs_samples:
         samples = check_samples(
-            samples, len(sequences), criterion.trajectory_length(settings), model.n_states
+            samples, len(sequences), settings.trajectory_length, model.n_states
         )
     return criterion.gains(model, state, settings, sequences, samples, initial_source)
 
@@ -346,14 +346,23 @@ def information_gain_gains(
     """(C,) KL(updated posterior || current posterior) in nats, summed over the (s, a) a batch
     touches, averaged over the K batches."""
     n_candidates, batches = len(sequences), settings.batches
-    samples, sequences = split_batches(samples, sequences, batches)
-    rows_candidate, rows_state, rows_action, added = _hypothetical_rows(
-        model, state, sequences, samples
+    rows_candidate, rows_state, rows_action, added, current = _batch_rows(
+        model, state, settings, sequences, samples
     )
-    current = model.posterior(rows_state, rows_action)  # (J, S)
     kl = dirichlet_kl(current + added, current)
     gains = np.bincount(rows_candidate, weights=kl, minlength=n_candidates * batches)
     return GainResult(gains.reshape(n_candidates, batches).mean(axis=1))
+
+
+def _batch_rows(model, state, settings, sequences, samples) -> tuple:
+    """The rows each of the C K batches touches (see :func:`_hypothetical_rows`: candidate,
+    state, action and (J, S) added counts) and their (J, S) current posteriors: what IG and EG
+    both start from."""
+    samples, sequences = split_batches(samples, sequences, settings.batches)
+    rows_candidate, rows_state, rows_action, added = _hypothetical_rows(
+        model, state, sequences, samples
+    )
+    return rows_candidate, rows_state, rows_action, added, model.posterior(rows_state, rows_action)
 
 
 def empowerment_gains(
@@ -367,11 +376,9 @@ def empowerment_gains(
     """(C,) E^T(s) under the model updated with each batch of a candidate's samples minus E^T(s)
     now, in nats, averaged over the K batches; certified as GainResult says."""
     n_candidates = len(sequences) * settings.batches
-    samples, sequences = split_batches(samples, sequences, settings.batches)
-    rows_candidate, rows_state, rows_action, added = _hypothetical_rows(
-        model, state, sequences, samples
+    rows_candidate, rows_state, rows_action, added, current = _batch_rows(
+        model, state, settings, sequences, samples
     )
-    current = model.posterior(rows_state, rows_action)  # (J, S)
     updated = (current + added) / (current + added).sum(axis=1, keepdims=True)
     deltas = updated - model.mean_rows(rows_state, rows_action)
     mean, start, rows_state, deltas, kept = model.channel_model(

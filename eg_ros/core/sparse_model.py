@@ -48,7 +48,8 @@ class SparseDirichletModel(ForwardModel):
         self.full_support = neighbours is None
         self._counts: dict[int, dict[int, float]] = {}  # s * A + a -> {s': count}
         self._totals: dict[int, float] = {}
-        self._prior_totals: dict[int, float] = {}
+        # The `all` support's prior total, the same for every row.
+        self._full_prior_total = float(self.prior_row(0).sum()) if neighbours is None else None
         self._arrivals = np.zeros(self.n_states)
         self.n_updates = 0
         if neighbours is not None:
@@ -77,11 +78,12 @@ class SparseDirichletModel(ForwardModel):
     def prior_total(self, state: int) -> float:
         """The prior's total of a row of ``state``, summed over (S,) as the dense model sums it
         (the order of a floating-point sum decides its last bit)."""
-        key = 0 if self.neighbours is None else state
-        total = self._prior_totals.get(key)
-        if total is None:
-            total = self._prior_totals[key] = float(self.prior_row(state).sum())
-        return total
+        if self._full_prior_total is not None:
+            return self._full_prior_total
+        total = self._prior_total_of[state]
+        if np.isnan(total):
+            total = self._prior_total_of[state] = float(self.prior_row(state).sum())
+        return float(total)
 
     def count_row(self, state: int, action: int) -> np.ndarray:
         """(S,) counts of row (state, action)."""
@@ -298,7 +300,7 @@ class SparseDirichletModel(ForwardModel):
         """(L,) prior_total of each of ``states``, computed once per state."""
         known = self._prior_total_of[states]
         for i in np.flatnonzero(np.isnan(known)):
-            known[i] = self._prior_total_of[states[i]] = self.prior_total(int(states[i]))
+            known[i] = self.prior_total(int(states[i]))
         return known
 
     def _within(self, state: int, horizon: int) -> np.ndarray:
