@@ -107,9 +107,10 @@ def params_file_text(values: dict[str, Value], header: str = "") -> str:
 
 
 def shipped_files() -> dict[str, tuple[dict[str, Value], str]]:
-    """The files of ``config/``: the defaults, and each experiment of the paper with its world and
-    its EG explorer; name -> (values, header)."""
+    """The files of ``config/``: the defaults, each experiment of the paper with its world and its
+    EG explorer, and the noise study's reading that holds Fig. 4; name -> (values, header)."""
     from eg_ros.reproduction.experiments import paper_experiments
+    from eg_ros.reproduction.noise_study import FIG4_FIRST_ACTION
 
     run = "python3 scripts/run_experiment.py --params-file config/{}.yaml"
     files = {
@@ -130,6 +131,16 @@ def shipped_files() -> dict[str, tuple[dict[str, Value], str]]:
             + run.format(experiment.name)
         )
         files[experiment.name] = (values, header)
+    label, settings = FIG4_FIRST_ACTION
+    files["state_noise_first_action"] = (
+        {"world": "state_noise_room", **settings},
+        f"Fig. 4 under the noise study's reading '{label}':\n"
+        "of each chosen sequence only the first action is executed, then the sequences are\n"
+        "judged again. At 10 seeds x 50,000 steps in rooms of 7 and 9 it prefers the noiseless\n"
+        "left half where the default does not, and visits every cell, but it ends up spending\n"
+        "about half of its visits in one cell of that half\n"
+        "(reports/noise/verdicts/REPORT.md).\n" + run.format("state_noise_first_action"),
+    )
     return files
 
 

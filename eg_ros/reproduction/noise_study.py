@@ -70,6 +70,12 @@ def _eg(horizon: int, batches: int, **settings) -> tuple[str, dict]:
     }
 
 
+#: The reading that holds Fig. 4's claim where the default does not (reports/noise/verdicts):
+#: EG over sequences of T = 2 that executes only a chosen sequence's first action. config/ ships
+#: it as a parameter file.
+FIG4_FIRST_ACTION = _eg(2, 1, objective="sequence", sequence_execution="first")
+
+
 def explorers(world: World, batches: tuple[int, ...]) -> dict[str, dict]:
     """The explorers run in ``world``: the null, IG, and EG under each K and the crossings that the
     figure's claim depends on (see the report for why each crossing is there)."""
@@ -217,7 +223,7 @@ def long_readings(figure: str) -> dict[str, dict]:
         chosen = [
             _eg(2, 1, **sequence),
             _eg(2, 4, **sequence),
-            _eg(2, 1, **sequence, sequence_execution="first"),
+            FIG4_FIRST_ACTION,
         ]
     return {NULL: {"criterion": "random"}, **dict(chosen)}
 
