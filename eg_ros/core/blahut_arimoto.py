@@ -17,10 +17,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from eg_ros.settings import check, default
 
+from .lazy_jit import njit
 from .newton_polish import _information, _polish_source, _unreached_outputs_diverge
 
 NATS_PER_BIT = float(np.log(2.0))

@@ -14,9 +14,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from eg_ros.settings import default
+
+from .lazy_jit import njit
 
 #: Default ceiling for the memory of the channels of one gains request.
 DEFAULT_MAX_CHANNEL_BYTES = default("max_channel_bytes")

@@ -18,9 +18,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from .blahut_arimoto import row_neg_entropy
+from .lazy_jit import njit
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,6 @@ from __future__ import annotations
 from typing import Iterator
 
 import numpy as np
-from scipy.special import digamma, gammaln
 
 from eg_ros.settings import check, default
 
@@ -45,6 +44,10 @@ def dirichlet_kl(posterior: np.ndarray, prior: np.ndarray) -> np.ndarray:
 
     An entry that is 0 in the prior lies outside the support and must be 0 in the posterior too; it
     is left out (the Dirichlet lives on the other entries)."""
+    # Here, not at the top: the nodes that import the models but compute no IG (the explorer, the
+    # empowerment node) start without scipy.special's import.
+    from scipy.special import digamma, gammaln
+
     present = prior > 0
     if (posterior[~present] != 0).any():
         raise ValueError("posterior has mass outside the prior's support")

@@ -19,7 +19,8 @@ about 25 s)."""
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from .lazy_jit import njit
 
 #: Levenberg-Marquardt damping of the Newton step, relative to the Hessian's largest diagonal
 #: entry: where it starts, and where it gives up (the step is then the gradient's, scaled by
