@@ -389,19 +389,20 @@ def polish_source(
     channel: np.ndarray,
     neg_entropy: np.ndarray,
     source: np.ndarray,
-    mass_share: float = 0.01,
-    rounds: int = 32,
-    newton_steps: int = 50,
+    mass_share: float | None = None,
+    rounds: int | None = None,
+    newton_steps: int | None = None,
 ) -> np.ndarray:
     """A capacity-achieving source (X,) of one (X, Y) channel, refined from a Blahut-Arimoto
     iterate ``source`` (X,) by Newton's method on an active set (see the module docstring);
     ``neg_entropy`` (X,) holds sum_y p log p of each row. ``rounds`` bounds the inputs that may
-    join, ``newton_steps`` the steps per round."""
-    return _polish_source(
-        _float_array(channel),
-        _float_array(neg_entropy),
-        _float_array(source),
-        float(mass_share),
-        int(rounds),
-        int(newton_steps),
-    )
+    join, ``newton_steps`` the steps per round; None keeps the kernel's default."""
+    arrays = (_float_array(channel), _float_array(neg_entropy), _float_array(source))
+    if mass_share is None and rounds is None and newton_steps is None:
+        # The call of the compiled BA loop, whose machine code set-up caches: any other argument
+        # types compile anew, for about half a minute.
+        return _polish_source(*arrays)
+    defaults = _polish_source.py_func.__defaults__
+    given = (mass_share, rounds, newton_steps)
+    mass_share, rounds, newton_steps = (d if g is None else g for g, d in zip(given, defaults))
+    return _polish_source(*arrays, float(mass_share), int(rounds), int(newton_steps))
