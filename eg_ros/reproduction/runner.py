@@ -9,6 +9,7 @@ local or remote, are kept and reused alike."""
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -35,9 +36,11 @@ from eg_ros.settings import default
 ENGINES = ("core", "ros")
 
 
+@functools.cache
 def core_version() -> str:
     """Hash of the science core's code and built-in maps: part of every cache key. Docstrings and
-    comments are left out, so documenting the core keeps its cached runs."""
+    comments are left out, so documenting the core keeps its cached runs. Once per process: it is
+    the code this process has loaded, and parsing the core took half a second a run."""
     core = Path(__file__).resolve().parents[1] / "core"
     return sources_digest(core, code_only=True, data="maps/*.txt")[:16]
 
