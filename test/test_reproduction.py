@@ -153,7 +153,10 @@ def test_paper_only_runs_the_papers_explorers_alone(quick, tmp_path):
 
 def test_the_ros_path_reproduces_the_core_runs_exactly(tmp_path):
     pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
-    common = ["--only", "two_rooms", "--runs", "1", "--steps", "60", "--cache", tmp_path / "cache"]
+    # The paper's explorers alone: the extras' criteria and gain modes through the graph are
+    # test_graph's.
+    common = ["--only", "two_rooms", "--paper-only", "--runs", "1", "--steps", "60"]
+    common += ["--cache", tmp_path / "cache"]
     core = reproduce(*common, "--out", tmp_path / "core")
     graph = reproduce(*common, "--ros", "--out", tmp_path / "ros")
     assert core.returncode == 0, core.stderr[-3000:]
@@ -168,7 +171,7 @@ def test_the_ros_path_reproduces_the_core_runs_exactly(tmp_path):
                 "actions": data["action_counts"],
             }
     labels = {label for label, _ in runs}
-    assert labels == {"IG", "EG T=1", "EG T=1 predictive", "novelty", "random"}
+    assert labels == {"IG", "EG T=1"}
     for label in labels:
         assert np.array_equal(runs[label, "ros"]["visits"], runs[label, "core"]["visits"]), label
         assert np.array_equal(runs[label, "ros"]["actions"], runs[label, "core"]["actions"]), label
