@@ -3,6 +3,7 @@
 import importlib
 import subprocess
 import sys
+import tempfile
 
 import numpy as np
 import pytest
@@ -14,8 +15,15 @@ def _loaded_after(code: str) -> set[str]:
     """The heavy libraries a fresh interpreter has imported after running ``code``."""
     heavy = "('numba', 'scipy.special')"
     probe = f"{code}\nimport sys\nprint(' '.join(m for m in {heavy} if m in sys.modules))"
+    # Run outside the checkout, as a node runs: the installed package, whose kernels set-up has
+    # compiled (the checkout's own may not be yet).
     finished = subprocess.run(
-        [sys.executable, "-c", probe], capture_output=True, text=True, timeout=120, check=True
+        [sys.executable, "-c", probe],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=True,
+        cwd=tempfile.gettempdir(),
     )
     return set(finished.stdout.split())
 
