@@ -86,6 +86,27 @@ def test_merging_the_states_no_input_tells_apart_leaves_the_capacity(seed):
             assert lumped.capacity[0] == pytest.approx(full.capacity[0], abs=1e-9)
 
 
+def test_rows_on_local_columns_are_the_full_rows_there_and_nothing_is_left_out():
+    """A gains request reads rows on the cells within T steps only (its cost must not grow with
+    the map): those columns must hold the whole row, in both stores, to the bit."""
+    world, dense, sparse = learnt_pair("neighbours")
+    state, horizon = 20, 2
+    columns = dense.local_states(state, horizon)
+    assert (columns == sparse.local_states(state, horizon)).all()
+    near = np.flatnonzero(dense.support[state])  # rows within T - 1 steps: here, one
+    states, actions = np.repeat(near, 5), np.tile(np.arange(5), len(near))
+    outside = np.setdiff1d(np.arange(world.n_states), columns)
+    for model in (dense, sparse):
+        full = model.posterior(states, actions)
+        assert (full[:, outside] == 0).all()
+        assert (model.posterior(states, actions, columns) == full[:, columns]).all()
+        means = model.mean_rows(states, actions)
+        assert (model.mean_rows(states, actions, columns) == means[:, columns]).all()
+    with pytest.raises(ValueError, match="columns must hold the supports"):
+        sparse.posterior(states, actions, columns[1:])
+    assert forward_model(world.grid, 0.01, "all", "sparse").local_states(state, horizon) is None
+
+
 CONFIGURATIONS = [
     {"criterion": criterion, "support": support}
     for criterion in ("eg", "ig", "pe", "novelty", "random")

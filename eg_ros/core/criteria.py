@@ -232,26 +232,32 @@ def check_samples(
 
 
 def _hypothetical_rows(
-    model: ForwardModel, state: int, sequences: np.ndarray, samples: np.ndarray
+    model: ForwardModel,
+    state: int,
+    sequences: np.ndarray,
+    samples: np.ndarray,
+    columns: np.ndarray | None = None,
 ):
     """Group the candidates' hypothetical transitions by (candidate, s, a).
 
-    Returns (candidate, s, a) arrays of the J touched rows and the (J, S) counts added to each."""
+    Returns (candidate, s, a) arrays of the J touched rows and the (J, S) counts added to each,
+    or (J, L) on sorted ``columns`` (L,), which must hold every sample."""
     n_candidates, n_samples, length = samples.shape
+    positions, width = samples, model.n_states  # each sample's column
+    if columns is not None:
+        positions, width = np.searchsorted(columns, samples), len(columns)
     if length == 1 and (sequences[:, 0] == np.arange(n_candidates)).all():
         # Single actions (the action objective, every step of a run): candidate c touches row
         # (state, c) only, so the rows come in the order np.unique gives below, and one bincount
         # fills them.
         rows = np.arange(n_candidates)
-        offsets = (rows * model.n_states)[:, None]
-        added = np.bincount(
-            (samples[:, :, 0] + offsets).ravel(), minlength=n_candidates * model.n_states
-        )
+        offsets = (rows * width)[:, None]
+        added = np.bincount((positions[:, :, 0] + offsets).ravel(), minlength=n_candidates * width)
         return (
             rows,
             np.full(n_candidates, state),
             rows,
-            added.reshape(n_candidates, model.n_states).astype(float),
+            added.reshape(n_candidates, width).astype(float),
         )
     sources = np.concatenate(
         [np.full((n_candidates, n_samples, 1), state), samples[:, :, :-1]], axis=2
@@ -260,8 +266,8 @@ def _hypothetical_rows(
     candidate = np.broadcast_to(np.arange(n_candidates)[:, None, None], samples.shape)
     keys = (candidate * model.n_states + sources) * model.n_actions + actions
     unique_keys, inverse = np.unique(keys.ravel(), return_inverse=True)
-    added = np.zeros((len(unique_keys), model.n_states))
-    np.add.at(added, (inverse, samples.ravel()), 1.0)
+    added = np.zeros((len(unique_keys), width))
+    np.add.at(added, (inverse, positions.ravel()), 1.0)
     rows_action = unique_keys % model.n_actions
     rows_state = (unique_keys // model.n_actions) % model.n_states
     rows_candidate = unique_keys // (model.n_actions * model.n_states)
@@ -346,23 +352,32 @@ def information_gain_gains(
     """(C,) KL(updated posterior || current posterior) in nats, summed over the (s, a) a batch
     touches, averaged over the K batches."""
     n_candidates, batches = len(sequences), settings.batches
-    rows_candidate, rows_state, rows_action, added, current = _batch_rows(
-        model, state, settings, sequences, samples
+    rows_candidate, rows_state, rows_action, added, current, _ = _batch_rows(
+        model, state, settings, sequences, samples, settings.trajectory_length
     )
     kl = dirichlet_kl(current + added, current)
     gains = np.bincount(rows_candidate, weights=kl, minlength=n_candidates * batches)
     return GainResult(gains.reshape(n_candidates, batches).mean(axis=1))
 
 
-def _batch_rows(model, state, settings, sequences, samples) -> tuple:
+def _batch_rows(model, state, settings, sequences, samples, reach: int) -> tuple:
     """The rows each of the C K batches touches (see :func:`_hypothetical_rows`: candidate,
-    state, action and (J, S) added counts) and their (J, S) current posteriors: what IG and EG
-    both start from."""
+    state, action and (J, W) added counts), their (J, W) current posteriors, and the (W,) columns
+    they are on (None: all S): what IG and EG both start from.
+
+    The columns are the states within ``reach`` steps, which hold the rows' supports and every
+    sample, where the support is local: so a request's cost does not grow with the map."""
     samples, sequences = split_batches(samples, sequences, settings.batches)
+    columns = model.local_states(state, reach)
+    if columns is not None:
+        at = np.minimum(np.searchsorted(columns, samples), len(columns) - 1)
+        if (columns[at] != samples).any():
+            columns = None  # a sample off the support: the full rows say so (dirichlet_kl raises)
     rows_candidate, rows_state, rows_action, added = _hypothetical_rows(
-        model, state, sequences, samples
+        model, state, sequences, samples, columns
     )
-    return rows_candidate, rows_state, rows_action, added, model.posterior(rows_state, rows_action)
+    current = model.posterior(rows_state, rows_action, columns)
+    return rows_candidate, rows_state, rows_action, added, current, columns
 
 
 def empowerment_gains(
@@ -376,13 +391,20 @@ def empowerment_gains(
     """(C,) E^T(s) under the model updated with each batch of a candidate's samples minus E^T(s)
     now, in nats, averaged over the K batches; certified as GainResult says."""
     n_candidates = len(sequences) * settings.batches
-    rows_candidate, rows_state, rows_action, added, current = _batch_rows(
-        model, state, settings, sequences, samples
+    rows_candidate, rows_state, rows_action, added, current, columns = _batch_rows(
+        model, state, settings, sequences, samples, settings.horizon
     )
-    updated = (current + added) / (current + added).sum(axis=1, keepdims=True)
-    deltas = updated - model.mean_rows(rows_state, rows_action)
+    updated = current + added
+    updated /= updated.sum(axis=1, keepdims=True)
+    deltas = updated - model.mean_rows(rows_state, rows_action, columns)
+    targets = np.flatnonzero(added.any(axis=0))
     mean, start, rows_state, deltas, kept = model.channel_model(
-        state, settings.horizon, np.flatnonzero(added.any(axis=0)), rows_state, deltas
+        state,
+        settings.horizon,
+        targets if columns is None else columns[targets],
+        rows_state,
+        deltas,
+        local=columns is not None,
     )
     settings.check_fits(model.n_actions, mean.shape[1])
     changes = RowChanges(rows_candidate[kept], rows_state, rows_action[kept], deltas)

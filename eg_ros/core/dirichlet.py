@@ -95,6 +95,7 @@ class DirichletModel(ForwardModel):
             self.prior / self.prior.sum(1, keepdims=True), self.counts.shape
         ).copy()
         self.n_updates = 0
+        self._reach: dict[tuple[int, int], np.ndarray] = {}  # local_states' answers
 
     @classmethod
     def from_counts(
@@ -156,9 +157,17 @@ class DirichletModel(ForwardModel):
         prior = self.prior[state]
         return (counts + prior) / (total + prior.sum())
 
-    def posterior(self, states: np.ndarray | int, actions: np.ndarray | int) -> np.ndarray:
-        """(..., S) Dirichlet parameters (counts + prior) of the rows (states, actions)."""
-        return self.counts[actions, states] + self.prior[states]
+    def posterior(
+        self,
+        states: np.ndarray | int,
+        actions: np.ndarray | int,
+        columns: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """(..., S) Dirichlet parameters (counts + prior) of the rows (states, actions); (..., L)
+        on sorted ``columns`` (L,) holding their supports."""
+        if columns is None:
+            return self.counts[actions, states] + self.prior[states]
+        return self.counts[actions, states][..., columns] + self.prior[states][..., columns]
 
     def information_gain(self, state: int, action: int, added: np.ndarray) -> float:
         """KL(posterior after adding ``added`` (S,) counts || current posterior) at (state,
@@ -194,9 +203,24 @@ class DirichletModel(ForwardModel):
         """(S,) how often each state was observed as a next state."""
         return self.counts.sum(axis=(0, 1))
 
-    def mean_rows(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        """(J, S) posterior means of the rows (states[j], actions[j])."""
-        return self._mean[actions, states]
+    def mean_rows(
+        self, states: np.ndarray, actions: np.ndarray, columns: np.ndarray | None = None
+    ) -> np.ndarray:
+        """(J, S) posterior means of the rows (states[j], actions[j]); (J, L) on sorted
+        ``columns`` (L,) holding their supports."""
+        rows = self._mean[actions, states]
+        return rows if columns is None else rows[:, columns]
+
+    def local_states(self, state: int, horizon: int) -> np.ndarray | None:
+        """Sorted (L,) states within ``horizon`` steps of ``state`` on the support (None under
+        ``all``): geometry only, so computed once per (state, horizon)."""
+        if self.full_support:
+            return None
+        known = self._reach.get((state, horizon))
+        if known is None:
+            known = self._reach[state, horizon] = reachable_states(self.support, state, horizon)
+            known.setflags(write=False)
+        return known
 
     def mean_at(self, actions: np.ndarray, states: np.ndarray, next_states: np.ndarray):
         """Posterior means p(next_states | states, actions), elementwise over equal shapes."""
@@ -220,6 +244,7 @@ class DirichletModel(ForwardModel):
         targets: np.ndarray,
         rows_state: np.ndarray,
         deltas: np.ndarray,
+        local: bool = False,
     ):
         """The mean model, start and row changes to compose T-step channels from ``state``: see
         :meth:`eg_ros.core.sparse_model.SparseDirichletModel.channel_model` (``targets`` is not
@@ -229,12 +254,13 @@ class DirichletModel(ForwardModel):
             return self._mean, int(state), rows_state, deltas, kept
         # Over the cells within T steps only: the channel has no mass anywhere else, so the
         # capacities are the same, at a fraction of the work.
-        local = reachable_states(self.support, state, horizon)
+        cells = self.local_states(state, horizon)
         position = np.full(self.n_states, -1)
-        position[local] = np.arange(len(local))
+        position[cells] = np.arange(len(cells))
         kept = position[rows_state] >= 0
-        mean = self._mean[:, local][:, :, local]
-        return mean, int(position[state]), position[rows_state[kept]], deltas[kept][:, local], kept
+        mean = self._mean[:, cells][:, :, cells]
+        deltas = deltas[kept] if local else deltas[kept][:, cells]
+        return mean, int(position[state]), position[rows_state[kept]], deltas, kept
 
     def landscape_channels(self, horizon: int, max_channel_bytes: int) -> Iterator[np.ndarray]:
         """The (B, A**T, S) T-step channels of every state under the posterior mean, in batches

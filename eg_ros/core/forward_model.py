@@ -44,14 +44,28 @@ class ForwardModel(Protocol):
     def update(self, state: int, action: int, next_state: int, count: float = 1.0) -> None:
         """Add ``count`` observations of state --action--> next_state."""
 
-    def posterior(self, states: np.ndarray | int, actions: np.ndarray | int) -> np.ndarray:
-        """(..., S) Dirichlet parameters (counts + prior) of the rows (states, actions)."""
+    def posterior(
+        self,
+        states: np.ndarray | int,
+        actions: np.ndarray | int,
+        columns: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """(..., S) Dirichlet parameters (counts + prior) of the rows (states, actions); (..., L)
+        on sorted ``columns`` (L,) holding their supports."""
 
     def mean_row(self, state: int, action: int, added: np.ndarray | None) -> np.ndarray:
         """(S,) posterior mean of p(. | state, action) after adding ``added`` (S,) counts."""
 
-    def mean_rows(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        """(J, S) posterior means of the rows (states[j], actions[j])."""
+    def mean_rows(
+        self, states: np.ndarray, actions: np.ndarray, columns: np.ndarray | None = None
+    ) -> np.ndarray:
+        """(J, S) posterior means of the rows (states[j], actions[j]); (J, L) on sorted
+        ``columns`` (L,) holding their supports."""
+
+    def local_states(self, state: int, horizon: int) -> np.ndarray | None:
+        """Sorted (L,) states within ``horizon`` steps of ``state`` on the support: every column a
+        T-step channel from ``state``, or a row it reads, can have mass in. None under the ``all``
+        support (every state)."""
 
     def mean_at(self, actions: np.ndarray, states: np.ndarray, next_states: np.ndarray):
         """Posterior means p(next_states | states, actions), elementwise over equal shapes."""
@@ -81,8 +95,10 @@ class ForwardModel(Protocol):
         targets: np.ndarray,
         rows_state: np.ndarray,
         deltas: np.ndarray,
+        local: bool = False,
     ):
-        """The mean model, start and row changes to compose T-step channels from ``state``."""
+        """The mean model, start and row changes to compose T-step channels from ``state``;
+        ``local``: the ``deltas`` are on local_states(state, horizon) already."""
 
     def landscape_channels(self, horizon: int, max_channel_bytes: int) -> Iterator[np.ndarray]:
         """The T-step channels of every state under the posterior mean, in state order, in

@@ -115,18 +115,26 @@ class SparseDirichletModel(ForwardModel):
             self._slot_totals[s, a] += count
         self.n_updates += 1
 
-    def posterior(self, states: np.ndarray | int, actions: np.ndarray | int) -> np.ndarray:
-        """(..., S) Dirichlet parameters (counts + prior) of the rows (states, actions)."""
+    def posterior(
+        self,
+        states: np.ndarray | int,
+        actions: np.ndarray | int,
+        columns: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """(..., S) Dirichlet parameters (counts + prior) of the rows (states, actions); (..., L)
+        on sorted ``columns`` (L,) holding their supports."""
         states, actions = np.broadcast_arrays(np.asarray(states), np.asarray(actions))
         if self.neighbours is not None:
-            rows, (j, slot), s, a = self._support_rows(states.ravel(), actions.ravel())
-            rows[j, self._slots[s[j], slot]] = self._slot_counts[s[j], a[j], slot] + self.alpha
-            return rows.reshape(states.shape + (self.n_states,))
-        rows = [
+            rows, (j, slot), s, a, where = self._support_rows(
+                states.ravel(), actions.ravel(), columns
+            )
+            rows[j, where] = self._slot_counts[s[j], a[j], slot] + self.alpha
+            return rows.reshape(states.shape + rows.shape[-1:])
+        rows = np.array([
             self.count_row(int(s), int(a)) + self.prior_row(int(s))
             for s, a in zip(states.ravel(), actions.ravel())
-        ]
-        return np.array(rows).reshape(states.shape + (self.n_states,))
+        ]).reshape(states.shape + (self.n_states,))
+        return rows if columns is None else rows[..., columns]
 
     def mean_row(self, state: int, action: int, added: np.ndarray | None) -> np.ndarray:
         """(S,) posterior mean of p(. | state, action) after adding ``added`` (S,) counts."""
@@ -135,18 +143,25 @@ class SparseDirichletModel(ForwardModel):
             counts, total = counts + added, total + added.sum()
         return (counts + self.prior_row(state)) / (total + self.prior_total(state))
 
-    def mean_rows(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        """(J, S) posterior means of the rows (states[j], actions[j])."""
+    def mean_rows(
+        self, states: np.ndarray, actions: np.ndarray, columns: np.ndarray | None = None
+    ) -> np.ndarray:
+        """(J, S) posterior means of the rows (states[j], actions[j]); (J, L) on sorted
+        ``columns`` (L,) holding their supports."""
         if self.neighbours is not None:
-            rows, (j, slot), s, a = self._support_rows(states, actions)
+            rows, (j, slot), s, a, where = self._support_rows(states, actions, columns)
             totals = self._slot_totals[s, a] + self._prior_totals_at(s)
-            rows[j, self._slots[s[j], slot]] = (
-                self._slot_counts[s[j], a[j], slot] + self.alpha
-            ) / totals[j]
+            rows[j, where] = (self._slot_counts[s[j], a[j], slot] + self.alpha) / totals[j]
             return rows
-        return np.array(
+        rows = np.array(
             [self.mean_row(int(s), int(a), None) for s, a in zip(states, actions)]
         ).reshape(len(states), self.n_states)
+        return rows if columns is None else rows[:, columns]
+
+    def local_states(self, state: int, horizon: int) -> np.ndarray | None:
+        """Sorted (L,) states within ``horizon`` steps of ``state`` on the support (None under
+        ``all``)."""
+        return None if self.neighbours is None else self._within(state, horizon)
 
     def mean_at(self, actions: np.ndarray, states: np.ndarray, next_states: np.ndarray):
         """Posterior means p(next_states | states, actions), elementwise over equal shapes."""
@@ -215,16 +230,20 @@ class SparseDirichletModel(ForwardModel):
         targets: np.ndarray,
         rows_state: np.ndarray,
         deltas: np.ndarray,
+        local: bool = False,
     ):
         """The mean model, start and row changes to compose T-step channels from ``state`` on few
         states: (A, L, L) mean, the start's position, the kept changes' (J',) positions of their
         states, their (J', L) deltas, and the (J,) bool of which changes were kept.
 
         ``targets`` are the states the candidates' samples reach; ``deltas`` (J, S) change rows
-        (``rows_state``, ...) of the mean."""
+        (``rows_state``, ...) of the mean, or (J, L) on local_states(state, horizon) if
+        ``local``."""
         if self.neighbours is not None:
-            local = self._within(state, horizon)
+            cells = self._within(state, horizon)
             rest = 0
+        elif local:
+            raise ValueError("local deltas need the neighbours support (local_states is None)")
         else:
             observed = {key // self.n_actions for key in self._counts}
             for row in self._counts.values():
@@ -232,26 +251,26 @@ class SparseDirichletModel(ForwardModel):
             observed.update(int(t) for t in targets)
             observed.update(int(s) for s in rows_state)
             observed.add(int(state))
-            local = np.array(sorted(observed), dtype=np.int64)
-            rest = self.n_states - len(local)
+            cells = np.array(sorted(observed), dtype=np.int64)
+            rest = self.n_states - len(cells)
         position = np.full(self.n_states, -1)
-        position[local] = np.arange(len(local))
-        size = len(local) + (1 if rest else 0)
+        position[cells] = np.arange(len(cells))
+        size = len(cells) + (1 if rest else 0)
         mean = np.zeros((self.n_actions, size, size))
         if self.neighbours is not None:
-            self._fill_neighbours(mean, local, position)
+            self._fill_neighbours(mean, cells, position)
         else:
-            self._fill_all(mean, local, position, rest)
+            self._fill_all(mean, cells, position, rest)
         if rest:
             uniform = self.alpha / self.prior_total(0)
             mean[:, -1, :-1] = uniform
             mean[:, -1, -1] = rest * uniform
         kept = position[rows_state] >= 0
-        local_deltas = deltas[kept][:, local]
+        local_deltas = deltas[kept] if local else deltas[kept][:, cells]
         if rest:
             # Every rest column of a changed row moves by the same amount (its prior share).
             outside = np.ones(self.n_states, dtype=bool)
-            outside[local] = False
+            outside[cells] = False
             first = int(np.flatnonzero(outside)[0])
             local_deltas = np.concatenate(
                 [local_deltas, rest * deltas[kept][:, first:first + 1]], axis=1
@@ -289,12 +308,22 @@ class SparseDirichletModel(ForwardModel):
         if rest:
             mean[:, :n, -1] = rest * (self.alpha / row_totals)
 
-    def _support_rows(self, states: np.ndarray, actions: np.ndarray):
-        """Zero (J, S) rows for (states[j], actions[j]) under the neighbours support, the (row,
-        slot) pairs of their supports, and the states and actions as int arrays."""
+    def _support_rows(
+        self, states: np.ndarray, actions: np.ndarray, columns: np.ndarray | None = None
+    ):
+        """Zero (J, S) rows for (states[j], actions[j]) under the neighbours support, or (J, L) on
+        sorted ``columns`` (L,); the (row, slot) pairs of their supports, the states and actions
+        as int arrays, and the column of every pair."""
         s = np.asarray(states, dtype=np.int64).ravel()
         a = np.asarray(actions, dtype=np.int64).ravel()
-        return np.zeros((len(s), self.n_states)), np.nonzero(self._slots[s] >= 0), s, a
+        j, slot = pairs = np.nonzero(self._slots[s] >= 0)
+        targets = self._slots[s[j], slot]
+        if columns is None:
+            return np.zeros((len(s), self.n_states)), pairs, s, a, targets
+        where = np.minimum(np.searchsorted(columns, targets), len(columns) - 1)
+        if len(targets) and (columns[where] != targets).any():
+            raise ValueError("columns must hold the supports of the rows asked for")
+        return np.zeros((len(s), len(columns))), pairs, s, a, where
 
     def _prior_totals_at(self, states: np.ndarray) -> np.ndarray:
         """(L,) prior_total of each of ``states``, computed once per state."""
