@@ -43,6 +43,7 @@ from .channel import RowChanges, check_channel_fits, compose_channels
 from .decomposition import Decomposer, GainDecomposition, decompose_gain
 from .dirichlet import dirichlet_kl
 from .forward_model import ForwardModel
+from .sparse_model import compile_kernels as compile_sparse_kernels
 from .world import action_sequences
 
 #: Iteration budget of the baseline E^T(s), which only shifts every gain equally (the paper's
@@ -650,6 +651,7 @@ def compile_kernels() -> None:
     uses, so that no request pays for it: compiling takes tens of seconds, loading the cache well
     under one. Set-up runs this once after the build, and the empowerment node before it serves."""
     compile_ba_kernels()
+    compile_sparse_kernels()
     decompose_gain(np.full((2, 2, 2), 0.5), np.full((2, 2), 0.5))
     compose_channels(
         np.full((5, 2, 2), 0.5),

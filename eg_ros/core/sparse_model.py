@@ -1,6 +1,8 @@
-"""The forward model of :mod:`eg_ros.core.dirichlet` with memory that grows with what was observed.
+"""The forward model of :mod:`eg_ros.core.dirichlet` without its (A, S, S) arrays, for large maps.
 
-Counts are kept per visited (s, a): a dict of the next states seen and their counts. Every number
+Under the ``neighbours`` support the counts are kept by slot of each state's support, an (S, A, K)
+array (K: the largest support, at most five); under ``all``, per visited (s, a), a dict of the next
+states seen and their counts, so memory grows with what was observed. Every number
 the criteria read is computed by the dense model's own formulas, elementwise and in the same order
 (the row's prior total is its (S,) prior row summed as the dense model sums it), so the two models
 give the same numbers to the bit and the explorer the same decisions.
@@ -28,6 +30,7 @@ import numpy as np
 
 from .channel import compose_channels
 from .forward_model import ForwardModel, check_alpha, draw_dirichlet_rows
+from .lazy_jit import njit
 
 
 class SparseDirichletModel(ForwardModel):
@@ -46,7 +49,8 @@ class SparseDirichletModel(ForwardModel):
         self.alpha = check_alpha(alpha)
         self.neighbours = neighbours
         self.full_support = neighbours is None
-        self._counts: dict[int, dict[int, float]] = {}  # s * A + a -> {s': count}
+        # Under `all`, the counts of every observed row: s * A + a -> {s': count}, and its total.
+        self._counts: dict[int, dict[int, float]] = {}
         self._totals: dict[int, float] = {}
         # The `all` support's prior total, the same for every row.
         self._full_prior_total = float(self.prior_row(0).sum()) if neighbours is None else None
@@ -59,10 +63,11 @@ class SparseDirichletModel(ForwardModel):
             self._slots = np.full((self.n_states, width), -1, dtype=np.int64)
             for s, near in enumerate(neighbours):
                 self._slots[s, : len(near)] = near
-            # The counts of every row by slot, (S, A, K), and their totals (S, A): what composing
-            # a channel reads, at 8 (K + 1) bytes per (s, a), far below the dense (A, S, S).
+            # Under `neighbours`, the counts of every row by slot, (S, A, K), and their totals
+            # (S, A): the only copy, at 8 (K + 1) bytes per (s, a), far below the dense (A, S, S).
             self._slot_counts = np.zeros((self.n_states, self.n_actions, width))
             self._slot_totals = np.zeros((self.n_states, self.n_actions))
+            self._slot_of: dict[int, dict[int, int]] = {}  # s -> {s': its slot}, as needed
             self._prior_total_of = np.full(self.n_states, np.nan)  # prior_total, as known
             self._reach: dict[tuple[int, int], np.ndarray] = {}  # _within's answers
 
@@ -88,31 +93,54 @@ class SparseDirichletModel(ForwardModel):
     def count_row(self, state: int, action: int) -> np.ndarray:
         """(S,) counts of row (state, action)."""
         row = np.zeros(self.n_states)
+        if self.neighbours is not None:
+            near = self.neighbours[state]
+            row[near] = self._slot_counts[state, action, : len(near)]
+            return row
         seen = self._counts.get(state * self.n_actions + action)
         if seen:
             row[list(seen)] = list(seen.values())
         return row
 
     def total(self, state: int, action: int) -> float:
+        if self.neighbours is not None:
+            return float(self._slot_totals[state, action])
         return self._totals.get(state * self.n_actions + action, 0.0)
+
+    def _count(self, state: int, action: int, next_state: int) -> float:
+        """The count of state --action--> next_state."""
+        if self.neighbours is not None:
+            slot = self._slots_of(state).get(next_state)
+            return 0.0 if slot is None else float(self._slot_counts[state, action, slot])
+        return self._counts.get(state * self.n_actions + action, {}).get(next_state, 0.0)
+
+    def _slots_of(self, state: int) -> dict[int, int]:
+        """{s': its slot} of the support of ``state``."""
+        known = self._slot_of.get(state)
+        if known is None:
+            near = self.neighbours[state].tolist()
+            known = self._slot_of[state] = dict(zip(near, range(len(near))))
+        return known
 
     def update(self, state: int, action: int, next_state: int, count: float = 1.0) -> None:
         """Add ``count`` observations of state --action--> next_state."""
         s, a = self.check_state(state), self.check_action(action)
         s_next = self.check_state(next_state, "next state")
-        if self.neighbours is not None and s_next not in self.neighbours[s]:
-            raise ValueError(
-                f"transition {s} -> {s_next} lies outside the model's support (state {s_next} is "
-                f"not next to state {s}); use the support 'all' for this world"
-            )
-        key = s * self.n_actions + a
-        row = self._counts.setdefault(key, {})
-        row[s_next] = row.get(s_next, 0.0) + count
-        self._totals[key] = self._totals.get(key, 0.0) + count
-        self._arrivals[s_next] += count
         if self.neighbours is not None:
-            self._slot_counts[s, a, int(np.flatnonzero(self._slots[s] == s_next)[0])] += count
+            slot = self._slots_of(s).get(s_next)
+            if slot is None:
+                raise ValueError(
+                    f"transition {s} -> {s_next} lies outside the model's support (state {s_next}"
+                    f" is not next to state {s}); use the support 'all' for this world"
+                )
+            self._slot_counts[s, a, slot] += count
             self._slot_totals[s, a] += count
+        else:
+            key = s * self.n_actions + a
+            row = self._counts.setdefault(key, {})
+            row[s_next] = row.get(s_next, 0.0) + count
+            self._totals[key] = self._totals.get(key, 0.0) + count
+        self._arrivals[s_next] += count
         self.n_updates += 1
 
     def posterior(
@@ -170,9 +198,8 @@ class SparseDirichletModel(ForwardModel):
         flat = values.reshape(-1)
         for i, (a, s, t) in enumerate(zip(actions.ravel(), states.ravel(), next_states.ravel())):
             s, a, t = int(s), int(a), int(t)
-            seen = self._counts.get(s * self.n_actions + a, {})
-            prior = self.alpha if self.neighbours is None or t in self.neighbours[s] else 0.0
-            flat[i] = (seen.get(t, 0.0) + prior) / (self.total(s, a) + self.prior_total(s))
+            prior = self.alpha if self.neighbours is None or t in self._slots_of(s) else 0.0
+            flat[i] = (self._count(s, a, t) + prior) / (self.total(s, a) + self.prior_total(s))
         return values
 
     def arrival_counts(self) -> np.ndarray:
@@ -188,8 +215,13 @@ class SparseDirichletModel(ForwardModel):
     def nonzero_counts(self) -> tuple[np.ndarray, np.ndarray]:
         """The observed counts as flat indices into an (A, S, S) array and their (K,) values, in
         index order."""
-        keys, values = [], []
         n_states, n_actions = self.n_states, self.n_actions
+        if self.neighbours is not None:
+            s, a, slot = np.nonzero(self._slot_counts)
+            keys = (a * n_states + s) * n_states + self._slots[s, slot]
+            order = np.argsort(keys, kind="stable")
+            return keys[order].astype(np.int64), self._slot_counts[s, a, slot][order]
+        keys, values = [], []
         for key, row in self._counts.items():
             s, a = divmod(key, n_actions)
             for t, value in row.items():
@@ -200,7 +232,9 @@ class SparseDirichletModel(ForwardModel):
         return np.asarray(keys, dtype=np.int64)[order], np.asarray(values, dtype=float)[order]
 
     def observed_rows(self) -> int:
-        """How many (s, a) have counts: what the model's memory grows with."""
+        """How many (s, a) have counts: what the model's memory grows with under ``all``."""
+        if self.neighbours is not None:
+            return int(np.count_nonzero(self._slot_totals))
         return len(self._counts)
 
     def load_counts(self, indices: np.ndarray, values: np.ndarray) -> None:
@@ -278,16 +312,18 @@ class SparseDirichletModel(ForwardModel):
         return mean, int(position[state]), position[rows_state[kept]], local_deltas, kept
 
     def _fill_neighbours(self, mean: np.ndarray, local: np.ndarray, position: np.ndarray) -> None:
-        """Rows of ``local`` states over ``local`` columns into ``mean`` (A, L, L), at once: the
-        neighbours support's rows have at most K entries each."""
-        slots = self._slots[local]  # (L, K)
-        columns = np.where(slots >= 0, position[np.maximum(slots, 0)], -1)
-        counts = self._slot_counts[local].transpose(1, 0, 2)  # (A, L, K)
-        totals = self._slot_totals[local].T  # (A, L)
-        # Elementwise as the dense model: (count + alpha) / (total + prior total).
-        values = (counts + self.alpha) / (totals + self._prior_totals_at(local))[:, :, None]
-        rows, entries = np.nonzero(columns >= 0)
-        mean[:, rows, columns[rows, entries]] = values[:, rows, entries]
+        """Rows of ``local`` states over ``local`` columns into ``mean`` (A, L, L): the neighbours
+        support's rows have at most K entries each."""
+        _fill_neighbour_rows(
+            mean,
+            local,
+            position,
+            self._slots,
+            self._slot_counts,
+            self._slot_totals,
+            self._prior_totals_at(local),
+            self.alpha,
+        )
 
     def _fill_all(
         self, mean: np.ndarray, local: np.ndarray, position: np.ndarray, rest: int
@@ -352,3 +388,37 @@ class SparseDirichletModel(ForwardModel):
         known = self._reach[state, horizon] = np.array(sorted(reached), dtype=np.int64)
         known.setflags(write=False)
         return known
+
+
+@njit(cache=True)
+def _fill_neighbour_rows(
+    mean: np.ndarray,
+    cells: np.ndarray,
+    position: np.ndarray,
+    slots: np.ndarray,
+    slot_counts: np.ndarray,
+    slot_totals: np.ndarray,
+    prior_totals: np.ndarray,
+    alpha: float,
+) -> None:
+    """The rows of (L,) ``cells`` over their own columns (``position`` (S,) of each state, -1
+    outside) into ``mean`` (A, L, L), from the (S, K) supports, (S, A, K) counts, (S, A) totals and
+    (L,) prior totals. Compiled: numpy's calls on these few entries cost a request more than the
+    arithmetic."""
+    for i in range(len(cells)):
+        u = cells[i]
+        for a in range(mean.shape[0]):
+            # Elementwise as the dense model: (count + alpha) / (total + prior total).
+            total = slot_totals[u, a] + prior_totals[i]
+            for k in range(slots.shape[1]):
+                t = slots[u, k]
+                if t >= 0 and position[t] >= 0:
+                    mean[a, i, position[t]] = (slot_counts[u, a, k] + alpha) / total
+
+
+def compile_kernels() -> None:
+    """Compile (or load from numba's cache) the channel model's kernel, with the argument types a
+    request passes."""
+    model = SparseDirichletModel(2, 1, 1.0, [np.array([0, 1]), np.array([0, 1])])
+    nothing = np.zeros(0, dtype=np.int64)
+    model.channel_model(0, 1, nothing, nothing, np.zeros((0, 2)))
