@@ -242,7 +242,8 @@ SETTINGS: dict[str, Setting] = _settings(
     Setting(
         "max_iterations",
         10_000,
-        "Blahut-Arimoto iterations per channel, at most",
+        "Blahut-Arimoto iterations per channel, at most (fewer on channels so large that the"
+        " certified rule's work budget binds: T = 5)",
         low=1,
         live=True,
     ),

@@ -16,7 +16,13 @@ from eg_ros.core.blahut_arimoto import (
     to_units,
 )
 from eg_ros.core.channel import compose_channels
-from eg_ros.core.criteria import GainSettings, compute_gains
+from eg_ros.core import criteria
+from eg_ros.core.criteria import (
+    CHANNEL_WORK_BUDGET,
+    GainSettings,
+    compute_gains,
+    iteration_budget,
+)
 from eg_ros.core.dirichlet import DirichletModel
 from eg_ros.core.explorer import Explorer, ExplorerConfig
 from eg_ros.core.world import GridWorld
@@ -271,3 +277,34 @@ def test_unsettled_gains_give_the_tied_candidates_the_best_gain():
     assert np.all(upper[~tied] < best - 1e-8)
     # The true best candidate is among the tied.
     assert tied[np.argmax(settled.gains)]
+
+
+def test_the_work_budget_binds_only_on_channels_beyond_t_4():
+    """The certified rule's effort is bounded in work (iterations x inputs x outputs): at T <= 4
+    on open ground (5**T sequences over the 2T(T+1)+1 cells within T steps) the iteration
+    setting binds; at T = 5 the work does."""
+    for horizon in (1, 2, 3, 4):
+        cells = 2 * horizon * (horizon + 1) + 1
+        assert iteration_budget(10_000, (6, 5**horizon, cells)) == 10_000
+    at_five = iteration_budget(10_000, (6, 5**5, 61))
+    assert at_five == int(CHANNEL_WORK_BUDGET // (5**5 * 61)) < 10_000
+    assert iteration_budget(3, (6, 5**5, 61)) == 3  # a smaller setting still binds
+    assert iteration_budget(10_000, (1, 10**6, 10**6)) == 1  # never none at all
+
+
+def test_a_request_stops_at_the_work_budget_and_ties_what_it_cannot_separate(monkeypatch):
+    # The same unsettled request as above, with the budget (not max_iterations) cut to one
+    # iteration of its channels.
+    explorer = Explorer(
+        GridWorld.from_preset("action_noise_medium", seed=4),
+        ExplorerConfig(criterion="eg", horizon=2, seed=4),
+    )
+    explorer.run(60)
+    model, state = explorer.model, explorer.world.state
+    samples = explorer.world.probe(10)[:, :, None]
+    by_iterations = compute_gains(model, state, GainSettings("eg", 2, max_iterations=1), samples)
+    cells = model.local_states(state, 2)
+    monkeypatch.setattr(criteria, "CHANNEL_WORK_BUDGET", 25 * len(cells))
+    by_work = compute_gains(model, state, GainSettings("eg", 2), samples)
+    assert not by_work.certified and by_work.iterations == 1
+    np.testing.assert_array_equal(by_work.gains, by_iterations.gains)

@@ -51,6 +51,21 @@ from .world import action_sequences
 BASELINE_MAX_ITERATIONS = PAPER_MAX_ITERATIONS
 #: Share of the uniform source mixed into a warm start.
 WARM_START_UNIFORM_SHARE = 1e-10
+#: The most work the certified rule spends on one channel of a request, in iterations x inputs x
+#: outputs, before the candidates the bounds cannot separate are tied. An iteration's cost grows
+#: about eightfold with each step of T (5**T sequences over the cells within T steps), so a
+#: bound in iterations alone let a request at T = 5 run for seconds. Under the neighbours support
+#: at T <= 4 (at most 625 sequences over 41 cells) `max_iterations` binds first. Under `all` the
+#: outputs are the states the model tells apart, so on a large or well-explored map the work
+#: binds sooner.
+CHANNEL_WORK_BUDGET = 3e8
+
+
+def iteration_budget(max_iterations: int, shape: tuple[int, int, int]) -> int:
+    """Iterations per channel of a batch of ``shape`` (C, X, Y) under the certified rule:
+    ``max_iterations``, or fewer where the channels are so large that CHANNEL_WORK_BUDGET binds."""
+    _, n_inputs, n_outputs = shape
+    return max(1, min(int(max_iterations), int(CHANNEL_WORK_BUDGET // (n_inputs * n_outputs))))
 
 
 @dataclass(frozen=True)
@@ -430,20 +445,19 @@ def empowerment_gains(
         return _mean_gains(settings, channels, init, n_candidates)
     else:
         batch = _candidates_batch(channels, init)
+        budget = iteration_budget(settings.max_iterations, channels.shape)
         # The baseline shifts every gain equally, so it is needed only to the reporting precision;
         # the decision depends on the candidates alone, which run until the near-best set is
         # proven.
         baseline = Companion(
-            n_candidates,
-            settings.report_tolerance,
-            min(settings.max_iterations, BASELINE_MAX_ITERATIONS),
+            n_candidates, settings.report_tolerance, min(budget, BASELINE_MAX_ITERATIONS)
         )
         choice = certify_near_best(
             batch,
             np.arange(n_candidates),
             settings.tie_tolerance,
             settings.tolerance,
-            settings.max_iterations,
+            budget,
             baseline,
         )
         result, certified = choice.result, choice.certified
@@ -451,7 +465,7 @@ def empowerment_gains(
     empowerment_now = result.capacity[-1]
     gains = result.capacity[:-1] - empowerment_now
     if not certified and settings.stopping == "gap":
-        # The bounds could not settle the near-best set within max_iterations (BA converges
+        # The bounds could not settle the near-best set within the budget (BA converges
         # sublinearly on degenerate channels): the candidates they cannot tell from the best are
         # tied at the certified precision, and the seeded tie-break chooses among them.
         gains[choice.tied] = gains[choice.tied].max()
@@ -485,17 +499,16 @@ def _mean_gains(
     batches = settings.batches
     n_candidates = n_channels // batches
     batch = _candidates_batch(channels, init)
+    budget = iteration_budget(settings.max_iterations, channels.shape)
     baseline = Companion(
-        n_channels,
-        settings.report_tolerance,
-        min(settings.max_iterations, BASELINE_MAX_ITERATIONS),
+        n_channels, settings.report_tolerance, min(budget, BASELINE_MAX_ITERATIONS)
     )
     choice = certify_near_best_means(
         batch,
         np.arange(n_channels).reshape(n_candidates, batches),
         settings.tie_tolerance,
         settings.tolerance,
-        settings.max_iterations,
+        budget,
         baseline,
     )
     result = choice.result
