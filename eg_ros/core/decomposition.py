@@ -88,6 +88,21 @@ def _terms(
     return information - base_information, marginal - base_marginal, progress
 
 
+@njit(cache=True)
+def _terms_of(
+    channels: np.ndarray, sources: np.ndarray, neg_entropy: np.ndarray, chosen: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(gain, novelty, progress), each (n,), of the ``chosen`` (n,) candidates by :func:`_terms`:
+    one compiled loop, as a gains service decomposes every candidate of every request."""
+    gain, novelty, progress = np.empty(len(chosen)), np.empty(len(chosen)), np.empty(len(chosen))
+    for i in range(len(chosen)):
+        c = chosen[i]
+        gain[i], novelty[i], progress[i] = _terms(
+            channels[c], channels[-1], sources[c], sources[-1], neg_entropy[c], neg_entropy[-1]
+        )
+    return gain, novelty, progress
+
+
 def decompose_gain(
     channels: np.ndarray,
     sources: np.ndarray,
@@ -103,20 +118,8 @@ def decompose_gain(
     if neg_entropy is None:
         neg_entropy = row_neg_entropy(channels)
     chosen = np.arange(len(channels) - 1) if candidates is None else np.asarray(candidates)
-    terms = np.array(
-        [
-            _terms(
-                channels[c],
-                channels[-1],
-                sources[c],
-                sources[-1],
-                neg_entropy[c],
-                neg_entropy[-1],
-            )
-            for c in chosen
-        ]
-    ).reshape(len(chosen), 3)
-    gain, novelty, progress = terms.T
+    neg_entropy = np.ascontiguousarray(neg_entropy, dtype=np.float64)
+    gain, novelty, progress = _terms_of(channels, sources, neg_entropy, chosen.astype(np.int64))
     return GainDecomposition(gain, novelty, progress, gain - novelty - progress)
 
 
