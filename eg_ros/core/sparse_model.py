@@ -153,10 +153,7 @@ class SparseDirichletModel(ForwardModel):
         on sorted ``columns`` (L,) holding their supports."""
         states, actions = np.broadcast_arrays(np.asarray(states), np.asarray(actions))
         if self.neighbours is not None:
-            rows, (j, slot), s, a, where = self._support_rows(
-                states.ravel(), actions.ravel(), columns
-            )
-            rows[j, where] = self._slot_counts[s[j], a[j], slot] + self.alpha
+            rows = self._support_rows(states.ravel(), actions.ravel(), columns, False)
             return rows.reshape(states.shape + rows.shape[-1:])
         rows = np.array([
             self.count_row(int(s), int(a)) + self.prior_row(int(s))
@@ -177,10 +174,7 @@ class SparseDirichletModel(ForwardModel):
         """(J, S) posterior means of the rows (states[j], actions[j]); (J, L) on sorted
         ``columns`` (L,) holding their supports."""
         if self.neighbours is not None:
-            rows, (j, slot), s, a, where = self._support_rows(states, actions, columns)
-            totals = self._slot_totals[s, a] + self._prior_totals_at(s)
-            rows[j, where] = (self._slot_counts[s[j], a[j], slot] + self.alpha) / totals[j]
-            return rows
+            return self._support_rows(states, actions, columns, True)
         rows = np.array(
             [self.mean_row(int(s), int(a), None) for s, a in zip(states, actions)]
         ).reshape(len(states), self.n_states)
@@ -345,21 +339,37 @@ class SparseDirichletModel(ForwardModel):
             mean[:, :n, -1] = rest * (self.alpha / row_totals)
 
     def _support_rows(
-        self, states: np.ndarray, actions: np.ndarray, columns: np.ndarray | None = None
-    ):
-        """Zero (J, S) rows for (states[j], actions[j]) under the neighbours support, or (J, L) on
-        sorted ``columns`` (L,); the (row, slot) pairs of their supports, the states and actions
-        as int arrays, and the column of every pair."""
-        s = np.asarray(states, dtype=np.int64).ravel()
-        a = np.asarray(actions, dtype=np.int64).ravel()
-        j, slot = pairs = np.nonzero(self._slots[s] >= 0)
-        targets = self._slots[s[j], slot]
-        if columns is None:
-            return np.zeros((len(s), self.n_states)), pairs, s, a, targets
-        where = np.minimum(np.searchsorted(columns, targets), len(columns) - 1)
-        if len(targets) and (columns[where] != targets).any():
-            raise ValueError("columns must hold the supports of the rows asked for")
-        return np.zeros((len(s), len(columns))), pairs, s, a, where
+        self, states: np.ndarray, actions: np.ndarray, columns: np.ndarray | None, means: bool
+    ) -> np.ndarray:
+        """(J, S) rows (states[j], actions[j]) under the neighbours support, or (J, L) on sorted
+        ``columns`` (L,): their Dirichlet parameters, or with ``means`` their posterior means."""
+        # Fresh writable int64 copies: numba compiles anew for a read-only or other-typed array.
+        s = np.array(states, dtype=np.int64).ravel()
+        a = np.array(actions, dtype=np.int64).ravel()
+        width = self.n_states if columns is None else len(columns)
+        on = np.array([] if columns is None else columns, dtype=np.int64)
+        for _ in range(2):
+            rows = np.zeros((len(s), width))
+            status = _fill_support_rows(
+                rows,
+                s,
+                a,
+                on,
+                columns is not None,
+                self._slots,
+                self._slot_counts,
+                self._slot_totals,
+                self._prior_total_of,
+                self.alpha,
+                means,
+            )
+            if status == MISSING_PRIOR_TOTAL:
+                self._prior_totals_at(s)  # known from now on
+                continue
+            if status == OUTSIDE_COLUMNS:
+                raise ValueError("columns must hold the supports of the rows asked for")
+            return rows
+        raise AssertionError("prior totals were filled in")
 
     def _prior_totals_at(self, states: np.ndarray) -> np.ndarray:
         """(L,) prior_total of each of ``states``, computed once per state."""
@@ -388,6 +398,50 @@ class SparseDirichletModel(ForwardModel):
         known = self._reach[state, horizon] = np.array(sorted(reached), dtype=np.int64)
         known.setflags(write=False)
         return known
+
+
+#: _fill_support_rows' answers besides 0 (done): a row's prior total is not known yet (the caller
+#: computes it and asks again), or a support entry lies outside the columns.
+MISSING_PRIOR_TOTAL, OUTSIDE_COLUMNS = 1, 2
+
+
+@njit(cache=True)
+def _fill_support_rows(
+    rows: np.ndarray,
+    states: np.ndarray,
+    actions: np.ndarray,
+    columns: np.ndarray,
+    on_columns: bool,
+    slots: np.ndarray,
+    slot_counts: np.ndarray,
+    slot_totals: np.ndarray,
+    prior_total_of: np.ndarray,
+    alpha: float,
+    means: bool,
+) -> int:
+    """Rows (states[j], actions[j]) into zero ``rows`` (J, S), or (J, L) on sorted ``columns`` if
+    ``on_columns``: count + alpha on each support entry, divided by the row's total plus its
+    prior total if ``means`` (elementwise as the dense model). Compiled: a request's few rows cost
+    a dozen numpy calls otherwise. Returns 0, MISSING_PRIOR_TOTAL or OUTSIDE_COLUMNS."""
+    for j in range(len(states)):
+        s, a = states[j], actions[j]
+        total = 1.0
+        if means:
+            if np.isnan(prior_total_of[s]):
+                return MISSING_PRIOR_TOTAL
+            total = slot_totals[s, a] + prior_total_of[s]
+        for k in range(slots.shape[1]):
+            t = slots[s, k]
+            if t < 0:
+                continue
+            column = t
+            if on_columns:
+                column = np.searchsorted(columns, t)
+                if column >= len(columns) or columns[column] != t:
+                    return OUTSIDE_COLUMNS
+            value = slot_counts[s, a, k] + alpha
+            rows[j, column] = value / total if means else value
+    return 0
 
 
 @njit(cache=True)
@@ -422,3 +476,6 @@ def compile_kernels() -> None:
     model = SparseDirichletModel(2, 1, 1.0, [np.array([0, 1]), np.array([0, 1])])
     nothing = np.zeros(0, dtype=np.int64)
     model.channel_model(0, 1, nothing, nothing, np.zeros((0, 2)))
+    for columns in (None, model.local_states(0, 1)):
+        model.posterior(nothing, nothing, columns)
+        model.mean_rows(nothing, nothing, columns)
