@@ -255,17 +255,22 @@ def test_candidates_the_bounds_cannot_separate_within_the_budget_are_tied():
     assert choice.certified and choice.tied.tolist() == [True, False, False]
 
 
-def test_unsettled_gains_give_the_tied_candidates_the_best_gain():
-    # A learnt model where one iteration cannot settle the near-best set: the candidates the
-    # bounds cannot tell apart get the best gain, so that the seeded tie-break chooses among them,
-    # and every other gain is left as it is. No plain-BA fallback runs (iterations stay at 1).
+def unsettled_request():
+    """(model, state, samples) of a learnt model's request at T = 2 that one iteration cannot
+    settle (action_noise_medium, seed 4, after 60 steps)."""
     explorer = Explorer(
         GridWorld.from_preset("action_noise_medium", seed=4),
         ExplorerConfig(criterion="eg", horizon=2, seed=4),
     )
     explorer.run(60)
-    model, state = explorer.model, explorer.world.state
-    samples = explorer.world.probe(10)[:, :, None]
+    return explorer.model, explorer.world.state, explorer.world.probe(10)[:, :, None]
+
+
+def test_unsettled_gains_give_the_tied_candidates_the_best_gain():
+    # A learnt model where one iteration cannot settle the near-best set: the candidates the
+    # bounds cannot tell apart get the best gain, so that the seeded tie-break chooses among them,
+    # and every other gain is left as it is. No plain-BA fallback runs (iterations stay at 1).
+    model, state, samples = unsettled_request()
     settled = compute_gains(model, state, GainSettings("eg", 2), samples)
     unsettled = compute_gains(model, state, GainSettings("eg", 2, max_iterations=1), samples)
     assert settled.certified and not unsettled.certified
@@ -295,13 +300,7 @@ def test_the_work_budget_binds_only_on_channels_beyond_t_4():
 def test_a_request_stops_at_the_work_budget_and_ties_what_it_cannot_separate(monkeypatch):
     # The same unsettled request as above, with the budget (not max_iterations) cut to one
     # iteration of its channels.
-    explorer = Explorer(
-        GridWorld.from_preset("action_noise_medium", seed=4),
-        ExplorerConfig(criterion="eg", horizon=2, seed=4),
-    )
-    explorer.run(60)
-    model, state = explorer.model, explorer.world.state
-    samples = explorer.world.probe(10)[:, :, None]
+    model, state, samples = unsettled_request()
     by_iterations = compute_gains(model, state, GainSettings("eg", 2, max_iterations=1), samples)
     cells = model.local_states(state, 2)
     monkeypatch.setattr(criteria, "CHANNEL_WORK_BUDGET", 25 * len(cells))

@@ -252,16 +252,16 @@ def _hypothetical_rows(
     state: int,
     sequences: np.ndarray,
     samples: np.ndarray,
-    columns: np.ndarray | None = None,
+    positions: np.ndarray | None = None,
+    width: int | None = None,
 ):
     """Group the candidates' hypothetical transitions by (candidate, s, a).
 
     Returns (candidate, s, a) arrays of the J touched rows and the (J, S) counts added to each,
-    or (J, L) on sorted ``columns`` (L,), which must hold every sample."""
+    or (J, W) where ``positions`` (shaped like ``samples``) gives each sample's column of W."""
     n_candidates, n_samples, length = samples.shape
-    positions, width = samples, model.n_states  # each sample's column
-    if columns is not None:
-        positions, width = np.searchsorted(columns, samples), len(columns)
+    if positions is None:
+        positions, width = samples, model.n_states
     if length == 1 and (sequences[:, 0] == np.arange(n_candidates)).all():
         # Single actions (the action objective, every step of a run): candidate c touches row
         # (state, c) only, so the rows come in the order np.unique gives below, and one bincount
@@ -384,13 +384,14 @@ def _batch_rows(model, state, settings, sequences, samples, reach: int) -> tuple
     The columns are the states within ``reach`` steps, which hold the rows' supports and every
     sample, where the support is local: so a request's cost does not grow with the map."""
     samples, sequences = split_batches(samples, sequences, settings.batches)
-    columns = model.local_states(state, reach)
+    columns, positions = model.local_states(state, reach), None
     if columns is not None:
-        at = np.minimum(np.searchsorted(columns, samples), len(columns) - 1)
-        if (columns[at] != samples).any():
-            columns = None  # a sample off the support: the full rows say so (dirichlet_kl raises)
+        positions = np.minimum(np.searchsorted(columns, samples), len(columns) - 1)
+        if (columns[positions] != samples).any():
+            # A sample off the support: the full rows say so (dirichlet_kl raises).
+            columns, positions = None, None
     rows_candidate, rows_state, rows_action, added = _hypothetical_rows(
-        model, state, sequences, samples, columns
+        model, state, sequences, samples, positions, None if columns is None else len(columns)
     )
     current = model.posterior(rows_state, rows_action, columns)
     return rows_candidate, rows_state, rows_action, added, current, columns

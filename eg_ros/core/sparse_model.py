@@ -348,28 +348,25 @@ class SparseDirichletModel(ForwardModel):
         a = np.array(actions, dtype=np.int64).ravel()
         width = self.n_states if columns is None else len(columns)
         on = np.array([] if columns is None else columns, dtype=np.int64)
-        for _ in range(2):
-            rows = np.zeros((len(s), width))
-            status = _fill_support_rows(
-                rows,
-                s,
-                a,
-                on,
-                columns is not None,
-                self._slots,
-                self._slot_counts,
-                self._slot_totals,
-                self._prior_total_of,
-                self.alpha,
-                means,
-            )
-            if status == MISSING_PRIOR_TOTAL:
-                self._prior_totals_at(s)  # known from now on
-                continue
-            if status == OUTSIDE_COLUMNS:
-                raise ValueError("columns must hold the supports of the rows asked for")
-            return rows
-        raise AssertionError("prior totals were filled in")
+        if means and np.isnan(self._prior_total_of[s]).any():
+            self._prior_totals_at(s)  # the kernel reads them
+        rows = np.zeros((len(s), width))
+        inside = _fill_support_rows(
+            rows,
+            s,
+            a,
+            on,
+            columns is not None,
+            self._slots,
+            self._slot_counts,
+            self._slot_totals,
+            self._prior_total_of,
+            self.alpha,
+            means,
+        )
+        if not inside:
+            raise ValueError("columns must hold the supports of the rows asked for")
+        return rows
 
     def _prior_totals_at(self, states: np.ndarray) -> np.ndarray:
         """(L,) prior_total of each of ``states``, computed once per state."""
@@ -400,11 +397,6 @@ class SparseDirichletModel(ForwardModel):
         return known
 
 
-#: _fill_support_rows' answers besides 0 (done): a row's prior total is not known yet (the caller
-#: computes it and asks again), or a support entry lies outside the columns.
-MISSING_PRIOR_TOTAL, OUTSIDE_COLUMNS = 1, 2
-
-
 @njit(cache=True)
 def _fill_support_rows(
     rows: np.ndarray,
@@ -418,18 +410,15 @@ def _fill_support_rows(
     prior_total_of: np.ndarray,
     alpha: float,
     means: bool,
-) -> int:
+) -> bool:
     """Rows (states[j], actions[j]) into zero ``rows`` (J, S), or (J, L) on sorted ``columns`` if
     ``on_columns``: count + alpha on each support entry, divided by the row's total plus its
-    prior total if ``means`` (elementwise as the dense model). Compiled: a request's few rows cost
-    a dozen numpy calls otherwise. Returns 0, MISSING_PRIOR_TOTAL or OUTSIDE_COLUMNS."""
+    prior total (known for these states) if ``means``, elementwise as the dense model. Compiled:
+    a request's few rows cost a dozen numpy calls otherwise. False if a support entry lies
+    outside the columns."""
     for j in range(len(states)):
         s, a = states[j], actions[j]
-        total = 1.0
-        if means:
-            if np.isnan(prior_total_of[s]):
-                return MISSING_PRIOR_TOTAL
-            total = slot_totals[s, a] + prior_total_of[s]
+        total = slot_totals[s, a] + prior_total_of[s] if means else 1.0
         for k in range(slots.shape[1]):
             t = slots[s, k]
             if t < 0:
@@ -438,10 +427,10 @@ def _fill_support_rows(
             if on_columns:
                 column = np.searchsorted(columns, t)
                 if column >= len(columns) or columns[column] != t:
-                    return OUTSIDE_COLUMNS
+                    return False
             value = slot_counts[s, a, k] + alpha
             rows[j, column] = value / total if means else value
-    return 0
+    return True
 
 
 @njit(cache=True)
