@@ -9,7 +9,10 @@ import pytest
 from eg_ros.core.blahut_arimoto import BlahutArimotoBatch, blahut_arimoto
 from eg_ros.core.newton_polish import (
     RANK_TOLERANCE,
+    _curvature,
     _distinct_rows,
+    _independent_by_qr,
+    _kkt_step,
     _surely_independent,
     _without_dependent_rows,
     information,
@@ -78,7 +81,8 @@ def test_dependent_rows_are_dropped_keeping_the_output_and_information():
     assert after >= before - 1e-15
 
 
-def test_independence_is_proven_only_where_the_svd_finds_full_rank():
+@pytest.mark.parametrize("proof", [_surely_independent, _independent_by_qr])
+def test_independence_is_proven_only_where_the_svd_finds_full_rank(proof):
     rng = np.random.default_rng(8)
     proven = 0
     for trial in range(300):
@@ -88,12 +92,52 @@ def test_independence_is_proven_only_where_the_svd_finds_full_rank():
         if trial % 3 == 2:  # nearly dependent, at every scale down to 1e-14
             matrix[:, 4] = matrix[:, 1] + 10.0 ** -rng.uniform(1, 14) * rng.random(30)
         singular = np.linalg.svd(matrix, compute_uv=False)
-        if _surely_independent(matrix):
+        if proof(matrix):
             proven += 1
             assert singular[-1] > RANK_TOLERANCE * singular[0]
         if trial % 3 == 1:
-            assert not _surely_independent(matrix)
+            assert not proof(matrix)
     assert proven >= 100  # the well-conditioned third at least
+
+
+def test_the_qr_proof_reaches_near_dependent_columns_the_gram_proof_cannot():
+    # The Gram matrix squares the condition number, so its proof stops near a singular-value
+    # ratio of 1e-5; Householder's works on the matrix itself, down to about 1e-9. The SVD is
+    # left only for the columns neither proves.
+    rng = np.random.default_rng(5)
+    for ratio, by_qr in ((1e-3, True), (1e-7, True), (1e-13, False)):
+        matrix = rng.random((22, 16))
+        matrix[:, 4] = matrix[:, 1] + ratio * rng.random(22)
+        singular = np.linalg.svd(matrix, compute_uv=False)
+        assert singular[-1] / singular[0] < 10 * ratio
+        assert _independent_by_qr(matrix) is by_qr
+        assert _surely_independent(matrix) is (ratio > 1e-4)
+
+
+def test_newton_s_step_solves_the_kkt_system_of_the_simplex():
+    # By Cholesky, (M + d I) s = divergence - lambda with sum s = 0: the bordered system the
+    # polish would otherwise hand to LAPACK.
+    rng = np.random.default_rng(6)
+    rows = rng.dirichlet(np.full(9, 0.5), size=6)
+    source = rng.dirichlet(np.ones(6))
+    curvature, scale = _curvature(rows, source)
+    output = source @ rows
+    np.testing.assert_allclose(curvature, (rows / output) @ rows.T, rtol=1e-13)
+    assert scale == curvature.diagonal().max()
+    divergence = rng.random(6)
+    for damping in (0.0, 1e-3):
+        step, solved = _kkt_step(curvature, divergence, damping)
+        system = np.zeros((7, 7))
+        system[:6, :6] = -curvature - damping * np.eye(6)
+        system[:6, 6], system[6, :6] = -1.0, 1.0
+        expected = np.linalg.solve(system, np.append(-divergence, 0.0))[:6]
+        assert solved
+        np.testing.assert_allclose(step, expected, rtol=1e-9, atol=1e-12)
+        assert abs(step.sum()) < 1e-12
+    # A singular M (two equal inputs) is reported, so that the polish damps it; damping solves it.
+    singular = np.ones((2, 2))
+    assert not _kkt_step(singular, np.array([0.3, 0.1]), 0.0)[1]
+    assert _kkt_step(singular, np.array([0.3, 0.1]), 1e-6)[1]
 
 
 def test_dependent_rows_found_with_or_without_the_svd_are_the_same():

@@ -38,7 +38,13 @@ KKT_SPREAD = 1e-13
 #: the largest. FULL_RANK_MARGIN: the ratio a cheap bound must prove before that SVD is skipped
 #: (far above the tolerance and above the Gram matrix's rounding, so the SVD could only have
 #: agreed).
-RANK_TOLERANCE, FULL_RANK_MARGIN = 1e-12, 1e-5
+#: QR_RANK_MARGIN: the same for the Householder bound tried next, which works on the matrix rather
+#: than its Gram matrix (so a ratio of 1e-10 is far above its rounding, about m n eps).
+RANK_TOLERANCE, FULL_RANK_MARGIN, QR_RANK_MARGIN = 1e-12, 1e-5, 1e-10
+#: The Newton iteration's own arithmetic: reassociation lets LLVM vectorise its short sums, which
+#: otherwise wait on every addition. Only the answer's bounds must be exact, and the caller
+#: evaluates those with _information.
+NEWTON_FASTMATH = {"reassoc", "contract"}
 
 
 @njit(cache=True)
@@ -48,8 +54,8 @@ def _information(
     """I(source) in nats and the (X,) divergences KL(p(.|x) || q) of one (X, Y) channel;
     ``neg_entropy`` (X,) holds sum_y p log p of each row. The divergence of an unused input that
     reaches an output with q = 0 is infinite (see :func:`_unreached_outputs_diverge`)."""
-    # BLAS products, as numpy's: a plain loop's sums round differently, and the line search below
-    # compares values of I to 1e-15.
+    # BLAS products, as numpy's and BA's iteration: the caller keeps a polished source by comparing
+    # its I with BA's bound to 1e-15, so both must round alike.
     output = source @ channel
     log_output = np.zeros(len(output))
     for y in range(len(output)):
@@ -58,6 +64,34 @@ def _information(
     divergence = neg_entropy - channel @ log_output
     value = source @ divergence
     _unreached_outputs_diverge(channel, output, divergence)
+    return value, divergence
+
+
+@njit(cache=True, fastmath=NEWTON_FASTMATH)
+def _active_information(
+    rows: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray
+) -> tuple[float, np.ndarray]:
+    """:func:`_information` on the few active rows of a polish, in plain loops: BLAS's call costs
+    more than these products."""
+    n, n_outputs = rows.shape
+    output = np.zeros(n_outputs)
+    for x in range(n):
+        mass = source[x]
+        for y in range(n_outputs):
+            output[y] += mass * rows[x, y]
+    log_output = np.zeros(n_outputs)
+    for y in range(n_outputs):
+        if output[y] > 0.0:
+            log_output[y] = np.log(output[y])
+    divergence = np.empty(n)
+    value = 0.0
+    for x in range(n):
+        total = neg_entropy[x]
+        for y in range(n_outputs):
+            total -= rows[x, y] * log_output[y]
+        divergence[x] = total
+        value += source[x] * total
+    _unreached_outputs_diverge(rows, output, divergence)
     return value, divergence
 
 
@@ -174,6 +208,56 @@ def _surely_independent(matrix: np.ndarray) -> bool:
     return 1.0 / inverse_norm > floor
 
 
+@njit(cache=True, fastmath=NEWTON_FASTMATH)
+def _independent_by_qr(matrix: np.ndarray) -> bool:
+    """Whether the n columns of an (m, n) matrix, m >= n, are proven independent with a wide
+    margin: sigma_min above QR_RANK_MARGIN times its Frobenius norm, which bounds sigma_max.
+
+    The proof: Householder's R is exactly that of the matrix plus an error E with ||E||_F about m
+    n eps ||matrix||_F (backward stability), and sigma_min(R) >= 1 / ||R^-1||_F, so sigma_min >=
+    1 / ||R^-1||_F - ||E||_F. False means "not proven", not "dependent". About 2 m n^2
+    operations, with no LAPACK call (an SVD of this size costs several times more)."""
+    m, n = matrix.shape
+    work = matrix.copy()
+    size = np.sqrt((matrix * matrix).sum())
+    if not size > 0.0:
+        return False
+    reflector = np.empty(m)
+    for k in range(n):
+        norm = 0.0
+        for i in range(k, m):
+            norm += work[i, k] * work[i, k]
+        norm = np.sqrt(norm)
+        if not norm > 0.0:
+            return False
+        alpha = -norm if work[k, k] >= 0.0 else norm
+        length = 0.0
+        for i in range(k, m):
+            reflector[i] = work[i, k]
+        reflector[k] -= alpha
+        for i in range(k, m):
+            length += reflector[i] * reflector[i]
+        work[k, k] = alpha
+        for j in range(k + 1, n):
+            dot = 0.0
+            for i in range(k, m):
+                dot += reflector[i] * work[i, j]
+            factor = 2.0 * dot / length
+            for i in range(k, m):
+                work[i, j] -= factor * reflector[i]
+    # ||R^-1||_F^2, column by column of the inverse (back substitution).
+    inverse_norm = 0.0
+    column = np.empty(n)
+    for c in range(n):
+        for i in range(c, -1, -1):
+            value = 1.0 if i == c else 0.0
+            for k in range(i + 1, c + 1):
+                value -= work[i, k] * column[k]
+            column[i] = value / work[i, i]
+            inverse_norm += column[i] ** 2
+    return 1.0 / np.sqrt(inverse_norm) > QR_RANK_MARGIN * size
+
+
 @njit(cache=True)
 def _without_dependent_rows(
     channel: np.ndarray, neg_entropy: np.ndarray, active: np.ndarray, source: np.ndarray
@@ -192,7 +276,9 @@ def _without_dependent_rows(
     n_outputs = rows.shape[1]
     constraints = np.ones((n_outputs + 1, n))
     constraints[:n_outputs] = rows.T
-    if n <= n_outputs + 1 and _surely_independent(constraints):
+    if n <= n_outputs + 1 and (
+        _surely_independent(constraints) or _independent_by_qr(constraints)
+    ):
         # The usual case (well-conditioned constraints): the SVD below would find no null space,
         # and costs far more than this test.
         return active, source / source.sum()
@@ -233,6 +319,70 @@ def _without_dependent_rows(
     return active, source / source.sum()
 
 
+@njit(cache=True, fastmath=NEWTON_FASTMATH)
+def _curvature(rows: np.ndarray, source: np.ndarray) -> tuple[np.ndarray, float]:
+    """(n, n) minus the Hessian of I at ``source`` on the (n, Y) active rows,
+    sum_y p(y|x) p(y|x') / q(y), and its largest diagonal entry."""
+    n, n_outputs = rows.shape
+    inverse_output = np.zeros(n_outputs)
+    for y in range(n_outputs):
+        total = 0.0
+        for x in range(n):
+            total += source[x] * rows[x, y]
+        if total > 0.0:
+            inverse_output[y] = 1.0 / total
+    curvature = np.empty((n, n))
+    scale = 0.0
+    for i in range(n):
+        for j in range(i + 1):
+            total = 0.0
+            for y in range(n_outputs):
+                total += rows[i, y] * rows[j, y] * inverse_output[y]
+            curvature[i, j] = total
+            curvature[j, i] = total
+        scale = max(scale, curvature[i, i])
+    return curvature, scale
+
+
+@njit(cache=True, fastmath=NEWTON_FASTMATH)
+def _kkt_step(
+    curvature: np.ndarray, divergence: np.ndarray, damping: float
+) -> tuple[np.ndarray, bool]:
+    """Newton's step (n,) on the simplex: (M + damping I) s = divergence - lambda, sum s = 0, for
+    the (n, n) ``curvature`` M, by Cholesky; False where a pivot is not positive."""
+    n = len(divergence)
+    factor = np.zeros((n, n))
+    for j in range(n):
+        pivot = curvature[j, j] + damping
+        for k in range(j):
+            pivot -= factor[j, k] * factor[j, k]
+        if not pivot > 0.0:
+            return np.zeros(n), False
+        root = np.sqrt(pivot)
+        factor[j, j] = root
+        for i in range(j + 1, n):
+            value = curvature[i, j]
+            for k in range(j):
+                value -= factor[i, k] * factor[j, k]
+            factor[i, j] = value / root
+    # M^-1 divergence and M^-1 1, by forward then back substitution.
+    solutions = np.empty((2, n))
+    for r in range(2):
+        column = solutions[r]
+        for i in range(n):
+            value = divergence[i] if r == 0 else 1.0
+            for k in range(i):
+                value -= factor[i, k] * column[k]
+            column[i] = value / factor[i, i]
+        for i in range(n - 1, -1, -1):
+            value = column[i]
+            for k in range(i + 1, n):
+                value -= factor[k, i] * column[k]
+            column[i] = value / factor[i, i]
+    multiplier = solutions[0].sum() / solutions[1].sum()
+    return solutions[0] - multiplier * solutions[1], True
+
+
 @njit(cache=True)
 def _more_damping(damping: float, scale: float) -> float:
     """The next Levenberg-Marquardt damping: ten times the last, starting at DAMPING_START of the
@@ -271,31 +421,25 @@ def _polish_source(
         # next (an input whose mass reaches 0 leaves the output, hence every other divergence,
         # unchanged).
         rows, negative = channel[active], neg_entropy[active]
-        value, divergence = _information(rows, negative, p)
+        value, divergence = _active_information(rows, negative, p)
         for _ in range(newton_steps):
-            n, n_outputs = rows.shape
-            output = p @ rows
-            scaled = np.zeros((n, n_outputs))
-            for x in range(n):
-                for y in range(n_outputs):
-                    if output[y] > 0.0:
-                        scaled[x, y] = rows[x, y] / output[y]
-            hessian = -(scaled @ rows.T)
-            system = np.zeros((n + 1, n + 1))
-            system[:n, :n] = hessian
-            system[:n, n] = -1.0
-            system[n, :n] = 1.0
-            if damping != 0.0:
+            n = rows.shape[0]
+            curvature, scale = _curvature(rows, p)
+            step, solved = _kkt_step(curvature, divergence, damping)
+            if not solved:
+                system = np.zeros((n + 1, n + 1))
+                system[:n, :n] = -curvature
+                system[:n, n] = -1.0
+                system[n, :n] = 1.0
                 for i in range(n):
                     system[i, i] -= damping
-            right = np.zeros(n + 1)
-            right[:n] = -divergence
-            scale = np.abs(np.diag(hessian)).max()
-            solved = True
-            try:
-                step = np.linalg.solve(system, right)[:n]
-            except Exception:  # a singular system (numba raises LinAlgError)
-                solved = False
+                right = np.zeros(n + 1)
+                right[:n] = -divergence
+                solved = True
+                try:
+                    step = np.linalg.solve(system, right)[:n]
+                except Exception:  # a singular system (numba raises LinAlgError)
+                    solved = False
             if not solved or not np.isfinite(step).all():
                 # Damping makes the system regular (the Hessian is negative semidefinite).
                 if damping < DAMPING_CAP * scale:
@@ -334,7 +478,7 @@ def _polish_source(
                     trial[hit] = 0.0
                 trial = np.maximum(trial, 0.0)
                 trial /= trial.sum()
-                trial_value, trial_divergence = _information(rows, negative, trial)
+                trial_value, trial_divergence = _active_information(rows, negative, trial)
                 if trial_value >= value - 1e-15 or size < 1e-12:
                     break
                 size, hit = size / 2, -1
