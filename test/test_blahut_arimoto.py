@@ -13,6 +13,8 @@ from eg_ros.core.blahut_arimoto import (
     BlahutArimotoBatch,
     blahut_arimoto,
     certify_near_best,
+    neg_entropy_beside_last,
+    row_neg_entropy,
     to_units,
 )
 from eg_ros.core.channel import compose_channels
@@ -307,3 +309,15 @@ def test_a_request_stops_at_the_work_budget_and_ties_what_it_cannot_separate(mon
     by_work = compute_gains(model, state, GainSettings("eg", 2), samples)
     assert not by_work.certified and by_work.iterations == 1
     np.testing.assert_array_equal(by_work.gains, by_iterations.gains)
+
+
+@pytest.mark.parametrize("width", [1, 7, 8, 9, 16, 21, 127, 128, 129, 300])
+def test_row_entropies_beside_the_baseline_equal_numpy_s_to_the_bit(width):
+    # Compiled up to 128 outputs and in numpy beyond: either way, the sums numpy's row_neg_entropy
+    # gives, so that BA's bounds do not move by a rounding.
+    rng = np.random.default_rng(width)
+    channels = rng.dirichlet(np.full(width, 0.3), size=(3, 5))
+    channels[0, 1] = channels[2, 1]  # a row equal to the baseline's
+    channels[1, 2, : (width + 1) // 2] = 0.0  # zeros, 0 log 0 = 0
+    channels[1, 2, -1] = 1.0 - channels[1, 2, :-1].sum()
+    np.testing.assert_array_equal(neg_entropy_beside_last(channels), row_neg_entropy(channels))

@@ -114,7 +114,7 @@ def test_the_request_s_row_entropies_give_the_same_terms():
     channels[1, 5] = np.eye(5)[1]  # a row with zeros
     sources = rng.dirichlet(np.ones(8), size=3)
     neg_entropy = neg_entropy_beside_last(channels)
-    np.testing.assert_allclose(neg_entropy, row_neg_entropy(channels), rtol=0, atol=1e-14)
+    np.testing.assert_array_equal(neg_entropy, row_neg_entropy(channels))
     plain = decompose_gain(channels, sources, [1])
     given = decompose_gain(channels, sources, [1], neg_entropy)
     for name in ("gain", "novelty", "progress", "residual"):

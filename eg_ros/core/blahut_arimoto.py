@@ -83,16 +83,76 @@ def row_neg_entropy(channels: np.ndarray) -> np.ndarray:
     return (channels * logs).sum(axis=-1)
 
 
+#: numpy sums a row of up to this many entries in eight running sums, and longer ones in halves.
+PAIRWISE_BLOCK = 128
+
+
 def neg_entropy_beside_last(channels: np.ndarray) -> np.ndarray:
     """(C, X) sum_y P log P of every row of a (C, X, Y) batch whose channels differ from the last
     in a few rows (the gains request's candidates beside its baseline): a row equal to the last
-    channel's takes its value, and logs are taken of the changed rows alone."""
+    channel's takes its value, and logs are taken of the changed rows alone. Equal to
+    :func:`row_neg_entropy` to the bit."""
+    if channels.shape[2] <= PAIRWISE_BLOCK:
+        # Compiled: in numpy, finding the changed rows cost as much as their logs.
+        return _neg_entropy_beside_last(np.ascontiguousarray(channels, dtype=np.float64))
     base = row_neg_entropy(channels[-1])
     result = np.empty(channels.shape[:2])
     result[:] = base
     changed = (channels[:-1] != channels[-1]).any(axis=2)
     result[:-1][changed] = row_neg_entropy(channels[:-1][changed])
     return result
+
+
+@njit(cache=True)
+def _neg_entropy_beside_last(channels: np.ndarray) -> np.ndarray:
+    """neg_entropy_beside_last of rows of at most PAIRWISE_BLOCK entries, compiled."""
+    n_channels, n_inputs, n_outputs = channels.shape
+    result = np.empty((n_channels, n_inputs))
+    products = np.empty(n_outputs)
+    last = channels[n_channels - 1]
+    for x in range(n_inputs):
+        result[n_channels - 1, x] = _row_neg_entropy(last[x], products)
+    for c in range(n_channels - 1):
+        for x in range(n_inputs):
+            row, base = channels[c, x], last[x]
+            same = True
+            for y in range(n_outputs):
+                if row[y] != base[y]:
+                    same = False
+                    break
+            result[c, x] = result[n_channels - 1, x] if same else _row_neg_entropy(row, products)
+    return result
+
+
+@njit(cache=True)
+def _row_neg_entropy(row: np.ndarray, products: np.ndarray) -> float:
+    """sum_y P log P of one (Y,) row, Y <= PAIRWISE_BLOCK, 0 log 0 = 0, summed in numpy's order
+    (so to the bit): eight running sums, then the rest; ``products`` (Y,) is scratch."""
+    n = len(row)
+    for y in range(n):
+        products[y] = row[y] * np.log(row[y]) if row[y] > 0.0 else 0.0
+    if n < 8:
+        total = 0.0
+        for y in range(n):
+            total += products[y]
+        return total
+    s0, s1, s2, s3 = products[0], products[1], products[2], products[3]
+    s4, s5, s6, s7 = products[4], products[5], products[6], products[7]
+    y = 8
+    while y < n - n % 8:
+        s0 += products[y]
+        s1 += products[y + 1]
+        s2 += products[y + 2]
+        s3 += products[y + 3]
+        s4 += products[y + 4]
+        s5 += products[y + 5]
+        s6 += products[y + 6]
+        s7 += products[y + 7]
+        y += 8
+    total = ((s0 + s1) + (s2 + s3)) + ((s4 + s5) + (s6 + s7))
+    for k in range(y, n):
+        total += products[k]
+    return total
 
 
 class BlahutArimotoBatch:
@@ -527,3 +587,4 @@ def compile_kernels() -> None:
         BlahutArimotoBatch(channels), np.array([0]), 1e-8, 1e-10, 40, Companion(1, 1e-6, 40)
     )
     BlahutArimotoBatch(channels).polish(np.array([0]))
+    neg_entropy_beside_last(channels)
