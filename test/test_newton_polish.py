@@ -168,7 +168,9 @@ def test_polish_accepts_any_array_layout_and_certifies_like_long_ba():
         )
 
 
-@pytest.mark.parametrize("case, iterations", [("a", 30), ("b", 30), ("c", 4), ("d", 0)])
+@pytest.mark.parametrize(
+    "case, iterations", [("a", 30), ("b", 30), ("c", 4), ("d", 0), ("e", 0)]
+)
 def test_polish_certifies_channels_whose_source_ba_could_not_repair(case, iterations):
     # Candidates' channels of EG runs, with the sources their requests started from. Newton's
     # step, long along an almost flat direction, would empty an input whose divergence exceeds the
@@ -176,8 +178,10 @@ def test_polish_certifies_channels_whose_source_ba_could_not_repair(case, iterat
     # that blocks the step after a sliver of its length (the same run, step 579). (c) A stale warm
     # start (100 x 100, T = 3, step 1419) needs 18 inputs to join, more than 8 rounds allow. (d) A
     # source with zeros (open room, T = 2, seed 1, step 122) whose Newton system is singular until
-    # damped. BA cannot revive a mass of 0, so from an unfinished polish the gap stayed above 1e-3
-    # for 10,000 iterations.
+    # damped. (e) At T = 5 two inputs took turns (100 x 100, seed 3, step 2707; the 38 inputs the
+    # polish visits): each joined with a fixed share, and Newton's first step emptied the other,
+    # for all 32 rounds; a join now bisects its share to where I still rises. BA cannot revive a
+    # mass of 0, so from an unfinished polish the gap stayed above 1e-3 for 10,000 iterations.
     data = np.load(Path(__file__).parent / "data" / "polish_joins.npz")
     channel, start = data[f"channel_{case}"], data[f"start_{case}"]
     batch = BlahutArimotoBatch(channel[None], start[None])
@@ -187,3 +191,18 @@ def test_polish_certifies_channels_whose_source_ba_could_not_repair(case, iterat
     batch.polish(np.array([0]))
     # Both bounds hold for any source, so a gap this small certifies the capacity.
     assert batch.gap[0] <= 1e-12
+
+
+def test_a_source_spread_over_more_inputs_than_outputs_starts_from_the_heaviest():
+    # 400 distinct inputs above the mass threshold, 6 outputs: at most 7 can be affinely
+    # independent, so the polish starts from the 7 heaviest, lets the others join, and still
+    # reaches the capacity that long BA finds.
+    rng = np.random.default_rng(12)
+    channel = rng.dirichlet(np.full(6, 0.7), size=400)
+    source = np.full(400, 1 / 400) + rng.uniform(0, 1e-4, 400)
+    polished = polish_source(channel, neg_entropy(channel), source / source.sum())
+    value, divergence = information(channel, neg_entropy(channel), polished)
+    long_run = blahut_arimoto(channel[None], 1e-11, 200_000)
+    assert divergence.max() - value <= 1e-12
+    assert (polished > 0).sum() <= 7
+    assert abs(value - long_run.capacity[0]) <= long_run.gap[0] + 1e-12

@@ -45,6 +45,8 @@ RANK_TOLERANCE, FULL_RANK_MARGIN, QR_RANK_MARGIN = 1e-12, 1e-5, 1e-10
 #: otherwise wait on every addition. Only the answer's bounds must be exact, and the caller
 #: evaluates those with _information.
 NEWTON_FASTMATH = {"reassoc", "contract"}
+#: A joining input's share is bisected in (0, JOINING_SHARE_MAX], this many times.
+JOINING_SHARE_MAX, JOINING_SHARE_BISECTIONS = 0.5, 20
 
 
 @njit(cache=True)
@@ -383,6 +385,32 @@ def _kkt_step(
     return solutions[0] - multiplier * solutions[1], True
 
 
+@njit(cache=True, fastmath=NEWTON_FASTMATH)
+def _joining_share(rows: np.ndarray, neg_entropy: np.ndarray, source: np.ndarray) -> float:
+    """The share t of the joining input, the last of the (n, Y) ``rows``, on the segment from
+    ``source`` (n,), whose last mass is 0, to that input alone: a point where I still rises, found
+    by bisecting the sign of dI/dt = D_last - sum_x source_x D_x (I is concave along the segment,
+    and rises at t = 0 since the input's divergence beats the capacity). So I at the start of
+    the next round exceeds this round's, and no pair of inputs can take turns for ever."""
+    n = len(source)
+    low, high = 0.0, JOINING_SHARE_MAX
+    trial = np.empty(n)
+    for _ in range(JOINING_SHARE_BISECTIONS):
+        middle = 0.5 * (low + high)
+        for x in range(n - 1):
+            trial[x] = (1.0 - middle) * source[x]
+        trial[n - 1] = middle
+        _, divergence = _active_information(rows, neg_entropy, trial)
+        slope = divergence[n - 1]
+        for x in range(n - 1):
+            slope -= source[x] * divergence[x]
+        if slope > 0.0:
+            low = middle
+        else:
+            high = middle
+    return low if low > 0.0 else JOINING_SHARE_MAX * 0.5 ** JOINING_SHARE_BISECTIONS
+
+
 @njit(cache=True)
 def _more_damping(damping: float, scale: float) -> float:
     """The next Levenberg-Marquardt damping: ten times the last, starting at DAMPING_START of the
@@ -409,7 +437,16 @@ def _polish_source(
     p = np.zeros(len(first))
     for i in range(len(group)):
         p[group[i]] += source[active[i]]
-    active, p = active[first], p / p.sum()
+    active = active[first]
+    limit = channel.shape[1] + 1
+    if len(active) > limit:
+        # More inputs than outputs + 1 are affinely dependent for sure, and removing them one by
+        # one costs an SVD of the whole set and a QR per input: at T = 5, a spread source's 235
+        # inputs took a second. Some capacity-achieving source uses at most as many inputs as
+        # there are outputs, so the heaviest of them start, and the others may join.
+        heaviest = np.argsort(-p, kind="mergesort")[:limit]
+        active, p = active[heaviest], p[heaviest]
+    p = p / p.sum()
     polished = source.copy()
     joining = -1  # the input that joined this round (a state index)
     for _ in range(rounds):
@@ -506,8 +543,10 @@ def _polish_source(
             break
         grown = np.empty(len(active) + 1, dtype=np.int64)
         grown[:-1], grown[-1] = active, joining
-        weights = np.empty(len(p) + 1)
-        weights[:-1], weights[-1] = p * (1 - 1e-3), 1e-3
+        weights = np.zeros(len(p) + 1)
+        weights[:-1] = p
+        share = _joining_share(channel[grown], neg_entropy[grown], weights)
+        weights[:-1], weights[-1] = p * (1 - share), share
         active, p = grown, weights
     return polished
 
