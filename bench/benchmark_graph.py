@@ -2,8 +2,9 @@
 """Benchmark: per-step cost of the ROS 2 graph beside the in-process core, same settings, same run.
 
 Runs scripts/run_experiment.py --compare-core (the graph first, then the core with the same seed)
-for each world in turn and prints both per-step times, the overhead the graph adds per step, and
-whether both made the same decisions. ``open:N`` is an N x N open room (a text map written for the
+for each world and horizon in turn and prints both per-step times, the overhead the graph adds per
+step, the graph's step latency (median, 99th percentile and largest, as the explorer measured
+it) and whether both made the same decisions. ``open:N`` is an N x N open room (a text map written for the
 run): the default compares the 9 x 9 room with a 100 x 100 one."""
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ def open_room_file(side: int, folder: Path) -> Path:
     return path
 
 
-def run_one(args: argparse.Namespace, world: str, scratch: Path) -> int:
+def run_one(args: argparse.Namespace, world: str, horizon: int, scratch: Path) -> int:
     if world.startswith("open:"):
         world = str(open_room_file(int(world.split(":")[1]), scratch))
     out = scratch / f"run_{len(list(scratch.glob('run_*')))}"
@@ -46,7 +47,7 @@ def run_one(args: argparse.Namespace, world: str, scratch: Path) -> int:
         "--criterion",
         args.criterion,
         "--horizon",
-        str(args.horizon),
+        str(horizon),
         "--steps",
         str(args.steps),
         "--seed",
@@ -63,11 +64,14 @@ def run_one(args: argparse.Namespace, world: str, scratch: Path) -> int:
     summary = json.loads((out / "summary.json").read_text())
     graph_ms = summary["seconds_exploring"] / args.steps * 1e3
     core_ms = summary["core_seconds"] / args.steps * 1e3
+    latency = summary["step_ms"]
     print(
-        f"{args.criterion} T={args.horizon} {world}, {args.steps} steps: graph {graph_ms:.2f}"
-        f" ms/step, core {core_ms:.2f} ms/step, graph overhead {graph_ms - core_ms:.2f} ms/step;"
-        f" start-up and collection {summary['seconds_total'] - summary['seconds_exploring']:.1f}"
-        f" s; identical decisions: {summary['graph_equals_core']}"
+        f"{args.criterion} T={horizon} {world}, {args.steps} steps: graph {graph_ms:.2f}"
+        f" ms/step (step p50 {latency['p50']:.2f}, p99 {latency['p99']:.2f}, max"
+        f" {latency['max']:.1f} ms), core {core_ms:.2f} ms/step, graph overhead"
+        f" {graph_ms - core_ms:.2f} ms/step; start-up and collection"
+        f" {summary['seconds_total'] - summary['seconds_exploring']:.1f} s; identical decisions:"
+        f" {summary['graph_equals_core']}"
     )
     return 0
 
@@ -78,15 +82,16 @@ def main() -> int:
     )
     parser.add_argument("--world", nargs="+", default=["open_room", "open:100"])
     parser.add_argument("--criterion", default="eg")
-    parser.add_argument("--horizon", type=int, default=3)
+    parser.add_argument("--horizon", type=int, nargs="+", default=[3])
     parser.add_argument("--steps", type=int, default=5000)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     scratch = Path(tempfile.mkdtemp(prefix="eg_ros_bench_"))
     for world in args.world:
-        code = run_one(args, world, scratch)
-        if code:
-            return code
+        for horizon in args.horizon:
+            code = run_one(args, world, horizon, scratch)
+            if code:
+                return code
     return 0
 
 
