@@ -184,3 +184,45 @@ def test_a_call_nobody_answers_ends_at_its_deadline_or_when_the_server_is_gone()
     finally:
         rclpy.shutdown(context=context)
         lock.close()
+
+
+def test_the_explorer_starts_its_clock_once_its_first_steps_services_are_discovered():
+    # Discovering the servers is the explorer's start-up: counted in the first step, it would be
+    # the run's slowest step. The explorer serves callbacks meanwhile, and goes on as soon as the
+    # gridworld's execute and the criterion's compute_gains (appearing later here) are both seen.
+    from eg_ros.core.map_loader import load_map
+    from eg_ros.nodes.explorer_node import DISCOVERY_WAIT, ExplorerNode
+    from eg_ros_interfaces.srv import ComputeGains, Execute
+
+    domain, lock = claim_domain_id(None)
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain)
+    try:
+        explorer = ExplorerNode(context=context)  # EG: served by the empowerment node
+        explorer.start(load_map("open_room"))
+        servers = rclpy.create_node("servers", context=context)
+        servers.create_service(Execute, "execute", lambda q, a: a, qos_profile=SERVICE_QOS)
+        late = []
+
+        def offer_gains():
+            if not late:
+                late.append(servers.create_service(
+                    ComputeGains, "empowerment/compute_gains", lambda q, a: a,
+                    qos_profile=SERVICE_QOS,
+                ))
+
+        servers.create_timer(0.5, offer_gains)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(explorer)
+        executor.add_node(servers)
+        explorer.executor_ = executor
+        started = time.monotonic()
+        explorer.await_services(explorer.config)
+        waited = time.monotonic() - started
+        assert late, "went on before compute_gains existed"
+        assert explorer.execute_client.service_is_ready()
+        assert explorer.gain_clients["empowerment"].service_is_ready()
+        assert 0.5 <= waited < DISCOVERY_WAIT
+    finally:
+        rclpy.shutdown(context=context)
+        lock.close()

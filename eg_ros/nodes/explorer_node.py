@@ -35,6 +35,9 @@ from eg_ros_interfaces.srv import ComputeGains, Execute, GetTransitions, Probe
 CONFIG_PARAMETERS = tuple(
     name for name in NODE_SETTINGS["explorer"] if name in ExplorerConfig.__dataclass_fields__
 )
+#: Longest wait, s, for the first step's services to be discovered before the run starts (a
+#: service still missing then is left to the calls' retries, which name it).
+DISCOVERY_WAIT = 5.0
 
 
 class ServiceUnavailable(RuntimeError):
@@ -156,6 +159,17 @@ class ExplorerNode(Node):
             backoff = min(backoff * 2, self.values["max_backoff"])
         attempts = self.values["max_attempts"]
         raise ServiceUnavailable(f"{what}: no answer after {attempts} attempts")
+
+    def await_services(self, config: ExplorerConfig) -> None:
+        """Serve callbacks until the services of the first step are discovered, for at most
+        DISCOVERY_WAIT s: a process started beside its servers discovers them only after a while,
+        and that is the explorer's start-up, not the first step's latency."""
+        server = config.gain_settings().criterion_entry.server
+        clients = [self.execute_client, *([self.gain_clients[server]] if server else [])]
+        deadline = time.monotonic() + DISCOVERY_WAIT
+        for client in clients:
+            while not client.service_is_ready() and time.monotonic() < deadline:
+                self._spin_for(0.05)
 
     def _spin_for(self, seconds: float) -> None:
         """Serve callbacks (parameter requests, ...) for ``seconds`` instead of sleeping."""
@@ -293,6 +307,7 @@ class ExplorerNode(Node):
         self.get_logger().info(f"exploring from state {state} at step {step} for {total} steps")
         if step:
             self.recount(step)
+        self.await_services(self.config)
         started, plan, probe, first = time.monotonic(), [], None, step
         while step < total:
             step_started = time.monotonic()
