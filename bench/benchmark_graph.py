@@ -4,8 +4,8 @@
 Runs scripts/run_experiment.py --compare-core (the graph first, then the core with the same seed)
 for each world and horizon in turn and prints both per-step times, the overhead the graph adds per
 step, the graph's step latency (median, 99th percentile and largest, as the explorer measured
-it) and whether both made the same decisions. ``open:N`` is an N x N open room (a text map written for the
-run): the default compares the 9 x 9 room with a 100 x 100 one."""
+it) and whether both made the same decisions. ``open:N`` is an N x N open room (a text map
+written for the run): the default compares the 9 x 9 room with a 100 x 100 one."""
 
 from __future__ import annotations
 
