@@ -441,9 +441,9 @@ def _polish_source(
     limit = channel.shape[1] + 1
     if len(active) > limit:
         # More inputs than outputs + 1 are affinely dependent for sure, and removing them one by
-        # one costs an SVD of the whole set and a QR per input: at T = 5, a spread source's 235
-        # inputs took a second. Some capacity-achieving source uses at most as many inputs as
-        # there are outputs, so the heaviest of them start, and the others may join.
+        # one costs an SVD of the whole set and a QR per input, which grows with the spread of
+        # the source. Some capacity-achieving source uses at most as many inputs as there are
+        # outputs, so the heaviest of them start, and the others may join.
         heaviest = np.argsort(-p, kind="mergesort")[:limit]
         active, p = active[heaviest], p[heaviest]
     p = p / p.sum()
