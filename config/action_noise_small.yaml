@@ -26,6 +26,7 @@ empowerment:
     stopping: gap
     tie_tolerance: 1.0e-08
     units: nats
+    anticipate: true
     landscape_horizon: 1
     landscape_every: 0
     wait_timeout: 10.0

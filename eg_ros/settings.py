@@ -286,6 +286,12 @@ SETTINGS: dict[str, Setting] = _settings(
         unit="s",
     ),
     Setting("units", "nats", "units of empowerment in answers", choices=UNITS, live=True),
+    Setting(
+        "anticipate",
+        True,
+        "compute a decision's gains once its transition and probe arrive, before the request",
+        live=True,
+    ),
     Setting("landscape_horizon", 1, "horizon of the landscape", low=1, live=True),
     Setting(
         "landscape_every",
@@ -351,6 +357,7 @@ NODE_SETTINGS: dict[str, tuple[str, ...]] = {
         "stopping",
         "tie_tolerance",
         "units",
+        "anticipate",
         "landscape_horizon",
         "landscape_every",
         "wait_timeout",

@@ -29,11 +29,12 @@ def test_the_sequence_gate_releases_a_waiter_when_reached_and_times_out_otherwis
     assert step(gate.reached(0, 1.0)) == (True, True)  # already there: no wait at all
     waiting, expiring = gate.reached(3, 10.0), gate.reached(9, 0.0)
     assert step(waiting) == (False, None) and step(expiring) == (False, None)
+    assert gate.awaited() == 9
     gate.set(2)  # not yet 3; the zero timeout has run out
     futures = [future for _, _, future in gate._waiting]
-    assert len(futures) == 1 and not futures[0].done()
+    assert len(futures) == 1 and not futures[0].done() and gate.awaited() == 3
     gate.set(3)
-    assert futures[0].result() is True and gate._waiting == []
+    assert futures[0].result() is True and gate._waiting == [] and gate.awaited() == 3
     late = gate.reached(5, 0.05)
     step(late)
     time.sleep(0.06)

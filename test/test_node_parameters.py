@@ -76,7 +76,9 @@ def test_a_node_declares_its_settings_and_refuses_what_they_refuse(context, name
             assert descriptor.read_only == (not setting.live), parameter
             assert descriptor.description.startswith(setting.description), parameter
             assert descriptor.additional_constraints == setting.rule(), parameter
-            if setting.live and (setting.choices or setting.type is not str):
+            # A bool has no value of its own type to refuse.
+            refusable = setting.type is not bool and (setting.choices or setting.type is not str)
+            if setting.live and refusable:
                 before = node.get_parameter(parameter).value
                 result = node.set_parameters([Parameter(parameter, value=refused_value(setting))])[
                     0

@@ -1,5 +1,6 @@
-"""empowerment: a mirror of the model's posterior (snapshot, then the update stream) that serves
-empowerment gains (eg) by Blahut-Arimoto, and the empowerment landscape of all states."""
+"""empowerment: a mirror of the model's posterior (its snapshot, then the transition stream it
+learns from) that serves empowerment gains (eg) by Blahut-Arimoto, and the empowerment landscape
+of all states."""
 
 from __future__ import annotations
 
@@ -23,22 +24,30 @@ from eg_ros.core.forward_model import ForwardModel
 from eg_ros.core.models import model_from_counts
 from eg_ros.core.explorer import LANDSCAPE_MAX_ITERATIONS, learn
 from eg_ros.core.empowerment import model_landscape
+from eg_ros.core.world import N_ACTIONS
+from eg_ros.nodes.anticipation import Anticipated, AnticipationCounts
 from eg_ros.nodes.parameters import declare_settings
 from eg_ros.settings import default
 from eg_ros.nodes.answers import RetryLater, answers
 from eg_ros.nodes.executor import exit_with, spin
 from eg_ros.nodes.gate import SequenceGate
 from eg_ros.nodes.maps import learn_grid
-from eg_ros.nodes.messages import grid_message, transition_from_msg
+from eg_ros.nodes.messages import grid_message, probe_from_msg, transition_from_msg
 from eg_ros.nodes.samples import request_samples
-from eg_ros.nodes.qos import LATCHED_QOS, SERVICE_QOS, STREAM_QOS
-from eg_ros_interfaces.msg import ModelUpdate
+from eg_ros.nodes.qos import LATCHED_QOS, LATEST_QOS, SERVICE_QOS, STREAM_QOS
+from eg_ros.transition_record import Step
+from eg_ros_interfaces.msg import ProbeResult, Transition as TransitionMsg
 from eg_ros_interfaces.srv import ComputeGains, GetLandscape, GetSnapshot
 
 #: Seconds without an answer from model/snapshot before it is asked again.
 SNAPSHOT_RESEND_AFTER = 2.0
 #: The mirror's sequence before its first snapshot: below every sequence a request can expect.
 NO_SNAPSHOT = -1
+#: Seconds the mirror may miss transitions (after a restart) before it resyncs from the model's
+#: snapshot: the model repairs its own gaps from the gridworld meanwhile.
+GAP_PATIENCE = 0.5
+#: Transitions held for the mirror while it waits for a snapshot; the oldest go first beyond this.
+MAX_PENDING = 10_000
 
 
 class EmpowermentNode(Node):
@@ -68,7 +77,14 @@ class EmpowermentNode(Node):
         self.mirrored = SequenceGate(NO_SNAPSHOT)  # every request waits for the first snapshot
         self.warm_starts = WarmStarts()
         self._resyncing = False
+        self._pending: dict[int, Step] = {}  # transitions received, not yet applied, by step
+        self._gap_since: float | None = None
+        self._unfit_step = -1
         self._since_landscape = 0
+        self._probe: ProbeResult | None = None  # the newest probe the gridworld drew
+        self._last_request: ComputeGains.Request | None = None  # its settings are anticipated
+        self.anticipated: Anticipated | None = None
+        self.counts = AnticipationCounts()
         self.landscape_pub = self.create_publisher(
             OccupancyGrid, "empowerment_landscape", LATCHED_QOS
         )
@@ -79,8 +95,14 @@ class EmpowermentNode(Node):
         self.snapshot_client = self.create_client(
             GetSnapshot, "model/snapshot", qos_profile=SERVICE_QOS, callback_group=group
         )
+        # The stream the model learns from, not its model_update: the same transitions in the same
+        # order, one hop earlier, so that a decision's gains can be computed while the explorer
+        # still receives the execute answer.
         self.create_subscription(
-            ModelUpdate, "model_update", self.on_update, STREAM_QOS, callback_group=group
+            TransitionMsg, "transition", self.on_transition, STREAM_QOS, callback_group=group
+        )
+        self.create_subscription(
+            ProbeResult, "probe_result", self.on_probe, LATEST_QOS, callback_group=group
         )
         self.create_service(
             ComputeGains,
@@ -100,6 +122,11 @@ class EmpowermentNode(Node):
         self._snapshot_sent = 0.0
         self.create_timer(0.1, self.housekeeping, callback_group=group)
         self.resync("start")
+
+    def destroy_node(self) -> None:
+        if getattr(self, "counts", None) is not None:  # started: the map had arrived
+            self.get_logger().info(self.counts.summary())
+        super().destroy_node()
 
     def settings_for(self, request: ComputeGains.Request) -> GainSettings:
         """The GainSettings of a gains request (ValueError naming a bad field), reused across
@@ -134,13 +161,22 @@ class EmpowermentNode(Node):
     # ------------------------------------------------------------------------------------
     def resync(self, why: str) -> None:
         """Ask for the model's whole posterior (sent by housekeeping once the model serves);
-        updates that arrive meanwhile are covered by the snapshot or re-applied after it."""
+        transitions that arrive meanwhile are held and applied after it, from its sequence on."""
         if not self._resyncing:
             self._resyncing, self._snapshot_request = True, None
             self.get_logger().info(f"resynchronising from the model's snapshot ({why})")
 
     def housekeeping(self) -> None:
         self.mirrored.expire()
+        missing = self.missing()
+        now = time.monotonic()
+        if not missing or self._resyncing:
+            self._gap_since = None
+        elif self._gap_since is None:
+            self._gap_since = now
+        elif now - self._gap_since > GAP_PATIENCE:
+            self._gap_since = None
+            self.resync(missing)
         if not self._resyncing or not self.snapshot_client.service_is_ready():
             return
         if (
@@ -172,27 +208,110 @@ class EmpowermentNode(Node):
         self._resyncing = False
         self.mirrored.set(int(response.sequence))
         self.get_logger().info(f"mirror at sequence {response.sequence} ({model.n_states} states)")
+        for step in [step for step in self._pending if step < self.mirrored.value]:
+            del self._pending[step]  # in the snapshot
+        self._apply_pending()
 
-    def on_update(self, msg: ModelUpdate) -> None:
+    def on_transition(self, msg: TransitionMsg) -> None:
+        step = transition_from_msg(msg)
+        if step.step < self.mirrored.value:
+            return  # applied already
+        if len(self._pending) >= MAX_PENDING:
+            del self._pending[min(self._pending)]  # no snapshot for long: a resync will cover it
+        self._pending[step.step] = step
+        self._apply_pending()
+
+    def _apply_pending(self) -> None:
+        """Apply the held transitions that continue the mirror, in step order."""
         if self.model is None or self._resyncing:
-            return  # the coming snapshot includes it or later ones
-        sequence = int(msg.sequence)
-        if sequence <= self.mirrored.value:
             return
-        if sequence != self.mirrored.value + 1:
-            self.get_logger().error(
-                f"gap in the model updates: mirror at {self.mirrored.value}, received {sequence}"
+        applied = False
+        while (step := self._pending.get(self.mirrored.value)) is not None:
+            if not step.fits(self.model.n_states):
+                if step.step != self._unfit_step:  # said once; the model refuses it too
+                    self._unfit_step = step.step
+                    self.get_logger().error(
+                        f"transition {step} does not fit this mirror of {self.model.n_states}"
+                        " states; it is not applied"
+                    )
+                break
+            del self._pending[step.step]
+            learn(self.model, step, step.learnt)
+            self.mirrored.set(self.mirrored.value + 1)
+            applied = True
+            self._since_landscape += 1
+            every = self.values["landscape_every"]
+            if every and self._since_landscape >= every:
+                self._since_landscape = 0
+                self.publish_landscape(self.values["landscape_horizon"])
+        if applied:
+            self.anticipate()
+
+    def missing(self) -> str:
+        """Why the mirror lacks transitions that exist ('' if it does not): a gap before those
+        it holds, or a request expecting more (a transition published before this node's
+        subscription matched a restarted gridworld reaches only the model, by its repair)."""
+        mirror = self.mirrored.value
+        if self._pending and min(self._pending) > mirror:
+            return f"gap: the mirror at {mirror}, transitions from step {min(self._pending)} held"
+        if self.model is not None and self.mirrored.awaited() > mirror:
+            return f"behind: the mirror at {mirror}, a request expects {self.mirrored.awaited()}"
+        return ""
+
+    # -- anticipation
+    # ---------------------------------------------------------------------------------
+    def on_probe(self, msg: ProbeResult) -> None:
+        self._probe = msg
+        self.anticipate()
+
+    def anticipate(self) -> None:
+        """Compute the next decision's gains as soon as the mirror has its transition and the
+        gridworld's probe for it has arrived, with the settings of the last request.
+
+        Only oracle requests: their try-outs are the probe, which the gridworld draws only when a
+        decision follows (a predictive request's draws need no probe, so nothing says whether a
+        request will come for this step)."""
+        probe, template = self._probe, self._last_request
+        if (
+            not self.values["anticipate"]
+            or probe is None
+            or template is None
+            or self.model is None
+            or self._resyncing
+            or int(probe.step) != self.mirrored.value
+            or (self.anticipated is not None and self.anticipated.step == int(probe.step))
+        ):
+            return
+        try:
+            settings = self.settings_for(template)
+            samples = probe_from_msg(probe)
+            shape = (
+                len(settings.candidates(N_ACTIONS)),
+                settings.draws,
+                settings.trajectory_length,
             )
-            self.resync("gap")
+            if settings.gain_mode != "oracle" or samples.shape != shape:
+                return
+            state = int(probe.state)
+            self.model.check_state(state)
+            warm = self.warm_starts.get(state, settings.horizon)
+            result = compute_gains(self.model, state, settings, samples, warm)
+        # Never fatal here: the request, if it comes, computes again and answers with the error.
+        except Exception:  # noqa: BLE001
             return
-        step = transition_from_msg(msg.transition)
-        learn(self.model, step, step.learnt)
-        self.mirrored.set(sequence)
-        self._since_landscape += 1
-        every = self.values["landscape_every"]
-        if every and self._since_landscape >= every:
-            self._since_landscape = 0
-            self.publish_landscape(self.values["landscape_horizon"])
+        if self.anticipated is not None:
+            self.counts.wasted += 1
+        self.anticipated = Anticipated(
+            step=int(probe.step),
+            state=state,
+            settings=settings,
+            samples=samples,
+            warm=warm,
+            model=self.model,
+            sequence=self.mirrored.value,
+            result=result,
+            decomposition=result.decomposition(),
+        )
 
     # -- services
     # -------------------------------------------------------------------------------------
@@ -220,15 +339,30 @@ class EmpowermentNode(Node):
         self.model.check_state(request.state)
         samples = request_samples(self.model, request, settings)
         warm = self.warm_starts.get(int(request.state), settings.horizon)
-        result = compute_gains(self.model, int(request.state), settings, samples, warm)
+        ahead = self.anticipated
+        if ahead is not None and ahead.serves(
+            int(request.step),
+            int(request.state),
+            settings,
+            samples,
+            warm,
+            self.model,
+            self.mirrored.value,
+        ):
+            result, parts, self.anticipated = ahead.result, ahead.decomposition, None
+            self.counts.taken += 1
+        else:
+            result = compute_gains(self.model, int(request.state), settings, samples, warm)
+            parts = result.decomposition()
+            self.counts.computed += 1
         self.warm_starts.put(int(request.state), settings.horizon, result)
+        self._last_request = request
         response.sequence = self.mirrored.value
         response.gains = np.asarray(to_units(result.gains, units)).tolist()
         response.gaps = np.asarray(to_units(result.candidate_gaps, units)).tolist()
         response.empowerment = float(to_units(result.empowerment, units))
         response.empowerment_gap = float(to_units(result.empowerment_gap, units))
         response.iterations, response.certified = result.iterations, result.certified
-        parts = result.decomposition()
         if parts is not None:
             response.novelty = np.asarray(to_units(parts.novelty, units)).tolist()
             response.progress = np.asarray(to_units(parts.progress, units)).tolist()

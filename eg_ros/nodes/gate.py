@@ -40,6 +40,13 @@ class SequenceGate:
                 still.append((target, deadline, future))
         self._waiting = still
 
+    def awaited(self) -> int:
+        """The largest value a caller still waits for (``value`` if none waits)."""
+        return max(
+            (target for target, _, future in self._waiting if not future.done()),
+            default=self.value,
+        )
+
     async def reached(self, target: int, timeout: float) -> bool:
         """Wait until ``value >= target`` or about ``timeout`` seconds pass, without blocking the
         executor."""

@@ -13,11 +13,11 @@ from eg_ros.nodes.answers import answers
 from eg_ros.nodes.executor import exit_with, spin
 from eg_ros.nodes.maps import check_live_thresholds, grid_of_live_map, when_map_arrives
 from eg_ros.nodes.messages import cell_centre, FRAME, grid_message, probe_to_msg, transition_to_msg
-from eg_ros.nodes.qos import LATCHED_QOS, SERVICE_QOS, STREAM_QOS
+from eg_ros.nodes.qos import LATCHED_QOS, LATEST_QOS, SERVICE_QOS, STREAM_QOS
 from eg_ros.worlds import make_world, record_identity
 from eg_ros.nodes.parameters import declare_settings
 from eg_ros.settings import check
-from eg_ros_interfaces.msg import State, Transition as TransitionMsg
+from eg_ros_interfaces.msg import ProbeResult, State, Transition as TransitionMsg
 from eg_ros_interfaces.srv import Execute, GetTransitions, Probe
 
 MAX_PROBE_HORIZON = 6
@@ -59,6 +59,7 @@ class GridworldNode(Node):
         self.state_pub = self.create_publisher(State, "state", LATCHED_QOS)
         self.transition_pub = self.create_publisher(TransitionMsg, "transition", STREAM_QOS)
         self.pose_pub = self.create_publisher(PoseStamped, "agent_pose", 10)
+        self.probe_pub = self.create_publisher(ProbeResult, "probe_result", LATEST_QOS)
         self.map_pub = self.create_publisher(OccupancyGrid, "map", LATCHED_QOS)
         self.create_service(Execute, "execute", self.execute, qos_profile=SERVICE_QOS)
         self.create_service(Probe, "probe", self.probe, qos_profile=SERVICE_QOS)
@@ -81,20 +82,26 @@ class GridworldNode(Node):
             self.record.close()  # checkpoints the WAL into the one file a user copies
         super().destroy_node()
 
-    def publish_state(self, reset: bool, stamp: Time | None = None) -> None:
+    def publish_state(self, reset: bool, stamp: Time | None = None, later: bool = False) -> None:
+        """Publish the state (and pose) the world is in now; ``later``: once the current service
+        callback has answered."""
         stamp = self.get_clock().now().to_msg() if stamp is None else stamp
         msg = State()
         msg.header.stamp, msg.header.frame_id = stamp, FRAME
         msg.step, msg.state, msg.reset = self.world.step_count, self.world.state, reset
         msg.x, msg.y = (int(v) for v in self.grid.cells[self.world.state])
-        self.state_pub.publish(msg)
-        if self.pose_pub.get_subscription_count() == 0:
-            return  # a volatile topic: a pose nobody receives is lost anyway, so skip the work
-        pose = PoseStamped()
-        pose.header = msg.header
-        pose.pose.position.x, pose.pose.position.y = cell_centre(self.grid, self.world.state)
-        pose.pose.orientation.w = 1.0
-        self.pose_pub.publish(pose)
+        messages = [(self.state_pub, msg)]
+        # A volatile topic: a pose nobody receives is lost anyway, so skip the work.
+        if self.pose_pub.get_subscription_count() > 0:
+            pose = PoseStamped()
+            pose.header = msg.header
+            pose.pose.position.x, pose.pose.position.y = cell_centre(self.grid, self.world.state)
+            pose.pose.orientation.w = 1.0
+            messages.append((self.pose_pub, pose))
+        if later and self.executor is not None:
+            self.executor.create_task(publish_all, messages)
+        else:
+            publish_all(messages)
 
     def _probe(self, samples: int, horizon: int):
         check("samples", samples)
@@ -111,17 +118,16 @@ class GridworldNode(Node):
     def execute(self, request: Execute.Request, response: Execute.Response) -> Execute.Response:
         step = int(request.step)
         action_index(int(request.action))  # ValueError naming the valid actions
+        transition = None  # the step executed now, if any
         if step < self.world.step_count:
             # A retried request: answer with what happened, never step twice.
-            transition = self.history[step]
-            if transition.action != request.action:
+            executed = self.history[step]
+            if executed.action != request.action:
                 raise ValueError(
-                    f"step {step} was already executed with action {transition.action}, "
+                    f"step {step} was already executed with action {executed.action}, "
                     f"not {request.action}"
                 )
-            response.transition = transition_to_msg(
-                transition, self.get_clock().now().to_msg()
-            )
+            response.transition = transition_to_msg(executed, self.get_clock().now().to_msg())
             response.message = f"step {step} was already executed; returning its transition"
         elif step > self.world.step_count:
             raise ValueError(
@@ -141,12 +147,17 @@ class GridworldNode(Node):
                 transition, self.get_clock().now().to_msg()
             )
             self.transition_pub.publish(response.transition)
-            self.publish_state(
-                reset=transition.reset_to >= 0, stamp=response.transition.header.stamp
-            )
         if request.probe_samples > 0 and step + 1 == self.world.step_count:
             response.probe = self._probe(
                 int(request.probe_samples), max(1, int(request.probe_horizon))
+            )
+            # Beside the transition, the empowerment node has all the next decision needs, and
+            # computes it while this answer travels to the explorer (its parameter anticipate).
+            self.probe_pub.publish(response.probe)
+        if transition is not None:
+            # Once the answer is sent: the explorer waits for it, no node of the graph for this.
+            self.publish_state(
+                transition.reset_to >= 0, response.transition.header.stamp, later=True
             )
         return response
 
@@ -173,6 +184,12 @@ class GridworldNode(Node):
         stamp = self.get_clock().now().to_msg()
         response.transitions = [transition_to_msg(t, stamp) for t in chosen]
         return response
+
+
+def publish_all(messages: list[tuple]) -> None:
+    """Publish each (publisher, message) pair, in order."""
+    for publisher, msg in messages:
+        publisher.publish(msg)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -12,7 +12,7 @@ from rclpy.node import Node
 from eg_ros.core.criteria import GainSettings, check_served, compute_gains
 from eg_ros.core.models import forward_model
 from eg_ros.core.explorer import learn
-from eg_ros.core.world import N_ACTIONS, Transition
+from eg_ros.core.world import Transition
 from eg_ros.transition_record import Step, TransitionRecord
 from eg_ros.nodes.parameters import declare_settings
 from eg_ros.settings import default
@@ -128,8 +128,7 @@ class ModelNode(Node):
         A transition that does not fit is neither applied nor queued: the gridworld keeps the step,
         and gains requests expecting it are answered RETRY_LATER until the explorer gives up and
         names the reason."""
-        states = (transition.state, transition.next_state, *transition.try_outs)
-        if max(states) < self.model.n_states and 0 <= transition.action < N_ACTIONS:
+        if transition.fits(self.model.n_states):
             return True
         if transition.step != self._unfit_step:
             self._unfit_step = transition.step

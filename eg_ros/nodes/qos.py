@@ -7,6 +7,10 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 #: Every transition must arrive: reliable, and nothing dropped from history while a reader is slow.
 STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+#: A sample that only its newest copy is worth receiving (a probe for the next decision).
+LATEST_QOS = QoSProfile(
+    depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE
+)
 #: Grids for RViz and late subscribers: the latest one is kept for whoever joins.
 LATCHED_QOS = QoSProfile(
     depth=1,
