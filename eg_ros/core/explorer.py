@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import asdict, dataclass, field
+from functools import cached_property
 from typing import Callable
 
 import numpy as np
@@ -70,6 +71,12 @@ class ExplorerConfig:
             check(name, getattr(self, name))
 
     def gain_settings(self) -> GainSettings:
+        """What a decision computes: built once per configuration, as validating it is not free
+        at every step."""
+        return self._gain_settings
+
+    @cached_property
+    def _gain_settings(self) -> GainSettings:
         return GainSettings(
             self.criterion,
             self.horizon,

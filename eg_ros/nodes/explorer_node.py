@@ -26,7 +26,7 @@ from eg_ros.nodes.answers import RETRY_LATER
 from eg_ros.nodes.calls import call_until_answered, CallTimes
 from eg_ros.nodes.executor import exit_with, spin
 from eg_ros.nodes.maps import learn_grid
-from eg_ros.nodes.messages import grid_message, probe_from_msg, transition_from_msg
+from eg_ros.nodes.messages import grid_message, transition_from_msg
 from eg_ros.nodes.qos import LATCHED_QOS, SERVICE_QOS
 from eg_ros_interfaces.msg import Progress, State
 from eg_ros_interfaces.srv import ComputeGains, Execute, GetTransitions, Probe
@@ -205,7 +205,8 @@ class ExplorerNode(Node):
             expected_sequence=step,
         )
         if config.gain_mode == "oracle":
-            if probe is None or probe_from_msg(probe).shape != (
+            # The sizes the probe declares (the server checks its data against them).
+            if probe is None or (probe.candidates, probe.samples, probe.length) != (
                 n_candidates,
                 settings.draws,
                 settings.trajectory_length,
