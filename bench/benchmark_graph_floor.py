@@ -3,21 +3,19 @@
 
 Four processes in the graph's topology, with its message types, QoS and waiting, doing nothing
 else: an *execute* server that answers with a transition and publishes it (gridworld), a relay that
-turns each transition into a model update (model), a *compute_gains* server that waits, as a
-coroutine, for the update it is told to expect and answers five zero gains (empowerment), and a
-client that executes a step and then asks for gains, spinning until each future completes
-(explorer). No world, no posterior, no Blahut-Arimoto, no record, no progress messages. What a step
-costs here is what the design costs in rclpy over Fast DDS on this machine;
-bench/benchmark_graph.py measures the real graph against the core.
+turns each transition into a model update (model), a *compute_gains* server that mirrors the
+``transition`` stream and waits, as a coroutine, for the transition it is told to expect, then
+answers five zero gains (empowerment), and a client that executes a step and then asks for gains,
+spinning until each future completes (explorer). No world, no posterior, no Blahut-Arimoto, no
+anticipation, no record, no progress messages. What a step costs here is what the design costs in
+rclpy over Fast DDS on this machine; bench/benchmark_graph.py measures the real graph against the
+core.
 
-``--design direct`` measures one alternative that the issue's topology does not allow: the
-empowerment process mirrors the ``transition`` stream itself instead of waiting for the model's
-``model_update`` (the model still relays, as it would still serve IG, PE and novelty). It takes one
-topic hop off a step's path. Two more leave the issue's service contract: ``--design topic_pairs``
-keeps the topology but replaces each service by a request topic and an answer topic, and ``--design
-topics`` makes a step three one-way hops (explorer -> gridworld ``action``, gridworld ->
-empowerment ``transition``, empowerment -> explorer ``gains``), the empowerment process mirroring
-transitions itself.
+``--design relay`` has the empowerment process wait for the model's ``model_update`` instead, one
+topic hop later. Two more leave the graph's service contract: ``--design topic_pairs`` keeps the
+topology but replaces each service by a request topic and an answer topic, and ``--design topics``
+makes a step three one-way hops (explorer -> gridworld ``action``, gridworld -> empowerment
+``transition``, empowerment -> explorer ``gains``).
 
 ``--executor single`` runs every process on rclpy's SingleThreadedExecutor instead of the
 EventsExecutor the nodes use (eg_ros.nodes.executor.make_executor), to compare the two side by
@@ -91,7 +89,7 @@ def run_role(role: str, steps: int, design: str = "graph", executor_kind: str = 
         node.create_subscription(Transition, "transition", relay, STREAM_QOS)
     elif role == "empowerment":
         group, mirrored = ReentrantCallbackGroup(), SequenceGate()
-        if design == "direct":
+        if design in ("graph", "topic_pairs"):
             node.create_subscription(
                 Transition,
                 "transition",
@@ -183,7 +181,7 @@ def run_role(role: str, steps: int, design: str = "graph", executor_kind: str = 
             if gains.sequence != step + 1:
                 raise SystemExit(f"step {step}: gains for {gains.sequence} arrived")
             seconds.append(time.perf_counter() - started)
-    for step in range(steps if design in ("graph", "direct") else 0):
+    for step in range(steps if design in ("graph", "relay") else 0):
         started = time.perf_counter()
         future = execute_client.call_async(Execute.Request(step=step, action=step % 5))
         wait(future)
@@ -215,12 +213,12 @@ def main() -> int:
     parser.add_argument("--steps", type=int, default=3000)
     parser.add_argument(
         "--design",
-        choices=("graph", "direct", "topic_pairs", "topics"),
+        choices=("graph", "relay", "topic_pairs", "topics"),
         default="graph",
         help=(
-            "graph: the graph's topology; direct: the empowerment process mirrors transitions;"
-            " topic_pairs: the graph's, each service a pair of topics; topics: three one-way hops"
-            " a step, no service"
+            "graph: the graph's topology; relay: the empowerment process waits for the model's"
+            " updates; topic_pairs: the graph's, each service a pair of topics; topics: three"
+            " one-way hops a step, no service"
         ),
     )
     parser.add_argument(
