@@ -124,11 +124,20 @@ def test_gains_computed_ahead_are_the_requests_own_and_only_its_inputs_take_them
     probe.next_states = list(reversed(probe.next_states))
     call(executor, gains, request(5, answer, probe))
     assert empowerment.counts.taken == 3 and empowerment.counts.computed == 2
-    # Switched off, nothing is computed ahead.
-    empowerment.set_parameters([Parameter("anticipate", value=False)])
+    # One computation ahead per request: a client that stops asking (its criterion swapped to one
+    # the model serves) is not followed step after step.
     step(5, 1)
-    spin_until(executor, lambda: empowerment.mirrored.value == 6)
-    assert empowerment.anticipated.step == 5  # the last one, for the reversed probe
+    spin_until(executor, lambda: empowerment.anticipated.step == 6)
+    assert empowerment.counts.wasted == 1  # the reversed probe's step's
+    step(6, 0)
+    spin_until(executor, lambda: empowerment.mirrored.value == 7)
+    assert empowerment.anticipated.step == 6 and empowerment.counts.wasted == 1
+    # Switched off, nothing is computed ahead, even after a request.
+    empowerment.set_parameters([Parameter("anticipate", value=False)])
+    call(executor, gains, request(8, step(7, 3)))
+    step(8, 3)
+    spin_until(executor, lambda: empowerment.mirrored.value == 9)
+    assert empowerment.anticipated.step == 6 and empowerment.counts.computed == 3
 
 
 def test_the_mirror_follows_the_transition_stream_and_resyncs_when_it_misses_some(context):

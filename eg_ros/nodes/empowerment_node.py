@@ -266,7 +266,8 @@ class EmpowermentNode(Node):
 
     def anticipate(self) -> None:
         """Compute the next decision's gains as soon as the mirror has its transition and the
-        gridworld's probe for it has arrived, with the settings of the last request.
+        gridworld's probe for it has arrived, with the settings of the last request, once per
+        request.
 
         Only oracle requests: their try-outs are the probe, which the gridworld draws only when a
         decision follows (a predictive request's draws need no probe, so nothing says whether a
@@ -301,6 +302,9 @@ class EmpowermentNode(Node):
             return
         if self.anticipated is not None:
             self.counts.wasted += 1
+        # One anticipation per request: a client that stopped asking (the criterion swapped to
+        # one the model serves) costs one computation, not one per step.
+        self._last_request = None
         self.anticipated = Anticipated(
             step=int(probe.step),
             state=state,
