@@ -28,9 +28,9 @@ from eg_ros.nodes.empowerment_node import EmpowermentNode  # noqa: E402
 from eg_ros.nodes.gridworld_node import GridworldNode  # noqa: E402
 from eg_ros.nodes.messages import grid_message  # noqa: E402
 from eg_ros.nodes.model_node import ModelNode  # noqa: E402
-from eg_ros.nodes.qos import LATCHED_QOS, SERVICE_QOS, STREAM_QOS  # noqa: E402
+from eg_ros.nodes.qos import LATCHED_QOS, LATEST_QOS, SERVICE_QOS, STREAM_QOS  # noqa: E402
 from eg_ros.orchestration import claim_domain_id  # noqa: E402
-from eg_ros_interfaces.msg import Transition  # noqa: E402
+from eg_ros_interfaces.msg import ProbeResult, Transition  # noqa: E402
 from eg_ros_interfaces.srv import ComputeGains, Execute  # noqa: E402
 
 HORIZON = 2
@@ -117,6 +117,13 @@ def test_gains_computed_ahead_are_the_requests_own_and_only_its_inputs_take_them
         assert np.array_equal(response.gains, own.gains)
         assert np.array_equal(response.gaps, own.candidate_gaps)
         assert response.sequence == number + 1
+    # A probe delivered after its request was answered is not computed again.
+    late = client.create_publisher(ProbeResult, "probe_result", LATEST_QOS)
+    spin_until(executor, lambda: late.get_subscription_count() >= 1)
+    late.publish(answer.probe)
+    settle = time.monotonic() + 0.5
+    spin_until(executor, lambda: time.monotonic() > settle)
+    assert empowerment.anticipated is None
     # Another probe (the same states in another order) is another input: computed on request.
     answer = step(4, 2)
     spin_until(executor, lambda: empowerment.anticipated is not None)

@@ -280,6 +280,7 @@ class EmpowermentNode(Node):
             or self.model is None
             or self._resyncing
             or int(probe.step) != self.mirrored.value
+            or int(probe.step) <= int(template.step)  # answered already (the probe came late)
             or (self.anticipated is not None and self.anticipated.step == int(probe.step))
         ):
             return
