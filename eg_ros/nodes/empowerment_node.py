@@ -24,7 +24,6 @@ from eg_ros.core.forward_model import ForwardModel
 from eg_ros.core.models import model_from_counts
 from eg_ros.core.explorer import LANDSCAPE_MAX_ITERATIONS, learn
 from eg_ros.core.empowerment import model_landscape
-from eg_ros.core.world import N_ACTIONS
 from eg_ros.nodes.anticipation import Anticipated, AnticipationCounts
 from eg_ros.nodes.parameters import declare_settings
 from eg_ros.settings import default
@@ -286,14 +285,11 @@ class EmpowermentNode(Node):
             return
         try:
             settings = self.settings_for(template)
-            samples = probe_from_msg(probe)
-            shape = (
-                len(settings.candidates(N_ACTIONS)),
-                settings.draws,
-                settings.trajectory_length,
-            )
-            if settings.gain_mode != "oracle" or samples.shape != shape:
+            if settings.gain_mode != "oracle":
                 return
+            # compute_gains refuses a probe of other candidates or length; one of other draws
+            # (the explorer's samples changed) matches no request of these settings.
+            samples = probe_from_msg(probe)
             state = int(probe.state)
             self.model.check_state(state)
             warm = self.warm_starts.get(state, settings.horizon)
