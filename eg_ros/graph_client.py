@@ -44,6 +44,8 @@ def service_type(name: str):
 #: (milliseconds), so a resend means a lost answer, and short enough that a lost answer costs a
 #: pause, not a hang.
 RESEND_AFTER = 1.0
+#: Seconds between two looks at whether the services a run waits for are discovered.
+READY_POLL = 0.02
 
 
 class GraphClient(Node):
@@ -65,15 +67,28 @@ class GraphClient(Node):
     def wait_ready(
         self, services: list[str], timeout: float, check_alive: Callable[[], None]
     ) -> None:
+        """Return once every one of ``services`` is served; TimeoutError naming those missing
+        after ``timeout`` s.
+
+        All clients at once, looked at every READY_POLL s: one client after the other, each
+        waited for in rclpy's wait_for_service sleeps of 0.25 s, cost at least 0.25 s per
+        service."""
         deadline = time.monotonic() + timeout
-        for name in services:
-            client = self.create_client(service_type(name), name, qos_profile=SERVICE_QOS)
-            try:
-                while not client.wait_for_service(timeout_sec=0.2):
-                    check_alive()
-                    if time.monotonic() > deadline:
-                        raise TimeoutError(f"service '{name}' did not appear within {timeout} s")
-            finally:
+        clients = {
+            name: self.create_client(service_type(name), name, qos_profile=SERVICE_QOS)
+            for name in services
+        }
+        try:
+            while missing := [name for name, c in clients.items() if not c.service_is_ready()]:
+                check_alive()
+                if time.monotonic() > deadline:
+                    raise TimeoutError(
+                        f"service(s) {', '.join(repr(n) for n in missing)} did not appear"
+                        f" within {timeout} s"
+                    )
+                time.sleep(READY_POLL)
+        finally:
+            for client in clients.values():
                 self.destroy_client(client)
 
     def call(self, name: str, request, timeout: float = 60.0, resend_after: float = RESEND_AFTER):
