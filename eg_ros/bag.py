@@ -62,41 +62,41 @@ def write_bag(
     store = typestore()
     Transition, State = store.types[TRANSITION], store.types[STATE]
     Header, Time = store.types["std_msgs/msg/Header"], store.types["builtin_interfaces/msg/Time"]
+    # Plain ints and one header per step (the transition and the state after it share the
+    # stamp): building the messages took as long as serialising and writing them.
+    cells = [(int(x), int(y)) for x, y in grid.cells]
+    no_try_outs = np.zeros(0, dtype=np.uint32)
 
     def header(step: int):
-        nanoseconds = step * STEP_NANOSECONDS
-        return Header(
-            stamp=Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000),
-            frame_id="map",
-        )
+        seconds, nanoseconds = divmod(step * STEP_NANOSECONDS, 1_000_000_000)
+        return Header(stamp=Time(sec=seconds, nanosec=nanoseconds), frame_id="map")
 
-    def state_message(step: int, state: int, reset: bool):
-        x, y = (int(v) for v in grid.cells[state])
-        return State(
-            header=header(step),
-            step=np.uint64(step),
-            state=np.uint32(state),
-            x=np.int32(x),
-            y=np.int32(y),
-            reset=bool(reset),
-        )
+    def state_message(stamp, step: int, state: int, reset: bool):
+        x, y = cells[state]
+        return State(header=stamp, step=step, state=state, x=x, y=y, reset=reset)
 
     with Writer(path, version=9, storage_plugin=StoragePlugin.SQLITE3) as writer:
         transition_topic = writer.add_connection("/transition", TRANSITION, typestore=store)
         state_topic = writer.add_connection("/state", STATE, typestore=store)
         writer.write(
-            state_topic, 0, store.serialize_cdr(state_message(0, start_state, False), STATE)
+            state_topic,
+            0,
+            store.serialize_cdr(state_message(header(0), 0, start_state, False), STATE),
         )
         for step, (state, action, next_state, reset_to) in enumerate(transitions.tolist()):
-            stamp = (step + 1) * STEP_NANOSECONDS
-            learnt = np.array(try_outs[step] if try_outs else (), dtype=np.uint32)
+            stamp, stamped = (step + 1) * STEP_NANOSECONDS, header(step + 1)
+            learnt = (
+                np.array(try_outs[step], dtype=np.uint32)
+                if try_outs and try_outs[step]
+                else no_try_outs
+            )
             message = Transition(
-                header=header(step + 1),
-                step=np.uint64(step),
-                state=np.uint32(state),
-                action=np.uint8(action),
-                next_state=np.uint32(next_state),
-                reset_to=np.int32(reset_to),
+                header=stamped,
+                step=step,
+                state=state,
+                action=action,
+                next_state=next_state,
+                reset_to=reset_to,
                 try_outs=learnt,
             )
             writer.write(transition_topic, stamp, store.serialize_cdr(message, TRANSITION))
@@ -104,7 +104,9 @@ def write_bag(
             writer.write(
                 state_topic,
                 stamp,
-                store.serialize_cdr(state_message(step + 1, after, reset_to >= 0), STATE),
+                store.serialize_cdr(
+                    state_message(stamped, step + 1, after, reset_to >= 0), STATE
+                ),
             )
 
 
