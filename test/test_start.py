@@ -47,6 +47,30 @@ def test_a_node_log_shows_its_lines_while_the_node_runs(tmp_path, monkeypatch):
 
 
 @pytest.mark.default_context
+def test_waiting_for_services_returns_once_all_are_served_and_names_those_that_are_not(tmp_path):
+    from eg_ros.graph_client import GraphClient
+
+    (tmp_path / "logs").mkdir()
+    domain, lock = claim_domain_id(None)
+    graph = Graph(tmp_path, node_environment(domain), respawn=False)
+    rclpy.init(domain_id=domain)
+    client = None
+    try:
+        graph.start("gridworld", {"world": "open_room"})
+        client = GraphClient("ready_client")
+        client.wait_ready(["execute", "probe", "gridworld/transitions"], 60, graph.check_alive)
+        with pytest.raises(TimeoutError) as refused:
+            client.wait_ready(["execute", "model/snapshot"], 0.5, graph.check_alive)
+        assert str(refused.value) == "service(s) 'model/snapshot' did not appear within 0.5 s"
+    finally:
+        if client is not None:
+            client.destroy_node()
+        rclpy.try_shutdown()
+        graph.stop()
+        lock.close()
+
+
+@pytest.mark.default_context
 def test_a_gains_request_before_the_first_snapshot_waits_for_it_and_says_so_truthfully(tmp_path):
     from eg_ros.graph_client import GraphClient
     from eg_ros_interfaces.srv import ComputeGains
