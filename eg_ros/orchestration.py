@@ -12,6 +12,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,10 +22,8 @@ import numpy as np
 from eg_ros.core.channel import channel_states
 from eg_ros.core.explorer import ExplorerConfig, explore
 from eg_ros.core.world import ACTIONS, WORLD_PRESETS, GridWorld
-from eg_ros.bag import write_bag
 from eg_ros.params_files import ParamsFileError, params_file_text, read_params_file
 from eg_ros.progress import Progress
-from eg_ros.results import write_heat_map
 from eg_ros.settings import NODE_SETTINGS, RUN_FILES, SETTINGS, check, nodes_of
 from eg_ros.transition_record import read_transitions, read_try_outs
 
@@ -448,6 +447,7 @@ def run_experiment(arguments: argparse.Namespace) -> int:
         if "explorer" not in arguments.remote:
             graph.start("explorer", parameters["explorer"])
         ready = time.monotonic()
+        threading.Thread(target=import_writers, daemon=True).start()
         display = None if arguments.quiet else Progress(arguments.steps)
         try:
             progress = client.follow(
@@ -459,7 +459,11 @@ def run_experiment(arguments: argparse.Namespace) -> int:
             if display is not None:
                 display.close()
         finished = time.monotonic()
-        transitions = client.transitions(arguments.steps)
+        # A gridworld of this run records into the results folder: read there once it stopped, as
+        # the service answers with a message per step (seconds for 50,000 steps).
+        transitions = (
+            client.transitions(arguments.steps) if "gridworld" in arguments.remote else None
+        )
         snapshot = client.snapshot()
         landscape = client.landscape(arguments.horizon) if arguments.landscape else None
     finally:
@@ -472,6 +476,8 @@ def run_experiment(arguments: argparse.Namespace) -> int:
         signal.signal(signal.SIGTERM, _terminate)
     if stop_requests:
         raise Stopped(stop_requests[0])
+    if transitions is None:
+        transitions = recorded_steps(folder / WORLD_RECORD_NAME, arguments.steps)
     world = make_core_world(arguments)
     summary = write_results(
         folder,
@@ -516,6 +522,24 @@ def run_experiment(arguments: argparse.Namespace) -> int:
     return 0
 
 
+def import_writers() -> None:
+    """Import the results' writers, whose libraries (matplotlib, rosbags) take most of a second
+    to load: run in a thread while the graph explores, it spares the end of the run that wait."""
+    import eg_ros.bag  # noqa: F401
+    import eg_ros.results  # noqa: F401
+
+
+def recorded_steps(path: Path, count: int) -> np.ndarray:
+    """(count, 4) [state, action, next_state, reset_to] of the first ``count`` steps of a
+    record."""
+    rows = read_transitions(path)[:count]
+    if [row[0] for row in rows] != list(range(count)):
+        raise ExperimentError(
+            f"the gridworld's record {path} holds {len(rows)} of the {count} steps of the run"
+        )
+    return np.array([row[1:] for row in rows], dtype=np.int64).reshape(-1, 4)
+
+
 def write_results(
     folder: Path,
     arguments,
@@ -528,6 +552,9 @@ def write_results(
     timing: dict,
 ) -> dict:
     """Write the results folder; returns the summary (with private '_' entries for the caller)."""
+    from eg_ros.bag import write_bag
+    from eg_ros.results import write_heat_map
+
     states, actions, next_states, resets = transitions.T
     visits = np.bincount(states, minlength=world.n_states)
     action_counts = np.bincount(actions, minlength=len(ACTIONS))

@@ -18,7 +18,10 @@ import bootstrap  # noqa: E402
 if __name__ == "__main__":
     bootstrap.reexec_in_environment(__file__, sys.argv[1:])
 
+from eg_ros.nodes.executor import exit_with  # noqa: E402
 from eg_ros.orchestration import main  # noqa: E402
 
 if __name__ == "__main__":
-    raise SystemExit(main(sys.argv[1:]))
+    # The results are written and closed when main returns: end without the interpreter's
+    # teardown of numba, scipy and matplotlib.
+    exit_with(lambda: main(sys.argv[1:]))

@@ -157,6 +157,20 @@ def test_record_refuses_another_run_a_repeated_step_and_a_hole(tmp_path):
         TransitionRecord(path, {"world": "open_room", "alpha": 0.01})
 
 
+def test_a_run_reads_its_steps_from_the_gridworld_record_and_refuses_one_short(tmp_path):
+    from eg_ros.orchestration import ExperimentError, recorded_steps
+
+    path = tmp_path / "world_record.sqlite"
+    record = TransitionRecord(path, {"world": "open_room"})
+    for step in (Transition(0, 3, 1, 4), Step(1, 4, 4, 4, -1, (4, 4)), Transition(2, 4, 2, 5, 40)):
+        record.append(step)
+    record.close()
+    assert recorded_steps(path, 3).tolist() == [[3, 1, 4, -1], [4, 4, 4, -1], [4, 2, 5, 40]]
+    assert recorded_steps(path, 2).tolist() == [[3, 1, 4, -1], [4, 4, 4, -1]]
+    with pytest.raises(ExperimentError, match="holds 3 of the 5 steps of the run"):
+        recorded_steps(path, 5)
+
+
 def test_a_record_written_before_try_outs_opens_and_grows(tmp_path):
     import sqlite3
 

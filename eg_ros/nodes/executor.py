@@ -70,12 +70,12 @@ def spin(node_factory: Callable[[], Node], args: list[str] | None = None) -> int
 
 
 def exit_with(main: Callable[[], int]) -> None:
-    """A node's console script: run ``main`` and end the process with its code, without the
-    interpreter's teardown.
+    """A node's console script (or the run's): run ``main`` and end the process with its code,
+    without the interpreter's teardown.
 
     Finalising numba's, llvmlite's and scipy's modules takes a large part of a second, which Ctrl-C
     would wait for. By the time main returns the node has closed its records (destroy_node) and
-    shut rclpy down; the streams and logging are flushed here."""
+    shut rclpy down (the run its results files); the streams and logging are flushed here."""
     code = main()
     logging.shutdown()
     sys.stdout.flush()
