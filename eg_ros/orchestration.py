@@ -284,6 +284,40 @@ def _die_with_parent() -> None:
     ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)
 
 
+#: The nice value of a node whose work lies beside the chain of a step (see Graph.beside_chain).
+BESIDE_CHAIN_NICE = 10
+
+
+def _die_with_parent_beside_chain() -> None:
+    """_die_with_parent, and a smaller share of contended cores than the nodes in the chain.
+
+    The node runs in a session of its own (start_new_session), and so, where the kernel groups
+    processes by session (autogroup), in a scheduling group of its own, against which a process's
+    own nice value counts for nothing: the group's is set. Lowering it needs no privilege."""
+    _die_with_parent()
+    try:
+        with open("/proc/self/autogroup", "w") as autogroup:
+            autogroup.write(str(BESIDE_CHAIN_NICE))
+    except OSError:  # no autogroup (disabled, or not Linux): the process's own nice value counts
+        try:
+            os.nice(BESIDE_CHAIN_NICE)
+        except OSError:
+            pass
+
+
+def beside_chain(server: str | None) -> frozenset[str]:
+    """The nodes whose work lies beside the chain of a step when ``server`` ("model",
+    "empowerment" or None: the explorer) computes the gains.
+
+    A step runs explorer -> gridworld -> gains server -> explorer. The explorer's part of it is
+    short and comes when the others are done; the work it does while they are busy (its gains
+    request, its counts) has time to spare, and so has the node that serves no gains (the model
+    records, the empowerment node mirrors). On two cores, four processes wake at every step: the
+    chain's should run first."""
+    served_elsewhere = {"model", "empowerment"} - {server}
+    return frozenset(served_elsewhere | ({"explorer"} if server is not None else set()))
+
+
 @dataclass
 class Graph:
     """The node processes of one run; stop() ends every one of them, whatever happened.
@@ -302,6 +336,8 @@ class Graph:
     processes: dict[str, subprocess.Popen] = field(default_factory=dict)
     parameters: dict[str, dict] = field(default_factory=dict)
     respawns: dict[str, int] = field(default_factory=dict)
+    #: Nodes started with the lower share of contended cores (see beside_chain).
+    beside_chain: frozenset[str] = frozenset()
 
     def start(self, node: str, parameters: dict) -> None:
         arguments = [str(executable(node)), "--ros-args"]
@@ -317,7 +353,9 @@ class Graph:
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
             start_new_session=True,
-            preexec_fn=_die_with_parent,
+            preexec_fn=(
+                _die_with_parent_beside_chain if node in self.beside_chain else _die_with_parent
+            ),
         )
         self.parameters[node] = parameters
         (self.folder / "nodes.json").write_text(
@@ -408,7 +446,13 @@ def run_experiment(arguments: argparse.Namespace) -> int:
             f"python3 scripts/run_experiment.py --params-file {params_file}",
         )
     )
-    graph = Graph(folder, env, arguments.respawn, params_file)
+    graph = Graph(
+        folder,
+        env,
+        arguments.respawn,
+        params_file,
+        beside_chain=beside_chain(arguments.config.gain_settings().criterion_entry.server),
+    )
     parameters = run_files(arguments)
     started = time.monotonic()
     from rclpy.signals import SignalHandlerOptions

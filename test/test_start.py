@@ -19,11 +19,42 @@ rclpy = pytest.importorskip(
 )
 
 from eg_ros.orchestration import (  # noqa: E402
+    BESIDE_CHAIN_NICE,
     Graph,
+    beside_chain,
     claim_domain_id,
     handing_over,
     node_environment,
 )
+
+
+def test_the_nodes_beside_a_step_chain_are_those_that_serve_no_gains_and_the_explorer():
+    assert beside_chain("empowerment") == {"model", "explorer"}
+    assert beside_chain("model") == {"empowerment", "explorer"}
+    # The explorer computes novelty's and random's gains itself: it is in the chain.
+    assert beside_chain(None) == {"model", "empowerment"}
+
+
+@pytest.mark.skipif(
+    not os.path.exists("/proc/self/autogroup"), reason="the kernel groups no processes by session"
+)
+def test_a_node_beside_the_chain_runs_with_the_lower_share_and_one_in_it_without(tmp_path):
+    (tmp_path / "logs").mkdir()
+    domain, lock = claim_domain_id(None)
+    graph = Graph(
+        tmp_path, node_environment(domain), respawn=False, beside_chain=frozenset({"model"})
+    )
+    try:
+        graph.start("gridworld", {"world": "open_room"})
+        graph.start("model", {})
+        nice = {
+            node: int(open(f"/proc/{process.pid}/autogroup").read().split("nice")[1])
+            for node, process in graph.processes.items()
+        }
+        assert nice == {"gridworld": 0, "model": BESIDE_CHAIN_NICE}
+    finally:
+        graph.stop()
+        lock.close()
 
 
 def test_a_node_log_shows_its_lines_while_the_node_runs(tmp_path, monkeypatch):
