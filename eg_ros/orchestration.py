@@ -288,19 +288,19 @@ def _die_with_parent() -> None:
 BESIDE_CHAIN_NICE = 10
 
 
-def _die_with_parent_beside_chain() -> None:
-    """_die_with_parent, and a smaller share of contended cores than the nodes in the chain.
+def lower_share(pid: int) -> None:
+    """Give process ``pid`` (a node of this run) the smaller share of contended cores.
 
     The node runs in a session of its own (start_new_session), and so, where the kernel groups
     processes by session (autogroup), in a scheduling group of its own, against which a process's
-    own nice value counts for nothing: the group's is set. Lowering it needs no privilege."""
-    _die_with_parent()
+    own nice value counts for nothing: the group's is set. Raising a nice value needs no
+    privilege."""
     try:
-        with open("/proc/self/autogroup", "w") as autogroup:
+        with open(f"/proc/{pid}/autogroup", "w") as autogroup:
             autogroup.write(str(BESIDE_CHAIN_NICE))
     except OSError:  # no autogroup (disabled, or not Linux): the process's own nice value counts
         try:
-            os.nice(BESIDE_CHAIN_NICE)
+            os.setpriority(os.PRIO_PROCESS, pid, BESIDE_CHAIN_NICE)
         except OSError:
             pass
 
@@ -336,8 +336,9 @@ class Graph:
     processes: dict[str, subprocess.Popen] = field(default_factory=dict)
     parameters: dict[str, dict] = field(default_factory=dict)
     respawns: dict[str, int] = field(default_factory=dict)
-    #: Nodes started with the lower share of contended cores (see beside_chain).
+    #: Nodes given the smaller share of contended cores once the graph runs (see beside_chain).
     beside_chain: frozenset[str] = frozenset()
+    shares_lowered: bool = False
 
     def start(self, node: str, parameters: dict) -> None:
         arguments = [str(executable(node)), "--ros-args"]
@@ -353,10 +354,10 @@ class Graph:
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
             start_new_session=True,
-            preexec_fn=(
-                _die_with_parent_beside_chain if node in self.beside_chain else _die_with_parent
-            ),
+            preexec_fn=_die_with_parent,
         )
+        if self.shares_lowered and node in self.beside_chain:
+            lower_share(self.processes[node].pid)  # a respawn joins a running graph
         self.parameters[node] = parameters
         (self.folder / "nodes.json").write_text(
             json.dumps(
@@ -367,6 +368,13 @@ class Graph:
                 indent=2,
             )
         )
+
+    def lower_shares(self) -> None:
+        """Give the nodes beside a step's chain the smaller share of contended cores: once the
+        graph serves, as at its start the model's snapshot is on every node's way."""
+        self.shares_lowered = True
+        for node in sorted(self.beside_chain & self.processes.keys()):
+            lower_share(self.processes[node].pid)
 
     def check_alive(self) -> None:
         for node, process in list(self.processes.items()):
@@ -490,6 +498,7 @@ def run_experiment(arguments: argparse.Namespace) -> int:
         )
         if "explorer" not in arguments.remote:
             graph.start("explorer", parameters["explorer"])
+        graph.lower_shares()
         ready = time.monotonic()
         threading.Thread(target=import_writers, daemon=True).start()
         display = None if arguments.quiet else Progress(arguments.steps)

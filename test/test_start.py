@@ -38,7 +38,7 @@ def test_the_nodes_beside_a_step_chain_are_those_that_serve_no_gains_and_the_exp
 @pytest.mark.skipif(
     not os.path.exists("/proc/self/autogroup"), reason="the kernel groups no processes by session"
 )
-def test_a_node_beside_the_chain_runs_with_the_lower_share_and_one_in_it_without(tmp_path):
+def test_a_node_beside_the_chain_runs_with_the_smaller_share_once_the_graph_serves(tmp_path):
     (tmp_path / "logs").mkdir()
     domain, lock = claim_domain_id(None)
     graph = Graph(
@@ -47,11 +47,20 @@ def test_a_node_beside_the_chain_runs_with_the_lower_share_and_one_in_it_without
     try:
         graph.start("gridworld", {"world": "open_room"})
         graph.start("model", {})
-        nice = {
-            node: int(open(f"/proc/{process.pid}/autogroup").read().split("nice")[1])
-            for node, process in graph.processes.items()
-        }
-        assert nice == {"gridworld": 0, "model": BESIDE_CHAIN_NICE}
+
+        def nice() -> dict[str, int]:
+            return {
+                node: int(open(f"/proc/{process.pid}/autogroup").read().split("nice")[1])
+                for node, process in graph.processes.items()
+            }
+
+        assert nice() == {"gridworld": 0, "model": 0}  # at start-up every node is in the chain
+        graph.lower_shares()
+        assert nice() == {"gridworld": 0, "model": BESIDE_CHAIN_NICE}
+        graph.processes["model"].kill()
+        graph.processes["model"].wait()
+        graph.start("model", {})  # as a respawn: into the running graph
+        assert nice() == {"gridworld": 0, "model": BESIDE_CHAIN_NICE}
     finally:
         graph.stop()
         lock.close()
