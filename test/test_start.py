@@ -5,6 +5,7 @@ loopback only."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import subprocess
 import sys
@@ -86,8 +87,10 @@ def test_a_node_log_shows_its_lines_while_the_node_runs(tmp_path, monkeypatch):
         lock.close()
 
 
-@pytest.mark.default_context
-def test_waiting_for_services_returns_once_all_are_served_and_names_those_that_are_not(tmp_path):
+@contextlib.contextmanager
+def graph_and_client(tmp_path, name: str):
+    """(Graph, GraphClient) on a domain of their own, the client on rclpy's default context; every
+    node stopped after."""
     from eg_ros.graph_client import GraphClient
 
     (tmp_path / "logs").mkdir()
@@ -96,12 +99,8 @@ def test_waiting_for_services_returns_once_all_are_served_and_names_those_that_a
     rclpy.init(domain_id=domain)
     client = None
     try:
-        graph.start("gridworld", {"world": "open_room"})
-        client = GraphClient("ready_client")
-        client.wait_ready(["execute", "probe", "gridworld/transitions"], 60, graph.check_alive)
-        with pytest.raises(TimeoutError) as refused:
-            client.wait_ready(["execute", "model/snapshot"], 0.5, graph.check_alive)
-        assert str(refused.value) == "service(s) 'model/snapshot' did not appear within 0.5 s"
+        client = GraphClient(name)
+        yield graph, client
     finally:
         if client is not None:
             client.destroy_node()
@@ -111,22 +110,25 @@ def test_waiting_for_services_returns_once_all_are_served_and_names_those_that_a
 
 
 @pytest.mark.default_context
+def test_waiting_for_services_returns_once_all_are_served_and_names_those_that_are_not(tmp_path):
+    with graph_and_client(tmp_path, "ready_client") as (graph, client):
+        graph.start("gridworld", {"world": "open_room"})
+        client.wait_ready(["execute", "probe", "gridworld/transitions"], 60, graph.check_alive)
+        with pytest.raises(TimeoutError) as refused:
+            client.wait_ready(["execute", "model/snapshot"], 0.5, graph.check_alive)
+        assert str(refused.value) == "service(s) 'model/snapshot' did not appear within 0.5 s"
+
+
+@pytest.mark.default_context
 def test_a_gains_request_before_the_first_snapshot_waits_for_it_and_says_so_truthfully(tmp_path):
-    from eg_ros.graph_client import GraphClient
     from eg_ros_interfaces.srv import ComputeGains
 
-    (tmp_path / "logs").mkdir()
-    domain, lock = claim_domain_id(None)
-    graph = Graph(tmp_path, node_environment(domain), respawn=False)
-    rclpy.init(domain_id=domain)
-    client = None
     request = ComputeGains.Request(
         criterion="eg", state=3, horizon=1, gain_mode="predictive", samples=3
     )
-    try:
+    with graph_and_client(tmp_path, "start_client") as (graph, client):
         graph.start("gridworld", {"world": "open_room"})  # the map the others learn
         graph.start("empowerment", {"wait_timeout": 1.0})
-        client = GraphClient("start_client")
         client.wait_ready(["empowerment/compute_gains"], 60, graph.check_alive)
         # Made now and used after the next call (over a second): discovery has settled both ways by
         # then.
@@ -152,12 +154,6 @@ def test_a_gains_request_before_the_first_snapshot_waits_for_it_and_says_so_trut
         assert future.done() and future.result().success, future.result()
         assert len(future.result().gains) == 5 and time.monotonic() - started < 30.0
         graph.check_alive()
-    finally:
-        if client is not None:
-            client.destroy_node()
-        rclpy.try_shutdown()
-        graph.stop()
-        lock.close()
 
 
 CLAIM = (
