@@ -11,6 +11,7 @@ import rclpy
 from rclpy.client import Client
 from rclpy.node import Node
 
+from eg_ros.core.work_bounds import MAX_TRANSITIONS_PER_ANSWER
 from eg_ros.nodes.calls import call_until_answered, CallTimes
 from eg_ros.nodes.qos import LATCHED_QOS, SERVICE_QOS
 from eg_ros_interfaces.msg import Progress
@@ -161,7 +162,7 @@ class GraphClient(Node):
             on_progress(self.progress)
         return self.progress
 
-    def transitions(self, count: int, chunk: int = 20_000) -> np.ndarray:
+    def transitions(self, count: int, chunk: int = MAX_TRANSITIONS_PER_ANSWER) -> np.ndarray:
         """(count, 4) [state, action, next_state, reset_to] of every executed step, from the
         gridworld."""
         rows = []

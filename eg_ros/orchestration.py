@@ -165,7 +165,7 @@ def check_arguments(arguments: argparse.Namespace) -> None:
             )
         world = make_core_world(arguments)
         config = arguments.config
-        config.gain_settings().check_fits(
+        config.gain_settings().check_work(
             world.n_actions, channel_states(world.n_states, config.support, config.horizon)
         )
     except (ValueError, MemoryError) as error:

@@ -31,6 +31,12 @@ TIE_BREAKS = ("draw", "first")
 MODEL_STORAGES = ("auto", "dense", "sparse")
 #: Most hypothetical samples per candidate a request may ask for, from the world or from the model.
 MAX_SAMPLES = 10_000
+#: The most action sequences anything enumerates (A**T): the candidates of the sequence objective,
+#: the rows of a T-step channel (eg_ros.core.work_bounds holds the other work bounds).
+MAX_SEQUENCES = 1 << 22
+#: The longest horizon: beyond it even a world of two actions has more than MAX_SEQUENCES
+#: sequences (a world of more actions meets the sequence and channel bounds sooner).
+MAX_HORIZON = MAX_SEQUENCES.bit_length() - 1
 
 
 @dataclass(frozen=True)
@@ -150,6 +156,7 @@ SETTINGS: dict[str, Setting] = _settings(
         3,
         "empowerment horizon T (and the sequence objective's length)",
         low=1,
+        high=MAX_HORIZON,
         live=True,
         unit="steps",
     ),
@@ -292,7 +299,9 @@ SETTINGS: dict[str, Setting] = _settings(
         "compute a decision's gains once its transition and probe arrive, before the request",
         live=True,
     ),
-    Setting("landscape_horizon", 1, "horizon of the landscape", low=1, live=True),
+    Setting(
+        "landscape_horizon", 1, "horizon of the landscape", low=1, high=MAX_HORIZON, live=True
+    ),
     Setting(
         "landscape_every",
         0,

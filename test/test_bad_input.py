@@ -83,7 +83,7 @@ START_CASES = [
     ("empowerment", {"units": "furlongs"}, "unknown units 'furlongs'"),
     ("empowerment", {"max_iterations": 0}, "max_iterations = 0 must be a whole number >= 1"),
     ("explorer", {"criterion": "telepathy"}, "unknown criterion 'telepathy'"),
-    ("explorer", {"horizon": 0}, "horizon = 0 must be a whole number >= 1"),
+    ("explorer", {"horizon": 0}, "horizon = 0 must be a whole number from 1 to 22"),
     ("explorer", {"horizon": 14}, "horizon 14 needs"),
     ("explorer", {"horizon": "three"}, "horizon"),
     ("explorer", {"steps": -5}, "steps = -5 must be a whole number >= 0"),
@@ -244,6 +244,10 @@ def test_every_node_refuses_bad_values_at_run_time_and_keeps_its_own(graph):  # 
         ("explorer", "horizon", "three", "Wrong parameter type"),
         ("explorer", "samples", 0, "samples = 0"),
         ("explorer", "steps", 5, "read-only"),
+        # Work bounds, refused at once (2**40 once froze the explorer computing 5**horizon).
+        ("explorer", "horizon", 2**40, f"horizon = {2**40} must be a whole number from 1 to 22"),
+        ("explorer", "horizon", 12, "horizon 12 needs 6 channel(s) of 5^12 = 244140625"),
+        ("empowerment", "landscape_horizon", 2**40, "must be a whole number from 1 to 22"),
     ]
     for node, name, value, reason in cases:
         result = set_parameter(client, node, name, value)
@@ -264,7 +268,7 @@ def test_every_node_refuses_bad_values_at_run_time_and_keeps_its_own(graph):  # 
 
 def test_bad_requests_and_a_stale_sequence_are_answered_and_nodes_serve_on(graph):  # noqa: F811
     running, client = graph
-    from eg_ros_interfaces.srv import ComputeGains, Execute, GetTransitions, Probe
+    from eg_ros_interfaces.srv import ComputeGains, Execute, GetLandscape, GetTransitions, Probe
 
     assert set_parameter(client, "empowerment", "wait_timeout", 0.5).successful
     bad = [
@@ -291,6 +295,34 @@ def test_bad_requests_and_a_stale_sequence_are_answered_and_nodes_serve_on(graph
                 expected_sequence=10**12,
             ),
             "still waiting after 0.5 s",
+        ),
+        # Work bounds: refused before anything is computed, with the bound in the message.
+        (
+            "empowerment/compute_gains",
+            ComputeGains.Request(criterion="eg", state=3, horizon=2**31, samples=3),
+            "horizon = 2147483648 must be a whole number from 1 to 22",
+        ),
+        (
+            "empowerment/compute_gains",
+            ComputeGains.Request(criterion="eg", state=3, horizon=12, samples=3),
+            "horizon 12 needs 6 channel(s) of 5^12",
+        ),
+        (
+            "model/compute_gains",
+            ComputeGains.Request(
+                criterion="ig", state=3, horizon=12, objective="sequence", samples=3
+            ),
+            "hypothetical states a request may carry",
+        ),
+        (
+            "probe",
+            Probe.Request(step=0, samples=10_000, horizon=6),
+            "5^6 = 15625 candidates x 10000 try-outs x 6 steps are more than",
+        ),
+        (
+            "empowerment/landscape",
+            GetLandscape.Request(horizon=22),
+            "a landscape at horizon 22 on 81 states",
         ),
     ]
     for service, request, message in bad:

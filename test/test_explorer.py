@@ -218,7 +218,7 @@ def test_landscape_of_the_final_model():
             dict(criterion="curiosity"),
             "unknown criterion 'curiosity'; use one of eg, ig, pe, novelty, random",
         ),
-        (dict(horizon=0), "horizon = 0 must be a whole number >= 1"),
+        (dict(horizon=0), "horizon = 0 must be a whole number from 1 to 22"),
         (dict(horizon=1.5), "horizon = 1.5"),
         (dict(objective="plan"), "unknown objective 'plan'"),
         (dict(gain_mode="psychic"), "unknown gain_mode 'psychic'"),

@@ -179,7 +179,7 @@ def test_a_bad_parameter_file_is_refused_with_the_nodes_reason_and_nothing_left(
     process, lock = start_launch(launch_env, log, f"params_file:={params}")
     output = finish(process, lock, log)
     assert process.returncode == 1, output[-3000:]
-    assert "[explorer] cannot start: horizon 99" in output
+    assert "[explorer] cannot start: horizon = 99 must be a whole number from 1 to 22" in output
     assert not session_alive(process), "a node outlived the refused launch"
 
 

@@ -11,6 +11,7 @@ correction ``v[s] * delta`` for every changed row (s, a). Compiled with numba (s
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,6 +19,7 @@ import numpy as np
 from eg_ros.settings import default
 
 from .lazy_jit import njit
+from .work_bounds import gib_text, power_text, product_at_most
 
 #: Default ceiling for the memory of the channels of one gains request.
 DEFAULT_MAX_CHANNEL_BYTES = default("max_channel_bytes")
@@ -41,15 +43,16 @@ def check_channel_fits(
     max_bytes: int = DEFAULT_MAX_CHANNEL_BYTES,
 ) -> None:
     """Raise ChannelTooLargeError saying how much memory the channels would need and how to
-    proceed."""
+    proceed. Compares logarithms first, so a huge horizon costs nothing to refuse."""
     if int(horizon) != horizon or horizon < 1:
         raise ValueError(f"horizon = {horizon} must be a whole number >= 1")
-    needed = channel_bytes(n_actions, n_states, horizon, n_channels)
-    if needed > max_bytes:
+    fits = product_at_most(max_bytes, (24 * n_channels * n_states, 1), (n_actions, int(horizon)))
+    if fits is None:
+        needed = math.log(24 * n_channels * n_states) + int(horizon) * math.log(n_actions)
         raise ChannelTooLargeError(
-            f"horizon {horizon} needs {n_channels} channel(s) of {n_actions}^{horizon} ="
-            f" {n_actions**horizon} action sequences x {n_states} states, about"
-            f" {needed / 1024**3:.2f} GiB, more than the {max_bytes / 1024**3:.2f} GiB allowed;"
+            f"horizon {horizon} needs {n_channels} channel(s) of"
+            f" {power_text(n_actions, int(horizon))} action sequences x {n_states} states, about"
+            f" {gib_text(needed)}, more than the {max_bytes / 1024**3:.2f} GiB allowed;"
             " use a shorter horizon or a smaller map"
         )
 

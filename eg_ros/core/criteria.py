@@ -44,6 +44,7 @@ from .decomposition import Decomposer, GainDecomposition, decompose_gain
 from .dirichlet import dirichlet_kl
 from .forward_model import ForwardModel
 from .sparse_model import compile_kernels as compile_sparse_kernels
+from .work_bounds import check_hypothetical_states
 from .world import action_sequences
 
 #: Iteration budget of the baseline E^T(s), which only shifts every gain equally (the paper's
@@ -116,13 +117,24 @@ class GainSettings:
     def needs_samples(self) -> bool:
         return self.criterion_entry.needs_samples
 
-    def check_fits(self, n_actions: int, n_states: int) -> None:
-        """ChannelTooLargeError if a request of a criterion that builds channels would not fit in
-        memory at this horizon."""
+    def check_work(self, n_actions: int, n_states: int) -> None:
+        """WorkTooLargeError or ChannelTooLargeError, naming the bound, if a request of these
+        settings would enumerate, carry or compose more than the work bounds allow
+        (:mod:`.work_bounds`), its channels on ``n_states`` states. A few logarithms, whatever
+        the horizon: call it before anything that the horizon sizes."""
+        sequence = self.objective == "sequence"
+        length = self.horizon if sequence else 1
+        draws = self.draws if self.needs_samples() else 1
+        n_candidates = check_hypothetical_states(
+            n_actions, self.horizon if sequence else 1, draws, length
+        )
         if self.criterion_entry.builds_channels:
-            n_candidates = len(self.candidates(n_actions)) * self.batches + 1
             check_channel_fits(
-                n_actions, n_states, self.horizon, n_candidates, self.max_channel_bytes
+                n_actions,
+                n_states,
+                self.horizon,
+                n_candidates * self.batches + 1,
+                self.max_channel_bytes,
             )
 
 
@@ -327,6 +339,8 @@ def compute_gains(
     under the ``change`` stopping rule, whose answer depends on the start (the paper starts from
     uniform)."""
     state = model.check_state(state)
+    # Before anything the horizon sizes; the channels' own size is checked once it is known.
+    settings.check_work(model.n_actions, 1)
     sequences = settings.candidates(model.n_actions)
     criterion = settings.criterion_entry
     if criterion.needs_samples:
@@ -423,7 +437,7 @@ def empowerment_gains(
         deltas,
         local=columns is not None,
     )
-    settings.check_fits(model.n_actions, mean.shape[1])
+    settings.check_work(model.n_actions, mean.shape[1])
     changes = RowChanges(rows_candidate[kept], rows_state, rows_action[kept], deltas)
     # Candidate C (the last) is the current model, unchanged: the baseline E^T(s).
     channels = compose_channels(mean, start, settings.horizon, n_candidates + 1, changes)
@@ -439,7 +453,11 @@ def empowerment_gains(
     if settings.stopping == "change":
         # The paper's rule: every channel from the uniform source until I changes by < tolerance.
         result = blahut_arimoto(
-            channels, settings.tolerance, settings.max_iterations, None, "change"
+            channels,
+            settings.tolerance,
+            iteration_budget(settings.max_iterations, channels.shape),
+            None,
+            "change",
         )
         certified = False
     elif settings.batches > 1:
@@ -572,7 +590,7 @@ class Criterion:
     hypothetical try-outs (oracle probes or predictive draws). ``gains(model, state, settings,
     sequences, samples, initial_source)``: its gain function, (C,) gains in nats of the (C, L)
     candidate ``sequences`` from (C, K n, L) ``samples``. ``builds_channels``: whether a request
-    composes T-step channels, whose memory ``GainSettings.check_fits`` bounds and whose cost grows
+    composes T-step channels, whose memory ``GainSettings.check_work`` bounds and whose cost grows
     as A**T per candidate. ``trajectory_length``: the steps of one hypothetical trajectory."""
 
     name: str

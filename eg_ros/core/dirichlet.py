@@ -262,6 +262,10 @@ class DirichletModel(ForwardModel):
         deltas = deltas[kept] if local else deltas[kept][:, cells]
         return mean, int(position[state]), position[rows_state[kept]], deltas, kept
 
+    def landscape_outputs(self, horizon: int) -> int:
+        """Every state: the dense store composes a landscape's channels over all of them."""
+        return self.n_states
+
     def landscape_channels(self, horizon: int, max_channel_bytes: int) -> Iterator[np.ndarray]:
         """The (B, A**T, S) T-step channels of every state under the posterior mean, in batches
         of consecutive states that fit ``max_channel_bytes``."""

@@ -9,6 +9,7 @@ from eg_ros.settings import default
 from .blahut_arimoto import CapacityResult, blahut_arimoto
 from .channel import channel_bytes, check_channel_fits, compose_channels
 from .forward_model import ForwardModel
+from .work_bounds import landscape_iterations
 
 
 def empowerment(
@@ -66,8 +67,17 @@ def model_landscape(
     max_channel_bytes: int = default("max_channel_bytes"),
 ) -> CapacityResult:
     """Empowerment of every state under a model's posterior mean, (S,) arrays, from the channels
-    the model's store composes (:meth:`ForwardModel.landscape_channels`)."""
+    the model's store composes (:meth:`ForwardModel.landscape_channels`), within the landscape's
+    work bound: ``max_iterations`` per channel, or fewer where the bound binds (each state's gap
+    says how precise it is); WorkTooLargeError, before any work, where the bound leaves too few."""
+    iterations = landscape_iterations(
+        model.n_states,
+        model.n_actions,
+        model.landscape_outputs(horizon),
+        horizon,
+        max_iterations,
+    )
     return _joined([
-        blahut_arimoto(channels, tolerance, max_iterations, stopping=stopping)
+        blahut_arimoto(channels, tolerance, iterations, stopping=stopping)
         for channels in model.landscape_channels(horizon, max_channel_bytes)
     ])

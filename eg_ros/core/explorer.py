@@ -169,7 +169,7 @@ class Explorer:
         reuse_freed_memory()  # a long loop of large temporaries: see eg_ros.core.allocator
         self.world, self.config = world, config
         self.settings = config.gain_settings()
-        self.settings.check_fits(
+        self.settings.check_work(
             world.n_actions, channel_states(world.n_states, config.support, config.horizon)
         )
         self.model = forward_model(world.grid, config.alpha, config.support, config.model_storage)

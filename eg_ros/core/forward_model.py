@@ -104,6 +104,10 @@ class ForwardModel(Protocol):
         """The T-step channels of every state under the posterior mean, in state order, in
         batches that fit ``max_channel_bytes``: (B, A**T, S') arrays."""
 
+    def landscape_outputs(self, horizon: int) -> int:
+        """The most states S' a channel of landscape_channels(horizon) has: what sizes a
+        landscape's work before it is computed."""
+
     def check_state(self, state: int, what: str = "state") -> int:
         """``state`` as an int; ValueError unless it is one of the model's states."""
         if int(state) != state or not 0 <= state < self.n_states:

@@ -28,7 +28,7 @@ from typing import Iterator
 
 import numpy as np
 
-from .channel import compose_channels
+from .channel import channel_states, compose_channels
 from .forward_model import ForwardModel, check_alpha, draw_dirichlet_rows
 from .lazy_jit import njit
 
@@ -239,6 +239,16 @@ class SparseDirichletModel(ForwardModel):
             s, t = divmod(rest, n_states)
             self.update(s, a, t, float(value))
         self.n_updates = int(round(float(np.sum(values))))
+
+    def landscape_outputs(self, horizon: int) -> int:
+        """The cells within T steps (neighbours support), or the observed states, the start and
+        the merged rest (``all``): see :meth:`channel_model`."""
+        if self.neighbours is not None:
+            return channel_states(self.n_states, "neighbours", horizon)
+        observed = {key // self.n_actions for key in self._counts}
+        for row in self._counts.values():
+            observed.update(row)
+        return min(self.n_states, len(observed) + 2)
 
     def landscape_channels(self, horizon: int, max_channel_bytes: int) -> Iterator[np.ndarray]:
         """The (1, A**T, L) T-step channel of each state in turn, on its few states (see

@@ -23,6 +23,7 @@ from eg_ros.settings import check, default
 from .gridmap import GridMap
 from .map_loader import load_map
 from .rng import Stream, generator
+from .work_bounds import sequence_count
 
 ACTIONS: tuple[str, ...] = ("left", "right", "up", "down", "stay")
 N_ACTIONS = len(ACTIONS)
@@ -307,7 +308,5 @@ def action_sequences(horizon: int) -> np.ndarray:
     """(A**T, T) every action sequence of length T, in the order of the composed channel's rows:
     row ``sum_k a_k * A**(k-1)`` is (a_1, ..., a_T), the first action the least significant digit.
     """
-    if horizon < 1:
-        raise ValueError(f"horizon = {horizon} must be at least 1")
-    index = np.arange(N_ACTIONS**horizon)
+    index = np.arange(sequence_count(N_ACTIONS, horizon))  # refuses a horizon beyond the bound
     return np.stack([(index // N_ACTIONS**k) % N_ACTIONS for k in range(horizon)], axis=1)

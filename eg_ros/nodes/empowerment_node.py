@@ -21,6 +21,7 @@ from eg_ros.core.criteria import (
     compute_gains,
 )
 from eg_ros.core.forward_model import ForwardModel
+from eg_ros.core.world import N_ACTIONS
 from eg_ros.core.models import model_from_counts
 from eg_ros.core.explorer import LANDSCAPE_MAX_ITERATIONS, learn
 from eg_ros.core.empowerment import model_landscape
@@ -154,6 +155,8 @@ class EmpowermentNode(Node):
                 tie_tolerance=get("tie_tolerance"),
                 batches=batches,
             )
+            # Before anything the request's horizon, try-outs or batches size is computed.
+            self._settings[key].check_work(N_ACTIONS, 1)
         return self._settings[key]
 
     # -- mirroring
@@ -242,7 +245,10 @@ class EmpowermentNode(Node):
             every = self.values["landscape_every"]
             if every and self._since_landscape >= every:
                 self._since_landscape = 0
-                self.publish_landscape(self.values["landscape_horizon"])
+                try:
+                    self.publish_landscape(self.values["landscape_horizon"])
+                except ValueError as error:  # its work bound: the mirror goes on
+                    self.get_logger().warning(f"landscape not published: {error}", once=True)
         if applied:
             self.anticipate()
 

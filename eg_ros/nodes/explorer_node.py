@@ -50,7 +50,7 @@ class ExplorerNode(Node):
         self.values = declare_settings(self, "explorer", on_change=self.announce)
         self.grid = None
         self.refresh()
-        self.check_fits(self.config)  # a horizon too large for any map: refused before waiting
+        self.check_work(self.config)  # a horizon too large for any map: refused before waiting
         self.add_on_set_parameters_callback(self.validate)
         self.call_times = CallTimes()
         self.executor_: Executor | None = None
@@ -59,7 +59,7 @@ class ExplorerNode(Node):
     def start(self, grid) -> None:
         """Explore ``grid``: the clients, publishers and counts (drive() then runs the loop)."""
         self.grid = grid
-        self.check_fits(self.config)
+        self.check_work(self.config)
         self.execute_client = self.create_client(Execute, "execute", qos_profile=SERVICE_QOS)
         self.probe_client = self.create_client(Probe, "probe", qos_profile=SERVICE_QOS)
         self.history_client = self.create_client(
@@ -94,14 +94,15 @@ class ExplorerNode(Node):
         values.update(overrides or {})
         return ExplorerConfig(**values)
 
-    def check_fits(self, config: ExplorerConfig) -> None:
-        """MemoryError for a horizon whose channels could never fit (on any map before the map is
-        known); the model's support is the model node's, so this assumes the smaller channels of
+    def check_work(self, config: ExplorerConfig) -> None:
+        """WorkTooLargeError or ChannelTooLargeError (naming the bound) for a configuration whose
+        requests could never fit the work bounds (on any map before the map is known); the
+        model's support is the model node's, so this assumes the smaller channels of
         ``neighbours`` (the empowerment service refuses a request that does not fit its
         model)."""
         n_states = None if self.grid is None else self.grid.n_states
         channel = channel_states(n_states, "neighbours", config.horizon)
-        config.gain_settings().check_fits(N_ACTIONS, channel)
+        config.gain_settings().check_work(N_ACTIONS, channel)
 
     def validate(self, parameters) -> SetParametersResult:
         """Refuse a value that makes no valid configuration, with the reason; the run goes on
@@ -109,7 +110,7 @@ class ExplorerNode(Node):
         changes = {p.name: p.value for p in parameters if p.name in CONFIG_PARAMETERS}
         try:
             config = self.current_config(changes)
-            self.check_fits(config)
+            self.check_work(config)
         except (ValueError, TypeError, MemoryError) as error:
             return SetParametersResult(successful=False, reason=str(error))
         return SetParametersResult(successful=True)

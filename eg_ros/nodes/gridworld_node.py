@@ -7,6 +7,7 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid
 from rclpy.node import Node
 
+from eg_ros.core.work_bounds import MAX_TRANSITIONS_PER_ANSWER, check_hypothetical_states
 from eg_ros.core.world import GridWorld, action_index, noise_spec
 from eg_ros.transition_record import Step, TransitionLog, TransitionRecord
 from eg_ros.nodes.answers import answers
@@ -19,9 +20,6 @@ from eg_ros.nodes.parameters import declare_settings
 from eg_ros.settings import check
 from eg_ros_interfaces.msg import ProbeResult, State, Transition as TransitionMsg
 from eg_ros_interfaces.srv import Execute, GetTransitions, Probe
-
-MAX_PROBE_HORIZON = 6
-MAX_TRANSITIONS_PER_REQUEST = 100_000
 
 
 class GridworldNode(Node):
@@ -103,10 +101,14 @@ class GridworldNode(Node):
         else:
             publish_all(messages)
 
+    def _check_probe(self, samples: int, horizon: int) -> None:
+        """ValueError naming the bound unless a probe of ``samples`` trajectories of every action
+        sequence of ``horizon`` steps is within the work bounds: checked before anything else."""
+        if samples < 1:
+            raise ValueError(f"samples = {samples} must be a whole number >= 1")
+        check_hypothetical_states(self.world.n_actions, horizon, samples, horizon)
+
     def _probe(self, samples: int, horizon: int):
-        check("samples", samples)
-        if not 1 <= horizon <= MAX_PROBE_HORIZON:
-            raise ValueError(f"horizon = {horizon} must be from 1 to {MAX_PROBE_HORIZON}")
         data = (
             self.world.probe(samples)[:, :, None]
             if horizon == 1
@@ -118,6 +120,13 @@ class GridworldNode(Node):
     def execute(self, request: Execute.Request, response: Execute.Response) -> Execute.Response:
         step = int(request.step)
         action_index(int(request.action))  # ValueError naming the valid actions
+        # The work of the whole request is checked before the step: a refused request executes
+        # nothing.
+        if request.try_outs > 0:
+            check("samples", int(request.try_outs))
+        probe_horizon = max(1, int(request.probe_horizon))
+        if request.probe_samples > 0:
+            self._check_probe(int(request.probe_samples), probe_horizon)
         transition = None  # the step executed now, if any
         if step < self.world.step_count:
             # A retried request: answer with what happened, never step twice.
@@ -137,7 +146,6 @@ class GridworldNode(Node):
         else:
             try_outs = ()
             if request.try_outs > 0:
-                check("samples", int(request.try_outs))
                 try_outs = self.world.probe(int(request.try_outs))[int(request.action)]
             transition = Step.of(self.world.step(int(request.action)), try_outs)
             # Durable (with a record) before the step is announced
@@ -148,9 +156,7 @@ class GridworldNode(Node):
             )
             self.transition_pub.publish(response.transition)
         if request.probe_samples > 0 and step + 1 == self.world.step_count:
-            response.probe = self._probe(
-                int(request.probe_samples), max(1, int(request.probe_horizon))
-            )
+            response.probe = self._probe(int(request.probe_samples), probe_horizon)
             # Beside the transition, the empowerment node has all the next decision needs, and
             # computes it while this answer travels to the explorer (its parameter anticipate).
             self.probe_pub.publish(response.probe)
@@ -163,21 +169,21 @@ class GridworldNode(Node):
 
     @answers("probe")
     def probe(self, request: Probe.Request, response: Probe.Response) -> Probe.Response:
+        horizon = max(1, int(request.horizon))
+        self._check_probe(int(request.samples), horizon)
         if request.step != self.world.step_count:
             raise ValueError(
                 f"probe for step {request.step}, but the world is at step"
                 f" {self.world.step_count}"
             )
-        response.probe = self._probe(int(request.samples), max(1, int(request.horizon)))
+        response.probe = self._probe(int(request.samples), horizon)
         return response
 
     @answers("transitions")
     def transitions(
         self, request: GetTransitions.Request, response: GetTransitions.Response
     ) -> GetTransitions.Response:
-        first, count = int(request.first_step), min(
-            int(request.count), MAX_TRANSITIONS_PER_REQUEST
-        )
+        first, count = int(request.first_step), min(int(request.count), MAX_TRANSITIONS_PER_ANSWER)
         if first > len(self.history):
             raise ValueError(f"first_step {first} beyond the {len(self.history)} executed")
         chosen = self.history[first:first + count]

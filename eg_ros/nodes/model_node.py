@@ -12,6 +12,7 @@ from rclpy.node import Node
 from eg_ros.core.criteria import GainSettings, check_served, compute_gains
 from eg_ros.core.models import forward_model
 from eg_ros.core.explorer import learn
+from eg_ros.core.work_bounds import MAX_TRANSITIONS_PER_ANSWER
 from eg_ros.core.world import Transition
 from eg_ros.transition_record import Step, TransitionRecord
 from eg_ros.nodes.parameters import declare_settings
@@ -26,8 +27,6 @@ from eg_ros.nodes.qos import SERVICE_QOS, STREAM_QOS
 from eg_ros_interfaces.msg import ModelUpdate, Transition as TransitionMsg
 from eg_ros_interfaces.srv import ComputeGains, GetSnapshot, GetTransitions
 
-#: Transitions fetched per catch-up request (the gridworld caps a response too).
-MAX_CATCH_UP = 10_000
 CATCH_UP_PERIOD = 0.5
 #: Seconds after which an unanswered repair request (the gridworld died meanwhile) is sent again.
 REPAIR_TIMEOUT = 5.0
@@ -160,7 +159,7 @@ class ModelNode(Node):
             self._repairing = False
         if self.history_client.service_is_ready() and not self._repairing:
             self._repairing = True
-            self._request_repair(self.applied.value, MAX_CATCH_UP)
+            self._request_repair(self.applied.value, MAX_TRANSITIONS_PER_ANSWER)
 
     def _request_repair(self, first: int, count: int) -> None:
         request = GetTransitions.Request(first_step=first, count=count)
@@ -186,9 +185,9 @@ class ModelNode(Node):
             self.get_logger().info(
                 f"caught up from the gridworld: model at sequence {self.applied.value}"
             )
-        if len(response.transitions) == MAX_CATCH_UP:
+        if len(response.transitions) == MAX_TRANSITIONS_PER_ANSWER:
             self._repairing = True
-            self._request_repair(self.applied.value, MAX_CATCH_UP)
+            self._request_repair(self.applied.value, MAX_TRANSITIONS_PER_ANSWER)
 
     # -- services
     # ----------------------------------------------------------------------------------------
@@ -218,6 +217,7 @@ class ModelNode(Node):
             gain_mode=request.gain_mode or default("gain_mode"),
             batches=max(1, request.batches),
         )
+        settings.check_work(self.model.n_actions, 1)  # before anything they size is computed
         timeout = self.values["wait_timeout"]
         expected = int(request.expected_sequence)
         if (
@@ -228,7 +228,10 @@ class ModelNode(Node):
             # The caller has seen transitions this node has not (lost messages, or a restart):
             # fetch them.
             self._repairing = True
-            self._request_repair(self.applied.value, expected - self.applied.value)
+            self._request_repair(
+                self.applied.value,
+                min(expected - self.applied.value, MAX_TRANSITIONS_PER_ANSWER),
+            )
         if not await self.applied.reached(expected, timeout):
             raise RetryLater(
                 f"the model has applied {self.applied.value} transitions, the request expects "
