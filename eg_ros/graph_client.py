@@ -183,8 +183,22 @@ class GraphClient(Node):
                 rows.append((msg.state, msg.action, msg.next_state, msg.reset_to))
         return np.array(rows, dtype=np.int64).reshape(-1, 4)
 
-    def snapshot(self) -> dict:
-        response = self.call("model/snapshot", GetSnapshot.Request())
+    def snapshot(
+        self, steps: int = 0, check_alive: Callable[[], None] = lambda: None, timeout: float = 60.0
+    ) -> dict:
+        """The model's sequence, observation total and alpha, once it has applied ``steps``
+        transitions: the model is beside the step's chain, and after a gridworld's restart it
+        catches up from the gridworld's record, so it may finish after the explorer.
+        TimeoutError naming both counts after ``timeout`` s."""
+        deadline = time.monotonic() + timeout
+        while (response := self.call("model/snapshot", GetSnapshot.Request())).sequence < steps:
+            check_alive()
+            if time.monotonic() > deadline:
+                raise TimeoutError(
+                    f"the model has applied {response.sequence} of the {steps} executed steps"
+                    f" after {timeout} s"
+                )
+            rclpy.spin_once(self, timeout_sec=0.1)
         return {
             "sequence": response.sequence,
             "total": float(np.sum(response.counts)),

@@ -517,7 +517,7 @@ def run_experiment(arguments: argparse.Namespace) -> int:
         transitions = (
             client.transitions(arguments.steps) if "gridworld" in arguments.remote else None
         )
-        snapshot = client.snapshot()
+        snapshot = client.snapshot(arguments.steps, check_alive)
         landscape = client.landscape(arguments.horizon) if arguments.landscape else None
     finally:
         if client is not None:
@@ -721,6 +721,9 @@ def main(argv: list[str]) -> int:
     except ExperimentError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
+    except TimeoutError as error:  # a service or the model that never came: the graph failed
+        print(f"error: {error}", file=sys.stderr)
+        return 1
     except Stopped as stopped:
         said = "interrupted" if stopped.args[0] == signal.SIGINT else "terminated"
         print(f"\n{said}: every node was stopped", file=sys.stderr)
