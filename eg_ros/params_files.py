@@ -14,6 +14,7 @@ from pathlib import Path
 
 import yaml
 
+from eg_ros.core.ros_map import read_yaml
 from eg_ros.settings import NODE_SETTINGS, RUN_FILES, SETTINGS, Value
 
 #: Sections that apply to every node (rcl's wildcards).
@@ -30,12 +31,7 @@ def read_params_file(path: Path) -> dict[str, Value]:
 
     A value given to several nodes must agree: the graph has one world, one seed, ...
     """
-    try:
-        content = yaml.safe_load(Path(path).read_text())
-    except OSError as error:
-        raise ParamsFileError(f"cannot read the parameter file {path}: {error.strerror}") from None
-    except yaml.YAMLError as error:
-        raise ParamsFileError(f"{path} is not valid YAML: {error}") from None
+    content = read_yaml(Path(path), f"the parameter file {path}", ParamsFileError)
     if not isinstance(content, dict):
         raise ParamsFileError(
             f"{path}: expected a section per node ({', '.join(NODE_SETTINGS)} or /**), "

@@ -92,11 +92,12 @@ class Setting:
             if not isinstance(value, str):
                 raise ValueError(f"{self.name} = {value!r} must be text")
             return value
-        if not isinstance(value, numbers.Real) or (
-            kind is int and not (math.isfinite(value) and int(value) == value)
+        # Finite: an infinite tolerance or timeout is no setting (a hostile value's favourite).
+        if not isinstance(value, numbers.Real) or not math.isfinite(value) or (
+            kind is int and int(value) != value
         ):
             raise ValueError(f"{self.name} = {value!r} must be {self.rule()}")
-        value = kind(value) if math.isfinite(value) else float(value)
+        value = kind(value)
         if (
             (self.positive and not (value > 0 and math.isfinite(value)))
             or (self.low is not None and not value >= self.low)

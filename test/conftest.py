@@ -8,7 +8,16 @@ from pathlib import Path
 
 import pytest
 
+from hypothesis import settings as hypothesis_settings
+
 HERE = Path(__file__).resolve().parent
+# Property-based tests: `ci` (the suite's budget, derandomised so that a run is repeatable) unless
+# pytest is given --hypothesis-profile long (bench/run_properties.py), which searches far longer.
+hypothesis_settings.register_profile(
+    "ci", max_examples=150, deadline=None, derandomize=True, database=None
+)
+hypothesis_settings.register_profile("long", max_examples=3000, deadline=None, database=None)
+hypothesis_settings.load_profile("ci")
 #: Programs that libraries run to look for a shared library (ctypes.util.find_library): not
 #: processes a test starts.
 LIBRARY_PROBES = {"ldconfig", "gcc", "cc", "ld", "objdump"}

@@ -28,6 +28,7 @@ PYTHON_KEYS = {
     "distributed": "python3-distributed",
     "pytest": "python3-pytest",
     "vulture": "python3-vulture",
+    "hypothesis": "python3-hypothesis",
     "setuptools": "python3-setuptools",
 }
 #: ROS packages the launch file imports: on no registry reached here (the launch tests build them

@@ -148,8 +148,8 @@ def test_a_rotated_origin_rotates_the_border_shift():
 
 
 def test_a_live_grid_is_thresholded_like_a_file():
-    data = np.array([[0, 30, 100], [-1, 10, 70]], dtype=np.int8)  # row 0 is the bottom
-    occupancy = occupancy_of_grid_message(data, 0.65, 0.25)
+    data = np.array([0, 30, 100, -1, 10, 70], dtype=np.int8)  # row 0 is the bottom
+    occupancy = occupancy_of_grid_message(data, 0.65, 0.25, 3, 2)
     assert (occupancy == np.array([[-1, 0, 100], [0, -1, 100]])).all()
 
 

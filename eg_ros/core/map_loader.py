@@ -9,7 +9,7 @@ from pathlib import Path
 from eg_ros.settings import check, default
 
 from .gridmap import GridMap, MapError, is_map_file, parse_map
-from .ros_map import load_ros_map
+from .ros_map import load_ros_map, read_text
 
 
 def builtin_map_names() -> list[str]:
@@ -38,7 +38,8 @@ def load_map(
         cell_size = check("cell_size", default("cell_size") if cell_size is None else cell_size)
         return load_ros_map(path, cell_size, max_free_cells)
     if path.is_file():
-        return parse_map(path.read_text(), name=str(path), max_free_cells=max_free_cells)
+        text = read_text(path, f"map '{path}'", MapError)
+        return parse_map(text, name=str(path), max_free_cells=max_free_cells)
     raise MapError(
         f"no built-in map or file named '{name_or_path}'; built-in maps:"
         f" {', '.join(builtin_map_names())}, or give the path of a map file (text, or a"

@@ -24,6 +24,9 @@ import yaml
 from .gridmap import WALL, FREE, GridMap, MapError, parse_map
 
 MODES = ("trinary", "scale", "raw")
+#: The most pixels a map image may have: each is held as four float64 shades while it is read, so
+#: the largest map takes about a GiB (a 5,792 pixel square: 290 m at 5 cm a pixel).
+MAX_MAP_PIXELS = 1 << 25
 #: Optional keys of a map YAML file and their defaults: free_thresh 0.196 leaves map_saver's
 #: unknown shade (205) unknown.
 OPTIONAL_KEYS = {"negate": 0, "occupied_thresh": 0.65, "free_thresh": 0.196, "mode": "trinary"}
@@ -38,14 +41,41 @@ def _number(path: Path, key: str, value, low: float, high: float) -> float:
     return float(value)
 
 
+#: The largest text map or YAML file read: a map of max_free_cells cells is far smaller.
+MAX_MAP_FILE_BYTES = 64 << 20
+
+
+def read_text(path: Path, what: str, error: type[ValueError]) -> str:
+    """The UTF-8 text of a map or parameter file; ``error`` naming ``what`` if it cannot be
+    read, is larger than MAX_MAP_FILE_BYTES or is not text."""
+    try:
+        size = path.stat().st_size
+        if size > MAX_MAP_FILE_BYTES:
+            raise error(
+                f"{what} has {size} bytes, more than the {MAX_MAP_FILE_BYTES} a map or parameter"
+                " file may have"
+            )
+        return path.read_text(encoding="utf-8")
+    except OSError as failure:
+        raise error(f"{what} cannot be read: {failure.strerror}") from None
+    except UnicodeDecodeError as failure:
+        raise error(f"{what} is not UTF-8 text (byte {failure.start}): {failure.reason}") from None
+
+
+def read_yaml(path: Path, what: str, error: type[ValueError]):
+    """The YAML document of a file (see read_text); ``error`` naming ``what`` if it is not YAML."""
+    text = read_text(path, what, error)
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as failure:
+        raise error(f"{what} is not valid YAML: {failure}") from None
+    except RecursionError:
+        raise error(f"{what} nests deeper than a YAML file of this kind can") from None
+
+
 def read_map_yaml(path: Path) -> dict:
     """The keys of a map_server YAML file, checked; MapError naming the file and the key."""
-    try:
-        document = yaml.safe_load(path.read_text())
-    except OSError as error:
-        raise MapError(f"map '{path}' cannot be read: {error.strerror}") from None
-    except yaml.YAMLError as error:
-        raise MapError(f"map '{path}' is not valid YAML: {error}") from None
+    document = read_yaml(path, f"map '{path}'", MapError)
     if not isinstance(document, dict):
         raise MapError(f"map '{path}' must be a YAML mapping with the keys {REQUIRED_KEYS}")
     for key in REQUIRED_KEYS:
@@ -79,7 +109,11 @@ def read_map_yaml(path: Path) -> dict:
     keys["origin"] = tuple(_number(path, "origin", v, -math.inf, math.inf) for v in origin)
     image = Path(str(keys["image"]))
     keys["image"] = image if image.is_absolute() else path.parent / image
-    if not keys["image"].is_file():
+    try:
+        found = keys["image"].is_file()
+    except (OSError, ValueError):  # a name the file system cannot hold (a NUL, too long)
+        found = False
+    if not found:
         raise MapError(f"map '{path}' key 'image': no image file '{keys['image']}'")
     return keys
 
@@ -87,13 +121,25 @@ def read_map_yaml(path: Path) -> dict:
 def occupancy_of_image(image_path: Path, mode: str, negate: bool, occupied: float, free: float):
     """(H, W) int8 occupancy as map_server publishes it (-1 unknown, 0 free, 100 occupied), row 0
     the image's top row."""
-    from PIL import Image, UnidentifiedImageError  # only where a map file is read
+    from PIL import Image  # only where a map file is read
 
     try:
         with Image.open(image_path) as image:
+            # The header gives the size: a map too large is refused before it is decoded.
+            width, height = image.size
+            if width * height > MAX_MAP_PIXELS:
+                raise MapError(
+                    f"image '{image_path}' has {width} x {height} pixels, more than the"
+                    f" {MAX_MAP_PIXELS} a map may have; scale it down (e.g. a coarser"
+                    " resolution)"
+                )
             has_alpha = image.mode in ("LA", "RGBA", "PA") or "transparency" in image.info
             rgba = np.asarray(image.convert("RGBA"), dtype=float) / 255.0
-    except (OSError, UnidentifiedImageError) as error:
+    except MapError:
+        raise
+    # Pillow's own refusals (not an image, truncated, a decompression bomb, a mode it cannot
+    # convert) have no common base class beyond Exception.
+    except Exception as error:  # noqa: BLE001
         raise MapError(f"image '{image_path}' cannot be read as a PGM or PNG: {error}") from None
     # Grey images too: map_server averages red, green and blue, which are equal there.
     colours = rgba[:, :, :3]
@@ -145,6 +191,10 @@ def grid_of_occupancy(
 ) -> GridMap:
     """A GridMap of (H, W) occupancy values, row 0 the top: cells of ``cell_size`` metres, free
     where every pixel is 0, with a wall border; the grid keeps the map's metric frame."""
+    if not (math.isfinite(resolution) and resolution > 0):
+        raise MapError(f"map '{name}': resolution {resolution} must be a number > 0 (m a pixel)")
+    if not all(math.isfinite(v) for v in origin):
+        raise MapError(f"map '{name}': origin {tuple(origin)} must be finite (x, y, yaw)")
     pixels = cell_pixels(cell_size, resolution, f"map '{name}'")
     height, width = occupancy.shape
     rows, columns = height // pixels, width // pixels
@@ -199,9 +249,18 @@ def load_ros_map(path: str | Path, cell_size: float, max_free_cells: int) -> Gri
     )
 
 
-def occupancy_of_grid_message(values: np.ndarray, occupied: float, free: float) -> np.ndarray:
-    """(H, W) int8 occupancy of an OccupancyGrid's data (row 0 its bottom row) thresholded like
-    a map file, row 0 the top: free (0) below ``free``, occupied above ``occupied``."""
+def occupancy_of_grid_message(
+    data: np.ndarray, occupied: float, free: float, width: int, height: int
+) -> np.ndarray:
+    """(H, W) int8 occupancy of an OccupancyGrid's (W H,) data (row 0 its bottom row) thresholded
+    like a map file, row 0 the top: free (0) below ``free``, occupied above ``occupied``.
+    MapError unless the data holds width x height cells."""
+    if len(data) != width * height:
+        raise MapError(
+            f"the grid's data holds {len(data)} cells, but width x height is {width} x"
+            f" {height} = {width * height}; publish row-major data of that many cells"
+        )
+    values = np.asarray(data).reshape(height, width)
     probability = values.astype(float) / 100.0
     cells = np.full(values.shape, -1, dtype=np.int8)
     known = values >= 0

@@ -29,8 +29,13 @@ def grid_of_live_map(msg: OccupancyGrid, values: dict, topic: str) -> GridMap:
     """A world's GridMap from a live map (map_server's or SLAM's OccupancyGrid), thresholded and
     grouped into cells like a map file, with the node's parameter ``values``."""
     check_live_thresholds(values)
-    data = np.asarray(msg.data, dtype=np.int8).reshape(int(msg.info.height), int(msg.info.width))
-    occupancy = occupancy_of_grid_message(data, values["occupied_thresh"], values["free_thresh"])
+    occupancy = occupancy_of_grid_message(
+        np.asarray(msg.data, dtype=np.int8),
+        values["occupied_thresh"],
+        values["free_thresh"],
+        int(msg.info.width),
+        int(msg.info.height),
+    )
     return grid_of_occupancy(
         occupancy,
         float(msg.info.resolution),
