@@ -4,6 +4,7 @@
 gridworld:
   ros__parameters:
     world: action_noise_small
+    world_options: ''
     cell_size: 0.5
     max_free_cells: 100000
     map_topic: ''

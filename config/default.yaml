@@ -3,6 +3,7 @@
 gridworld:
   ros__parameters:
     world: open_room
+    world_options: ''
     cell_size: 0.5
     max_free_cells: 100000
     map_topic: ''

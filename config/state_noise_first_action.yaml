@@ -8,6 +8,7 @@
 gridworld:
   ros__parameters:
     world: state_noise_room
+    world_options: ''
     cell_size: 0.5
     max_free_cells: 100000
     map_topic: ''

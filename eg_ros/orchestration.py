@@ -19,7 +19,6 @@ from pathlib import Path
 
 import numpy as np
 
-from eg_ros.core.channel import channel_states
 from eg_ros.core.explorer import ExplorerConfig, explore
 from eg_ros.core.world import ACTIONS, WORLD_PRESETS, GridWorld
 from eg_ros.params_files import ParamsFileError, params_file_text, read_params_file
@@ -166,7 +165,7 @@ def check_arguments(arguments: argparse.Namespace) -> None:
         world = make_core_world(arguments)
         config = arguments.config
         config.gain_settings().check_work(
-            world.n_actions, channel_states(world.n_states, config.support, config.horizon)
+            world.n_actions, world.shape.channel_states(config.support, config.horizon)
         )
     except (ValueError, MemoryError) as error:
         raise ExperimentError(f"{error}") from None
@@ -664,7 +663,7 @@ def write_results(
         "horizon": arguments.horizon,
         "objective": arguments.objective,
         "seed": arguments.seed,
-        "lava_entries": world.grid.lava_entries(states, next_states),
+        "lava_entries": world.shape.trap_entries(states, next_states),
         "resets": int(np.sum(resets >= 0)),
         "states_visited": int(np.count_nonzero(visits)),
         "n_states": world.n_states,

@@ -117,7 +117,14 @@ SETTINGS: dict[str, Setting] = _settings(
     Setting(
         "world",
         "open_room",
-        "a built-in world (run_experiment.py --help), a text map or a map_server .yaml",
+        "a built-in world (run_experiment.py --help), a text map, a map_server .yaml or"
+        " gymnasium:<env id>",
+    ),
+    Setting(
+        "world_options",
+        "",
+        "JSON: the make keyword arguments of a world gymnasium:<env id>, e.g."
+        ' {"map_name": "8x8"}',
     ),
     Setting(
         "cell_size",
@@ -211,7 +218,8 @@ SETTINGS: dict[str, Setting] = _settings(
     Setting(
         "support",
         "neighbours",
-        "next states a row may reach: all, or the cell and its neighbours",
+        "next states a row may reach: all, or the local successors (a grid: the cell and its"
+        " neighbours)",
         choices=SUPPORTS,
     ),
     Setting(
@@ -343,6 +351,7 @@ SETTINGS: dict[str, Setting] = _settings(
 NODE_SETTINGS: dict[str, tuple[str, ...]] = {
     "gridworld": (
         "world",
+        "world_options",
         "cell_size",
         "max_free_cells",
         "map_topic",

@@ -130,7 +130,7 @@ def channel_of(counts: np.ndarray, prior: np.ndarray, state: int, horizon: int) 
     n_states = counts.shape[1]
     mean = mean_of(counts, prior)
     rows = []
-    for sequence in action_sequences(horizon):
+    for sequence in action_sequences(horizon, counts.shape[0]):
         distribution = np.zeros(n_states)
         distribution[state] = 1.0
         for action in sequence:
@@ -164,7 +164,9 @@ def gains(
     """Gains of every candidate (actions, or action sequences of length T), nats."""
     n_actions, n_states, _ = counts.shape
     sequences = (
-        action_sequences(horizon) if objective == "sequence" else np.arange(n_actions)[:, None]
+        action_sequences(horizon, n_actions)
+        if objective == "sequence"
+        else np.arange(n_actions)[:, None]
     )
     if criterion == "random":
         return np.zeros(len(sequences))
@@ -230,7 +232,9 @@ def explore(
     plan: list[int] = []
     step_seconds: list[float] = []
     sequences = (
-        action_sequences(horizon) if objective == "sequence" else np.arange(n_actions)[:, None]
+        action_sequences(horizon, n_actions)
+        if objective == "sequence"
+        else np.arange(n_actions)[:, None]
     )
     for _ in range(steps):
         started = time.perf_counter()

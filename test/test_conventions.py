@@ -29,6 +29,9 @@ PYTHON_KEYS = {
     "pytest": "python3-pytest",
     "vulture": "python3-vulture",
     "hypothesis": "python3-hypothesis",
+    # rosdep's pip keys (no Debian package of either)
+    "gymnasium": "python3-gymnasium-pip",
+    "minigrid": "python3-minigrid-pip",
     "setuptools": "python3-setuptools",
 }
 #: ROS packages the launch file imports: on no registry reached here (the launch tests build them

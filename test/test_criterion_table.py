@@ -64,7 +64,7 @@ def test_a_new_criterion_is_one_entry_and_one_function(monkeypatch, objective):
     world = GridWorld.from_preset("open_room", noise="none", seed=1)
     settings = GainSettings(criterion="stay", horizon=2, objective=objective)
     samples = np.zeros((len(settings.candidates(5)), settings.draws, settings.trajectory_length))
-    model = forward_model(world.grid, 0.01, "neighbours", "auto")
+    model = forward_model(world.shape, 0.01, "neighbours", "auto")
     gains = compute_gains(model, world.state, settings, samples.astype(int)).gains
     assert np.argmax(gains) == len(gains) - 1  # stay (, stay)
     assert served_by("model")[-1] == "stay" and check_served("stay", "model").needs_samples

@@ -172,7 +172,7 @@ def test_orchestration_refuses_bad_arguments_and_existing_folders(tmp_path, monk
         (["--horizon", "14"], "horizon 14 needs"),
         (["--domain-id", "500"], "--domain-id 500"),
         (["--remote", "navigator"], "--remote navigator: not a node of the graph"),
-        (["--params-file", "missing.yaml"], "cannot read the parameter file missing.yaml"),
+        (["--params-file", "missing.yaml"], "the parameter file missing.yaml cannot be read"),
         (
             ["--params-file", str(float_as_int)],
             "3 is an integer, and ROS parameters are typed; write 3.0",

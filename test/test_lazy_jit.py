@@ -34,7 +34,7 @@ def test_the_explorers_and_models_imports_load_neither_numba_nor_scipy():
     loaded = _loaded_after(
         "from eg_ros.core.criteria import GainSettings, compute_gains, gain_servers\n"
         "from eg_ros.core.explorer import ExplorerConfig, learn, plan_from_gains\n"
-        "from eg_ros.core.channel import channel_states\n"
+        "from eg_ros.core.channel import check_channel_fits\n"
         "from eg_ros.core.models import forward_model"
     )
     assert loaded == set()

@@ -69,14 +69,14 @@ def test_progress_is_a_live_bar_on_a_terminal_and_plain_lines_elsewhere():
 
 
 def test_lava_entries_count_steps_into_lava_from_outside_for_single_steps_and_arrays():
-    grid = GridWorld.from_preset("lava_room").grid
-    lava, safe = int(np.flatnonzero(grid.lava)[0]), int(np.flatnonzero(~grid.lava)[0])
-    assert grid.lava_entries(safe, lava) == 1
-    assert grid.lava_entries(lava, lava) == 0 and grid.lava_entries(lava, safe) == 0
+    shape = GridWorld.from_preset("lava_room").shape
+    lava, safe = int(np.flatnonzero(shape.traps)[0]), int(np.flatnonzero(~shape.traps)[0])
+    assert shape.trap_entries(safe, lava) == 1
+    assert shape.trap_entries(lava, lava) == 0 and shape.trap_entries(lava, safe) == 0
     states, next_states = np.array([safe, lava, safe, safe]), np.array([lava, lava, safe, lava])
-    assert grid.lava_entries(states, next_states) == 2
-    assert grid.lava_entries(states, next_states) == sum(
-        grid.lava_entries(s, n) for s, n in zip(states, next_states))
+    assert shape.trap_entries(states, next_states) == 2
+    assert shape.trap_entries(states, next_states) == sum(
+        shape.trap_entries(s, n) for s, n in zip(states, next_states))
 
 
 def test_every_service_callback_answers_with_a_typed_status_and_keeps_serving():

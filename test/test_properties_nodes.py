@@ -22,7 +22,6 @@ from rclpy.exceptions import ParameterNotDeclaredException  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
-from eg_ros.core.channel import channel_states  # noqa: E402
 from eg_ros.core.explorer import ExplorerConfig  # noqa: E402
 from eg_ros.core.world import N_ACTIONS  # noqa: E402
 from eg_ros.nodes.answers import OK, REFUSED, RETRY_LATER  # noqa: E402
@@ -150,7 +149,7 @@ def expected_acceptance(graph: Graph, node: str, name: str, value) -> bool:
         if node == "explorer" and name in CONFIG_PARAMETERS:
             values = {n: graph.explorer.values[n] for n in CONFIG_PARAMETERS}
             config = ExplorerConfig(**{**values, name: value})
-            states = channel_states(graph.explorer.grid.n_states, "neighbours", config.horizon)
+            states = graph.explorer.shape.channel_states("neighbours", config.horizon)
             config.gain_settings().check_work(N_ACTIONS, states)
     except ValueError:
         return False

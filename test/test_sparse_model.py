@@ -13,13 +13,15 @@ from eg_ros.core.models import forward_model, model_from_counts
 from eg_ros.core.gridmap import MAX_DENSE_STATES, open_room_text, parse_map
 from eg_ros.core.map_loader import load_map
 from eg_ros.core.sparse_model import SparseDirichletModel
+from eg_ros.core.shape import grid_shape
+from eg_ros.core.world import ACTIONS
 
 
 def learnt_pair(support: str, seed: int = 0):
     """A dense and a sparse model of the lava room, taught the same 400 random transitions."""
     world = GridWorld.from_preset("lava_room", seed=seed)
-    dense = forward_model(world.grid, 0.01, support, "dense")
-    sparse = forward_model(world.grid, 0.01, support, "sparse")
+    dense = forward_model(world.shape, 0.01, support, "dense")
+    sparse = forward_model(world.shape, 0.01, support, "sparse")
     rng = np.random.default_rng(seed)
     for _ in range(400):
         transition = world.step(int(rng.integers(5)))
@@ -53,11 +55,11 @@ def test_the_sparse_model_gives_the_dense_models_numbers_to_the_bit(support):
 def test_a_snapshot_rebuilds_either_model():
     world, dense, sparse = learnt_pair("neighbours", seed=2)
     indices, values = dense.nonzero_counts()
-    rebuilt = model_from_counts(world.grid, indices, values, 0.01, "neighbours", "sparse")
+    rebuilt = model_from_counts(world.shape, indices, values, 0.01, "neighbours", "sparse")
     assert (rebuilt.posterior(3, 1) == dense.posterior(3, 1)).all()
     assert rebuilt.n_updates == dense.n_updates
     again = model_from_counts(
-        world.grid, *rebuilt.nonzero_counts(), 0.01, "neighbours", "dense"
+        world.shape, *rebuilt.nonzero_counts(), 0.01, "neighbours", "dense"
     )
     assert (again.mean() == dense.mean()).all()
 
@@ -68,7 +70,7 @@ def test_the_sparse_model_holds_only_the_observed_rows():
     assert 0 < sparse.observed_rows() <= 400
     assert sum(len(row) for row in sparse._counts.values()) == len(dense.nonzero_counts()[0])
     with pytest.raises(ValueError, match="outside the model's support"):
-        forward_model(world.grid, 0.01, "neighbours", "sparse").update(0, 0, world.n_states - 1)
+        forward_model(world.shape, 0.01, "neighbours", "sparse").update(0, 0, world.n_states - 1)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -104,7 +106,7 @@ def test_rows_on_local_columns_are_the_full_rows_there_and_nothing_is_left_out()
         assert (model.mean_rows(states, actions, columns) == means[:, columns]).all()
     with pytest.raises(ValueError, match="columns must hold the supports"):
         sparse.posterior(states, actions, columns[1:])
-    assert forward_model(world.grid, 0.01, "all", "sparse").local_states(state, horizon) is None
+    assert forward_model(world.shape, 0.01, "all", "sparse").local_states(state, horizon) is None
 
 
 CONFIGURATIONS = [
@@ -139,10 +141,10 @@ def test_the_sparse_path_makes_the_dense_paths_decisions_step_for_step(world, se
 
 
 def test_auto_storage_is_dense_up_to_the_dense_limit_and_dense_is_refused_beyond():
-    small = load_map("open_room")
+    small = grid_shape(load_map("open_room"), ACTIONS)
     assert isinstance(forward_model(small, 0.01, "neighbours", "auto"), DirichletModel)
     side = int(MAX_DENSE_STATES**0.5) + 1
-    big = parse_map(open_room_text(side), "big")
+    big = grid_shape(parse_map(open_room_text(side), "big"), ACTIONS)
     assert isinstance(forward_model(big, 0.01, "neighbours", "auto"), SparseDirichletModel)
     with pytest.raises(ValueError, match="model_storage 'dense' .* use model_storage 'sparse'"):
         forward_model(big, 0.01, "neighbours", "dense")

@@ -13,3 +13,4 @@ _.pytestmark  # pytest reads a module's marks from it
 _.pytest_configure  # conftest.py: hooks and fixtures pytest calls
 _.pytest_collection_modifyitems
 _._processes_only_where_marked
+_.np_random  # eg_ros/gym_worlds.py: a copied env's generator, which its step draws from

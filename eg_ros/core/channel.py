@@ -57,16 +57,6 @@ def check_channel_fits(
         )
 
 
-def channel_states(n_states: int | None, support: str, horizon: int) -> int:
-    """The most states a T-step channel of a world of ``n_states`` (None: not known yet) can
-    have: all of them, or on the ``neighbours`` support the cells within T steps of the start (at
-    most 2 T^2 + 2 T + 1)."""
-    within = 2 * horizon * (horizon + 1) + 1
-    if n_states is None:
-        return within if support == "neighbours" else 1
-    return n_states if support == "all" else min(n_states, within)
-
-
 @dataclass(frozen=True)
 class RowChanges:
     """Rows of the model changed per candidate: candidate ``candidate[j]`` replaces row

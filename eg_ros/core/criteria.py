@@ -112,7 +112,7 @@ class GainSettings:
         length T."""
         if self.objective == "action":
             return np.arange(n_actions)[:, None]
-        return action_sequences(self.horizon)
+        return action_sequences(self.horizon, n_actions)
 
     def needs_samples(self) -> bool:
         return self.criterion_entry.needs_samples

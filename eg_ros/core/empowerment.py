@@ -70,6 +70,9 @@ def model_landscape(
     the model's store composes (:meth:`ForwardModel.landscape_channels`), within the landscape's
     work bound: ``max_iterations`` per channel, or fewer where the bound binds (each state's gap
     says how precise it is); WorkTooLargeError, before any work, where the bound leaves too few."""
+    # First as if every channel had one output: refuses at once what nothing could fit, before
+    # the store counts its channels' outputs.
+    landscape_iterations(model.n_states, model.n_actions, 1, horizon, max_iterations)
     iterations = landscape_iterations(
         model.n_states,
         model.n_actions,

@@ -31,12 +31,11 @@ from .criteria import (
     compute_gains,
     draw_predictive,
 )
-from .channel import channel_states
 from .forward_model import ForwardModel
 from .models import forward_model
 from .empowerment import model_landscape
 from .rng import Stream, generator
-from .world import N_ACTIONS, GridWorld, Transition
+from .world import Transition, World
 
 #: The landscape is for display: the paper's budget per state, so that the flat channels of
 #: unvisited states do not take the whole max_iterations.
@@ -108,9 +107,11 @@ class ExplorerConfig:
         return CRITERION_TABLE[self.criterion].needs_samples
 
 
-def plan_from_gains(config: ExplorerConfig, gains: np.ndarray, step: int) -> list[int]:
+def plan_from_gains(
+    config: ExplorerConfig, gains: np.ndarray, step: int, n_actions: int
+) -> list[int]:
     """The actions to execute next, from the gains of the candidates chosen at ``step``."""
-    return plan_of_choice(config, choice_at(config, gains, step))
+    return plan_of_choice(config, choice_at(config, gains, step), n_actions)
 
 
 def choice_at(config: ExplorerConfig, gains: np.ndarray, step: int) -> int:
@@ -123,10 +124,10 @@ def choice_at(config: ExplorerConfig, gains: np.ndarray, step: int) -> int:
     )
 
 
-def plan_of_choice(config: ExplorerConfig, choice: int) -> list[int]:
-    """The actions to execute for candidate ``choice``."""
+def plan_of_choice(config: ExplorerConfig, choice: int, n_actions: int) -> list[int]:
+    """The actions to execute for candidate ``choice`` of a world of ``n_actions`` actions."""
     sequence = (
-        config.gain_settings().candidates(N_ACTIONS)[choice]
+        config.gain_settings().candidates(n_actions)[choice]
         if config.objective == "sequence"
         else [choice]
     )
@@ -163,23 +164,26 @@ class ExplorationResult:
 
 
 class Explorer:
-    """Runs Algorithm 1 over a GridWorld with a forward model (:mod:`.models`), step by step."""
+    """Runs Algorithm 1 over a world (any kind: :class:`.world.World`) with a forward model
+    (:mod:`.models`), step by step."""
 
-    def __init__(self, world: GridWorld, config: ExplorerConfig):
+    def __init__(self, world: World, config: ExplorerConfig):
         reuse_freed_memory()  # a long loop of large temporaries: see eg_ros.core.allocator
         self.world, self.config = world, config
         self.settings = config.gain_settings()
+        shape = world.shape
         self.settings.check_work(
-            world.n_actions, channel_states(world.n_states, config.support, config.horizon)
+            world.n_actions, shape.channel_states(config.support, config.horizon)
         )
-        self.model = forward_model(world.grid, config.alpha, config.support, config.model_storage)
+        self.shape = shape
+        self.model = forward_model(shape, config.alpha, config.support, config.model_storage)
         self.plan: list[int] = []
         self.last_choice = -1
         self.last_gains: GainResult | None = None
         self.warm_starts = WarmStarts()
         self.result = ExplorationResult(
             config.to_dict(),
-            world.grid.name,
+            shape.name,
             world.n_states,
             visits=np.zeros(world.n_states, dtype=np.int64),
             action_counts=np.zeros(world.n_actions, dtype=np.int64),
@@ -221,7 +225,7 @@ class Explorer:
             )
             self.warm_starts.put(state, self.settings.horizon, self.last_gains)
             self.last_choice = choice_at(self.config, self.last_gains.gains, step)
-            self.plan = plan_of_choice(self.config, self.last_choice)
+            self.plan = plan_of_choice(self.config, self.last_choice, world.n_actions)
         action = self.plan.pop(0)
         try_outs = None
         if self.config.learns_try_outs:
@@ -253,9 +257,7 @@ class Explorer:
         result.state_action_counts[transition.state, transition.action] += 1
         result.states.append(transition.state)
         result.actions.append(transition.action)
-        result.lava_entries += self.world.grid.lava_entries(
-            transition.state, transition.next_state
-        )
+        result.lava_entries += self.shape.trap_entries(transition.state, transition.next_state)
         result.resets += int(transition.reset_to >= 0)
 
     def run(
@@ -296,7 +298,7 @@ def learn(
 
 
 def explore(
-    world: GridWorld,
+    world: World,
     config: ExplorerConfig,
     steps: int = 50_000,
     landscape: bool = False,

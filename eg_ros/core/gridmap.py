@@ -137,11 +137,6 @@ class GridMap:
                     near[s, neighbour] = True
         return near
 
-    def lava_entries(self, states: np.ndarray | int, next_states: np.ndarray | int) -> int:
-        """How many of the steps ``states`` -> ``next_states`` (arrays or single states) entered
-        lava."""
-        return int(np.count_nonzero(self.lava[next_states] & ~self.lava[states]))
-
 
 def parse_map(text: str, name: str = "<text>", max_free_cells: int | None = None) -> GridMap:
     """Parse a map in the format of this module's docstring; raise MapError naming any problem."""

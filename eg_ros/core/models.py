@@ -7,40 +7,43 @@ import numpy as np
 
 from eg_ros.settings import check
 
-from .dirichlet import DirichletModel, support_mask
+from .dirichlet import DirichletModel
 from .forward_model import ForwardModel
 from .gridmap import MAX_DENSE_STATES
+from .shape import WorldShape
 from .sparse_model import SparseDirichletModel
-from .world import N_ACTIONS
 
 
-def forward_model(grid, alpha: float, support: str, storage: str) -> ForwardModel:
-    """The model of ``grid`` (a GridMap): a DirichletModel, or a SparseDirichletModel where
-    ``storage`` is sparse, or auto on a grid over MAX_DENSE_STATES states."""
+def forward_model(shape: WorldShape, alpha: float, support: str, storage: str) -> ForwardModel:
+    """The model of a world of ``shape``: a DirichletModel, or a SparseDirichletModel where
+    ``storage`` is sparse, or auto on a world of over MAX_DENSE_STATES states. Under the
+    ``neighbours`` support a row may reach the successors of its state only."""
     storage, support = check("model_storage", storage), check("support", support)
     if storage == "auto":
-        storage = "dense" if grid.n_states <= MAX_DENSE_STATES else "sparse"
+        storage = "dense" if shape.n_states <= MAX_DENSE_STATES else "sparse"
     if storage == "dense":
-        if grid.n_states > MAX_DENSE_STATES:
+        if shape.n_states > MAX_DENSE_STATES:
             raise ValueError(
-                f"model_storage 'dense' holds |S|^2 x 5 counts, at most {MAX_DENSE_STATES}"
-                f" states; this world has {grid.n_states}: use model_storage 'sparse' or 'auto'"
+                f"model_storage 'dense' holds |S|^2 x {shape.n_actions} counts, at most"
+                f" {MAX_DENSE_STATES} states; this world has {shape.n_states}: use model_storage"
+                " 'sparse' or 'auto'"
             )
-        return DirichletModel(grid.n_states, N_ACTIONS, alpha, support_mask(grid, support))
-    neighbours = None if support == "all" else grid.neighbours()
-    return SparseDirichletModel(grid.n_states, N_ACTIONS, alpha, neighbours)
+        mask = None if support == "all" else shape.neighbourhood()
+        return DirichletModel(shape.n_states, shape.n_actions, alpha, mask)
+    neighbours = None if support == "all" else list(shape.successors)
+    return SparseDirichletModel(shape.n_states, shape.n_actions, alpha, neighbours)
 
 
 def model_from_counts(
-    grid,
+    shape: WorldShape,
     indices: np.ndarray,
     values: np.ndarray,
     alpha: float,
     support: str,
     storage: str,
 ) -> ForwardModel:
-    """A model of ``grid`` holding the counts given as flat (A, S, S) indices and values (a
-    snapshot's), stored as ``storage`` says."""
-    model = forward_model(grid, alpha, support, storage)
+    """A model of a world of ``shape`` holding the counts given as flat (A, S, S) indices and
+    values (a snapshot's), stored as ``storage`` says."""
+    model = forward_model(shape, alpha, support, storage)
     model.load_counts(indices, values)
     return model

@@ -28,7 +28,7 @@ from typing import Iterator
 
 import numpy as np
 
-from .channel import channel_states, compose_channels
+from .channel import compose_channels
 from .forward_model import ForwardModel, check_alpha, draw_dirichlet_rows
 from .lazy_jit import njit
 
@@ -244,7 +244,7 @@ class SparseDirichletModel(ForwardModel):
         """The cells within T steps (neighbours support), or the observed states, the start and
         the merged rest (``all``): see :meth:`channel_model`."""
         if self.neighbours is not None:
-            return channel_states(self.n_states, "neighbours", horizon)
+            return max(len(self._within(state, horizon)) for state in range(self.n_states))
         observed = {key // self.n_actions for key in self._counts}
         for row in self._counts.values():
             observed.update(row)

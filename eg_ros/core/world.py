@@ -1,4 +1,5 @@
-"""The grid world: five actions, walls, action noise, lava sinks with an unobserved reset.
+"""Worlds: the protocol every kind of world implements, and the paper's grid world (five actions,
+walls, action noise, lava sinks with an unobserved reset).
 
 Action noise: with probability ``p[s, a]`` the chosen action ``a`` is replaced by one drawn
 uniformly from all five actions, which may be ``a`` itself; the effective probability of a
@@ -14,7 +15,8 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
-from typing import Mapping
+from functools import cached_property
+from typing import Mapping, Protocol
 
 import numpy as np
 
@@ -23,6 +25,7 @@ from eg_ros.settings import check, default
 from .gridmap import GridMap
 from .map_loader import load_map
 from .rng import Stream, generator
+from .shape import WorldShape, grid_shape
 from .work_bounds import sequence_count
 
 ACTIONS: tuple[str, ...] = ("left", "right", "up", "down", "stay")
@@ -149,6 +152,38 @@ class Transition:
         return self.reset_to if self.reset_to >= 0 else self.next_state
 
 
+class World(Protocol):
+    """A finite MDP the explorer explores: S states, A actions, a step, try-outs from the current
+    state without moving, and a seeded, resumable history. Its ``shape`` is what the model and
+    the other nodes know of it."""
+
+    n_states: int
+    n_actions: int
+    seed: int
+    state: int
+    step_count: int
+
+    @property
+    def shape(self) -> WorldShape:
+        """What the model and the other nodes know of the world: its WorldShape."""
+
+    def step(self, action: int) -> Transition:
+        """Execute an action: the transition, the step counter advanced."""
+
+    def probe(self, n_samples: int) -> np.ndarray:
+        """(A, n) next states of trying each action n times from the current state, without
+        moving."""
+
+    def probe_sequences(self, horizon: int, n_samples: int) -> np.ndarray:
+        """(A**T, n, T) states visited by n trajectories of every action sequence of length T."""
+
+    def resume(self, transitions: list[Transition]) -> None:
+        """Continue after the recorded ``transitions`` (steps 0..n-1, in order)."""
+
+    def transition_matrices(self) -> np.ndarray:
+        """The true dynamics, (A, S, S) row-stochastic: what the model should learn."""
+
+
 class GridWorld:
     """The true world. Stateful: current cell, step counter, steps spent inside lava."""
 
@@ -177,6 +212,10 @@ class GridWorld:
         self.step_count = 0
         self.steps_in_lava = 0
         self.state = self._start_state()
+
+    @cached_property
+    def shape(self) -> WorldShape:
+        return grid_shape(self.grid, ACTIONS)
 
     @classmethod
     def from_preset(
@@ -275,14 +314,7 @@ class GridWorld:
         """(A**T, n, T) cells visited by n trajectories of every action sequence of length T from
         the current cell, without moving; sequences in the order of :func:`action_sequences`."""
         rng = generator(self.seed, Stream.WORLD_PROBE, self.step_count) if self._noisy else None
-        sequences = action_sequences(horizon)
-        states = np.full((len(sequences), n_samples), self.state)
-        visited = np.empty((len(sequences), n_samples, horizon), dtype=np.int64)
-        for k in range(horizon):
-            actions = np.repeat(sequences[:, k:k + 1], n_samples, axis=1)
-            states = self._sample(states, actions, rng)
-            visited[:, :, k] = states
-        return visited
+        return trajectories(self._sample, self.state, horizon, n_samples, N_ACTIONS, rng)
 
     def step(self, action: int) -> Transition:
         """Execute an action: returns the transition and advances the step counter."""
@@ -304,9 +336,23 @@ class GridWorld:
         return transition
 
 
-def action_sequences(horizon: int) -> np.ndarray:
+def trajectories(sample, start: int, horizon: int, n_samples: int, n_actions: int, rng):
+    """(A**T, n, T) states visited by n trajectories of every action sequence of length T from
+    ``start`` (sequences in the order of :func:`action_sequences`); ``sample(states, actions,
+    rng)`` draws the next states of equal-shaped arrays."""
+    sequences = action_sequences(horizon, n_actions)
+    states = np.full((len(sequences), n_samples), start)
+    visited = np.empty((len(sequences), n_samples, horizon), dtype=np.int64)
+    for k in range(horizon):
+        actions = np.repeat(sequences[:, k:k + 1], n_samples, axis=1)
+        states = sample(states, actions, rng)
+        visited[:, :, k] = states
+    return visited
+
+
+def action_sequences(horizon: int, n_actions: int = N_ACTIONS) -> np.ndarray:
     """(A**T, T) every action sequence of length T, in the order of the composed channel's rows:
     row ``sum_k a_k * A**(k-1)`` is (a_1, ..., a_T), the first action the least significant digit.
     """
-    index = np.arange(sequence_count(N_ACTIONS, horizon))  # refuses a horizon beyond the bound
-    return np.stack([(index // N_ACTIONS**k) % N_ACTIONS for k in range(horizon)], axis=1)
+    index = np.arange(sequence_count(n_actions, horizon))  # refuses a horizon beyond the bound
+    return np.stack([(index // n_actions**k) % n_actions for k in range(horizon)], axis=1)

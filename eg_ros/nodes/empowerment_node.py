@@ -21,7 +21,8 @@ from eg_ros.core.criteria import (
     compute_gains,
 )
 from eg_ros.core.forward_model import ForwardModel
-from eg_ros.core.world import N_ACTIONS
+from eg_ros.core.shape import grid_shape
+from eg_ros.core.world import ACTIONS, N_ACTIONS
 from eg_ros.core.models import model_from_counts
 from eg_ros.core.explorer import LANDSCAPE_MAX_ITERATIONS, learn
 from eg_ros.core.empowerment import model_landscape
@@ -73,6 +74,7 @@ class EmpowermentNode(Node):
     def start(self, grid) -> None:
         """Mirror the model's posterior on ``grid``: subscribe, serve, and ask for a snapshot."""
         self.grid = grid
+        self.shape = grid_shape(grid, ACTIONS)
         self.model: ForwardModel | None = None
         self.mirrored = SequenceGate(NO_SNAPSHOT)  # every request waits for the first snapshot
         self.warm_starts = WarmStarts()
@@ -199,7 +201,7 @@ class EmpowermentNode(Node):
         if response is None:
             return  # asked again at the next housekeeping
         model = model_from_counts(
-            self.grid,
+            self.shape,
             np.asarray(response.indices, dtype=np.int64),
             np.asarray(response.counts, dtype=float),
             response.alpha,
@@ -391,9 +393,12 @@ class EmpowermentNode(Node):
 
     def publish_landscape(self, horizon: int) -> None:
         result, _ = self._landscape(horizon)
-        self.landscape_pub.publish(
-            grid_message(self.grid, result.capacity, self.get_clock().now().to_msg())
-        )
+        self.landscape_pub.publish(self.landscape_message(result.capacity))
+
+    def landscape_message(self, capacity: np.ndarray) -> OccupancyGrid:
+        """E^T of every state on the map, each cell its best state's."""
+        cells = self.shape.cell_values(capacity, np.maximum)
+        return grid_message(self.grid, cells, self.get_clock().now().to_msg())
 
     @answers("landscape")
     def landscape(
@@ -405,9 +410,7 @@ class EmpowermentNode(Node):
         result, response.sequence = self._landscape(horizon)
         response.empowerment = np.asarray(to_units(result.capacity, units)).tolist()
         response.gaps = np.asarray(to_units(result.gap, units)).tolist()
-        self.landscape_pub.publish(
-            grid_message(self.grid, result.capacity, self.get_clock().now().to_msg())
-        )
+        self.landscape_pub.publish(self.landscape_message(result.capacity))
         return response
 
 

@@ -18,8 +18,8 @@ from rclpy.node import Node
 
 from eg_ros.core.criteria import gain_servers
 from eg_ros.core.explorer import ExplorerConfig, plan_from_gains
-from eg_ros.core.channel import channel_states
-from eg_ros.core.world import N_ACTIONS, Transition
+from eg_ros.core.shape import grid_shape
+from eg_ros.core.world import ACTIONS, N_ACTIONS, Transition
 from eg_ros.nodes.parameters import declare_settings
 from eg_ros.settings import NODE_SETTINGS
 from eg_ros.nodes.answers import RETRY_LATER
@@ -59,6 +59,7 @@ class ExplorerNode(Node):
     def start(self, grid) -> None:
         """Explore ``grid``: the clients, publishers and counts (drive() then runs the loop)."""
         self.grid = grid
+        self.shape = grid_shape(grid, ACTIONS)
         self.check_work(self.config)
         self.execute_client = self.create_client(Execute, "execute", qos_profile=SERVICE_QOS)
         self.probe_client = self.create_client(Probe, "probe", qos_profile=SERVICE_QOS)
@@ -100,8 +101,11 @@ class ExplorerNode(Node):
         model's support is the model node's, so this assumes the smaller channels of
         ``neighbours`` (the empowerment service refuses a request that does not fit its
         model)."""
-        n_states = None if self.grid is None else self.grid.n_states
-        channel = channel_states(n_states, "neighbours", config.horizon)
+        channel = (
+            1
+            if self.grid is None
+            else self.shape.channel_states("neighbours", config.horizon)
+        )
         config.gain_settings().check_work(N_ACTIONS, channel)
 
     def validate(self, parameters) -> SetParametersResult:
@@ -233,7 +237,7 @@ class ExplorerNode(Node):
         """Add an executed step to the visitation, action, lava-entry and reset counts."""
         self.visits[transition.state] += 1
         self.action_counts[transition.action] += 1
-        self.lava_entries += self.grid.lava_entries(transition.state, transition.next_state)
+        self.lava_entries += self.shape.trap_entries(transition.state, transition.next_state)
         self.resets += int(transition.reset_to >= 0)
 
     def recount(self, steps: int) -> None:
@@ -276,7 +280,9 @@ class ExplorerNode(Node):
         else:
             msg.step_p50_ms = msg.step_p99_ms = msg.step_max_ms = float("nan")
         self.progress_pub.publish(msg)
-        self.visitation_pub.publish(grid_message(self.grid, self.visits, msg.header.stamp))
+        self.visitation_pub.publish(
+            grid_message(self.grid, self.shape.cell_values(self.visits), msg.header.stamp)
+        )
 
     def drive(self, executor: Executor) -> None:
         """Run the exploration in ``executor``'s thread (common.spin calls this, then keeps
@@ -315,7 +321,9 @@ class ExplorerNode(Node):
             step_started = time.monotonic()
             config = self.config
             if not plan:
-                plan = plan_from_gains(config, self.gains(config, state, step, probe), step)
+                plan = plan_from_gains(
+                    config, self.gains(config, state, step, probe), step, N_ACTIONS
+                )
             action = plan.pop(0)
             probe_next = not plan and config.needs_samples and config.gain_mode == "oracle"
             length = config.horizon if config.objective == "sequence" else 1

@@ -11,6 +11,8 @@ from rclpy.node import Node
 
 from eg_ros.core.criteria import GainSettings, check_served, compute_gains
 from eg_ros.core.models import forward_model
+from eg_ros.core.shape import grid_shape
+from eg_ros.core.world import ACTIONS
 from eg_ros.core.explorer import learn
 from eg_ros.core.work_bounds import MAX_TRANSITIONS_PER_ANSWER
 from eg_ros.core.world import Transition
@@ -43,7 +45,9 @@ class ModelNode(Node):
         """Learn on ``grid``: rebuild the posterior from the record, then subscribe and serve."""
         values = self.values
         support = values["support"]
-        self.model = forward_model(grid, values["alpha"], support, values["model_storage"])
+        self.model = forward_model(
+            grid_shape(grid, ACTIONS), values["alpha"], support, values["model_storage"]
+        )
         self.support = support
         self.applied = SequenceGate()
         self._pending: dict[int, Transition] = {}
