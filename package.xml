@@ -2,7 +2,7 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>eg_ros</name>
-  <version>0.1.0</version>
+  <version>0.2.0</version>
   <description>Exploration via empowerment gain (and information gain, prediction error, novelty) as ROS 2 nodes over a grid world.</description>
   <maintainer email="maintainers@users.noreply.egros.example">eg_ros maintainers</maintainer>
   <license>Apache-2.0</license>
@@ -15,6 +15,7 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>eg_ros_interfaces</exec_depend>
   <exec_depend>launch</exec_depend>

@@ -10,7 +10,7 @@ NODES = ["gridworld", "model", "empowerment", "explorer"]
 
 setup(
     name=PACKAGE,
-    version="0.1.0",
+    version="0.2.0",
     packages=find_packages(include=["eg_ros", "eg_ros.*"]),
     package_data={"eg_ros.core": ["maps/*.txt"]},
     data_files=[

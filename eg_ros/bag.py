@@ -4,7 +4,7 @@ ROS machine.
 The live record is the model's SQLite file (eg_ros.transition_record): committed per transition,
 crash-safe. A bag written by the `rosbags` library commits only when it is closed, so it is the
 export at the end of a run, not the live record. Written without ROS: the message definitions come
-from eg_ros_interfaces/."""
+from msg_defs/."""
 
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ STEP_NANOSECONDS = 1_000_000
 
 def message_directory() -> Path:
     """The .msg files of eg_ros_interfaces: installed (ament index), else the source tree's
-    eg_ros_interfaces/."""
+    msg_defs/."""
     try:
         from ament_index_python.packages import get_package_share_directory
 
@@ -32,7 +32,7 @@ def message_directory() -> Path:
             return installed
     except (ImportError, LookupError, ValueError):
         pass
-    return Path(__file__).resolve().parents[1] / "eg_ros_interfaces" / "msg"
+    return Path(__file__).resolve().parents[1] / "msg_defs" / "msg"
 
 
 def typestore(msg_dir: Path | None = None):

@@ -17,7 +17,7 @@ import numpy as np
 
 from dataclasses import dataclass
 
-from eg_ros.core.world import N_ACTIONS, Transition
+from eg_ros.core.world import Transition
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -49,10 +49,10 @@ class Step(Transition):
             tuple(int(s) for s in try_outs),
         )
 
-    def fits(self, n_states: int) -> bool:
-        """Whether a model of ``n_states`` states can learn this step."""
+    def fits(self, n_states: int, n_actions: int) -> bool:
+        """Whether a model of ``n_states`` states and ``n_actions`` actions can learn this step."""
         states = (self.state, self.next_state, *self.try_outs)
-        return max(states) < n_states and 0 <= self.action < N_ACTIONS
+        return max(states) < n_states and 0 <= self.action < n_actions
 
     @property
     def learnt(self) -> tuple[int, ...] | None:

@@ -16,21 +16,20 @@ rclpy = pytest.importorskip(
     "rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2"
 )
 
-from nav_msgs.msg import OccupancyGrid  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
 from eg_ros.core.criteria import compute_gains  # noqa: E402
-from eg_ros.core.map_loader import load_map  # noqa: E402
+from eg_ros.core.world import GridWorld  # noqa: E402
 from eg_ros.nodes.anticipation import Anticipated  # noqa: E402
 from eg_ros.nodes.calls import call_until_answered  # noqa: E402
 from eg_ros.nodes.empowerment_node import EmpowermentNode  # noqa: E402
 from eg_ros.nodes.gridworld_node import GridworldNode  # noqa: E402
-from eg_ros.nodes.messages import grid_message  # noqa: E402
+from eg_ros.nodes.messages import shape_to_msg  # noqa: E402
 from eg_ros.nodes.model_node import ModelNode  # noqa: E402
 from eg_ros.nodes.qos import LATCHED_QOS, LATEST_QOS, SERVICE_QOS, STREAM_QOS  # noqa: E402
 from eg_ros.orchestration import claim_domain_id  # noqa: E402
-from eg_ros_interfaces.msg import ProbeResult, Transition  # noqa: E402
+from eg_ros_interfaces.msg import ProbeResult, Transition, WorldInfo  # noqa: E402
 from eg_ros_interfaces.srv import ComputeGains, Execute  # noqa: E402
 
 HORIZON = 2
@@ -148,10 +147,10 @@ def test_gains_computed_ahead_are_the_requests_own_and_only_its_inputs_take_them
 
 
 def test_the_mirror_follows_the_transition_stream_and_resyncs_when_it_misses_some(context):
-    grid = load_map("open_room")
     source = rclpy.create_node("source", context=context)
-    map_pub = source.create_publisher(OccupancyGrid, "map", LATCHED_QOS)
-    map_pub.publish(grid_message(grid, None, source.get_clock().now().to_msg()))
+    world_pub = source.create_publisher(WorldInfo, "world", LATCHED_QOS)
+    shape = GridWorld.from_preset("open_room").shape
+    world_pub.publish(shape_to_msg(shape, source.get_clock().now().to_msg()))
     model, empowerment = ModelNode(context=context), EmpowermentNode(context=context)
     executor = SingleThreadedExecutor(context=context)
     for node in (source, model, empowerment):

@@ -84,7 +84,7 @@ START_CASES = [
     ("empowerment", {"max_iterations": 0}, "max_iterations = 0 must be a whole number >= 1"),
     ("explorer", {"criterion": "telepathy"}, "unknown criterion 'telepathy'"),
     ("explorer", {"horizon": 0}, "horizon = 0 must be a whole number from 1 to 22"),
-    ("explorer", {"horizon": 14}, "horizon 14 needs"),
+    ("explorer", {"horizon": 23}, "horizon = 23 must be a whole number from 1 to 22"),
     ("explorer", {"horizon": "three"}, "horizon"),
     ("explorer", {"steps": -5}, "steps = -5 must be a whole number >= 0"),
     ("explorer", {"samples": 0}, "samples = 0 must be a whole number from 1"),
@@ -147,10 +147,9 @@ def test_a_node_process_with_a_bad_parameter_exits_2_and_says_why(
     assert "Traceback" not in output
 
 
-def test_an_explorer_that_cannot_go_on_exits_non_zero_and_says_why(start_env):
-    # A gridworld but no model: the first ig request finds no server. After its retries the
-    # explorer must end (exit 1) with the reason, not stay up idle while a supervisor waits for
-    # progress.
+def explorer_beside_a_gridworld(start_env, parameters: dict) -> tuple[int, str]:
+    """An explorer process with ``parameters`` beside a gridworld (seed 3) and nothing else: its
+    exit code and output."""
     gridworld = subprocess.Popen(
         [str(executable("gridworld")), "--ros-args", "-p", "seed:=3"],
         env=start_env,
@@ -158,11 +157,8 @@ def test_an_explorer_that_cannot_go_on_exits_non_zero_and_says_why(start_env):
         stderr=subprocess.DEVNULL,
     )
     try:
-        arguments = ros_arguments(
-            {"criterion": "ig", "steps": 10, "max_attempts": 2, "max_backoff": 0.2}
-        )
         result = subprocess.run(
-            [str(executable("explorer")), *arguments],
+            [str(executable("explorer")), *ros_arguments(parameters)],
             env=start_env,
             capture_output=True,
             text=True,
@@ -171,8 +167,25 @@ def test_an_explorer_that_cannot_go_on_exits_non_zero_and_says_why(start_env):
     finally:
         gridworld.terminate()
         gridworld.wait(timeout=10)
-    output = result.stdout + result.stderr
-    assert result.returncode == 1, output
+    return result.returncode, result.stdout + result.stderr
+
+
+def test_a_horizon_too_large_for_the_world_is_refused_once_the_explorer_learns_it(start_env):
+    # Before the world is known a horizon of 14 might fit (two actions); the open room's five
+    # actions and 81 states do not: exit 2, with the bound.
+    code, output = explorer_beside_a_gridworld(start_env, {"horizon": 14})
+    assert code == 2, output[-2000:]
+    assert "[explorer] cannot start: horizon 14 needs 6 channel(s) of 5^14" in output
+
+
+def test_an_explorer_that_cannot_go_on_exits_non_zero_and_says_why(start_env):
+    # A gridworld but no model: the first ig request finds no server. After its retries the
+    # explorer must end (exit 1) with the reason, not stay up idle while a supervisor waits for
+    # progress.
+    code, output = explorer_beside_a_gridworld(
+        start_env, {"criterion": "ig", "steps": 10, "max_attempts": 2, "max_backoff": 0.2}
+    )
+    assert code == 1, output
     assert "exploration stopped: model/compute_gains: no answer after 2 attempts" in output
 
 
@@ -181,12 +194,11 @@ def test_a_transition_that_does_not_fit_the_model_is_not_applied_and_the_model_k
 ):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from eg_ros.core.map_loader import load_map
+    from eg_ros.core.world import GridWorld
     from eg_ros.nodes.calls import call_until_answered
-    from eg_ros.nodes.messages import grid_message
+    from eg_ros.nodes.messages import shape_to_msg
     from eg_ros.nodes.qos import LATCHED_QOS, SERVICE_QOS, STREAM_QOS
-    from nav_msgs.msg import OccupancyGrid
-    from eg_ros_interfaces.msg import Transition
+    from eg_ros_interfaces.msg import Transition, WorldInfo
     from eg_ros_interfaces.srv import GetSnapshot
 
     log = tmp_path / "model.log"
@@ -195,9 +207,10 @@ def test_a_transition_that_does_not_fit_the_model_is_not_applied_and_the_model_k
     model = None
     try:
         node = rclpy.create_node("unfit_client", context=context)
-        # The gridworld's map, from which the model learns its 81 states.
-        map_pub = node.create_publisher(OccupancyGrid, "map", LATCHED_QOS)
-        map_pub.publish(grid_message(load_map("open_room"), None, node.get_clock().now().to_msg()))
+        # The gridworld's world, from which the model learns its 81 states.
+        world_pub = node.create_publisher(WorldInfo, "world", LATCHED_QOS)
+        shape = GridWorld.from_preset("open_room").shape
+        world_pub.publish(shape_to_msg(shape, node.get_clock().now().to_msg()))
         model = subprocess.Popen(
             [str(executable("model"))],
             env=start_env,

@@ -106,9 +106,15 @@ def graph():
     domain, lock = claim_domain_id(None)
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain)
+    graph = None
     try:
-        yield Graph(context)
+        graph = Graph(context)
+        yield graph
     finally:
+        # Every node destroyed before the domain is free again: a node left alive would answer
+        # the next test's requests on a reused domain.
+        for node in ([] if graph is None else [*graph.nodes.values(), graph.client]):
+            node.destroy_node()
         rclpy.shutdown(context=context)
         lock.close()
 

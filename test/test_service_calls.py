@@ -190,7 +190,7 @@ def test_the_explorer_starts_its_clock_once_its_first_steps_services_are_discove
     # Discovering the servers is the explorer's start-up: counted in the first step, it would be
     # the run's slowest step. The explorer serves callbacks meanwhile, and goes on as soon as the
     # gridworld's execute and the criterion's compute_gains (appearing later here) are both seen.
-    from eg_ros.core.map_loader import load_map
+    from eg_ros.core.world import GridWorld
     from eg_ros.nodes.explorer_node import DISCOVERY_WAIT, ExplorerNode
     from eg_ros_interfaces.srv import ComputeGains, Execute
 
@@ -199,7 +199,7 @@ def test_the_explorer_starts_its_clock_once_its_first_steps_services_are_discove
     rclpy.init(context=context, domain_id=domain)
     try:
         explorer = ExplorerNode(context=context)  # EG: served by the empowerment node
-        explorer.start(load_map("open_room"))
+        explorer.start(GridWorld.from_preset("open_room").shape)
         servers = rclpy.create_node("servers", context=context)
         servers.create_service(Execute, "execute", lambda q, a: a, qos_profile=SERVICE_QOS)
         late = []

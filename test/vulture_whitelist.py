@@ -13,4 +13,10 @@ _.pytestmark  # pytest reads a module's marks from it
 _.pytest_configure  # conftest.py: hooks and fixtures pytest calls
 _.pytest_collection_modifyitems
 _._processes_only_where_marked
+_.color  # visualization_msgs/Marker: RViz reads a marker's colour and per-point colours
+_.colors
 _.np_random  # eg_ros/gym_worlds.py: a copied env's generator, which its step draws from
+# eg_ros/core/explorer.py: no longer called (the explorer node takes choice_at and plan_of_choice
+# apart to report the candidate); removed with the next change of the core, whose version keys
+# every cached run.
+_.plan_from_gains

@@ -21,8 +21,7 @@ from eg_ros.core.criteria import (
     compute_gains,
 )
 from eg_ros.core.forward_model import ForwardModel
-from eg_ros.core.shape import grid_shape
-from eg_ros.core.world import ACTIONS, N_ACTIONS
+from eg_ros.core.shape import WorldShape
 from eg_ros.core.models import model_from_counts
 from eg_ros.core.explorer import LANDSCAPE_MAX_ITERATIONS, learn
 from eg_ros.core.empowerment import model_landscape
@@ -32,7 +31,7 @@ from eg_ros.settings import default
 from eg_ros.nodes.answers import RetryLater, answers
 from eg_ros.nodes.executor import exit_with, spin
 from eg_ros.nodes.gate import SequenceGate
-from eg_ros.nodes.maps import learn_grid
+from eg_ros.nodes.maps import learn_world
 from eg_ros.nodes.messages import grid_message, probe_from_msg, transition_from_msg
 from eg_ros.nodes.samples import request_samples
 from eg_ros.nodes.qos import LATCHED_QOS, LATEST_QOS, SERVICE_QOS, STREAM_QOS
@@ -69,12 +68,12 @@ class EmpowermentNode(Node):
             self.get_logger().info(
                 f"compiled the numba kernels in {time.monotonic() - started:.1f} s"
             )
-        learn_grid(self, self.start)
+        learn_world(self, self.start)
 
-    def start(self, grid) -> None:
-        """Mirror the model's posterior on ``grid``: subscribe, serve, and ask for a snapshot."""
-        self.grid = grid
-        self.shape = grid_shape(grid, ACTIONS)
+    def start(self, shape: WorldShape) -> None:
+        """Mirror the model's posterior of a world of ``shape``: subscribe, serve, and ask for a
+        snapshot."""
+        self.shape = shape
         self.model: ForwardModel | None = None
         self.mirrored = SequenceGate(NO_SNAPSHOT)  # every request waits for the first snapshot
         self.warm_starts = WarmStarts()
@@ -158,7 +157,7 @@ class EmpowermentNode(Node):
                 batches=batches,
             )
             # Before anything the request's horizon, try-outs or batches size is computed.
-            self._settings[key].check_work(N_ACTIONS, 1)
+            self._settings[key].check_work(self.shape.n_actions, 1)
         return self._settings[key]
 
     # -- mirroring
@@ -231,7 +230,7 @@ class EmpowermentNode(Node):
             return
         applied = False
         while (step := self._pending.get(self.mirrored.value)) is not None:
-            if not step.fits(self.model.n_states):
+            if not step.fits(self.model.n_states, self.model.n_actions):
                 if step.step != self._unfit_step:  # said once; the model refuses it too
                     self._unfit_step = step.step
                     self.get_logger().error(
@@ -393,12 +392,15 @@ class EmpowermentNode(Node):
 
     def publish_landscape(self, horizon: int) -> None:
         result, _ = self._landscape(horizon)
-        self.landscape_pub.publish(self.landscape_message(result.capacity))
+        self.show_landscape(result.capacity)
 
-    def landscape_message(self, capacity: np.ndarray) -> OccupancyGrid:
-        """E^T of every state on the map, each cell its best state's."""
-        cells = self.shape.cell_values(capacity, np.maximum)
-        return grid_message(self.grid, cells, self.get_clock().now().to_msg())
+    def show_landscape(self, capacity: np.ndarray) -> None:
+        """Publish E^T of every state on the map (each cell its best state's), where the world
+        has a map."""
+        if self.shape.grid is not None:
+            cells = self.shape.cell_values(capacity, np.maximum)
+            now = self.get_clock().now().to_msg()
+            self.landscape_pub.publish(grid_message(self.shape.grid, cells, now))
 
     @answers("landscape")
     def landscape(
@@ -410,7 +412,7 @@ class EmpowermentNode(Node):
         result, response.sequence = self._landscape(horizon)
         response.empowerment = np.asarray(to_units(result.capacity, units)).tolist()
         response.gaps = np.asarray(to_units(result.gap, units)).tolist()
-        self.landscape_pub.publish(self.landscape_message(result.capacity))
+        self.show_landscape(result.capacity)
         return response
 
 

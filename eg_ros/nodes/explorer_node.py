@@ -1,4 +1,7 @@
-"""explorer: the loop of Algorithm 1 over the graph. Criterion, horizon and objective swap live.
+"""explorer: the loop of Algorithm 1 over the graph, steered the ROS way. Criterion, horizon and
+objective swap live; the ``explore`` action runs goals (feedback, cancel, preemption),
+``explore/resume`` pauses and resumes, ``explore/status`` says what it does, ``explore/markers``
+shows why it chooses.
 
 The loop is a script-style client as in nav2_simple_commander: it sends a request and spins the
 node's executor until the future completes, so parameter requests and subscriptions are served
@@ -9,25 +12,45 @@ answer from an executor thread to a loop thread would cost a GIL hand-off per re
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 from nav_msgs.msg import OccupancyGrid
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.action.server import ServerGoalHandle
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import Executor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
+from std_msgs.msg import Bool, String
+from visualization_msgs.msg import MarkerArray
 
 from eg_ros.core.criteria import gain_servers
-from eg_ros.core.explorer import ExplorerConfig, plan_from_gains
-from eg_ros.core.shape import grid_shape
-from eg_ros.core.world import ACTIONS, N_ACTIONS, Transition
+from eg_ros.core.explorer import ExplorerConfig, choice_at, plan_of_choice
+from eg_ros.core.shape import WorldShape
+from eg_ros.core.work_bounds import MAX_TRANSITIONS_PER_ANSWER
+from eg_ros.core.world import Transition
 from eg_ros.nodes.parameters import declare_settings
 from eg_ros.settings import NODE_SETTINGS
 from eg_ros.nodes.answers import RETRY_LATER
 from eg_ros.nodes.calls import call_until_answered, CallTimes
 from eg_ros.nodes.executor import exit_with, spin
-from eg_ros.nodes.maps import learn_grid
-from eg_ros.nodes.messages import grid_message, transition_from_msg
-from eg_ros.nodes.qos import LATCHED_QOS, SERVICE_QOS
+from eg_ros.nodes.goals import (
+    COMPLETE,
+    FAILED,
+    IDLE,
+    PAUSED,
+    RESUMED,
+    STARTED,
+    Goal,
+    goal_problem,
+)
+from eg_ros.nodes.maps import learn_world
+from eg_ros.nodes.markers import decision_markers, landscape_markers
+from eg_ros.nodes.messages import grid_message, probe_from_msg, transition_from_msg
+from eg_ros.nodes.qos import LATCHED_QOS, SERVICE_QOS, STATUS_QOS
+from eg_ros_interfaces.action import Explore
 from eg_ros_interfaces.msg import Progress, State
 from eg_ros_interfaces.srv import ComputeGains, Execute, GetTransitions, Probe
 
@@ -38,6 +61,8 @@ CONFIG_PARAMETERS = tuple(
 #: Longest wait, s, for the first step's services to be discovered before the run starts (a
 #: service still missing then is left to the calls' retries, which name it).
 DISCOVERY_WAIT = 5.0
+#: Seconds of one spin while the explorer waits (see _spin_for).
+SPIN_SLICE = 0.05
 
 
 class ServiceUnavailable(RuntimeError):
@@ -48,18 +73,18 @@ class ExplorerNode(Node):
     def __init__(self, **node_options) -> None:
         super().__init__("explorer", **node_options)
         self.values = declare_settings(self, "explorer", on_change=self.announce)
-        self.grid = None
+        self.grid, self.shape = None, None
         self.refresh()
         self.check_work(self.config)  # a horizon too large for any map: refused before waiting
         self.add_on_set_parameters_callback(self.validate)
         self.call_times = CallTimes()
         self.executor_: Executor | None = None
-        learn_grid(self, self.start)
+        learn_world(self, self.start)
 
-    def start(self, grid) -> None:
-        """Explore ``grid``: the clients, publishers and counts (drive() then runs the loop)."""
-        self.grid = grid
-        self.shape = grid_shape(grid, ACTIONS)
+    def start(self, shape: WorldShape) -> None:
+        """Explore a world of ``shape``: the clients, publishers, the action and the counts
+        (drive() then runs the loop)."""
+        self.shape, self.grid = shape, shape.grid
         self.check_work(self.config)
         self.execute_client = self.create_client(Execute, "execute", qos_profile=SERVICE_QOS)
         self.probe_client = self.create_client(Probe, "probe", qos_profile=SERVICE_QOS)
@@ -74,15 +99,38 @@ class ExplorerNode(Node):
         }
         self.progress_pub = self.create_publisher(Progress, "progress", LATCHED_QOS)
         self.visitation_pub = self.create_publisher(OccupancyGrid, "visitation", LATCHED_QOS)
+        self.status_pub = self.create_publisher(String, "explore/status", STATUS_QOS)
+        self.markers_pub = self.create_publisher(MarkerArray, "explore/markers", LATCHED_QOS)
+        self.create_subscription(Bool, "explore/resume", self.on_resume, 10)
+        if self.grid is not None:
+            self.create_subscription(
+                OccupancyGrid, "empowerment_landscape", self.on_landscape, LATCHED_QOS
+            )
+        # Reentrant: an executing goal awaits its result while the loop runs the goal.
+        ActionServer(
+            self,
+            Explore,
+            "explore",
+            execute_callback=self.execute_goal,
+            goal_callback=self.on_goal,
+            handle_accepted_callback=self.on_accepted,
+            cancel_callback=lambda _: CancelResponse.ACCEPT,
+            callback_group=ReentrantCallbackGroup(),
+        )
+        self.goal: Goal | None = None
+        self.pending: list[Goal] = []
+        self.paused = False
+        self.decision: Decision | None = None
+        self.plan: list[int] = []
+        self.probe = None
         self._first_state: State | None = None
         # Only the first state is needed (the step to start or resume at); later ones come with
         # each answer.
         self._state_subscription = self.create_subscription(
             State, "state", self.on_state, LATCHED_QOS
         )
-        n_states = self.grid.n_states
-        self.visits = np.zeros(n_states, dtype=np.int64)
-        self.action_counts = np.zeros(N_ACTIONS, dtype=np.int64)
+        self.visits = np.zeros(shape.n_states, dtype=np.int64)
+        self.action_counts = np.zeros(shape.n_actions, dtype=np.int64)
         self.lava_entries = self.resets = 0
         #: Wall time of every step executed (a step's decision, when it makes one, and its
         #: execution), seconds: what a user watching the run feels is its slowest step.
@@ -101,19 +149,24 @@ class ExplorerNode(Node):
         model's support is the model node's, so this assumes the smaller channels of
         ``neighbours`` (the empowerment service refuses a request that does not fit its
         model)."""
-        channel = (
-            1
-            if self.grid is None
-            else self.shape.channel_states("neighbours", config.horizon)
-        )
-        config.gain_settings().check_work(N_ACTIONS, channel)
+        if self.shape is None:  # as if every world had two actions and one-state channels
+            config.gain_settings().check_work(2, 1)
+            return
+        channel = self.shape.channel_states("neighbours", config.horizon)
+        config.gain_settings().check_work(self.shape.n_actions, channel)
 
     def validate(self, parameters) -> SetParametersResult:
         """Refuse a value that makes no valid configuration, with the reason; the run goes on
         unchanged."""
         changes = {p.name: p.value for p in parameters if p.name in CONFIG_PARAMETERS}
         try:
-            config = self.current_config(changes)
+            config = self.current_config(changes)  # each value against its setting's rule
+            if changes and self.shape is None:
+                # Whether a horizon or a batch fits depends on the world's actions and states.
+                raise ValueError(
+                    f"{', '.join(changes)}: the explorer has not learnt its world yet (it waits"
+                    " for the gridworld's `world`); set it again once it explores"
+                )
             self.check_work(config)
         except (ValueError, TypeError, MemoryError) as error:
             return SetParametersResult(successful=False, reason=str(error))
@@ -177,10 +230,14 @@ class ExplorerNode(Node):
                 self._spin_for(0.05)
 
     def _spin_for(self, seconds: float) -> None:
-        """Serve callbacks (parameter requests, ...) for ``seconds`` instead of sleeping."""
+        """Serve callbacks (parameter requests, ...) for ``seconds`` instead of sleeping.
+
+        Always the same timeout: rclpy's SingleThreadedExecutor restarts its search for ready
+        callbacks whenever spin_once's arguments change, and a running goal's execute coroutine,
+        first in every search, then starves every other callback (ros2/rclpy#1159)."""
         deadline = time.monotonic() + seconds
-        while (left := deadline - time.monotonic()) > 0:
-            self.executor_.spin_once(timeout_sec=left)
+        while time.monotonic() < deadline:
+            self.executor_.spin_once(timeout_sec=SPIN_SLICE)
 
     # -- the loop
     # ---------------------------------------------------------------------------------------
@@ -188,15 +245,16 @@ class ExplorerNode(Node):
         if self._first_state is None:
             self._first_state = msg
 
-    def gains(self, config: ExplorerConfig, state: int, step: int, probe) -> np.ndarray:
+    def gains(self, config: ExplorerConfig, state: int, step: int, probe):
+        """The (C,) gains of the candidates at ``state`` (nats), and the probe they came from
+        (None: none was drawn)."""
         settings = config.gain_settings()
-        n_candidates = len(settings.candidates(N_ACTIONS))
+        sequences = settings.candidates(self.shape.n_actions)
         criterion = settings.criterion_entry
         if criterion.server is None:
             # Computed here, with no model: the table's gain function of such a criterion needs
             # none.
-            sequences = settings.candidates(N_ACTIONS)
-            return criterion.gains(None, state, settings, sequences, None, None).gains
+            return criterion.gains(None, state, settings, sequences, None, None).gains, None
         request = ComputeGains.Request(
             criterion=config.criterion,
             state=state,
@@ -212,7 +270,7 @@ class ExplorerNode(Node):
         if config.gain_mode == "oracle":
             # The sizes the probe declares (the server checks its data against them).
             if probe is None or (probe.candidates, probe.samples, probe.length) != (
-                n_candidates,
+                len(sequences),
                 settings.draws,
                 settings.trajectory_length,
             ):
@@ -227,11 +285,13 @@ class ExplorerNode(Node):
                     raise RuntimeError(f"probe refused: {response.message}")
                 probe = response.probe
             request.probe = probe
+        else:
+            probe = None
         server = criterion.server
         response = self.call(self.gain_clients[server], request, f"{server}/compute_gains")
         if not response.success:
             raise RuntimeError(f"{server}/compute_gains refused: {response.message}")
-        return np.asarray(response.gains)
+        return np.asarray(response.gains), probe
 
     def count(self, transition: Transition) -> None:
         """Add an executed step to the visitation, action, lava-entry and reset counts."""
@@ -247,7 +307,9 @@ class ExplorerNode(Node):
             done = int(self.visits.sum())
             response = self.call(
                 self.history_client,
-                GetTransitions.Request(first_step=done, count=steps - done),
+                GetTransitions.Request(
+                    first_step=done, count=min(steps - done, MAX_TRANSITIONS_PER_ANSWER)
+                ),
                 "gridworld/transitions",
             )
             if not response.success or not response.transitions:
@@ -260,10 +322,13 @@ class ExplorerNode(Node):
             f"resumed a run at step {steps}: counts rebuilt from the gridworld's history"
         )
 
-    def publish_progress(self, done: int, total: int, rate: float) -> None:
+    def publish_progress(self, total: int) -> None:
+        """The run's progress: steps done against ``total`` (the goal's last step; 0: none)."""
         msg = Progress()
         msg.header.stamp = self.get_clock().now().to_msg()
-        msg.steps_done, msg.steps_total, msg.steps_per_second = done, total, rate
+        elapsed = max(time.monotonic() - self.started, 1e-9)
+        msg.steps_done, msg.steps_total = self.step, total
+        msg.steps_per_second = (self.step - self.first) / elapsed
         config = self.config
         msg.criterion, msg.horizon, msg.objective = (
             config.criterion,
@@ -280,79 +345,239 @@ class ExplorerNode(Node):
         else:
             msg.step_p50_ms = msg.step_p99_ms = msg.step_max_ms = float("nan")
         self.progress_pub.publish(msg)
-        self.visitation_pub.publish(
-            grid_message(self.grid, self.shape.cell_values(self.visits), msg.header.stamp)
+        if self.grid is not None:
+            cells = self.shape.cell_values(self.visits)
+            self.visitation_pub.publish(grid_message(self.grid, cells, msg.header.stamp))
+
+    def coverage(self) -> float:
+        return float(np.count_nonzero(self.visits) / self.shape.n_states)
+
+    # -- goals: the explore action, explore/resume, explore/status
+    # ----------------------------------------------------------------------
+    def announce_status(self, status: str) -> None:
+        self.status_pub.publish(String(data=status))
+        self.get_logger().info(f"status: {status}")
+
+    def goal_problem(self, request: Explore.Goal) -> str:
+        """Why a goal cannot run ('' if it can): its steps, or a criterion the parameter refuses
+        (with the parameter's reason)."""
+        problem = goal_problem(int(request.steps), self.step)
+        if not problem and request.criterion:
+            result = self.validate([Parameter("criterion", value=request.criterion)])
+            problem = "" if result.successful else f"criterion: {result.reason}"
+        return problem
+
+    def on_goal(self, request: Explore.Goal) -> GoalResponse:
+        problem = self.goal_problem(request)
+        if problem:
+            self.get_logger().warning(f"explore goal rejected: {problem}")
+            self.announce_status(f"goal rejected: {problem}")
+            return GoalResponse.REJECT
+        return GoalResponse.ACCEPT
+
+    def on_accepted(self, handle: ServerGoalHandle) -> None:
+        # Preempt: the running goal (and any not started yet) ends at the next step boundary.
+        for goal in [self.goal, *self.pending]:
+            if goal is not None:
+                goal.preempted = True
+        handle.execute()
+
+    async def execute_goal(self, handle: ServerGoalHandle) -> Explore.Result:
+        """The action's execution: the loop (drive) runs the goal; this waits for its result."""
+        goal = Goal(handle, int(handle.request.steps), handle.request.criterion)
+        self.pending.append(goal)
+        return await goal.done
+
+    def on_resume(self, msg: Bool) -> None:
+        """explore/resume: false pauses the running goal at the next step boundary, true resumes
+        it (m-explore-ros2's topic)."""
+        if msg.data == (not self.paused):
+            return
+        self.paused = not msg.data
+        if self.goal is not None:
+            self.announce_status(PAUSED if self.paused else RESUMED)
+
+    def on_landscape(self, msg: OccupancyGrid) -> None:
+        """Show a published landscape as coloured cells."""
+        values = np.flipud(np.asarray(msg.data, dtype=float).reshape(msg.info.height, -1))
+        cells = values[self.grid.cells[:, 1], self.grid.cells[:, 0]]
+        self.markers_pub.publish(landscape_markers(self.grid, cells, msg.header.stamp))
+
+    def begin(self, goal: Goal) -> None:
+        goal.first_step = self.step
+        if goal.criterion and goal.criterion != self.values["criterion"]:
+            self.set_parameters([Parameter("criterion", value=goal.criterion)])
+        self.goal = goal
+        self.announce_status(STARTED)
+        if self.paused:
+            self.announce_status(PAUSED)
+        self.get_logger().info(
+            f"exploring from state {self.state} at step {self.step}"
+            + (f" for {goal.steps} steps" if goal.steps else " until cancelled")
         )
 
-    def drive(self, executor: Executor) -> None:
-        """Run the exploration in ``executor``'s thread (common.spin calls this, then keeps
-        spinning so the node still serves its parameters and latched topics after the run, unless
-        ``exit_when_done``: then the process ends with code 0).
+    def finish(self, status: int, message: str) -> None:
+        goal, self.goal = self.goal, None
+        goal.finish(status, self.step, self.coverage(), message)
+        self.get_logger().info(self.call_times.summary())
+        if self.values["call_log"]:
+            self.call_times.write(self.values["call_log"])  # every call so far, at each goal's end
+        self.publish_progress(goal.end or 0)
+        self.publish_markers()
+        self.announce_status(
+            COMPLETE
+            if status == Explore.Result.SUCCEEDED
+            else f"{FAILED}: {message}" if status == Explore.Result.FAILED else IDLE
+        )
 
-        A run that cannot go on (a service gone past every retry, a refused request) ends the
-        process with exit code 1: a node that stayed up without exploring left its supervisor
-        waiting for ever, while a dead one is named, and respawned to resume from the gridworld's
-        step, by the orchestration script."""
+    def feedback(self, goal: Goal) -> None:
+        if goal.handle is None:
+            return
+        msg = Explore.Feedback(
+            steps_done=goal.steps_done(self.step),
+            step=self.step,
+            coverage=self.coverage(),
+            criterion=self.config.criterion,
+        )
+        if self.decision is not None:
+            msg.state, msg.candidate = self.decision.state, self.decision.candidate
+            msg.actions, msg.gains = self.decision.actions, self.decision.gains.tolist()
+        goal.handle.publish_feedback(msg)
+
+    def publish_markers(self) -> None:
+        if self.grid is None or self.decision is None:
+            return
+        decision = self.decision
+        self.markers_pub.publish(
+            decision_markers(
+                self.grid,
+                int(self.shape.state_cells[decision.state]),
+                decision.gains,
+                decision.candidate,
+                None if decision.ends is None else self.shape.state_cells[decision.ends],
+                self.get_clock().now().to_msg(),
+            )
+        )
+
+    # -- the loop
+    # ---------------------------------------------------------------------------------------
+    def drive(self, executor: Executor) -> None:
+        """Run the explorer in ``executor``'s thread (executor.spin calls this): goals one after
+        another, the start-up goal first, serving callbacks whenever none runs; the process ends
+        with code 0 after the start-up goal if ``exit_when_done``.
+
+        A run that cannot go on (a service gone past every retry, a refused request) ends its
+        goal FAILED and the process with exit code 1: a node that stayed up without exploring
+        left its supervisor waiting for ever, while a dead one is named, and respawned to resume
+        from the gridworld's step, by the orchestration script."""
         self.executor_ = executor
         try:
             self._run()
         except (ServiceUnavailable, RuntimeError) as error:
             self.get_logger().error(f"exploration stopped: {error}")
+            if self.goal is not None:
+                self.finish(Explore.Result.FAILED, str(error))
+                self._spin_for(0.5)  # the result and the status reach their readers
             raise SystemExit(1) from None
-        finally:
-            self.get_logger().info(self.call_times.summary())
-            if self.values["call_log"]:
-                self.call_times.write(self.values["call_log"])
-        if self.values["exit_when_done"]:
-            raise SystemExit(0)
+        raise SystemExit(0)
 
     def _run(self) -> None:
-        while self.grid is None or self._first_state is None:
+        while self.shape is None or self._first_state is None:
             self.executor_.spin_once(timeout_sec=0.25)
         self.destroy_subscription(self._state_subscription)
-        step, state = int(self._first_state.step), int(self._first_state.state)
-        total = self.values["steps"]
-        self.get_logger().info(f"exploring from state {state} at step {step} for {total} steps")
-        if step:
-            self.recount(step)
-        self.await_services(self.config)
-        started, plan, probe, first = time.monotonic(), [], None, step
-        while step < total:
-            step_started = time.monotonic()
-            config = self.config
-            if not plan:
-                plan = plan_from_gains(
-                    config, self.gains(config, state, step, probe), step, N_ACTIONS
-                )
-            action = plan.pop(0)
-            probe_next = not plan and config.needs_samples and config.gain_mode == "oracle"
-            length = config.horizon if config.objective == "sequence" else 1
-            response = self.call(
-                self.execute_client,
-                Execute.Request(
-                    step=step,
-                    action=action,
-                    probe_samples=config.samples * config.batches if probe_next else 0,
-                    probe_horizon=length,
-                    try_outs=config.samples if config.learns_try_outs else 0,
-                ),
-                "execute",
-            )
-            if not response.success:
-                raise RuntimeError(f"execute refused: {response.message}")
-            transition = transition_from_msg(response.transition)
-            self.count(transition)
-            self.step_seconds.append(time.monotonic() - step_started)
-            step, state = step + 1, transition.state_after
-            probe = response.probe if probe_next else None
-            if transition.reset_to >= 0 and plan:
-                plan, probe = [], None  # a lava reset cuts a sequence short; probe the new cell
-            if step % self.values["progress_every"] == 0 or step == total:
-                self.publish_progress(
-                    step, total, (step - first) / max(time.monotonic() - started, 1e-9)
-                )
-        self.publish_progress(step, total, (step - first) / max(time.monotonic() - started, 1e-9))
-        self.get_logger().info(f"done: {step} steps")
+        self.step, self.state = int(self._first_state.step), int(self._first_state.state)
+        if self.step:
+            self.recount(self.step)
+        self.started, self.first = time.monotonic(), self.step
+        startup = Goal(None, max(0, self.values["steps"] - self.step))
+        if startup.steps:
+            self.await_services(self.config)
+            self.begin(startup)
+        else:
+            self.announce_status(IDLE)
+            self.publish_progress(self.values["steps"])
+        while self.context.ok():
+            if self.pending:
+                if self.goal is not None:
+                    self.finish(Explore.Result.CANCELED, "preempted by a newer goal")
+                for stale in self.pending[:-1]:  # preempted before they started
+                    stale.first_step = self.step
+                    stale.finish(Explore.Result.CANCELED, self.step, self.coverage(), "preempted")
+                goal = self.pending[-1]
+                self.pending.clear()
+                self.await_services(self.config)
+                self.begin(goal)
+            goal = self.goal
+            if goal is not None and goal.stop_requested():
+                self.finish(Explore.Result.CANCELED, f"cancelled at step {self.step}")
+            elif goal is not None and goal.reached(self.step):
+                self.finish(Explore.Result.SUCCEEDED, f"{goal.steps} steps explored")
+                if goal is startup and self.values["exit_when_done"]:
+                    self.get_logger().info(f"done: {self.step} steps")
+                    return
+            elif goal is None or self.paused:
+                self._spin_for(0.1)
+            else:
+                self.take_step(goal)
+
+    def take_step(self, goal: Goal) -> None:
+        """One step of Algorithm 1: decide (when no plan is pending), execute, count."""
+        step_started = time.monotonic()
+        config = self.config
+        if not self.plan:
+            gains, probe = self.gains(config, self.state, self.step, self.probe)
+            choice = choice_at(config, gains, self.step)
+            self.plan = plan_of_choice(config, choice, self.shape.n_actions)
+            self.decision = Decision(self.state, choice, list(self.plan), gains, ends_of(probe))
+        action = self.plan.pop(0)
+        probe_next = not self.plan and config.needs_samples and config.gain_mode == "oracle"
+        length = config.horizon if config.objective == "sequence" else 1
+        response = self.call(
+            self.execute_client,
+            Execute.Request(
+                step=self.step,
+                action=action,
+                probe_samples=config.samples * config.batches if probe_next else 0,
+                probe_horizon=length,
+                try_outs=config.samples if config.learns_try_outs else 0,
+            ),
+            "execute",
+        )
+        if not response.success:
+            raise RuntimeError(f"execute refused: {response.message}")
+        transition = transition_from_msg(response.transition)
+        self.count(transition)
+        self.step_seconds.append(time.monotonic() - step_started)
+        self.step, self.state = self.step + 1, transition.state_after
+        self.probe = response.probe if probe_next else None
+        if transition.reset_to >= 0 and self.plan:
+            self.plan, self.probe = [], None  # a lava reset cuts a sequence short
+        done = goal.steps_done(self.step)
+        if done % self.values["progress_every"] == 0 or goal.reached(self.step):
+            self.publish_progress(goal.end or 0)
+            self.feedback(goal)
+            self.publish_markers()
+
+
+@dataclass(frozen=True)
+class Decision:
+    """The last decision, for feedback and markers: its state, the chosen candidate and its
+    actions, every candidate's gain (nats), and where each candidate's try-outs end most often
+    (None without try-outs seen here)."""
+
+    state: int
+    candidate: int
+    actions: list[int]
+    gains: np.ndarray
+    ends: np.ndarray | None
+
+
+def ends_of(probe) -> np.ndarray | None:
+    """(C,) the state each candidate's try-outs of a probe end in most often (None: no probe)."""
+    if probe is None:
+        return None
+    finals = probe_from_msg(probe)[:, :, -1]
+    return np.array([np.bincount(row).argmax() for row in finals], dtype=np.int64)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -1,4 +1,6 @@
-"""gridworld: the true world. Executes actions, publishes states and transitions, serves probes."""
+"""gridworld: the true world, of any kind (the paper's grid, a map, a Gymnasium env). Executes
+actions, publishes states and transitions, serves probes; publishes the world's shape on `world`,
+from which the other nodes learn it, and its map where it has one."""
 
 from __future__ import annotations
 
@@ -8,17 +10,24 @@ from nav_msgs.msg import OccupancyGrid
 from rclpy.node import Node
 
 from eg_ros.core.work_bounds import MAX_TRANSITIONS_PER_ANSWER, check_hypothetical_states
-from eg_ros.core.world import GridWorld, action_index, noise_spec
+from eg_ros.core.world import GridWorld, World, noise_spec
 from eg_ros.transition_record import Step, TransitionLog, TransitionRecord
 from eg_ros.nodes.answers import answers
 from eg_ros.nodes.executor import exit_with, spin
 from eg_ros.nodes.maps import check_live_thresholds, grid_of_live_map, when_map_arrives
-from eg_ros.nodes.messages import cell_centre, FRAME, grid_message, probe_to_msg, transition_to_msg
+from eg_ros.nodes.messages import (
+    cell_centre,
+    FRAME,
+    grid_message,
+    probe_to_msg,
+    shape_to_msg,
+    transition_to_msg,
+)
 from eg_ros.nodes.qos import LATCHED_QOS, LATEST_QOS, SERVICE_QOS, STREAM_QOS
 from eg_ros.worlds import make_world, record_identity
 from eg_ros.nodes.parameters import declare_settings
 from eg_ros.settings import check
-from eg_ros_interfaces.msg import ProbeResult, State, Transition as TransitionMsg
+from eg_ros_interfaces.msg import ProbeResult, State, Transition as TransitionMsg, WorldInfo
 from eg_ros_interfaces.srv import Execute, GetTransitions, Probe
 
 
@@ -41,10 +50,11 @@ class GridworldNode(Node):
                 make_world(values, values["noise"], values["lava_reset_after"], values["seed"])
             )
 
-    def start(self, world: GridWorld) -> None:
+    def start(self, world: World) -> None:
         """Serve ``world``: resume it from the record, then publish and serve."""
         values = self.values
-        self.world, self.grid = world, world.grid
+        self.world, self.shape = world, world.shape
+        self.grid = self.shape.grid  # None: a world without a map
         # The executed steps: the record when there is one (nothing in memory), else a compact log.
         self.history: TransitionLog | TransitionRecord = TransitionLog()
         if values["world_record"]:
@@ -59,12 +69,16 @@ class GridworldNode(Node):
         self.pose_pub = self.create_publisher(PoseStamped, "agent_pose", 10)
         self.probe_pub = self.create_publisher(ProbeResult, "probe_result", LATEST_QOS)
         self.map_pub = self.create_publisher(OccupancyGrid, "map", LATCHED_QOS)
+        self.world_pub = self.create_publisher(WorldInfo, "world", LATCHED_QOS)
         self.create_service(Execute, "execute", self.execute, qos_profile=SERVICE_QOS)
         self.create_service(Probe, "probe", self.probe, qos_profile=SERVICE_QOS)
         self.create_service(
             GetTransitions, "~/transitions", self.transitions, qos_profile=SERVICE_QOS
         )
-        self.map_pub.publish(grid_message(self.grid, None, self.get_clock().now().to_msg()))
+        now = self.get_clock().now().to_msg()
+        self.world_pub.publish(shape_to_msg(self.shape, now))
+        if self.grid is not None:
+            self.map_pub.publish(grid_message(self.grid, None, now))
         self.publish_state(reset=False)
         self.get_logger().info(
             f"world '{values['world']}' with {self.world.n_states} states, agent at state "
@@ -87,13 +101,16 @@ class GridworldNode(Node):
         msg = State()
         msg.header.stamp, msg.header.frame_id = stamp, FRAME
         msg.step, msg.state, msg.reset = self.world.step_count, self.world.state, reset
-        msg.x, msg.y = (int(v) for v in self.grid.cells[self.world.state])
+        msg.x = msg.y = -1  # a world without a map
         messages = [(self.state_pub, msg)]
+        if self.grid is not None:
+            cell = int(self.shape.state_cells[self.world.state])
+            msg.x, msg.y = (int(v) for v in self.grid.cells[cell])
         # A volatile topic: a pose nobody receives is lost anyway, so skip the work.
-        if self.pose_pub.get_subscription_count() > 0:
+        if self.grid is not None and self.pose_pub.get_subscription_count() > 0:
             pose = PoseStamped()
             pose.header = msg.header
-            pose.pose.position.x, pose.pose.position.y = cell_centre(self.grid, self.world.state)
+            pose.pose.position.x, pose.pose.position.y = cell_centre(self.grid, cell)
             pose.pose.orientation.w = 1.0
             messages.append((self.pose_pub, pose))
         if later and self.executor is not None:
@@ -119,7 +136,11 @@ class GridworldNode(Node):
     @answers("execute")
     def execute(self, request: Execute.Request, response: Execute.Response) -> Execute.Response:
         step = int(request.step)
-        action_index(int(request.action))  # ValueError naming the valid actions
+        if not 0 <= int(request.action) < self.world.n_actions:
+            raise ValueError(
+                f"action index {request.action} out of range; actions are"
+                f" 0..{self.world.n_actions - 1} ({', '.join(self.shape.action_names)})"
+            )
         # The work of the whole request is checked before the step: a refused request executes
         # nothing.
         if request.try_outs > 0:

@@ -12,8 +12,10 @@ from rclpy.node import Node
 
 from eg_ros.core.gridmap import GridMap
 from eg_ros.core.ros_map import grid_of_occupancy, occupancy_of_grid_message
-from eg_ros.nodes.messages import grid_of_message, pose_of
+from eg_ros.core.shape import WorldShape
+from eg_ros.nodes.messages import pose_of, shape_of_msg
 from eg_ros.nodes.qos import LATCHED_QOS
+from eg_ros_interfaces.msg import WorldInfo
 
 
 def check_live_thresholds(values: dict) -> None:
@@ -51,9 +53,10 @@ REMIND_EVERY = 5.0
 
 
 def when_map_arrives(
-    node: Node, topic: str, whose: str, start: Callable[[OccupancyGrid], None]
+    node: Node, topic: str, whose: str, start: Callable, kind: type = OccupancyGrid
 ) -> None:
-    """Call ``start`` with the first OccupancyGrid on the latched ``topic``, from the node's own
+    """Call ``start`` with the first message (an OccupancyGrid, or ``kind``) on the latched
+    ``topic``, from the node's own
     executor, saying every REMIND_EVERY s what the node waits for. The node serves its parameters
     meanwhile (``ros2 param get`` and ``ros2 node list`` see it); what ``start`` raises ends the
     node's spin, as a constructor's error would."""
@@ -68,7 +71,7 @@ def when_map_arrives(
 
     reminder = node.create_timer(REMIND_EVERY, remind)
 
-    def on_map(msg: OccupancyGrid) -> None:
+    def on_map(msg) -> None:
         # Latched, so one message comes; a later one (a republished map) changes nothing. The
         # subscription stays: destroying it inside its own callback is not safe with every
         # executor.
@@ -78,13 +81,13 @@ def when_map_arrives(
         reminder.cancel()
         start(msg)
 
-    node.create_subscription(OccupancyGrid, topic, on_map, LATCHED_QOS)
+    node.create_subscription(kind, topic, on_map, LATCHED_QOS)
 
 
-def learn_grid(node: Node, start: Callable[[GridMap], None]) -> None:
-    """Call ``start`` with the world's geometry, for a node other than the gridworld: from the
-    gridworld's latched ``map``, so that only the gridworld is told the world."""
-    def from_message(msg: OccupancyGrid) -> None:
-        start(grid_of_message(msg, "gridworld map"))
+def learn_world(node: Node, start: Callable[[WorldShape], None]) -> None:
+    """Call ``start`` with the world's shape, for a node other than the gridworld: from the
+    gridworld's latched ``world``, so that only the gridworld is told the world."""
+    def from_message(msg: WorldInfo) -> None:
+        start(shape_of_msg(msg))
 
-    when_map_arrives(node, "map", "the gridworld's map", from_message)
+    when_map_arrives(node, "world", "the gridworld's world", from_message, WorldInfo)

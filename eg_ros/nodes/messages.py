@@ -10,9 +10,10 @@ from builtin_interfaces.msg import Time
 from nav_msgs.msg import OccupancyGrid
 
 from eg_ros.core.gridmap import FREE, LAVA, WALL, GridMap, parse_map
+from eg_ros.core.shape import WorldShape
 from eg_ros.core.world import Transition
 from eg_ros.transition_record import Step
-from eg_ros_interfaces.msg import ProbeResult, Transition as TransitionMsg
+from eg_ros_interfaces.msg import ProbeResult, Transition as TransitionMsg, WorldInfo
 
 
 FRAME = "map"
@@ -90,10 +91,48 @@ def grid_message(grid: GridMap, values: np.ndarray | None, stamp: Time) -> Occup
     return msg
 
 
-def cell_centre(grid: GridMap, state: int) -> tuple[float, float]:
-    """(x, y) in metres in the map frame of a state's cell centre (y up, as in the
-    OccupancyGrid)."""
-    column, row = grid.cells[state]
+def shape_to_msg(shape: WorldShape, stamp: Time) -> WorldInfo:
+    """The WorldInfo of a world's shape: what the other nodes learn the world from."""
+    msg = WorldInfo()
+    msg.header.stamp, msg.header.frame_id = stamp, FRAME
+    msg.name, msg.n_states, msg.action_names = shape.name, shape.n_states, list(shape.action_names)
+    lengths = [len(targets) for targets in shape.successors]
+    msg.successor_offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(np.uint32).tolist()
+    msg.successors = np.concatenate(shape.successors).astype(np.uint32).tolist()
+    msg.traps = [bool(t) for t in shape.traps]
+    if shape.grid is not None:
+        msg.state_cells = np.asarray(shape.state_cells, dtype=np.int32).tolist()
+        msg.map = grid_message(shape.grid, None, stamp)
+    return msg
+
+
+def shape_of_msg(msg: WorldInfo) -> WorldShape:
+    """The WorldShape a WorldInfo carries (ValueError naming what does not add up)."""
+    n_states, offsets = int(msg.n_states), np.asarray(msg.successor_offsets, dtype=np.int64)
+    targets = np.asarray(msg.successors, dtype=np.int64)
+    if len(offsets) != n_states + 1 or offsets[-1] != len(targets) or len(msg.traps) != n_states:
+        raise ValueError(
+            f"world '{msg.name}': {n_states} states need {n_states + 1} successor offsets and"
+            f" {n_states} traps, got {len(offsets)} and {len(msg.traps)}"
+        )
+    grid, cells = None, None
+    if msg.map.info.width:
+        grid = grid_of_message(msg.map, msg.name)
+        cells = np.asarray(msg.state_cells, dtype=np.int64)
+    return WorldShape(
+        msg.name,
+        n_states,
+        tuple(msg.action_names),
+        tuple(targets[offsets[s]:offsets[s + 1]] for s in range(n_states)),
+        np.asarray(msg.traps, dtype=bool),
+        grid,
+        cells,
+    )
+
+
+def cell_centre(grid: GridMap, cell: int) -> tuple[float, float]:
+    """(x, y) in metres in the map frame of a cell's centre (y up, as in the OccupancyGrid)."""
+    column, row = grid.cells[cell]
     u, v = (float(column) + 0.5) * grid.resolution, (
         grid.height - 0.5 - float(row)
     ) * grid.resolution

@@ -11,8 +11,7 @@ from rclpy.node import Node
 
 from eg_ros.core.criteria import GainSettings, check_served, compute_gains
 from eg_ros.core.models import forward_model
-from eg_ros.core.shape import grid_shape
-from eg_ros.core.world import ACTIONS
+from eg_ros.core.shape import WorldShape
 from eg_ros.core.explorer import learn
 from eg_ros.core.work_bounds import MAX_TRANSITIONS_PER_ANSWER
 from eg_ros.core.world import Transition
@@ -22,7 +21,7 @@ from eg_ros.settings import default
 from eg_ros.nodes.answers import RetryLater, answers
 from eg_ros.nodes.executor import exit_with, spin
 from eg_ros.nodes.gate import SequenceGate
-from eg_ros.nodes.maps import learn_grid
+from eg_ros.nodes.maps import learn_world
 from eg_ros.nodes.messages import transition_from_msg, transition_to_msg
 from eg_ros.nodes.samples import request_samples
 from eg_ros.nodes.qos import SERVICE_QOS, STREAM_QOS
@@ -39,14 +38,15 @@ class ModelNode(Node):
         super().__init__("model", **node_options)
         self.values = declare_settings(self, "model")
         self.record = None
-        learn_grid(self, self.start)
+        learn_world(self, self.start)
 
-    def start(self, grid) -> None:
-        """Learn on ``grid``: rebuild the posterior from the record, then subscribe and serve."""
+    def start(self, shape: WorldShape) -> None:
+        """Learn a world of ``shape``: rebuild the posterior from the record, then subscribe and
+        serve."""
         values = self.values
         support = values["support"]
         self.model = forward_model(
-            grid_shape(grid, ACTIONS), values["alpha"], support, values["model_storage"]
+            shape, values["alpha"], support, values["model_storage"]
         )
         self.support = support
         self.applied = SequenceGate()
@@ -58,7 +58,7 @@ class ModelNode(Node):
             self.record = TransitionRecord(
                 values["model_record"],
                 {
-                    "map": grid.digest(),
+                    "world": shape.digest(),
                     "alpha": self.model.alpha,
                     "support": support,
                 },
@@ -88,7 +88,8 @@ class ModelNode(Node):
         )
         self.create_timer(0.1, self.applied.expire, callback_group=group)
         self.get_logger().info(
-            f"Dirichlet model over {grid.n_states} states, alpha {self.model.alpha}, "
+            f"Dirichlet model over {shape.n_states} states and {shape.n_actions} actions, alpha"
+            f" {self.model.alpha}, "
             f"support {support}"
         )
         if self.applied.value:
@@ -131,7 +132,7 @@ class ModelNode(Node):
         A transition that does not fit is neither applied nor queued: the gridworld keeps the step,
         and gains requests expecting it are answered RETRY_LATER until the explorer gives up and
         names the reason."""
-        if transition.fits(self.model.n_states):
+        if transition.fits(self.model.n_states, self.model.n_actions):
             return True
         if transition.step != self._unfit_step:
             self._unfit_step = transition.step

@@ -18,6 +18,14 @@ LATCHED_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
+#: explore/status: its last ten values for whoever joins, so that a late reader sees a goal's
+#: whole course (started, paused, resumed, complete), not only its end.
+STATUS_QOS = QoSProfile(
+    depth=10,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 #: Every service and service client of the graph. Fast DDS sends each response of a service to
 #: every client of it, and each client discards the others' (ros2/rmw_fastrtps#559). With the
 #: services default history (KEEP_LAST 10), a client whose process is not scheduled while another

@@ -2,14 +2,17 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>eg_ros_interfaces</name>
-  <version>0.1.0</version>
-  <description>Messages and services of the eg_ros exploration graph.</description>
+  <version>0.2.0</version>
+  <description>Messages, services and the explore action of the eg_ros exploration graph.</description>
   <maintainer email="maintainers@users.noreply.egros.example">eg_ros maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <buildtool_depend>ament_cmake</buildtool_depend>
   <buildtool_depend>rosidl_default_generators</buildtool_depend>
   <depend>std_msgs</depend>
+  <depend>nav_msgs</depend>
+  <depend>action_msgs</depend>
+  <depend>builtin_interfaces</depend>
   <exec_depend>rosidl_default_runtime</exec_depend>
   <member_of_group>rosidl_interface_packages</member_of_group>
 
