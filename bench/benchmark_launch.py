@@ -114,7 +114,7 @@ if __name__ == "__main__":
     bootstrap.reexec_in_environment(__file__, sys.argv[1:])
 sys.path.insert(0, str(ROOT))
 
-from eg_ros.orchestration import claim_domain_id, node_environment  # noqa: E402
+from eg_ros.domains import claim_domain_id, node_environment  # noqa: E402
 
 if __name__ == "__main__":
     raise SystemExit(main())

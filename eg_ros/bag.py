@@ -14,8 +14,6 @@ import numpy as np
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 
-from eg_ros.core.gridmap import GridMap
-
 TRANSITION, STATE = "eg_ros_interfaces/msg/Transition", "eg_ros_interfaces/msg/State"
 #: Nominal spacing of the messages' timestamps (the record keeps steps, not wall time).
 STEP_NANOSECONDS = 1_000_000
@@ -52,19 +50,19 @@ def typestore(msg_dir: Path | None = None):
 def write_bag(
     path: Path,
     transitions: np.ndarray,
-    grid: GridMap,
+    cells: list[tuple[int, int]],
     start_state: int,
     try_outs: list[tuple[int, ...]] | None = None,
 ) -> None:
     """Write (N, 4) [state, action, next_state, reset_to] steps (with the try-outs the model learnt
     at each, if given) as /transition and /state messages: the state at start, then the state after
-    every step (the lava reset target when there was one)."""
+    every step (the lava reset target when there was one); ``cells`` gives each state's (x, y) on
+    the map ((-1, -1) without one)."""
     store = typestore()
     Transition, State = store.types[TRANSITION], store.types[STATE]
     Header, Time = store.types["std_msgs/msg/Header"], store.types["builtin_interfaces/msg/Time"]
     # Plain ints and one header per step (the transition and the state after it share the
     # stamp): building the messages took as long as serialising and writing them.
-    cells = [(int(x), int(y)) for x, y in grid.cells]
     no_try_outs = np.zeros(0, dtype=np.uint32)
 
     def header(step: int):

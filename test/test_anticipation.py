@@ -28,7 +28,7 @@ from eg_ros.nodes.gridworld_node import GridworldNode  # noqa: E402
 from eg_ros.nodes.messages import shape_to_msg  # noqa: E402
 from eg_ros.nodes.model_node import ModelNode  # noqa: E402
 from eg_ros.nodes.qos import LATCHED_QOS, LATEST_QOS, SERVICE_QOS, STREAM_QOS  # noqa: E402
-from eg_ros.orchestration import claim_domain_id  # noqa: E402
+from eg_ros.domains import claim_domain_id  # noqa: E402
 from eg_ros_interfaces.msg import ProbeResult, Transition, WorldInfo  # noqa: E402
 from eg_ros_interfaces.srv import ComputeGains, Execute  # noqa: E402
 

@@ -158,7 +158,8 @@ def test_record_refuses_another_run_a_repeated_step_and_a_hole(tmp_path):
 
 
 def test_a_run_reads_its_steps_from_the_gridworld_record_and_refuses_one_short(tmp_path):
-    from eg_ros.orchestration import ExperimentError, recorded_steps
+    from eg_ros.run_errors import ExperimentError
+    from eg_ros.run_results import recorded_steps
 
     path = tmp_path / "world_record.sqlite"
     record = TransitionRecord(path, {"world": "open_room"})

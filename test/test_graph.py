@@ -21,7 +21,8 @@ rclpy = pytest.importorskip(
     "rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2"
 )
 
-from eg_ros.orchestration import Graph, claim_domain_id, executable, node_environment  # noqa: E402
+from eg_ros.domains import claim_domain_id, node_environment  # noqa: E402
+from eg_ros.supervisor import Graph, executable  # noqa: E402
 from eg_ros.params_files import read_params_file  # noqa: E402
 
 

@@ -21,7 +21,7 @@ from rcl_interfaces.srv import GetParameterTypes  # noqa: E402
 
 from eg_ros.nodes.calls import call_until_answered  # noqa: E402
 from eg_ros.nodes.qos import SERVICE_QOS  # noqa: E402
-from eg_ros.orchestration import claim_domain_id  # noqa: E402
+from eg_ros.domains import claim_domain_id  # noqa: E402
 
 FLOOD = 50  # answers to the other client while ours waits: five times the default history's depth
 

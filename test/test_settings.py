@@ -13,7 +13,13 @@ import pytest
 from eg_ros.core.criteria import GainSettings
 from eg_ros.core.explorer import ExplorerConfig
 from eg_ros.params_files import params_file_text, read_params_file, shipped_files
-from eg_ros.settings import NODE_SETTINGS, RUN_FILES, SETTINGS, markdown_table
+from eg_ros.settings import (
+    NODE_SETTINGS,
+    PARAMETERS_DOC,
+    RUN_FILES,
+    SETTINGS,
+    parameters_document,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 CORE_CONFIGS = (ExplorerConfig, GainSettings)
@@ -69,7 +75,7 @@ def test_every_node_parameter_and_every_option_is_a_setting():
 
 def test_run_experiment_options_are_the_settings(tmp_path):
     pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
-    from eg_ros.orchestration import OPTIONS, parse_arguments
+    from eg_ros.run_options import OPTIONS, parse_arguments
 
     arguments = parse_arguments(["--out", str(tmp_path / "run")])
     assert set(OPTIONS) == {name for names in NODE_SETTINGS.values() for name in names} - set(
@@ -93,12 +99,13 @@ def test_run_experiment_options_are_the_settings(tmp_path):
     assert (given.horizon, given.wait_timeout, given.config.stopping) == (2, 3.0, "change")
 
 
-def test_the_readme_table_is_generated_from_the_settings():
-    readme = (ROOT / "README.md").read_text()
-    assert markdown_table() in readme, "regenerate it: python3 -m eg_ros.settings"
+def test_the_parameters_reference_is_generated_from_the_settings():
+    document = (ROOT / PARAMETERS_DOC).read_text()
+    assert document == parameters_document(), "regenerate it: python3 -m eg_ros.settings"
     for setting in SETTINGS.values():
         if any(setting.name in names for names in NODE_SETTINGS.values()):
-            assert f"| `{setting.name}` |" in readme
+            assert f"| `{setting.name}` |" in document
+    assert PARAMETERS_DOC in (ROOT / "README.md").read_text()
 
 
 def test_the_shipped_parameter_files_are_generated_from_the_settings():

@@ -19,14 +19,8 @@ rclpy = pytest.importorskip(
     "rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2"
 )
 
-from eg_ros.orchestration import (  # noqa: E402
-    BESIDE_CHAIN_NICE,
-    Graph,
-    beside_chain,
-    claim_domain_id,
-    handing_over,
-    node_environment,
-)
+from eg_ros.domains import claim_domain_id, handing_over, node_environment  # noqa: E402
+from eg_ros.supervisor import BESIDE_CHAIN_NICE, Graph, beside_chain  # noqa: E402
 
 
 def test_the_nodes_beside_a_step_chain_are_those_that_serve_no_gains_and_the_explorer():
@@ -157,7 +151,7 @@ def test_a_gains_request_before_the_first_snapshot_waits_for_it_and_says_so_trut
 
 
 CLAIM = (
-    "import sys; from eg_ros.orchestration import claim_domain_id;"
+    "import sys; from eg_ros.domains import claim_domain_id;"
     " claim_domain_id(int(sys.argv[1]))"
 )
 

@@ -1,0 +1,184 @@
+"""A run's results folder: its parameters, counts, steps, bag, heat map and summary, checked
+against the records of the gridworld and the model."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+
+from eg_ros.core.world import World
+from eg_ros.run_errors import ExperimentError
+from eg_ros.run_options import OPTIONS, PARAMETERS_NAME  # noqa: F401 (the folder's files)
+from eg_ros.settings import NODE_SETTINGS, RUN_FILES
+from eg_ros.transition_record import read_transitions, read_try_outs
+
+#: The model's durable record of every applied transition, in the results folder.
+MODEL_RECORD_NAME = "model_record.sqlite"
+#: The gridworld's record of every executed step, so that a restarted gridworld resumes the same
+#: world.
+WORLD_RECORD_NAME = "world_record.sqlite"
+#: The executed steps and states as a rosbag2 bag (sqlite3), written at the end of a run.
+BAG_NAME = "bag"
+
+
+def run_files(arguments: argparse.Namespace) -> dict[str, dict]:
+    """Per node, the parameters naming files in the results folder (given with -p, never in a
+    file)."""
+    return {
+        "gridworld": {"world_record": str((arguments.out / WORLD_RECORD_NAME).resolve())},
+        "model": {"model_record": str((arguments.out / MODEL_RECORD_NAME).resolve())},
+        "empowerment": {},
+        "explorer": {},
+    }
+
+
+def node_parameters(arguments: argparse.Namespace) -> dict[str, dict]:
+    """Every node's effective parameters, by node."""
+    files = run_files(arguments)
+    return {
+        node: {
+            **{name: arguments.settings[name] for name in names if name not in RUN_FILES},
+            **files[node],
+        }
+        for node, names in NODE_SETTINGS.items()
+    }
+
+
+def import_writers() -> None:
+    """Import the results' writers, whose libraries (matplotlib, rosbags) take most of a second
+    to load: run in a thread while the graph explores, it spares the end of the run that wait."""
+    import eg_ros.bag  # noqa: F401
+    import eg_ros.results  # noqa: F401
+
+
+def recorded_steps(path: Path, count: int) -> np.ndarray:
+    """(count, 4) [state, action, next_state, reset_to] of the first ``count`` steps of a
+    record."""
+    rows = read_transitions(path)[:count]
+    if [row[0] for row in rows] != list(range(count)):
+        raise ExperimentError(
+            f"the gridworld's record {path} holds {len(rows)} of the {count} steps of the run"
+        )
+    return np.array([row[1:] for row in rows], dtype=np.int64).reshape(-1, 4)
+
+
+def write_results(
+    folder: Path,
+    arguments,
+    world: World,
+    transitions: np.ndarray,
+    progress,
+    snapshot,
+    landscape,
+    respawns: dict,
+    timing: dict,
+) -> dict:
+    """Write the results folder; returns the summary (with private '_' entries for the caller).
+    The records are checked first: a run whose records disagree leaves no results but its logs."""
+    from eg_ros.bag import write_bag
+    from eg_ros.results import write_heat_map
+
+    shape = world.shape
+    states, actions, next_states, resets = transitions.T
+    visits = np.bincount(states, minlength=world.n_states)
+    action_counts = np.bincount(actions, minlength=world.n_actions)
+    if not np.array_equal(visits, np.asarray(progress.visits)):
+        raise ExperimentError(
+            "the explorer's visitation counts differ from the gridworld's record of transitions"
+        )
+    recorded = np.array(
+        [row[1:] for row in read_transitions(folder / MODEL_RECORD_NAME)], dtype=np.int64
+    ).reshape(-1, 4)
+    if not np.array_equal(recorded, transitions):
+        raise ExperimentError(
+            f"the model's record ({len(recorded)} transitions) differs from the gridworld's "
+            f"{len(transitions)} executed steps"
+        )
+    config = {
+        key: str(value) if isinstance(value, Path) else value
+        for key, value in vars(arguments).items()
+        if key not in ("config", "settings", *OPTIONS)
+    }
+    config["settings"] = arguments.settings
+    config["explorer_config"] = arguments.config.to_dict()
+    config["node_parameters"] = node_parameters(arguments)
+    (folder / "config.json").write_text(json.dumps(config, indent=2))
+    np.save(folder / "visits.npy", visits)
+    np.save(folder / "action_counts.npy", action_counts)
+    np.save(folder / "transitions.npy", transitions)
+    with open(folder / "visits.csv", "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["state", "x", "y", "trap", "visits"])
+        for s, (x, y) in enumerate(state_cells(shape)):
+            writer.writerow([s, x, y, int(shape.traps[s]), int(visits[s])])
+    with open(folder / "action_counts.csv", "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["action", "count"])
+        writer.writerows(
+            [name, int(count)] for name, count in zip(shape.action_names, action_counts)
+        )
+    with open(folder / "transitions.csv", "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["step", "state", "action", "next_state", "reset_to"])
+        writer.writerows([k, *map(int, row)] for k, row in enumerate(transitions))
+    if landscape is not None:
+        np.save(folder / "empowerment_landscape.npy", landscape)
+    start = int(transitions[0, 0]) if len(transitions) else world.state
+    write_bag(
+        folder / BAG_NAME,
+        transitions,
+        state_cells(shape),
+        start,
+        read_try_outs(folder / MODEL_RECORD_NAME),
+    )
+    if shape.grid is not None:
+        write_heat_map(
+            shape.grid,
+            shape.cell_values(visits),
+            folder / "visitation.png",
+            f"{arguments.criterion} T={arguments.horizon}, {Path(shape.name).name},"
+            f" {len(states)} steps",
+        )
+    summary = {
+        "steps": int(len(states)),
+        "world": shape.name,
+        "criterion": arguments.criterion,
+        "horizon": arguments.horizon,
+        "objective": arguments.objective,
+        "seed": arguments.seed,
+        "lava_entries": world.shape.trap_entries(states, next_states),
+        "resets": int(np.sum(resets >= 0)),
+        "states_visited": int(np.count_nonzero(visits)),
+        "n_states": world.n_states,
+        "model_transitions": int(snapshot["sequence"]),
+        "model_observations": int(snapshot["total"]),
+        **timing,
+    }
+    summary["recorded_transitions"] = int(len(recorded))
+    summary["respawns"] = dict(respawns)
+    if summary["model_transitions"] != summary["steps"]:
+        raise ExperimentError(
+            f"the model holds {summary['model_transitions']} transitions for {summary['steps']} "
+            "executed steps"
+        )
+    per_step = arguments.samples if arguments.config.learns_try_outs else 1
+    if summary["model_observations"] != per_step * summary["steps"]:
+        raise ExperimentError(
+            f"the model learnt {summary['model_observations']} observations from "
+            f"{summary['steps']} steps; {per_step} per step were due"
+        )
+    (folder / "summary.json").write_text(json.dumps(summary, indent=2))
+    summary["_actions"], summary["_visits"] = [int(a) for a in actions], visits
+    return summary
+
+
+def state_cells(shape) -> list[tuple[int, int]]:
+    """(x, y) of every state's cell, (-1, -1) where the world has no map."""
+    if shape.grid is None:
+        return [(-1, -1)] * shape.n_states
+    cells = shape.grid.cells[shape.state_cells]
+    return [(int(x), int(y)) for x, y in cells]
