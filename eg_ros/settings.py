@@ -2,7 +2,7 @@
 
 The core's dataclasses take their defaults and their checks from here, the nodes declare their
 parameters from here (`eg_ros.nodes.parameters`), `run_experiment.py` builds its options from here,
-and the README's parameter table is generated from here (`python3 -m eg_ros.settings`).
+and docs/PARAMETERS.md is generated from here (`python3 -m eg_ros.settings`).
 `test/test_settings.py` fails if any of them disagree. Pure Python, no ROS import: the core uses it
 too.
 
@@ -421,9 +421,23 @@ def nodes_of(name: str) -> list[str]:
     return [node for node, names in NODE_SETTINGS.items() if name in names]
 
 
+#: Where the parameters' reference lives (written by ``python3 -m eg_ros.settings``).
+PARAMETERS_DOC = "docs/PARAMETERS.md"
+
+
+def parameters_document() -> str:
+    """docs/PARAMETERS.md: every node parameter (markdown_table) and how to change one."""
+    return (
+        "# Parameters\n\n"
+        "Every node's parameters, generated from `eg_ros/settings.py` by `python3 -m"
+        " eg_ros.settings`. Live ones take a change (`ros2 param set`) at the next decision or\n"
+        "request; the others are read-only. `run_experiment.py` takes each as an option"
+        " (`--world-options`, ...).\n\n" + markdown_table()
+    )
+
+
 def markdown_table() -> str:
-    """The README's parameter table: every node parameter, its default, range, nodes and
-    liveness."""
+    """The parameter table: every node parameter, its default, range, nodes and liveness."""
     rows = [
         "| parameter | default | allowed | nodes | live | meaning |",
         "| --- | --- | --- | --- | --- | --- |",
@@ -451,4 +465,8 @@ def markdown_table() -> str:
 
 
 if __name__ == "__main__":
-    print(markdown_table(), end="")
+    from pathlib import Path
+
+    target = Path(__file__).resolve().parents[1] / PARAMETERS_DOC
+    target.write_text(parameters_document())
+    print(target)
