@@ -46,6 +46,7 @@ LOCAL = {
     "reproduce_paper",
     "reference_impl",
     "two_hosts",
+    "hostile",
     "test_graph",
     "conftest",
     "office_map",
@@ -102,11 +103,18 @@ def test_package_xml_declares_every_package_the_code_imports():
         assert key in declared(kinds), f"package.xml does not declare {key} ({module} is imported)"
 
 
-def test_the_code_passes_ament_flake8():
+def test_the_code_passes_ament_flake8(tmp_path):
     main = pytest.importorskip(
         "ament_flake8.main", reason="ament_flake8 is installed by scripts/bootstrap.py"
     )
-    report = main.main_with_errors(argv=[str(ROOT / source) for source in SOURCES])
+    # ament_flake8's own settings, in one process: flake8 forks its workers otherwise, and a fork
+    # of a pytest worker that holds a ROS 2 context (another test's) can crash in its DDS threads.
+    settings = (Path(main.__file__).parent / "configuration" / "ament_flake8.ini").read_text()
+    config = tmp_path / "flake8.ini"
+    config.write_text(settings.rstrip() + "\njobs = 1\n")
+    report = main.main_with_errors(
+        argv=["--config", str(config), *[str(ROOT / source) for source in SOURCES]]
+    )
     assert (
         report[0] == 0
     ), f"{len(report[1])} flake8 errors: run python -m ament_flake8.main {' '.join(SOURCES)}"

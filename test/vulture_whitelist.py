@@ -13,6 +13,9 @@ _.pytestmark  # pytest reads a module's marks from it
 _.pytest_configure  # conftest.py: hooks and fixtures pytest calls
 _.pytest_collection_modifyitems
 _._processes_only_where_marked
+_.string_value  # rcl_interfaces/ParameterValue: the node reads the value of its type
+_.integer_value
+_.double_value
 _.color  # visualization_msgs/Marker: RViz reads a marker's colour and per-point colours
 _.colors
 _.np_random  # eg_ros/gym_worlds.py: a copied env's generator, which its step draws from

@@ -77,6 +77,7 @@ class EmpowermentNode(Node):
         self.model: ForwardModel | None = None
         self.mirrored = SequenceGate(NO_SNAPSHOT)  # every request waits for the first snapshot
         self.warm_starts = WarmStarts()
+        self._state_now: int | None = None  # the state the last applied transition left
         self._resyncing = False
         self._pending: dict[int, Step] = {}  # transitions received, not yet applied, by step
         self._gap_since: float | None = None
@@ -208,6 +209,7 @@ class EmpowermentNode(Node):
             self.values["model_storage"],
         )
         self.model = model
+        self._state_now = None  # not in a snapshot
         self._resyncing = False
         self.mirrored.set(int(response.sequence))
         self.get_logger().info(f"mirror at sequence {response.sequence} ({model.n_states} states)")
@@ -240,6 +242,7 @@ class EmpowermentNode(Node):
                 break
             del self._pending[step.step]
             learn(self.model, step, step.learnt)
+            self._state_now = step.state_after
             self.mirrored.set(self.mirrored.value + 1)
             applied = True
             self._since_landscape += 1
@@ -363,8 +366,11 @@ class EmpowermentNode(Node):
             result = compute_gains(self.model, int(request.state), settings, samples, warm)
             parts = result.decomposition()
             self.counts.computed += 1
-        self.warm_starts.put(int(request.state), settings.horizon, result)
-        self._last_request = request
+        if self.is_decision(request):
+            # Only the explorer's decision moves a warm start and is anticipated next: another
+            # client's requests (elsewhere, or for other steps) leave the run's course alone.
+            self.warm_starts.put(int(request.state), settings.horizon, result)
+            self._last_request = request
         response.sequence = self.mirrored.value
         response.gains = np.asarray(to_units(result.gains, units)).tolist()
         response.gaps = np.asarray(to_units(result.candidate_gaps, units)).tolist()
@@ -375,6 +381,14 @@ class EmpowermentNode(Node):
             response.novelty = np.asarray(to_units(parts.novelty, units)).tolist()
             response.progress = np.asarray(to_units(parts.progress, units)).tolist()
         return response
+
+    def is_decision(self, request: ComputeGains.Request) -> bool:
+        """Whether ``request`` is the decision of the world's current step: for the step the
+        mirror is at, from the state the last step left."""
+        return int(request.step) == self.mirrored.value and self._state_now in (
+            None,
+            int(request.state),
+        )
 
     def _landscape(self, horizon: int):
         if self.model is None:
