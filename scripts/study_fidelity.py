@@ -48,6 +48,15 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
         help=f"{QUICK_RUNS} seeds x {QUICK_STEPS} steps: checks the pipeline in a few minutes",
     )
     parser.add_argument(
+        "--no-confirm",
+        dest="confirm",
+        action="store_false",
+        help=(
+            "skip the confirmation of the best reading on seeds and room sizes the study did not"
+            " see"
+        ),
+    )
+    parser.add_argument(
         "--readings",
         nargs="+",
         default=None,
@@ -121,6 +130,26 @@ def main(argv: list[str]) -> int:
     records = run_all(specs, arguments.cache, arguments.workers, progress, arguments.dask)
     results = fidelity.evaluate(list(readings), records, steps)
     best = max(results, key=fidelity.robust_count).reading
+    # The choice held against what it was not chosen on: other seeds, other room sizes.
+    confirmation = None
+    if arguments.confirm:
+        seeds = range(fidelity.CONFIRM_SEEDS.start, fidelity.CONFIRM_SEEDS.start + runs)
+        print(f"confirmation: seeds {seeds.start}-{seeds.stop - 1}, rooms "
+              f"{fidelity.CONFIRM_SIZES}", flush=True)
+        unseen = run_all(
+            fidelity.specifications(readings, runs, steps, seeds=seeds,
+                                    sizes=fidelity.CONFIRM_SIZES),
+            arguments.cache,
+            arguments.workers,
+            progress,
+            arguments.dask,
+        )
+        confirmation = {
+            "seeds": [seeds.start, seeds.stop - 1],
+            "sizes": list(fidelity.CONFIRM_SIZES),
+            "results": fidelity.evaluate(list(readings), unseen, steps, fidelity.CONFIRM_SIZES),
+            "cpu_seconds": sum(r.seconds for r in unseen),
+        }
     long_steps = (
         arguments.long_steps
         if arguments.long_steps is not None
@@ -185,7 +214,7 @@ def main(argv: list[str]) -> int:
         ),
         "rows": rows,
     }
-    fidelity_report.write(out, results, records, setup, mechanism)
+    fidelity_report.write(out, results, records, setup, mechanism, confirmation)
     print(
         f"wrote {out / 'REPORT.md'}; best reading: {best}; {setup['wall_seconds'] / 60:.1f} min,"
         f" {setup['cpu_seconds'] / 60:.1f} CPU-min of exploring"

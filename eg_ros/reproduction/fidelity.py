@@ -10,9 +10,12 @@ seed by seed."""
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
+from eg_ros.core.gridmap import open_room_text
+from eg_ros.core.map_loader import builtin_map_names
 from eg_ros.core.world import ACTIONS, GridWorld
 from eg_ros.reproduction import metrics
 from eg_ros.reproduction.experiments import Experiment, Variant, paper_experiments
@@ -45,23 +48,37 @@ EXTRA_READINGS: dict[str, dict] = {
     },
 }
 ROOM_SIZES = (7, 9, 11, 15)
+#: The confirmation of the chosen reading: room sizes and seeds the study never saw.
+CONFIRM_SIZES, CONFIRM_SEEDS = (7, 11, 13, 15, 17), range(101, 111)
 HORIZONS = (1, 2, 3)
 WINDOWS = 5
+#: Where the open rooms without a built-in map are written (the built-in maps are the core's).
+ROOMS = Path(__file__).resolve().parents[2] / "results" / "maps"
 
 
 def room_world(size: int) -> str:
-    return "open_room" if size == 9 else f"open_room_{size}"
+    """The open room of ``size`` x ``size`` free cells: a built-in map, or a text map written
+    once into ROOMS."""
+    if size == 9:
+        return "open_room"
+    if f"open_room_{size}" in builtin_map_names():
+        return f"open_room_{size}"
+    path = ROOMS / f"open_room_{size}.txt"
+    if not path.exists():
+        ROOMS.mkdir(parents=True, exist_ok=True)
+        path.write_text(open_room_text(size))
+    return str(path)
 
 
 def _eg(horizon: int) -> Variant:
     return Variant(f"EG T={horizon}", {"criterion": "eg", "horizon": horizon})
 
 
-def study_experiments() -> list[Experiment]:
-    """The paper's families (paper explorers only) plus open rooms of every size and a larger lava
-    room."""
+def study_experiments(sizes: tuple[int, ...] = ROOM_SIZES) -> list[Experiment]:
+    """The paper's families (the paper's explorers and the random null every claim is read
+    against) plus open rooms of every size and a larger lava room."""
     paper = [
-        replace(e, variants=tuple(v for v in e.variants if not v.extra))
+        replace(e, variants=tuple(v for v in e.variants if not v.extra or v.label == "random"))
         for e in paper_experiments()
     ]
     paper = [
@@ -80,7 +97,7 @@ def study_experiments() -> list[Experiment]:
             (Variant("IG", {"criterion": "ig"}), *(_eg(t) for t in HORIZONS)),
             f"an open room of {n} x {n} free cells",
         )
-        for n in ROOM_SIZES
+        for n in sizes
         if n != 9
     ]
     large_lava = Experiment(
@@ -93,24 +110,35 @@ def study_experiments() -> list[Experiment]:
     for e in paper:
         if e.name == "open_room":
             paper[paper.index(e)] = replace(
-                e, variants=(Variant("IG", {"criterion": "ig"}), *(_eg(t) for t in HORIZONS))
+                e,
+                variants=(
+                    Variant("IG", {"criterion": "ig"}),
+                    *(_eg(t) for t in HORIZONS),
+                    Variant("random", {"criterion": "random"}, extra=True),
+                ),
             )
     return paper + rooms + [large_lava]
 
 
 def specifications(
-    readings: dict[str, dict], runs: int, steps: int, only: list[str] | None = None
+    readings: dict[str, dict],
+    runs: int,
+    steps: int,
+    only: list[str] | None = None,
+    seeds: range | None = None,
+    sizes: tuple[int, ...] = ROOM_SIZES,
 ) -> list[RunSpec]:
     """One RunSpec per (reading, experiment, variant, seed); the reading's settings override the
-    variant's. ``only`` names the experiments to run (default: all of :func:`study_experiments`).
-    """
-    experiments = [e for e in study_experiments() if only is None or e.name in only]
+    variant's. ``only`` names the experiments to run (default: all of :func:`study_experiments` of
+    the room ``sizes``); ``seeds`` default to 1..runs."""
+    experiments = [e for e in study_experiments(sizes) if only is None or e.name in only]
+    seeds = range(1, runs + 1) if seeds is None else seeds
     return [
         RunSpec(f"{reading}|{e.name}", e.world, v.label, {**v.settings, **settings}, seed, steps)
         for reading, settings in readings.items()
         for e in experiments
         for v in e.variants
-        for seed in range(1, runs + 1)
+        for seed in seeds
     ]
 
 
@@ -208,12 +236,14 @@ def _claims_of(
 
 
 def room_claims(
-    experiments: list[Experiment], runs: dict[str, dict[str, list[RunRecord]]]
+    experiments: list[Experiment],
+    runs: dict[str, dict[str, list[RunRecord]]],
+    sizes: tuple[int, ...] = ROOM_SIZES,
 ) -> list[Claim]:
     """Claims checked at every room size: coverage at each horizon, the inner-cell focus, the
     larger lava room."""
     claims = []
-    rooms = {n: "open_room" if n == 9 else f"room_{n}" for n in ROOM_SIZES}
+    rooms = {n: "open_room" if n == 9 else f"room_{n}" for n in sizes}
     present = {n: name for n, name in rooms.items() if name in runs}
     for horizon in HORIZONS:
         least = {
@@ -280,9 +310,15 @@ def room_claims(
     return claims
 
 
-def evaluate(readings: list[str], records: list[RunRecord], steps: int) -> list[ReadingResult]:
-    """Every claim of every reading, on the whole runs and on their last window."""
-    experiments = study_experiments()
+def evaluate(
+    readings: list[str],
+    records: list[RunRecord],
+    steps: int,
+    sizes: tuple[int, ...] = ROOM_SIZES,
+) -> list[ReadingResult]:
+    """Every claim of every reading, on the whole runs and on their last window, the room-size
+    claims at ``sizes``."""
+    experiments = study_experiments(sizes)
     start = steps - steps // WINDOWS
     results = []
     for reading in readings:
@@ -296,7 +332,7 @@ def evaluate(readings: list[str], records: list[RunRecord], steps: int) -> list[
                 reading,
                 _claims_of(experiments, runs),
                 _claims_of(experiments, late),
-                room_claims(experiments, runs),
+                room_claims(experiments, runs, sizes),
             )
         )
     return results

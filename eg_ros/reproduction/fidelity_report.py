@@ -354,8 +354,10 @@ def write(
     records: list[RunRecord],
     setup: dict,
     mechanism: dict,
+    confirmation: dict | None = None,
 ) -> str:
-    """Write REPORT.md, claims.json and the figures; returns the name of the best reading."""
+    """Write REPORT.md, claims.json and the figures; returns the name of the best reading.
+    ``confirmation``: the readings judged again on seeds and room sizes the study did not see."""
     folder.mkdir(parents=True, exist_ok=True)
     readings = [r.reading for r in results]
     steps = setup["steps"]
@@ -403,6 +405,35 @@ def write(
         + findings(results, scores, best, frontier, setup.get("long") or {}, mechanism)
         + [""]
     )
+    confirmed = {}
+    if confirmation:
+        confirmed = {r.reading: robust_count(r) for r in confirmation["results"]}
+        top = max(confirmed.values())
+        leaders = [name for name in readings if confirmed[name] == top]
+        again = best if best in leaders else leaders[0]
+        ties = [name for name in leaders if name != again]
+        first, last = confirmation["seeds"]
+        lines += [
+            "## The choice on seeds and rooms it was not made on",
+            "",
+            (
+                f"The best reading here was chosen on seeds 1-{setup['runs']} and open rooms of"
+                f" {', '.join(map(str, ROOM_SIZES))}. Judged again by the same robust score on"
+                f" seeds {first}-{last} and open rooms of"
+                f" {', '.join(map(str, confirmation['sizes']))} (the paper's families, the"
+                f" room-size claims at those sizes; {confirmation['cpu_seconds'] / 60:.1f}"
+                " CPU-minutes): **"
+                + (f"{again} again" if again == best else f"{again}, not {best}")
+                + "**"
+                + (f" (tied with {', '.join(ties)})" if ties else "")
+                + "."
+            ),
+            "",
+            "| reading | robust score, study | robust score, unseen seeds and rooms |",
+            "|---|---|---|",
+        ]
+        lines += [f"| {name} | {scores[name]} | {confirmed[name]} |" for name in readings]
+        lines += [""]
     lines += ["## Readings", "", "| reading | settings |", "|---|---|"]
     lines += [f"| {name} | `{json.dumps(setup['readings'][name])}` |" for name in readings]
     lines += [
@@ -541,6 +572,7 @@ def write(
                 "setup": setup,
                 "scores": scores,
                 "best": best,
+                "confirmation_scores": confirmed,
                 "readings": {
                     r.reading: {
                         "whole": [c.__dict__ for c in r.whole],

@@ -26,12 +26,14 @@ from typing import Callable
 import numpy as np
 
 from eg_ros.core.criteria import CRITERION_TABLE
-from eg_ros.core.explorer import ExplorerConfig, explore
+from eg_ros.core.explorer import Explorer, ExplorerConfig, explore
 from eg_ros.core.gridmap import is_map_file
 from eg_ros.core.ros_map import read_map_yaml
 from eg_ros.core.kernel_cache import sources_digest
 from eg_ros.core.world import GridWorld, noise_spec
+from eg_ros.gym_worlds import is_gymnasium
 from eg_ros.settings import default
+from eg_ros.worlds import make_world
 
 ENGINES = ("core", "ros")
 
@@ -58,6 +60,11 @@ class RunSpec:
     engine: str = "core"
     #: The world's noise instead of its preset's: a preset name or per-action JSON ('' = preset).
     noise: str = ""
+    #: A Gymnasium world's make keyword arguments (JSON; '' = none).
+    world_options: str = ""
+    #: Steps after which the model is held against the world's exact tables (eg_ros.reproduction.
+    #: learning); () for none.
+    checkpoints: tuple[int, ...] = ()
 
     def config(self) -> ExplorerConfig:
         return ExplorerConfig(**self.settings, seed=self.seed)
@@ -70,8 +77,13 @@ class RunSpec:
             "engine": self.engine,
             "core": version,
         }
+        # Each absent unless given, so that earlier keys stay valid.
         if self.noise:
-            identity["noise"] = self.noise  # absent otherwise, so earlier keys stay valid
+            identity["noise"] = self.noise
+        if self.world_options:
+            identity["world_options"] = self.world_options
+        if self.checkpoints:
+            identity["checkpoints"] = list(self.checkpoints)
         if is_map_file(self.world):
             # A map file is named by its path: its content decides the run.
             identity["map"] = map_digest(self.world)
@@ -102,23 +114,71 @@ class RunRecord:
     actions: np.ndarray | None = None
     novelty: np.ndarray | None = None
     progress: np.ndarray | None = None
+    #: The learning measures at each checkpoint: "steps" and one (checkpoints,) array per name of
+    #: eg_ros.reproduction.learning.MEASURES (None: the run had none).
+    learning: dict | None = None
 
 
-def _run_core(spec: RunSpec) -> dict:
-    world = GridWorld.from_preset(spec.world, noise=noise_spec(spec.noise), seed=spec.seed)
+def world_of(spec: RunSpec):
+    """The world of a run: a grid world preset or map, or a Gymnasium env."""
+    if is_gymnasium(spec.world):
+        values = {
+            "world": spec.world,
+            "world_options": spec.world_options,
+            "cell_size": default("cell_size"),
+            "max_free_cells": default("max_free_cells"),
+        }
+        return make_world(values, spec.noise, default("lava_reset_after"), spec.seed)
+    return GridWorld.from_preset(spec.world, noise=noise_spec(spec.noise), seed=spec.seed)
+
+
+def _run_learning(spec: RunSpec, world) -> dict:
+    """A run stopped at each checkpoint to measure what its model has learnt of the world."""
+    from eg_ros.reproduction import learning
+
+    explorer = Explorer(world, spec.config())
+    table = world.transition_matrices()
+    reach = learning.reachable(table, world.initial)
+    rows = []
     started = time.perf_counter()
-    result = explore(world, spec.config(), spec.steps)
+    for target in spec.checkpoints:
+        while explorer.result.steps < target:
+            explorer.step()
+        rows.append(learning.checkpoint(
+            explorer.model, table, reach, explorer.result.state_action_counts,
+            with_empowerment=target in learning.EMPOWERMENT_AT,
+        ))
+    while explorer.result.steps < spec.steps:
+        explorer.step()
+    return {
+        **_values(explorer.result, time.perf_counter() - started),
+        "learning_steps": np.asarray(spec.checkpoints, dtype=np.int64),
+        **{name: np.array([row[name] for row in rows]) for name in learning.MEASURES},
+    }
+
+
+def _values(result, seconds: float) -> dict:
+    """What a run keeps of its ExplorationResult."""
     return {
         "visits": result.visits,
         "action_counts": result.action_counts,
         "lava_entries": result.lava_entries,
         "resets": result.resets,
-        "seconds": time.perf_counter() - started,
+        "seconds": seconds,
         "states": np.asarray(result.states, dtype=np.int32),
         "actions": np.asarray(result.actions, dtype=np.int8),
         "novelty": np.asarray(result.novelty, dtype=np.float32),
         "progress": np.asarray(result.progress, dtype=np.float32),
     }
+
+
+def _run_core(spec: RunSpec) -> dict:
+    world = world_of(spec)
+    if spec.checkpoints:
+        return _run_learning(spec, world)
+    started = time.perf_counter()
+    result = explore(world, spec.config(), spec.steps)
+    return _values(result, time.perf_counter() - started)
 
 
 def _run_graph(spec: RunSpec) -> dict:
@@ -208,6 +268,34 @@ def store(spec: RunSpec, values: dict, cache: Path, version: str) -> RunRecord:
     return load(spec, path, cached=False)
 
 
+def add_sweep_arguments(
+    parser, runs: int, steps: int, quick: str, default_out: str, root: Path
+) -> None:
+    """The options every sweep script takes: --runs, --steps, --quick (``quick`` says what it
+    runs), --dask, --workers, --out (default reports/``default_out``[_quick]) and --cache."""
+    parser.add_argument("--runs", type=int, default=None, help=f"seeds (default {runs})")
+    parser.add_argument(
+        "--steps", type=int, default=None, help=f"steps per run (default {steps})"
+    )
+    parser.add_argument("--quick", action="store_true", help=quick)
+    add_dask_argument(parser)
+    parser.add_argument(
+        "--workers", type=int, default=os.cpu_count() or 1, help="parallel runs (default: cores)"
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help=f"report folder (default reports/{default_out}[_quick])",
+    )
+    parser.add_argument(
+        "--cache",
+        type=Path,
+        default=root / "results" / "cache",
+        help="run cache shared with reproduce_paper.py (default results/cache)",
+    )
+
+
 def add_dask_argument(parser) -> None:
     """The ``--dask ADDRESS`` option of the scripts that sweep runs."""
     parser.add_argument(
@@ -240,12 +328,19 @@ def executor(workers: int, dask: str | None):
 
 
 def load(spec: RunSpec, path: Path, cached: bool = True) -> RunRecord:
+    from eg_ros.reproduction.learning import MEASURES
+
     with np.load(path) as data:
         steps = {
             name: data[name]
             for name in ("states", "actions", "novelty", "progress")
             if name in data
         }
+        if "learning_steps" in data:
+            steps["learning"] = {
+                "steps": data["learning_steps"],
+                **{name: data[name] for name in MEASURES},
+            }
         return RunRecord(
             spec,
             data["visits"],
