@@ -84,16 +84,21 @@ class RunSpec:
             identity["world_options"] = self.world_options
         if self.checkpoints:
             identity["checkpoints"] = list(self.checkpoints)
-        if is_map_file(self.world):
-            # A map file is named by its path: its content decides the run.
+        if is_map_file(self.world) or Path(self.world).is_file():
+            # A map file's content decides the run, not where it lies: the same room written in
+            # another checkout is the same run.
+            identity["world"] = Path(self.world).name
             identity["map"] = map_digest(self.world)
         return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:20]
 
 
 def map_digest(path: str) -> str:
-    """A hash of a map file's content: its YAML and its image, which decide its world."""
-    image = read_map_yaml(Path(path))["image"]
-    return hashlib.sha256(Path(path).read_bytes() + image.read_bytes()).hexdigest()[:20]
+    """A hash of a map file's content: a text map's, or a YAML's and its image's, which decide
+    its world."""
+    content = Path(path).read_bytes()
+    if is_map_file(path):
+        content += read_map_yaml(Path(path))["image"].read_bytes()
+    return hashlib.sha256(content).hexdigest()[:20]
 
 
 @dataclass
