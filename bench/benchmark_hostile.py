@@ -61,8 +61,11 @@ def main() -> int:
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     explorer = {"criterion": "eg", "horizon": arguments.horizon, "seed": arguments.seed}
     graph = Graph(folder, env, respawn=True)
-    graph.start("gridworld", {"seed": arguments.seed})
-    graph.start("model", {})
+    # The records a run keeps, as run_experiment.py gives them: the nodes hold no history.
+    graph.start(
+        "gridworld", {"seed": arguments.seed, "world_record": str(folder / "world.sqlite")}
+    )
+    graph.start("model", {"model_record": str(folder / "model.sqlite")})
     graph.start("empowerment", {})
     calls = folder / "explorer_calls.csv"
     graph.start("explorer", {**explorer, "steps": 0, "call_log": str(calls)})
@@ -126,12 +129,12 @@ def main() -> int:
         cells = " | ".join(f"{memory[n]:.1f}" for n in nodes)
         print(f"| {seconds:.0f} | {step} | {cells} |")
     print("\nthe hostile client, per surface:")
-    print("| surface | tried | refused | answered | unanswered | p50 / p99 / max ms |")
+    print("| surface | tried | refused | answered | unanswered | resent | p50 / p99 / max ms |")
     for row in hostile.rows():
         print(
             f"| {row['surface']} | {row['tried']} | {row['refused']} | {row['answered']} |"
-            f" {row['unanswered']} | {row['p50_ms']:.1f} / {row['p99_ms']:.1f} /"
-            f" {row['max_ms']:.1f} |"
+            f" {row['unanswered']} | {row['resent']} | {row['p50_ms']:.1f} /"
+            f" {row['p99_ms']:.1f} / {row['max_ms']:.1f} |"
         )
     with open(calls) as handle:
         seconds = np.array([float(row["seconds"]) for row in csv.DictReader(handle)]) * 1e3

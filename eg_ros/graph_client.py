@@ -53,7 +53,7 @@ class GraphClient(Node):
     def __init__(self, name: str = "eg_ros_run") -> None:
         super().__init__(name)
         self.progress: Progress | None = None
-        self.call_times = CallTimes()
+        self.call_times = CallTimes(keep_rows=True)  # cpu_load.py reads every call
         self._kept_clients: dict[str, Client] = {}
         self.create_subscription(Progress, "progress", self._on_progress, LATCHED_QOS)
 

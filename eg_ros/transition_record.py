@@ -183,14 +183,15 @@ def read_try_outs(path: str | Path) -> list[tuple[int, ...]]:
 
 
 class TransitionLog:
-    """The executed steps in memory, 32 bytes each (not a Python object per step): a 50,000-step
-    run holds 1.6 MiB, plus the try-outs of the steps that have them. Indexing returns a Step,
+    """The executed steps in memory, with no Python object per step: 48 bytes a step and 4 a
+    try-out (a 50,000-step run with 10 try-outs a step holds 4.3 MiB). Indexing returns a Step,
     slicing a list of them."""
 
     def __init__(self, transitions: list[Transition] = ()) -> None:
-        self._rows = np.zeros((max(1024, 2 * len(transitions)), 4), dtype=np.int64)
-        self._try_outs: dict[int, tuple[int, ...]] = {}
-        self._count = 0
+        # state, action, next state, reset target, and where its try-outs lie in _try_outs.
+        self._rows = np.zeros((max(1024, 2 * len(transitions)), 6), dtype=np.int64)
+        self._try_outs = np.zeros(1024, dtype=np.int32)
+        self._count = self._stored = 0
         for transition in transitions:
             self.append(transition)
 
@@ -202,18 +203,24 @@ class TransitionLog:
             raise RecordError(f"step {transition.step} appended after {self._count} steps")
         if self._count == len(self._rows):
             self._rows = np.concatenate([self._rows, np.zeros_like(self._rows)])
+        try_outs = getattr(transition, "try_outs", ())
+        while self._stored + len(try_outs) > len(self._try_outs):
+            self._try_outs = np.concatenate([self._try_outs, np.zeros_like(self._try_outs)])
+        self._try_outs[self._stored:self._stored + len(try_outs)] = try_outs
         self._rows[self._count] = (
             transition.state,
             transition.action,
             transition.next_state,
             transition.reset_to,
+            self._stored,
+            len(try_outs),
         )
-        if getattr(transition, "try_outs", ()):
-            self._try_outs[self._count] = tuple(transition.try_outs)
+        self._stored += len(try_outs)
         self._count += 1
 
     def __getitem__(self, index):
         if isinstance(index, slice):
             return [self[k] for k in range(*index.indices(self._count))]
         check_executed(index, self._count)
-        return Step(int(index), *map(int, self._rows[index]), self._try_outs.get(int(index), ()))
+        *fields, first, length = map(int, self._rows[index])
+        return Step(int(index), *fields, tuple(map(int, self._try_outs[first:first + length])))

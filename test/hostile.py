@@ -29,6 +29,8 @@ from eg_ros_interfaces.srv import (
 )
 
 UINT32, UINT64 = 2**32 - 1, 2**64 - 1
+#: Seconds before an unanswered request is sent again (doubling), as the explorer's resend_after.
+RESEND_AFTER = 1.0
 SURFACES = (
     "empowerment/compute_gains",
     "model/compute_gains",
@@ -53,9 +55,11 @@ TYPES = {
 @dataclass
 class Tally:
     """What one surface answered: requests tried, refused (with a reason), answered (a read-only
-    request served, OK), unanswered within the timeout, and the answers' latencies (s)."""
+    request served, OK), unanswered within the timeout, resent (an answer lost, as any client's
+    may be: one resend), and the answers' latencies (s)."""
 
     tried: int = 0
+    resent: int = 0
     refused: int = 0
     answered: int = 0
     unanswered: int = 0
@@ -146,10 +150,13 @@ class HostileClient(Node):
         return node, ParameterMsg(name=name, value=value)
 
     # -- the attack
-    def send(self, client, request, spin):
-        response, _ = call_until_answered(
-            client, request, spin, self.timeout, time.monotonic() + self.timeout
+    def send(self, client, request, spin, tally: Tally):
+        """The answer (None: none within the timeout), resent after RESEND_AFTER s (doubling), as
+        the explorer resends: every request here is idempotent."""
+        response, sends = call_until_answered(
+            client, request, spin, RESEND_AFTER, time.monotonic() + self.timeout
         )
+        tally.resent += int(sends > 1)
         return response
 
     def attack_once(self, spin) -> None:
@@ -161,7 +168,10 @@ class HostileClient(Node):
         if surface == "parameters":
             node, parameter = self.bad_parameter()
             response = self.send(
-                self.parameter_clients[node], SetParameters.Request(parameters=[parameter]), spin
+                self.parameter_clients[node],
+                SetParameters.Request(parameters=[parameter]),
+                spin,
+                tally,
             )
             ok = response is not None and response.results[0].successful
             if ok:
@@ -172,7 +182,7 @@ class HostileClient(Node):
             if not client.service_is_ready():
                 tally.tried -= 1
                 return
-            response = self.send(client, self.request(surface), spin)
+            response = self.send(client, self.request(surface), spin, tally)
             ok = response is not None and getattr(response, "success", True)
             refused = response is not None and not ok
             if refused and response.message.startswith("internal error"):
@@ -196,6 +206,7 @@ class HostileClient(Node):
                 "refused": tally.refused,
                 "answered": tally.answered,
                 "unanswered": tally.unanswered,
+                "resent": tally.resent,
                 "p50_ms": float(np.nanpercentile(seconds, 50)),
                 "p99_ms": float(np.nanpercentile(seconds, 99)),
                 "max_ms": float(np.nanmax(seconds)),

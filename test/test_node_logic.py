@@ -150,3 +150,20 @@ def test_every_cell_kind_survives_the_map_topic_encoding():
     assert decoded.rows == tuple(row.replace(START, FREE) for row in grid.rows)
     assert decoded.resolution == grid.resolution
     assert np.allclose(decoded.origin, grid.origin)
+
+
+def test_latencies_give_percentiles_within_their_bins_in_fixed_memory():
+    from eg_ros.nodes.calls import Latencies
+
+    latencies = Latencies()
+    rng = np.random.default_rng(3)
+    seconds = rng.lognormal(np.log(2e-3), 0.7, 20_000)
+    for value in seconds:
+        latencies.add(value)
+    assert latencies.count == 20_000 and latencies.percentile(100) == seconds.max()
+    for q in (50, 90, 99):
+        exact = np.percentile(seconds, q)
+        # The upper edge of the percentile's bin: at most one bin (2.3 %) above it.
+        assert exact <= latencies.percentile(q) * (1 + 1e-12) <= exact * 10 ** (2 / 100)
+    assert latencies.counts.nbytes < 8 * 1000
+    assert np.isnan(Latencies().percentile(50))

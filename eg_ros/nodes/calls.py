@@ -14,26 +14,58 @@ from rclpy.task import Future
 from eg_ros.nodes.executor import SHUTDOWN_CHECK_PERIOD
 
 
-class CallTimes:
-    """The latency of every service call a client made: (service, seconds, sends) rows."""
+class Latencies:
+    """Durations in log-spaced bins (BINS_PER_DECADE per factor of ten, from 1 us to 1000 s):
+    their count, percentiles to a few percent and their maximum, in memory that does not grow
+    with a run's length."""
+
+    BINS_PER_DECADE = 100
+    LOW, DECADES = 1e-6, 9
 
     def __init__(self) -> None:
-        self.rows: list[tuple[str, float, int]] = []
+        self.counts = np.zeros(self.BINS_PER_DECADE * self.DECADES + 2, dtype=np.int64)
+        self.count, self.largest = 0, 0.0
+
+    def add(self, seconds: float) -> None:
+        position = np.log10(max(seconds, self.LOW) / self.LOW) * self.BINS_PER_DECADE
+        self.counts[min(int(position) + 1, len(self.counts) - 1)] += 1
+        self.count += 1
+        self.largest = max(self.largest, seconds)
+
+    def percentile(self, q: float) -> float:
+        """The ``q``-th percentile (0-100), s: the upper edge of its bin (the maximum for 100)."""
+        if not self.count:
+            return float("nan")
+        if q >= 100:
+            return self.largest
+        k = int(np.searchsorted(np.cumsum(self.counts), q / 100 * self.count, side="left"))
+        return min(self.LOW * 10 ** (k / self.BINS_PER_DECADE), self.largest)
+
+
+class CallTimes:
+    """The latency of every service call a client made: their distribution (Latencies), and with
+    ``keep_rows`` each call's (service, seconds, sends) row, for a CSV."""
+
+    def __init__(self, keep_rows: bool = False) -> None:
+        self.latencies = Latencies()
+        self.resent = 0
+        self.rows: list[tuple[str, float, int]] | None = [] if keep_rows else None
 
     def add(self, service: str, seconds: float, sends: int) -> None:
-        self.rows.append((service, seconds, sends))
+        self.latencies.add(seconds)
+        self.resent += int(sends > 1)
+        if self.rows is not None:
+            self.rows.append((service, seconds, sends))
 
     def summary(self) -> str:
         """One line: calls, resent calls, and the 50th, 99th and 100th percentiles of the latency
         in ms."""
-        if not self.rows:
+        if not self.latencies.count:
             return "no service calls"
-        seconds = np.array([row[1] for row in self.rows])
-        p50, p99, worst = np.percentile(seconds, [50, 99, 100]) * 1e3
-        resent = sum(row[2] > 1 for row in self.rows)
+        p50, p99, worst = (self.latencies.percentile(q) * 1e3 for q in (50, 99, 100))
         return (
-            f"{len(self.rows)} service calls, {resent} resent; latency p50 {p50:.1f} ms, p99"
-            f" {p99:.1f} ms, max {worst:.1f} ms"
+            f"{self.latencies.count} service calls, {self.resent} resent; latency p50"
+            f" {p50:.1f} ms, p99 {p99:.1f} ms, max {worst:.1f} ms"
         )
 
     def write(self, path: str) -> None:
@@ -43,7 +75,7 @@ class CallTimes:
         with open(partial, "w") as handle:
             handle.write("service,seconds,sends\n")
             handle.writelines(
-                f"{name},{seconds:.6f},{sends}\n" for name, seconds, sends in self.rows
+                f"{name},{seconds:.6f},{sends}\n" for name, seconds, sends in self.rows or ()
             )
         os.replace(partial, path)
 

@@ -34,7 +34,7 @@ from eg_ros.core.world import Transition
 from eg_ros.nodes.parameters import declare_settings
 from eg_ros.settings import NODE_SETTINGS
 from eg_ros.nodes.answers import RETRY_LATER
-from eg_ros.nodes.calls import call_until_answered, CallTimes
+from eg_ros.nodes.calls import call_until_answered, CallTimes, Latencies
 from eg_ros.nodes.executor import exit_with, spin
 from eg_ros.nodes.goals import (
     COMPLETE,
@@ -77,7 +77,8 @@ class ExplorerNode(Node):
         self.refresh()
         self.check_work(self.config)  # a horizon too large for any map: refused before waiting
         self.add_on_set_parameters_callback(self.validate)
-        self.call_times = CallTimes()
+        # Every call's row only where a CSV of them is asked for: a long run keeps no list.
+        self.call_times = CallTimes(keep_rows=bool(self.values["call_log"]))
         self.executor_: Executor | None = None
         learn_world(self, self.start)
 
@@ -134,7 +135,7 @@ class ExplorerNode(Node):
         self.lava_entries = self.resets = 0
         #: Wall time of every step executed (a step's decision, when it makes one, and its
         #: execution), seconds: what a user watching the run feels is its slowest step.
-        self.step_seconds: list[float] = []
+        self.step_seconds = Latencies()
 
     # -- parameters
     # -----------------------------------------------------------------------------------
@@ -338,12 +339,9 @@ class ExplorerNode(Node):
         msg.visits = self.visits.astype(np.uint64).tolist()
         msg.action_counts = self.action_counts.astype(np.uint64).tolist()
         msg.lava_entries, msg.resets = self.lava_entries, self.resets
-        if self.step_seconds:
-            milliseconds = np.asarray(self.step_seconds) * 1e3
-            msg.step_p50_ms, msg.step_p99_ms = np.percentile(milliseconds, (50, 99)).tolist()
-            msg.step_max_ms = float(milliseconds.max())
-        else:
-            msg.step_p50_ms = msg.step_p99_ms = msg.step_max_ms = float("nan")
+        msg.step_p50_ms, msg.step_p99_ms, msg.step_max_ms = (
+            self.step_seconds.percentile(q) * 1e3 for q in (50, 99, 100)
+        )
         self.progress_pub.publish(msg)
         if self.grid is not None:
             cells = self.shape.cell_values(self.visits)
@@ -547,7 +545,7 @@ class ExplorerNode(Node):
             raise RuntimeError(f"execute refused: {response.message}")
         transition = transition_from_msg(response.transition)
         self.count(transition)
-        self.step_seconds.append(time.monotonic() - step_started)
+        self.step_seconds.add(time.monotonic() - step_started)
         self.step, self.state = self.step + 1, transition.state_after
         self.probe = response.probe if probe_next else None
         if transition.reset_to >= 0 and self.plan:
