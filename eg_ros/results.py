@@ -28,8 +28,8 @@ def draw_heat_map(
     vmax: float | None = None,
     cmap: str = "viridis",
 ):
-    """Per-state values over the map: walls dark grey, lava cells outlined in orange. Returns the
-    image."""
+    """Per-state values over the map: walls dark grey, lava cells outlined in orange (outlined
+    only, so that their values show). Returns the image."""
     axes.set_facecolor("#404040")
     image = axes.imshow(
         grid_image(grid, values), cmap=cmap, vmin=vmin, vmax=vmax, interpolation="nearest"
@@ -37,7 +37,7 @@ def draw_heat_map(
     for x, y in grid.cells[grid.lava]:
         axes.add_patch(
             plt.Rectangle(
-                (x - 0.5, y - 0.5), 1, 1, fill=False, edgecolor="orange", linewidth=2.5, hatch="//"
+                (x - 0.45, y - 0.45), 0.9, 0.9, fill=False, edgecolor="orange", linewidth=1.5
             )
         )
     axes.set_xticks([])

@@ -157,13 +157,13 @@ def main(argv: list[str]) -> int:
         long_rows = noise_study.evaluate(
             long_records, long_steps, noise_study.worlds(long_sizes)
         )
-    probe = (1,) if arguments.quick else (1, 2)
+    probe = (1,) if arguments.quick else (1, 2, 3, 4)
     probe_steps = QUICK_STEPS if arguments.quick else 1500
     print("the winner's curse, measured", flush=True)
     mechanism = [
         {
             "size": size,
-            **noise_study.winners_curse(size, "action_small", probe, probe_steps, 32, 10),
+            **noise_study.winners_curse(size, "action_small", probe, probe_steps, 32, 40),
         }
         for size in sizes
     ]

@@ -111,10 +111,14 @@ def test_a_single_visit_measures_its_cell():
     middle = (world.grid.cells.min(axis=0) + world.grid.cells.max(axis=0)) // 2
     centre = world.grid.state_of(*middle)
     visits = np.bincount([corner], minlength=world.n_states)
-    assert noise_measures.bottom_right_skew(world, visits) == 8.0
+    # The bottom-right corner: all the way right and down, in halves of the room.
+    assert noise_measures.skews(world, visits) == (1.0, 1.0)
+    top_right = world.grid.state_of(int(world.grid.cells[:, 0].max()), 1)
+    top = np.bincount([top_right], minlength=world.n_states)
+    assert noise_measures.skews(world, top) == (1.0, -1.0)  # apart, not cancelled in a sum
     assert noise_measures.wall_distance(world, visits) == 0.0
     at_centre = np.bincount([centre], minlength=world.n_states)
-    assert noise_measures.wall_distance(world, at_centre) == 4
+    assert noise_measures.wall_distance(world, at_centre) == 1.0  # the centre's, 4 steps
     assert noise_measures.largest_cell_share(visits) == 1.0
 
 
@@ -150,11 +154,11 @@ def test_the_noise_study_reads_every_preference_against_the_random_explorer(tmp_
     rows = noise_study.evaluate(records, 150, [world])
     whole = {row["explorer"]: row for row in rows if row["window"] == "whole"}
     assert set(whole) == set(labels)
-    assert "bottom_right_skew_vs_null" not in whole["random"]
+    assert "rightward_skew_vs_null" not in whole["random"]
     eg = whole["EG T=1 K=2"]
-    null_skew = whole["random"]["bottom_right_skew"]
-    assert eg["bottom_right_skew_vs_null"] == pytest.approx(eg["bottom_right_skew"] - null_skew)
-    assert 0 <= eg["bottom_right_skew_p"] <= 1
+    null_skew = whole["random"]["rightward_skew"]
+    assert eg["rightward_skew_vs_null"] == pytest.approx(eg["rightward_skew"] - null_skew)
+    assert 0 <= eg["rightward_skew_p"] <= 1
     noise_report.write(
         tmp_path / "report",
         rows,

@@ -89,12 +89,19 @@ def test_report_values_are_computed_from_the_recorded_runs(quick):
     assert sorted(run["seed"] for run in ig) == [0, 1] and all(
         run["visits"].sum() == 100 for run in ig
     )
-    variation = metrics.Summary(np.array([np.std(r["visits"]) / np.mean(r["visits"]) for r in ig]))
-    ratio = metrics.Summary(
-        np.array([metrics.inner_to_wall_ratio(world, r["visits"]) for r in ig])
-    )
+
+    def variation(runs):
+        return metrics.Summary(np.array([np.std(r["visits"]) / r["visits"].mean() for r in runs]))
+
+    def ratio(runs):
+        return metrics.Summary(
+            np.array([metrics.inner_to_wall_ratio(world, r["visits"]) for r in runs])
+        )
+
+    walk = cached_runs(folder / "cache", "open_room", "random")
     assert "| IG visits states about uniformly in a deterministic world | " in report
-    assert f"| {variation}; {ratio} |" in report
+    assert f"| {ratio(ig)} vs {ratio(walk)} (p = " in report
+    assert f"; CV {variation(ig)} vs {variation(walk)} |" in report
     lava_world = GridWorld.from_preset("lava_room")
     lava = lava_world.grid.lava
 

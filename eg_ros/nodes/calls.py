@@ -33,7 +33,7 @@ class Latencies:
         self.largest = max(self.largest, seconds)
 
     def percentile(self, q: float) -> float:
-        """The ``q``-th percentile (0-100), s: the upper edge of its bin (the maximum for 100)."""
+        """Percentile ``q`` (0-100) in s: the upper edge of its bin (the maximum for 100)."""
         if not self.count:
             return float("nan")
         if q >= 100:

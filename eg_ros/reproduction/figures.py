@@ -16,16 +16,18 @@ from eg_ros.results import draw_heat_map  # noqa: E402
 
 
 def heat_map_figure(
-    panels: list[list[tuple[str, object, np.ndarray] | None]], path: Path, title: str
+    panels: list[list[tuple[str, object, np.ndarray] | None]],
+    path: Path,
+    title: str,
+    row_labels: list[str] | None = None,
 ) -> None:
-    """Rows of (title, GridMap, (S,) mean visitation frequency) panels on one shared colour
-    scale."""
+    """Rows of (title, GridMap, (S,) mean visitation frequency) panels, each on its own colour
+    scale with its own colour bar: one scale for all would be set by the explorer that crowds one
+    cell, and darken every other panel. ``row_labels`` name the rows (the worlds)."""
     n_rows, n_columns = len(panels), max(len(row) for row in panels)
     figure, axes = plt.subplots(
-        n_rows, n_columns, figsize=(2.3 * n_columns, 2.5 * n_rows + 0.8), squeeze=False
+        n_rows, n_columns, figsize=(2.9 * n_columns, 2.9 * n_rows + 0.6), squeeze=False
     )
-    vmax = max(float(panel[2].max()) for row in panels for panel in row if panel)
-    image = None
     for r, row in enumerate(panels):
         for c in range(n_columns):
             ax = axes[r][c]
@@ -34,13 +36,15 @@ def heat_map_figure(
                 ax.axis("off")
                 continue
             label, grid, values = panel
-            image = draw_heat_map(ax, grid, values, vmin=0.0, vmax=vmax)
-            ax.set_title(label, fontsize=8)
+            image = draw_heat_map(ax, grid, values, vmin=0.0, vmax=float(values.max()) or 1.0)
+            ax.set_title(label, fontsize=8, pad=3)
+            bar = figure.colorbar(image, ax=ax, fraction=0.046, pad=0.03)
+            bar.ax.tick_params(labelsize=6)
+        if row_labels:
+            axes[r][0].set_ylabel(row_labels[r], fontsize=8)
     figure.suptitle(title, fontsize=10)
-    figure.colorbar(
-        image, ax=axes, fraction=0.025, pad=0.02, label="visitation frequency (mean over runs)"
-    )
-    figure.savefig(path, dpi=110, bbox_inches="tight")
+    figure.tight_layout(rect=(0, 0, 1, 0.97), h_pad=1.2, w_pad=0.8)
+    figure.savefig(path, dpi=110)
     plt.close(figure)
 
 
@@ -74,34 +78,51 @@ def action_bars(groups: dict[str, dict[str, np.ndarray]], path: Path, title: str
 
 
 def lava_ratio_plot(
-    horizons: list[int], ratios: list[np.ndarray], baselines: dict[str, np.ndarray], path: Path
+    horizons: list[int],
+    ratios: list[np.ndarray],
+    baselines: dict[str, np.ndarray],
+    path: Path,
+    points: dict[str, tuple[int, np.ndarray]] | None = None,
 ) -> None:
     """Fig. 2d: lava visits relative to other states, normalised by IG, against EG's horizon (mean
-    +- sd)."""
-    figure, ax = plt.subplots(figsize=(4.5, 3.4))
+    +- sd). ``baselines`` (explorers without a horizon) are lines, each named at its right end;
+    ``points`` (an explorer at one horizon, e.g. predictive EG at T = 3) are single points."""
+    figure, ax = plt.subplots(figsize=(5.2, 3.6))
     means = [r.mean() for r in ratios]
     sds = [r.std(ddof=1) if len(r) > 1 else 0.0 for r in ratios]
-    ax.errorbar(horizons, means, yerr=sds, marker="o", capsize=3, label="EG")
+    ax.errorbar(horizons, means, yerr=sds, marker="o", capsize=3, label="EG", color="C0")
+    styles = ["--", ":", "-."]
     for k, (label, values) in enumerate(baselines.items()):
-        ax.axhline(values.mean(), linestyle="--", linewidth=1, color=f"C{k + 1}", label=label)
+        mean = float(values.mean())
+        ax.axhline(mean, linestyle=styles[k % len(styles)], linewidth=1.2, color=f"C{k + 1}")
+        # Named beside the line: two baselines near 1 (IG by construction, random) stay apart.
+        ax.annotate(f"{label} {mean:.2f}", (1.0, mean), xycoords=("axes fraction", "data"),
+                    xytext=(4, 6 * (k - (len(baselines) - 1) / 2)), textcoords="offset points",
+                    fontsize=7, color=f"C{k + 1}", va="center")
+    for k, (label, (horizon, values)) in enumerate((points or {}).items()):
+        ax.errorbar([horizon + 0.08], [values.mean()],
+                    yerr=[values.std(ddof=1) if len(values) > 1 else 0.0], marker="s",
+                    linestyle="none", capsize=3, color=f"C{len(baselines) + k + 1}", label=label)
     ax.set_xticks(horizons)
     ax.set_xlabel("empowerment horizon T")
     ax.set_ylabel("lava ratio / IG's lava ratio")
-    ax.legend(fontsize=8)
-    figure.tight_layout()
+    ax.legend(fontsize=8, loc="upper center")
+    figure.tight_layout(rect=(0, 0, 0.84, 1))
     figure.savefig(path, dpi=110)
     plt.close(figure)
 
 
-def halves_plot(shares: dict[str, np.ndarray], path: Path) -> None:
-    """Fig. 4: share of visits in the noiseless left half per explorer (mean +- sd), 0.5 = no
-    preference."""
+def halves_plot(shares: dict[str, np.ndarray], path: Path, null: str = "random") -> None:
+    """Fig. 4: share of visits in the noiseless left half per explorer (mean +- sd), against the
+    ``null`` explorer's share in the same room and seeds, measured rather than assumed 0.5."""
     figure, ax = plt.subplots(figsize=(1.1 * len(shares) + 2, 3.4))
     labels = list(shares)
     means = [shares[k].mean() for k in labels]
     sds = [shares[k].std(ddof=1) if len(shares[k]) > 1 else 0.0 for k in labels]
     ax.bar(range(len(labels)), means, yerr=sds, capsize=3, color="C0")
-    ax.axhline(0.5, color="grey", linestyle=":")
+    if null in shares:
+        ax.axhline(shares[null].mean(), color="grey", linestyle=":", label=f"{null}'s share")
+        ax.legend(fontsize=7)
     ax.set_xticks(range(len(labels)), labels, rotation=30, ha="right", fontsize=8)
     ax.set_ylabel("share of visits in the left half")
     figure.tight_layout()

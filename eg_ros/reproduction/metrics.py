@@ -1,8 +1,9 @@
-"""Per-run measures of a visitation record, and the paper's claims checked against them.
+"""Per-run measures of a visitation record, and the tests the paper's claims are checked with.
 
-Every measure is computed per run, then summarised as mean +- standard deviation over runs. A claim
-holds when a one-sided Welch t-test (or a one-sample t-test) on the per-run values gives p < 0.05;
-with fewer than two runs per group it cannot be tested and says so."""
+Every measure is computed per run, then summarised as mean +- standard deviation over runs.
+A claim of an effect holds when a one-sided Welch t-test on the per-run values gives p < 0.05;
+a claim of no effect holds when two one-sided tests (TOST) place the difference within a stated
+margin at that level. With fewer than two runs per group a claim cannot be tested and says so."""
 
 from __future__ import annotations
 
@@ -16,8 +17,6 @@ from eg_ros.core.gridmap import MAX_DENSE_STATES
 from eg_ros.core.world import ACTIONS, GridWorld
 
 SIGNIFICANCE = 0.05
-#: "About uniform": the coefficient of variation of the visit frequencies at most this.
-UNIFORM_CV = 0.25
 NOISY_ACTIONS, RELIABLE_ACTIONS = ("up", "left"), ("down", "right")
 
 
@@ -39,6 +38,26 @@ def variation(visits: np.ndarray) -> float:
     """Coefficient of variation, std / mean, of the visits over states: 0 for a uniform
     visitation."""
     return float(np.std(visits) / max(np.mean(visits), 1e-12))
+
+
+def least_cell_share(visits: np.ndarray) -> float:
+    """The least-visited state's share of the visits, times the number of states: 1 for a uniform
+    visitation, 0 for a state never visited."""
+    return float(visits.min() / max(int(visits.sum()), 1) * len(visits))
+
+
+def largest_cell_share(visits: np.ndarray) -> float:
+    """The largest share of the visits any one state received: 1 for an agent stuck in a cell."""
+    return float(visits.max() / max(int(visits.sum()), 1))
+
+
+def cover_steps(states: np.ndarray, n_states: int) -> float:
+    """Steps until every state has been visited (a step's state is its start), NaN if the run
+    never visited them all."""
+    first = np.full(n_states, -1, dtype=np.int64)
+    seen = np.unique(states, return_index=True)
+    first[seen[0]] = seen[1]
+    return float("nan") if (first < 0).any() else float(first.max() + 1)
 
 
 def wall_cells(world: GridWorld) -> np.ndarray:
@@ -138,6 +157,48 @@ def greater(first: np.ndarray, second: np.ndarray | float) -> float | None:
     if np.ptp(first) == 0 and np.ptp(second) == 0:
         return 0.0 if first[0] > second[0] else 1.0
     return float(stats.ttest_ind(first, second, equal_var=False, alternative="greater").pvalue)
+
+
+def _finite(values) -> np.ndarray:
+    values = np.asarray(values, dtype=float)
+    return values[np.isfinite(values)]
+
+
+def within_margin(
+    first: np.ndarray, second: np.ndarray | float, margin: float
+) -> float | None:
+    """TOST p-value that mean(first) - mean(second) (runs, or a constant) lies within
+    +-``margin``: the larger of the two one-sided p-values. None if untestable."""
+    negated = -float(second) if np.isscalar(second) else -np.asarray(second, dtype=float)
+    below = greater(np.asarray(first, dtype=float) + margin, second)
+    above = greater(-np.asarray(first, dtype=float) + margin, negated)
+    return None if below is None or above is None else max(below, above)
+
+
+def not_below(first: np.ndarray, second: np.ndarray, margin: float) -> float | None:
+    """One-sided p-value of non-inferiority: mean(first) > mean(second) - ``margin``."""
+    return greater(np.asarray(first, dtype=float) + margin, second)
+
+
+def below_times(first: np.ndarray, second: np.ndarray, factor: float) -> float | None:
+    """One-sided p-value that ``first`` is below ``factor`` times ``second``, on the logarithms
+    (for durations, whose spread grows with their size); None if untestable."""
+    first, second = _finite(first), _finite(second)
+    if len(first) < 2 or len(second) < 2 or (first <= 0).any() or (second <= 0).any():
+        return None
+    return greater(np.log(second) + np.log(factor), np.log(first))
+
+
+def holm(p_values: list[float | None]) -> list[float | None]:
+    """Holm-Bonferroni adjusted p-values (None stays None, and makes the family untestable)."""
+    if any(p is None for p in p_values):
+        return [None] * len(p_values)
+    order = np.argsort(p_values)
+    adjusted, running = [0.0] * len(p_values), 0.0
+    for rank, index in enumerate(order):
+        running = max(running, min(1.0, (len(p_values) - rank) * p_values[index]))
+        adjusted[index] = running
+    return adjusted
 
 
 def decreasing(horizons: np.ndarray, values: np.ndarray) -> float | None:

@@ -29,7 +29,8 @@ from eg_ros.reproduction import metrics
 MEASURE_NAMES = (
     "coverage",
     "largest_cell_share",
-    "bottom_right_skew",
+    "rightward_skew",
+    "downward_skew",
     "wall_distance",
     "left_half_share",
     "share_difference",
@@ -53,23 +54,28 @@ def wall_distance_of_cells(world: GridWorld) -> np.ndarray:
     return distance
 
 
-def bottom_right_skew(world: GridWorld, visits: np.ndarray) -> float:
-    """Visit-weighted mean of (x - centre x) + (y - centre y), cells (y grows downwards): > 0 when
-    the visits lean to the bottom right."""
+def skews(world: GridWorld, visits: np.ndarray) -> tuple[float, float]:
+    """Where the visits lean, relative to the room's size: the visit-weighted mean of
+    (x - centre x) and of (y - centre y), each over half the room's extent (y grows downwards), so
+    that -1..1 means the same in every room size; (> 0, > 0) leans to the bottom right. The two
+    are apart, as the noise on left is twice that on up: a sum would score a lean to the top right
+    0."""
     cells = world.grid.cells.astype(float)
-    centre = (cells.min(axis=0) + cells.max(axis=0)) / 2.0
+    low, high = cells.min(axis=0), cells.max(axis=0)
+    half = np.maximum((high - low) / 2.0, 1.0)
     weights = metrics.frequencies(visits)
-    return float(weights @ ((cells - centre).sum(axis=1)))
+    right, down = weights @ ((cells - (low + high) / 2.0) / half)
+    return float(right), float(down)
 
 
 def wall_distance(world: GridWorld, visits: np.ndarray) -> float:
-    """Visit-weighted mean steps to the nearest cell next to a wall."""
-    return float(metrics.frequencies(visits) @ wall_distance_of_cells(world))
+    """Visit-weighted mean steps to the nearest cell next to a wall, over the largest such
+    distance of the room (1 at its centre): the same in every room size."""
+    distance = wall_distance_of_cells(world)
+    return float(metrics.frequencies(visits) @ distance / max(int(distance.max()), 1))
 
 
-def largest_cell_share(visits: np.ndarray) -> float:
-    """The largest share of the visits any one cell received: 1 for an agent stuck in a cell."""
-    return float(visits.max() / max(int(visits.sum()), 1))
+largest_cell_share = metrics.largest_cell_share
 
 
 def share_residual(world: GridWorld, state_action_counts: np.ndarray) -> float:
@@ -95,10 +101,12 @@ def measures(world: GridWorld, states: np.ndarray, actions: np.ndarray) -> dict[
     """Every noise measure of one run (or a window of it) from its (steps,) states and actions."""
     visits = np.bincount(np.asarray(states, dtype=np.int64), minlength=world.n_states)
     counts = state_action_counts(states, actions, world.n_states)
+    right, down = skews(world, visits)
     return {
         "coverage": metrics.coverage(visits),
         "largest_cell_share": largest_cell_share(visits),
-        "bottom_right_skew": bottom_right_skew(world, visits),
+        "rightward_skew": right,
+        "downward_skew": down,
         "wall_distance": wall_distance(world, visits),
         "left_half_share": metrics.left_half_share(world, visits),
         "share_difference": metrics.reliable_minus_noisy(counts.sum(axis=0)),

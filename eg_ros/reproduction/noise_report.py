@@ -13,8 +13,9 @@ from eg_ros.reproduction import metrics
 from eg_ros.reproduction.noise_study import FIG3_PREFERENCES, FIG4_PREFERENCES, NULL
 
 LABELS = {
-    "bottom_right_skew": "bottom-right skew Δ (cells)",
-    "wall_distance": "wall distance Δ (cells)",
+    "rightward_skew": "rightward skew Δ (of half the room)",
+    "downward_skew": "downward skew Δ (of half the room)",
+    "wall_distance": "wall distance Δ (of the centre's)",
     "share_residual": "share residual Δ",
     "left_half_share": "left-half share Δ",
 }
@@ -96,14 +97,14 @@ def tradeoff_figure(path: Path, summary: list[dict], batches: list[int]) -> dict
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    panels = [
-        ("fig3_p0.05", "EG T=1 K={k}", "bottom_right_skew"),
-        ("fig3_p0.1", "EG T=1 K={k}", "bottom_right_skew"),
+    candidates = [
+        ("fig3_p0.05", "EG T=1 K={k}", "rightward_skew"),
+        ("fig3_p0.05", "EG T=1 K={k}", "downward_skew"),
+        ("fig3_p0.1", "EG T=1 K={k}", "rightward_skew"),
         ("fig4", "EG T=2 seq K={k}", "left_half_share"),
     ]
     numbers: dict[str, list] = {}
-    figure, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 4))
-    for axis, (name, pattern, key) in zip(axes, panels):
+    for name, pattern, key in candidates:
         points = []
         for k in batches:
             entry = next(
@@ -111,18 +112,30 @@ def tradeoff_figure(path: Path, summary: list[dict], batches: list[int]) -> dict
                  pattern.format(k=k)),
                 None,
             )
-            if entry is not None:
+            if entry is not None and np.isfinite(entry[key]):
                 points.append((k, entry[key], entry["coverage"], entry["largest_cell_share"]))
-        numbers[name] = points
-        if points:
-            axis.plot([p[1] for p in points], [p[2] for p in points], "o-")
-            for k, x, y, top in points:
-                axis.annotate(f"K={k} (max cell {top:.2f})", (x, y), fontsize=8)
+        numbers[f"{name}: {LABELS[key]}"] = points
+    # A panel needs two values of K to show a trade-off; the others are in the report's table.
+    drawn = {title: points for title, points in numbers.items() if len(points) >= 2}
+    figure, axes = plt.subplots(
+        1, max(1, len(drawn)), figsize=(4.6 * max(1, len(drawn)), 4.2), squeeze=False
+    )
+    for axis, (title, points) in zip(axes[0], drawn.items()):
+        xs, ys = [p[1] for p in points], [p[2] for p in points]
+        axis.plot(xs, ys, color="C0", lw=1, zorder=1)
+        largest = [p[3] for p in points]
+        marks = axis.scatter(xs, ys, c=largest, cmap="magma_r", vmin=0, vmax=1, zorder=2)
+        for k, x, y, _ in points:  # each label above its point, away from the line
+            axis.annotate(f"K={k}", (x, y), xytext=(0, 7), textcoords="offset points",
+                          ha="center", fontsize=8)
         axis.axvline(0.0, color="grey", lw=0.8)
-        axis.set_xlabel(f"{LABELS[key]} vs random")
-        axis.set_ylabel("coverage (lowest of the room sizes)")
-        axis.set_ylim(0.0, 1.05)
-        axis.set_title(name)
+        axis.set_xlabel(title.split(": ", 1)[1] + " vs random", fontsize=8)
+        axis.set_ylabel("coverage (lowest of the room sizes)", fontsize=8)
+        axis.set_ylim(0.0, 1.1)
+        axis.set_title(title.split(": ", 1)[0], fontsize=9)
+        figure.colorbar(marks, ax=axis, label="largest cell share (max)", fraction=0.05)
+    if not drawn:
+        axes[0][0].axis("off")
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)
@@ -192,6 +205,7 @@ def write(
         "## Where the claims hold (every size significant, coverage >= 0.95)",
         "",
     ]
+    held_any = False
     for entry in whole:
         if explorer_is_null(entry):
             continue
@@ -199,41 +213,49 @@ def write(
         # Every size of the study, not every size that happened to run.
         held = [k for k in keys if entry["sizes"] == len(setup["sizes"]) and holds(entry, (k,))]
         if held:
+            held_any = True
             lines.append(
                 f"- {entry['family']}, {entry['explorer']}: "
                 + ", ".join(LABELS[k] for k in held)
             )
+    if not held_any:
+        lines.append("None.")
     if mechanism:
         probe = setup["mechanism"]
         lines += [
             "",
             "## The mechanism: one batch per candidate, the winner's curse (Fig. 3, p_a = 0.05)",
             "",
-            f"EG T = 1, K = 1 for {probe['steps']} steps (seeds {probe['seeds']}); then at "
-            f"{probe['states']} cells visited in the last fifth, {probe['draws']} independent "
-            "batches of 10 try-outs per action, each batch's gain and its eq. (11) novelty and "
-            "eq. (12) learning-progress terms (nats; sd across batches, averaged over cells). "
-            "The last columns: how often the argmax picks a reliable (down, right) or a noisy "
-            "(up, left) action from one batch per action (today's estimator) and from the mean "
-            "of all the batches (the expectation of eq. 9).",
+            f"EG T = 1, K = 1 for {probe['steps']} steps (seeds {probe['seeds']}); then at up to "
+            f"{probe['states']} cells per seed visited in the last fifth ({mechanism[0]['states']}"
+            f" cells in the {mechanism[0]['size']} x {mechanism[0]['size']} room),"
+            f" {probe['draws']} independent batches of 10 try-outs per action, each batch's gain"
+            " and its eq. (11) novelty and eq. (12) learning-progress terms (nats; sd across"
+            " batches, averaged over cells); the residual is what eqs. (11) and (12) leave of"
+            " the gain (Appendix C's dropped term). The pick columns: the share of choices of each"
+            " group (reliable: down, right; noisy: up, left; stay) by the argmax of one batch per"
+            " action (today's estimator) and of the mean of all the batches (the expectation of"
+            " eq. 9), ± its standard error over cells (a cell's batches are not independent"
+            " choices).",
             "",
-            "| room | reliable: mean gain, sd, eq. 11, eq. 12 | noisy: mean gain, sd, eq. 11, "
-            "eq. 12 | one batch picks reliable / noisy | mean gain picks reliable / noisy |",
-            "| --- | --- | --- | --- | --- |",
+            "| room | group | mean gain | sd | eq. 11 | eq. 12 | residual | one batch picks |"
+            " mean gain picks |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
         ]
         for entry in mechanism:
-            groups = [
-                ", ".join(
-                    f"{entry[g][k]:+.2e}" for k in ("mean_gain", "sd_gain", "novelty", "progress")
+            for group in ("reliable", "noisy", "stay"):
+                values = entry[group]
+                lines.append(
+                    f"| {entry['size']} x {entry['size']} | {group} | "
+                    + " | ".join(
+                        f"{values[k]:+.2e}"
+                        for k in ("mean_gain", "sd_gain", "novelty", "progress", "residual")
+                    )
+                    + f" | {entry[f'one_batch_picks_{group}']:.2f}"
+                    f" ± {entry[f'one_batch_picks_{group}_se']:.2f}"
+                    f" | {entry[f'mean_gain_picks_{group}']:.2f}"
+                    f" ± {entry[f'mean_gain_picks_{group}_se']:.2f} |"
                 )
-                for g in ("reliable", "noisy")
-            ]
-            lines.append(
-                f"| {entry['size']} x {entry['size']} | {groups[0]} | {groups[1]} | "
-                f"{entry['one_batch_picks_reliable']:.2f} / "
-                f"{entry['one_batch_picks_noisy']:.2f} | "
-                f"{entry['mean_gain_picks_reliable']:.2f} / {entry['mean_gain_picks_noisy']:.2f} |"
-            )
     if long_rows:
         long = setup["long"]
         lines += [
@@ -271,6 +293,13 @@ def write(
     for name, points in numbers.items():
         for k, preference, coverage, largest in points:
             lines.append(f"| {name} | {k} | {preference:+.3f} | {coverage:.2f} | {largest:.3f} |")
+    if len(drawn_panels := [t for t, pts in numbers.items() if len(pts) >= 2]) < len(numbers):
+        lines += [
+            "",
+            "tradeoff.png draws the panels with two values of K or more: "
+            + (", ".join(drawn_panels) or "none")
+            + ".",
+        ]
     lines += ["", "## Cost", "", "| explorer | ms per step (mean over worlds and seeds) |",
               "| --- | --- |"]
     for label, seconds in sorted(setup["seconds_per_step"].items()):

@@ -21,7 +21,12 @@ from eg_ros.reproduction.runner import RunRecord, RunSpec
 ROOM_SIZES = (7, 9, 11)
 NULL = "random"
 #: The Fig. 3 preferences and their expected sign relative to the random explorer.
-FIG3_PREFERENCES = {"bottom_right_skew": 1, "wall_distance": 1, "share_residual": 1}
+FIG3_PREFERENCES = {
+    "rightward_skew": 1,
+    "downward_skew": 1,
+    "wall_distance": 1,
+    "share_residual": 1,
+}
 FIG4_PREFERENCES = {"left_half_share": 1}
 FIRST_WINDOW = 2000
 
@@ -257,15 +262,17 @@ def winners_curse(
     """The mechanism measured: after ``steps`` of EG (T = 1, K = 1), at ``states`` cells visited
     late in the run, ``draws`` independent batches of try-outs per action, each batch's gain and
     its eqs. (11) and (12) terms, nats. Returns, per action group (reliable: down, right; noisy:
-    up, left), the mean gain, its sd across batches and the mean novelty and progress terms, and
-    how often the argmax of one batch per action, and of the mean of all the batches, picks a
-    reliable action."""
+    up, left; stay), the mean gain, its sd across batches, the mean novelty and progress terms and
+    what they leave of the gain (the approximation's residual), and how often the argmax of one
+    batch per action, and of the mean of all the batches, picks each group, with the binomial
+    standard error of each share (over cells: a cell's batches are not independent choices)."""
     from eg_ros.core.criteria import GainSettings, compute_gains
     from eg_ros.core.explorer import Explorer, ExplorerConfig
     from eg_ros.core.world import ACTIONS
 
     reliable = [ACTIONS.index("down"), ACTIONS.index("right")]
     noisy = [ACTIONS.index("up"), ACTIONS.index("left")]
+    stay = [ACTIONS.index("stay")]
     settings = GainSettings("eg", 1)
     gains, novelty, progress = [], [], []
     for seed in seeds:
@@ -292,23 +299,28 @@ def winners_curse(
     gains, novelty, progress = np.array(gains), np.array(novelty), np.array(progress)
 
     def group(indices: list[int]) -> dict:
+        mean_gain = float(gains[:, :, indices].mean())
+        terms = float(novelty[:, :, indices].mean()), float(progress[:, :, indices].mean())
         return {
-            "mean_gain": float(gains[:, :, indices].mean()),
+            "mean_gain": mean_gain,
             "sd_gain": float(gains[:, :, indices].std(axis=1).mean()),
-            "novelty": float(novelty[:, :, indices].mean()),
-            "progress": float(progress[:, :, indices].mean()),
+            "novelty": terms[0],
+            "progress": terms[1],
+            "residual": mean_gain - sum(terms),
         }
 
-    # Stay (index 4) competes too; the share counts the reliable actions among the choices.
     one_batch = gains.argmax(axis=2)  # (states, draws): the choice from one batch per action
     expected = gains.mean(axis=1).argmax(axis=1)  # (states,): the choice on the mean gain
-    return {
-        "states": int(len(gains)),
-        "draws": draws,
-        "reliable": group(reliable),
-        "noisy": group(noisy),
-        "one_batch_picks_reliable": float(np.isin(one_batch, reliable).mean()),
-        "one_batch_picks_noisy": float(np.isin(one_batch, noisy).mean()),
-        "mean_gain_picks_reliable": float(np.isin(expected, reliable).mean()),
-        "mean_gain_picks_noisy": float(np.isin(expected, noisy).mean()),
-    }
+    found = {"states": int(len(gains)), "draws": draws}
+    for name, indices in (("reliable", reliable), ("noisy", noisy), ("stay", stay)):
+        found[name] = group(indices)
+        for estimator, choices in (("one_batch", one_batch), ("mean_gain", expected)):
+            share = float(np.isin(choices, indices).mean())
+            # Per cell for the one-batch estimator: its share of draws, one value a cell.
+            per_cell = np.isin(choices, indices).reshape(len(gains), -1).mean(axis=1)
+            error = (
+                float(per_cell.std(ddof=1) / np.sqrt(len(per_cell))) if len(per_cell) > 1 else 0.0
+            )
+            found[f"{estimator}_picks_{name}"] = share
+            found[f"{estimator}_picks_{name}_se"] = error
+    return found

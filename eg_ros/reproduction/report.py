@@ -10,20 +10,25 @@ from pathlib import Path
 import numpy as np
 
 from eg_ros.core.world import GridWorld
-from eg_ros.reproduction import figures, metrics
+from eg_ros.reproduction import figures, metrics, noise_measures
 from eg_ros.reproduction.experiments import LAVA_HORIZONS, NOISE_LEVELS, Experiment
 from eg_ros.reproduction.runner import RunRecord
 
 Runs = dict[str, dict[str, list[RunRecord]]]  # experiment -> variant label -> runs
+NULL = "random"
 
 
 @dataclass(frozen=True)
 class Claim:
+    """One claim of the paper: its figure, words, the quantity measured and its value, the
+    verdict of the claim's test, and beside it each explorer's coverage / largest cell share."""
+
     figure: str
     claim: str
     quantity: str
     value: str
     verdict: str
+    beside: str = ""
 
 
 def group(records: list[RunRecord]) -> Runs:
@@ -52,7 +57,18 @@ def measures_of(experiment: Experiment, records: list[RunRecord]) -> dict[str, n
             records, lambda r: metrics.reliable_minus_noisy(r.action_counts)
         ),
         "left_half_share": per_run(records, lambda r: metrics.left_half_share(world, r.visits)),
-        "seconds_per_step": per_run(records, lambda r: r.seconds / max(r.spec.steps, 1)),
+        "least_cell_share": per_run(records, lambda r: metrics.least_cell_share(r.visits)),
+        "largest_cell_share": per_run(records, lambda r: metrics.largest_cell_share(r.visits)),
+        # A run through the graph keeps no states: its cover time is unknown (NaN).
+        "cover_steps": per_run(
+            records,
+            lambda r: (
+                np.nan if r.states is None else metrics.cover_steps(r.states, world.n_states)
+            ),
+        ),
+        "rightward_skew": per_run(records, lambda r: noise_measures.skews(world, r.visits)[0]),
+        "downward_skew": per_run(records, lambda r: noise_measures.skews(world, r.visits)[1]),
+        "ms_per_step": per_run(records, lambda r: 1e3 * r.seconds / max(r.spec.steps, 1)),
     }
     if world.grid.lava.any():
         values["lava_ratio"] = per_run(records, lambda r: metrics.lava_ratio(world, r.visits))
@@ -63,31 +79,77 @@ def _fmt(values: np.ndarray) -> str:
     return str(metrics.Summary(values))
 
 
+def _mean_steps(steps: np.ndarray) -> str:
+    """Mean over the runs that covered every state; runs that never did are counted apart."""
+    covered = steps[np.isfinite(steps)]
+    return f"{covered.mean():.0f}" if covered.size else "never"
+
+
 def _p(p_value: float | None) -> str:
     return "" if p_value is None else f" (p = {p_value:.3g})"
+
+
+#: Margins of the claims of no effect (two one-sided tests), and why each is as wide as it is.
+#: IG's inner/wall ratio within 10 % of the random walk's (whose visitation is uniform in a
+#: room where a move into a wall stays): EG's focus on the centre raises it by about 30 %.
+UNIFORM_MARGIN = 0.10
+#: EG T=1's lava ratio not below IG's by more than a fifth of IG's: the avoidance the paper means
+#: (T = 3) cuts it by more than four fifths.
+LAVA_MARGIN = 0.20
+#: A half's share within 0.05 of the random explorer's: EG's preference the paper shows moves it
+#: by about 0.1.
+HALF_MARGIN = 0.05
+#: "Still visits every state": every state within twice the random walk's cover time.
+COVER_FACTOR = 2.0
+
+
+def _beside(group: dict[str, dict[str, np.ndarray]], labels: list[str]) -> str:
+    """Coverage (least over runs) and the largest cell share (most over runs) of each explorer
+    of a claim: a preference won by getting stuck shows."""
+    parts = []
+    for label in labels:
+        if label in group:
+            values = group[label]
+            parts.append(
+                f"{label} {float(np.min(values['coverage'])):.2f} /"
+                f" {float(np.max(values['largest_cell_share'])):.3f}"
+            )
+    return "; ".join(parts)
+
+
+def _all(ps: list[float | None]) -> str:
+    """The verdict of a family of one-sided tests that must all hold (Holm-adjusted)."""
+    adjusted = metrics.holm(ps)
+    if any(p is None for p in adjusted):
+        return "untested (needs ≥ 2 runs per group)"
+    return "holds" if all(p < metrics.SIGNIFICANCE for p in adjusted) else "does not hold"
 
 
 def paper_claims(
     measures: dict[str, dict[str, dict[str, np.ndarray]]], lava_normalised: dict[str, np.ndarray]
 ) -> list[Claim]:
     """The qualitative claims of the paper, each checked on the measures of the experiments that
-    ran."""
+    ran, against the null it needs: the random explorer where the paper names none, the IG
+    explorer where it compares with IG; claims of no effect by two one-sided tests."""
     claims: list[Claim] = []
     m = measures
     if "open_room" in m:
         room = m["open_room"]
         ig_cv, ig_ratio = room["IG"]["variation"], room["IG"]["inner_to_wall"]
-        uniform = ig_cv.mean() <= metrics.UNIFORM_CV
-        claims.append(
-            Claim(
-                "1a",
-                "IG visits states about uniformly in a deterministic world",
-                f"IG coefficient of variation of visits (uniform if ≤ {metrics.UNIFORM_CV}); "
-                "inner/wall visit ratio",
-                f"{_fmt(ig_cv)}; {_fmt(ig_ratio)}",
-                "holds" if uniform else "does not hold",
+        if NULL in room:
+            p = metrics.within_margin(ig_ratio, room[NULL]["inner_to_wall"], UNIFORM_MARGIN)
+            claims.append(
+                Claim(
+                    "1a",
+                    "IG visits states about uniformly in a deterministic world",
+                    f"inner/wall visit ratio, IG vs random (uniform), within ±{UNIFORM_MARGIN}"
+                    " (TOST); coefficient of variation of visits beside",
+                    f"{_fmt(ig_ratio)} vs {_fmt(room[NULL]['inner_to_wall'])}{_p(p)}; CV"
+                    f" {_fmt(ig_cv)} vs {_fmt(room[NULL]['variation'])}",
+                    metrics.verdict(p),
+                    _beside(room, ["IG", NULL]),
+                )
             )
-        )
         p = metrics.greater(room["EG T=1"]["inner_to_wall"], ig_ratio)
         claims.append(
             Claim(
@@ -96,24 +158,39 @@ def paper_claims(
                 "inner/wall visit ratio, EG T=1 vs IG",
                 f"{_fmt(room['EG T=1']['inner_to_wall'])} vs {_fmt(ig_ratio)}{_p(p)}",
                 metrics.verdict(p),
+                _beside(room, ["EG T=1", "IG"]),
             )
         )
     deterministic = [
         (name, label)
         for name in ("open_room", "two_rooms", "four_rooms")
-        if name in m
+        if name in m and NULL in m[name]
         for label in m[name]
         if label.startswith("EG") and "predictive" not in label
     ]
     if deterministic:
-        least = min(float(m[n][l]["coverage"].min()) for n, l in deterministic)
+        ps, values = [], []
+        for name, label in deterministic:
+            eg, null = m[name][label]["cover_steps"], m[name][NULL]["cover_steps"]
+            never = int(np.count_nonzero(~np.isfinite(eg)))
+            ps.append(1.0 if never else metrics.below_times(eg, null, COVER_FACTOR))
+            least = float(np.min(m[name][label]["least_cell_share"]))
+            values.append(
+                f"{name} {label}: {_mean_steps(eg)} vs {_mean_steps(null)} steps"
+                + (f" ({never} run(s) never covered)" if never else "")
+                + f", least cell {least:.2f}"
+                f" (random {float(np.min(m[name][NULL]['least_cell_share'])):.2f})"
+            )
         claims.append(
             Claim(
                 "1",
                 "EG still visits every state",
-                "smallest share of states visited, any EG run in the deterministic worlds",
-                f"{least:.3f}",
-                "holds" if least == 1.0 else "does not hold",
+                f"steps until every state is visited, EG vs random: below {COVER_FACTOR:g} x"
+                " random's (one-sided, on logs, every EG run of the deterministic worlds, Holm);"
+                " the least-visited cell's share x S beside (1 = uniform)",
+                "; ".join(values),
+                _all(ps),
+                "; ".join(f"{n} {_beside(m[n], [lab])}" for n, lab in deterministic),
             )
         )
     for name in ("two_rooms", "four_rooms"):
@@ -131,6 +208,7 @@ def paper_claims(
                     " vs IG",
                     f"{_fmt(eg)} vs {_fmt(ig)}{_p(p)}",
                     metrics.verdict(p),
+                    _beside(m[name], ["EG T=1", "IG"]),
                 )
             )
     if "open_room" in m and "EG T=3" in m["open_room"]:
@@ -139,7 +217,7 @@ def paper_claims(
             m["open_room"]["EG T=3"]["inner_to_wall"],
         )
         p_more, p_less = metrics.greater(third, first), metrics.greater(first, third)
-        p = None if p_more is None else 2 * min(p_more, p_less)
+        p = None if p_more is None else min(1.0, 2 * min(p_more, p_less))
         claims.append(
             Claim(
                 "1d",
@@ -147,141 +225,216 @@ def paper_claims(
                 "inner/wall visit ratio, EG T=3 vs EG T=1 (two-sided)",
                 f"{_fmt(third)} vs {_fmt(first)}{_p(p)}",
                 metrics.verdict(p),
+                _beside(m["open_room"], ["EG T=1", "EG T=3"]),
             )
         )
     if lava_normalised:
-        ig = lava_normalised["IG"]
-        if "EG T=3" in lava_normalised:
-            p = metrics.greater(ig, lava_normalised["EG T=3"])
-            claims.append(
-                Claim(
-                    "2c",
-                    "EG with T = 3 visits lava less than IG",
-                    "lava ratio normalised by IG's mean, EG T=3 vs IG",
-                    f"{_fmt(lava_normalised['EG T=3'])} vs {_fmt(ig)}{_p(p)}",
-                    metrics.verdict(p),
-                )
-            )
-        p = metrics.greater(ig, lava_normalised["EG T=1"])
-        claims.append(
-            Claim(
-                "2b",
-                "EG with T = 1 does not avoid lava (not below IG)",
-                "normalised lava ratio, EG T=1 vs IG",
-                f"{_fmt(lava_normalised['EG T=1'])} vs {_fmt(ig)}{_p(p)}",
-                metrics.verdict(p, expect_significant=False),
-            )
-        )
-        horizons = [t for t in LAVA_HORIZONS if f"EG T={t}" in lava_normalised]
-        xs = np.concatenate([[t] * len(lava_normalised[f"EG T={t}"]) for t in horizons])
-        ys = np.concatenate([lava_normalised[f"EG T={t}"] for t in horizons])
-        p = metrics.decreasing(xs, ys)
-        means = ", ".join(f"T={t}: {lava_normalised[f'EG T={t}'].mean():.3f}" for t in horizons)
-        claims.append(
-            Claim(
-                "2d",
-                "The lava ratio falls with the horizon",
-                "normalised lava ratio per horizon (Spearman, one-sided)",
-                f"{means}{_p(p)}",
-                metrics.verdict(p),
-            )
-        )
-        if "novelty" in lava_normalised:
-            p = metrics.greater(lava_normalised["novelty"], ig)
-            claims.append(
-                Claim(
-                    "2 (text)",
-                    "A novelty seeker visits lava even more often than IG",
-                    "normalised lava ratio, novelty vs IG",
-                    f"{_fmt(lava_normalised['novelty'])} vs {_fmt(ig)}{_p(p)}",
-                    metrics.verdict(p),
-                )
-            )
-    levels = [w for w in NOISE_LEVELS if w in m]
-    if levels:
-        for label, claim, prefers_reliable in (
-            ("IG", "IG takes the noisy actions more often", False),
-            ("PE", "PE takes the noisy actions more often", False),
-            ("EG T=1", "EG prefers the reliable actions", True),
-        ):
-            values, ps = [], []
-            for world in levels:
-                difference = m[world][label]["reliable_minus_noisy"]
-                values.append(f"p_a={NOISE_LEVELS[world]}: {_fmt(difference)}")
-                ps.append(metrics.greater(difference if prefers_reliable else -difference, 0.0))
-            untested = any(p is None for p in ps)
-            result = (
-                "untested (needs ≥ 2 runs per group)"
-                if untested
-                else "holds" if all(p < metrics.SIGNIFICANCE for p in ps) else "does not hold"
-            )
-            claims.append(
-                Claim(
-                    "3",
-                    claim + " (at every noise level)",
-                    "share of down+right minus share of up+left",
-                    "; ".join(values),
-                    result,
-                )
-            )
-        if len(levels) >= 2:
-            xs = np.concatenate(
-                [[NOISE_LEVELS[w]] * len(m[w]["EG T=1"]["reliable_minus_noisy"]) for w in levels]
-            )
-            ys = np.concatenate([m[w]["EG T=1"]["reliable_minus_noisy"] for w in levels])
-            p = metrics.decreasing(xs, -ys)
-            claims.append(
-                Claim(
-                    "3b-d",
-                    "EG prefers the reliable actions more as the noise grows",
-                    "EG's reliable-minus-noisy share against p_a (Spearman, one-sided)",
-                    ", ".join(
-                        f"{NOISE_LEVELS[w]}: {m[w]['EG T=1']['reliable_minus_noisy'].mean():.3f}"
-                        for w in levels
-                    )
-                    + _p(p),
-                    metrics.verdict(p),
-                )
-            )
+        claims += _lava_claims(lava_normalised, m.get("lava_room", {}))
+    claims += _noise_claims(m)
     if "state_noise_room" in m:
-        room = m["state_noise_room"]
-        eg_label = next(
-            label for label in room if label.startswith("EG") and "predictive" not in label
-        )
-        eg, ig = room[eg_label]["left_half_share"], room["IG"]["left_half_share"]
-        p = metrics.greater(eg, ig)
+        claims += _halves_claims(m["state_noise_room"])
+    return claims
+
+
+def _lava_claims(lava: dict[str, np.ndarray], group: dict) -> list[Claim]:
+    claims = []
+    ig = lava["IG"]
+    if "EG T=3" in lava:
+        p = metrics.greater(ig, lava["EG T=3"])
         claims.append(
             Claim(
-                "4",
-                f"EG ({eg_label}) spends more time in the noiseless half than IG",
-                "share of visits in the left half, EG vs IG",
-                f"{_fmt(eg)} vs {_fmt(ig)}{_p(p)}",
+                "2c",
+                "EG with T = 3 visits lava less than IG",
+                "lava ratio normalised by IG's mean, EG T=3 vs IG",
+                f"{_fmt(lava['EG T=3'])} vs {_fmt(ig)}{_p(p)}",
                 metrics.verdict(p),
+                _beside(group, ["EG T=3", "IG"]),
             )
         )
-        p = metrics.greater(eg, 0.5)
+    p = metrics.not_below(lava["EG T=1"], ig, LAVA_MARGIN)
+    claims.append(
+        Claim(
+            "2b",
+            "EG with T = 1 does not avoid lava (not below IG)",
+            f"normalised lava ratio, EG T=1 not below IG by more than {LAVA_MARGIN}"
+            " (non-inferiority, one-sided)",
+            f"{_fmt(lava['EG T=1'])} vs {_fmt(ig)}{_p(p)}",
+            metrics.verdict(p),
+            _beside(group, ["EG T=1", "IG"]),
+        )
+    )
+    horizons = [t for t in LAVA_HORIZONS if f"EG T={t}" in lava]
+    pairs = list(zip(horizons, horizons[1:]))
+    ps = [metrics.greater(lava[f"EG T={a}"], lava[f"EG T={b}"]) for a, b in pairs]
+    adjusted = metrics.holm(ps)
+    means = ", ".join(f"T={t}: {lava[f'EG T={t}'].mean():.3f}" for t in horizons)
+    steps = ", ".join(
+        f"T={a} > T={b}" + ("" if p is None else f" (p = {p:.2g})")
+        for (a, b), p in zip(pairs, adjusted)
+    )
+    claims.append(
+        Claim(
+            "2d",
+            "The lava ratio falls more and more with the horizon",
+            "normalised lava ratio, each horizon below the one before (one-sided Welch, Holm)",
+            f"{means}; {steps}",
+            _all(ps),
+            _beside(group, [f"EG T={t}" for t in horizons]),
+        )
+    )
+    rest = [metrics.greater(lava["EG T=1"], lava[f"EG T={t}"]) for t in horizons[1:]]
+    adjusted = metrics.holm(rest)
+    claims.append(
+        Claim(
+            "2d",
+            "A horizon beyond 1 avoids lava (T = 1 against each longer one)",
+            "normalised lava ratio, EG T=1 above each of T=2.. (one-sided Welch, Holm)",
+            ", ".join(
+                f"T=1 > T={t}" + ("" if p is None else f" (p = {p:.2g})")
+                for t, p in zip(horizons[1:], adjusted)
+            ),
+            _all(rest),
+            _beside(group, [f"EG T={t}" for t in horizons]),
+        )
+    )
+    if "novelty" in lava:
+        p = metrics.greater(lava["novelty"], ig)
         claims.append(
             Claim(
-                "4",
-                f"EG ({eg_label}) prefers the noiseless half",
-                "left-half share vs 0.5",
-                f"{_fmt(eg)}{_p(p)}",
+                "2 (text)",
+                "A novelty seeker visits lava even more often than IG",
+                "normalised lava ratio, novelty vs IG",
+                f"{_fmt(lava['novelty'])} vs {_fmt(ig)}{_p(p)}",
                 metrics.verdict(p),
+                _beside(group, ["novelty", "IG"]),
             )
         )
-        for label in ("IG", "PE"):
-            share = room[label]["left_half_share"]
-            p_left, p_right = metrics.greater(share, 0.5), metrics.greater(-share, -0.5)
-            p = None if p_left is None else 2 * min(p_left, p_right)
-            claims.append(
-                Claim(
-                    "4",
-                    f"{label} does not prefer either half",
-                    "left-half share vs 0.5 (two-sided)",
-                    f"{_fmt(share)}{_p(p)}",
-                    metrics.verdict(p, expect_significant=False),
+    return claims
+
+
+def _noise_claims(m: dict) -> list[Claim]:
+    levels = [w for w in NOISE_LEVELS if w in m and NULL in m[w]]
+    if not levels:
+        return []
+    claims = []
+    for label, claim, sign in (
+        ("IG", "IG takes the noisy actions more often than the random walk", -1),
+        ("PE", "PE takes the noisy actions more often than the random walk", -1),
+        ("EG T=1", "EG prefers the reliable actions more than the random walk does", 1),
+    ):
+        values, ps = [], []
+        for world in levels:
+            own = m[world][label]["reliable_minus_noisy"]
+            null = m[world][NULL]["reliable_minus_noisy"]
+            values.append(f"p_a={NOISE_LEVELS[world]}: {_fmt(own)} vs {_fmt(null)}")
+            ps.append(metrics.greater(sign * own, sign * null))
+        claims.append(
+            Claim(
+                "3",
+                claim + " (at every noise level)",
+                "share of down+right minus share of up+left, vs random (whose null is the noise's"
+                " own, about -(q_left sigma_left + q_up sigma_up); one-sided Welch, Holm)",
+                "; ".join(values),
+                _all(ps),
+                "; ".join(_beside(m[w], [label, NULL]) for w in levels),
+            )
+        )
+    values, ps = [], []
+    for world in levels:
+        own, null = m[world]["EG T=1"], m[world][NULL]
+        for key, name in (("rightward_skew", "right"), ("downward_skew", "down")):
+            values.append(
+                f"p_a={NOISE_LEVELS[world]} {name}: {_fmt(own[key])} vs {_fmt(null[key])}"
+            )
+            ps.append(metrics.greater(own[key], null[key]))
+    claims.append(
+        Claim(
+            "3",
+            "EG's visits lean to the bottom right, where the reliable actions lead (at every"
+            " noise level)",
+            "visit-weighted mean x and y from the centre, in halves of the room (y down), EG T=1"
+            " vs random, each (one-sided Welch, Holm)",
+            "; ".join(values),
+            _all(ps),
+            "; ".join(_beside(m[w], ["EG T=1", NULL]) for w in levels),
+        )
+    )
+    if len(levels) >= 2:
+        xs = np.concatenate(
+            [[NOISE_LEVELS[w]] * len(m[w]["EG T=1"]["reliable_minus_noisy"]) for w in levels]
+        )
+        ys = np.concatenate([
+            m[w]["EG T=1"]["reliable_minus_noisy"] - m[w][NULL]["reliable_minus_noisy"].mean()
+            for w in levels
+        ])
+        p = metrics.decreasing(xs, -ys)
+        claims.append(
+            Claim(
+                "3b-d",
+                "EG prefers the reliable actions more as the noise grows",
+                "EG's reliable-minus-noisy share less random's, against p_a (Spearman,"
+                " one-sided)",
+                ", ".join(
+                    f"{NOISE_LEVELS[w]}: {above_null(m[w], 'EG T=1', 'reliable_minus_noisy'):+.3f}"
+                    for w in levels
                 )
+                + _p(p),
+                metrics.verdict(p),
+                "; ".join(_beside(m[w], ["EG T=1"]) for w in levels),
             )
+        )
+    return claims
+
+
+def above_null(group: dict, label: str, key: str) -> float:
+    """``label``'s mean of measure ``key`` less the random explorer's."""
+    return float(group[label][key].mean() - group[NULL][key].mean())
+
+
+def _halves_claims(room: dict) -> list[Claim]:
+    claims = []
+    eg_label = next(
+        label for label in room if label.startswith("EG") and "predictive" not in label
+    )
+    eg, ig = room[eg_label]["left_half_share"], room["IG"]["left_half_share"]
+    p = metrics.greater(eg, ig)
+    claims.append(
+        Claim(
+            "4",
+            f"EG ({eg_label}) spends more time in the noiseless half than IG",
+            "share of visits in the left half, EG vs IG",
+            f"{_fmt(eg)} vs {_fmt(ig)}{_p(p)}",
+            metrics.verdict(p),
+            _beside(room, [eg_label, "IG"]),
+        )
+    )
+    if NULL not in room:
+        return claims
+    null = room[NULL]["left_half_share"]
+    p = metrics.greater(eg, null)
+    claims.append(
+        Claim(
+            "4",
+            f"EG ({eg_label}) prefers the noiseless half",
+            "left-half share, EG vs random (whose share is the room's own, not 0.5)",
+            f"{_fmt(eg)} vs {_fmt(null)}{_p(p)}",
+            metrics.verdict(p),
+            _beside(room, [eg_label, NULL]),
+        )
+    )
+    for label in ("IG", "PE"):
+        share = room[label]["left_half_share"]
+        p = metrics.within_margin(share, null, HALF_MARGIN)
+        claims.append(
+            Claim(
+                "4",
+                f"{label} does not prefer either half",
+                f"left-half share, {label} vs random, within ±{HALF_MARGIN} (TOST)",
+                f"{_fmt(share)} vs {_fmt(null)}{_p(p)}",
+                metrics.verdict(p),
+                _beside(room, [label, NULL]),
+            )
+        )
     return claims
 
 
@@ -344,7 +497,7 @@ def draw_figures(
         panels = [
             [
                 (
-                    f"{e.name}: {v.label}",
+                    v.label,
                     GridWorld.from_preset(e.world).grid,
                     mean_frequency(runs[e.name][v.label]),
                 )
@@ -355,7 +508,10 @@ def draw_figures(
         ]
         name = f"fig{figure}_visitation.png"
         figures.heat_map_figure(
-            panels, folder / name, f"Figure {figure}: visitation frequency, one colour scale"
+            panels,
+            folder / name,
+            f"Figure {figure}: visitation frequency (mean over runs), each panel its own scale",
+            [e.name for e in members],
         )
         written.append(name)
     levels = by_figure.get("3", [])
@@ -380,12 +536,13 @@ def draw_figures(
         figures.lava_ratio_plot(
             horizons,
             [lava_normalised[f"EG T={t}"] for t in horizons],
-            {
-                k: v
-                for k, v in lava_normalised.items()
-                if not k.startswith("EG T=") or "predictive" in k
-            },
+            {k: v for k, v in lava_normalised.items() if not k.startswith("EG")},
             folder / "fig2d_lava_ratio.png",
+            {
+                k: (int(k.split("T=")[1].split()[0]), v)
+                for k, v in lava_normalised.items()
+                if k.startswith("EG T=") and "predictive" in k
+            },
         )
         written.append("fig2d_lava_ratio.png")
     if "state_noise_room" in measures:
@@ -409,8 +566,29 @@ def markdown(
             f" `{setup['engine']}`, model support `{setup['support']}`, model update"
             f" `{setup.get('update', 'transition')}`, science core {setup['core_version']}. Every"
             " number below is computed from those runs (per-run values in `measures.json`) as"
-            " mean ± standard deviation over runs; a claim holds when a one-sided Welch t-test"
-            f" gives p < {metrics.SIGNIFICANCE} unless its row says otherwise."
+            " mean ± standard deviation over runs. A claim of an effect holds when a one-sided"
+            f" Welch t-test gives p < {metrics.SIGNIFICANCE}, a claim of no effect when two"
+            " one-sided tests place the difference within the margin its row states; each is"
+            " read against the null it needs (the random explorer in the same world and seeds,"
+            " or IG where the paper compares with IG), and a family that must hold at every"
+            " level or horizon is Holm-corrected. Beside every verdict: each explorer's coverage"
+            " (the least over runs) and largest single-cell share of the visits (the most), so"
+            " that a preference won by getting stuck shows."
+        ),
+        "",
+        (
+            "**The reading.** The paper leaves open what an unvisited (s, a) predicts and what an"
+            " executed step teaches the model; this reproduction uses `support neighbours` and"
+            " `update try_outs`, the reading under which the fidelity study"
+            " (`reports/fidelity/REPORT.md`) found the most claims to hold, at 2,000 steps and on"
+            " its own seeds and rooms; that report confirms (or not) the choice on seeds and room"
+            " sizes it did not see."
+        ),
+        "",
+        (
+            "**The noise model** (Section 4.3, Appendix A): with probability p_a the chosen"
+            " action is replaced by one drawn uniformly from all five actions, itself included,"
+            " so another action is taken with probability 4/5 p_a (`eg_ros/core/world.py`)."
         ),
         "",
     ]
@@ -433,18 +611,21 @@ def markdown(
     lines += [
         "## The paper's claims",
         "",
-        "| Fig. | claim | measured quantity | value | verdict |",
-        "|---|---|---|---|---|",
+        "| Fig. | claim | measured quantity | value | verdict | coverage / largest cell share |",
+        "|---|---|---|---|---|---|",
     ]
     lines += [
-        f"| {c.figure} | {c.claim} | {c.quantity} | {c.value} | **{c.verdict}** |" for c in claims
+        f"| {c.figure} | {c.claim} | {c.quantity} | {c.value} | **{c.verdict}** | {c.beside} |"
+        for c in claims
     ]
     failing = [c for c in claims if c.verdict == "does not hold"]
+    untested = sum(c.verdict.startswith("untested") for c in claims)
     lines += [
         "",
         (
-            f"{len(claims) - len(failing)} of {len(claims)} claims hold or are untested; "
-            f"{len(failing)} do not hold{':' if failing else '.'}"
+            f"{len(claims) - len(failing) - untested} of {len(claims)} claims hold,"
+            f" {untested} cannot be tested and {len(failing)} do not hold"
+            f"{':' if failing else '.'}"
         ),
     ]
     lines += [f"- {c.claim}: {c.value}" for c in failing]
@@ -457,8 +638,9 @@ def markdown(
             "Columns: share of states visited; coefficient of variation of the visits; inner/wall"
             " visit ratio; Spearman correlation of visits with the true 1-step empowerment; share"
             " of reliable minus noisy actions; share of visits in the left half; lava ratio (lava"
-            " cell visits over other cell visits); milliseconds per step. *extra* marks explorers"
-            " beyond the paper."
+            " cell visits over other cell visits); steps until every state was visited; the"
+            " least-visited cell's share x S (1 = uniform) and the largest cell share;"
+            " milliseconds per step. *extra* marks explorers beyond the paper."
         ),
         "",
     ]
@@ -470,7 +652,10 @@ def markdown(
         "reliable_minus_noisy",
         "left_half_share",
         "lava_ratio",
-        "seconds_per_step",
+        "cover_steps",
+        "least_cell_share",
+        "largest_cell_share",
+        "ms_per_step",
     )
     for e in experiments:
         if e.name not in measures:
@@ -491,8 +676,8 @@ def markdown(
             for column in columns:
                 if column not in values:
                     cells.append("")
-                elif column == "seconds_per_step":
-                    cells.append(f"{1000 * values[column].mean():.2f}")
+                elif column == "ms_per_step":
+                    cells.append(f"{values[column].mean():.2f}")
                 else:
                     cells.append(_fmt(values[column]))
             label = f"{v.label} *extra*" if v.extra else v.label
