@@ -78,10 +78,7 @@ def main() -> int:
         executor.add_node(hostile)
         client.wait_ready(["execute", "empowerment/compute_gains"], 60, graph.check_alive)
         action = ActionClient(client, Explore, "explore")
-        assert action.wait_for_server(timeout_sec=60)
-        sent = action.send_goal_async(Explore.Goal(steps=0))
-        rclpy.spin_until_future_complete(client, sent, timeout_sec=60)
-        goal = sent.result()
+        goal = client.send_goal(action, Explore.Goal(steps=0))
         assert goal.accepted, "the explore goal was rejected"
         started = last_sample = time.monotonic()
         end = started + 60 * arguments.minutes

@@ -8,6 +8,8 @@ from typing import Callable
 
 import numpy as np
 import rclpy
+from rclpy.action import ActionClient
+from rclpy.action.client import ClientGoalHandle
 from rclpy.client import Client
 from rclpy.node import Node
 
@@ -45,6 +47,9 @@ def service_type(name: str):
 #: (milliseconds), so a resend means a lost answer, and short enough that a lost answer costs a
 #: pause, not a hang.
 RESEND_AFTER = 1.0
+#: Seconds without an answer to a goal before it is sent again: a resend preempts the goal's
+#: first copy if that one did arrive, so this waits longer than RESEND_AFTER.
+GOAL_RESEND_AFTER = 2.0
 #: Seconds between two looks at whether the services a run waits for are discovered.
 READY_POLL = 0.02
 
@@ -119,6 +124,27 @@ class GraphClient(Node):
             )
         self.call_times.add(name, time.monotonic() - started, sends)
         return response
+
+    def send_goal(
+        self, action: ActionClient, goal, timeout: float = 60.0, feedback_callback=None
+    ) -> ClientGoalHandle:
+        """The handle of ``goal`` (accepted or not), sent again after GOAL_RESEND_AFTER s
+        (doubling) while no answer comes; TimeoutError after ``timeout`` s.
+
+        An answer is lost when the server has not yet matched this client's reader, although
+        wait_for_server saw the server (ros2/rclpy#1123). A resent goal preempts its first copy,
+        should that one have arrived: the explorer runs the newest goal."""
+        deadline, wait, sends = time.monotonic() + timeout, GOAL_RESEND_AFTER, 0
+        if not action.wait_for_server(timeout_sec=timeout):
+            raise TimeoutError(f"no server of the action appeared within {timeout} s")
+        while (remaining := deadline - time.monotonic()) > 0:
+            future = action.send_goal_async(goal, feedback_callback=feedback_callback)
+            sends += 1
+            rclpy.spin_until_future_complete(self, future, timeout_sec=min(wait, remaining))
+            if future.done():
+                return future.result()
+            wait *= 2
+        raise TimeoutError(f"the goal was not answered within {timeout} s ({sends} sends)")
 
     def set_parameter(self, node: str, name: str, value: str | int | float):
         """Set one parameter of ``node`` (through call(), so a lost answer is resent); its

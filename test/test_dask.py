@@ -27,9 +27,9 @@ def reproduce(*arguments) -> subprocess.CompletedProcess:
 
 
 def without_timing(report: Path) -> str:
-    """The report up to its timing section, without the seconds-per-step column."""
+    """The report up to its timing section, without the milliseconds-per-step column."""
     lines = report.read_text().split("## Where the time goes")[0].splitlines()
-    timed = [i for i, line in enumerate(lines) if line.endswith("| seconds_per_step |")]
+    timed = [i for i, line in enumerate(lines) if line.endswith("| ms_per_step |")]
     for header in timed:
         row = header
         while row < len(lines) and lines[row].startswith("|"):

@@ -55,10 +55,9 @@ def test_a_run_under_a_hostile_client_decides_as_the_core_does(tmp_path):
         for surface in hostile.surface_clients.values():
             assert surface.wait_for_service(timeout_sec=60)
         action = ActionClient(client, Explore, "explore")
-        assert action.wait_for_server(timeout_sec=60)
-        sent = action.send_goal_async(Explore.Goal(steps=STEPS))
-        rclpy.spin_until_future_complete(client, sent, timeout_sec=60)
-        result = sent.result().get_result_async()
+        goal = client.send_goal(action, Explore.Goal(steps=STEPS))
+        assert goal.accepted
+        result = goal.get_result_async()
         deadline = time.monotonic() + 240
         while not result.done():
             hostile.attack_once(executor.spin_until_future_complete)

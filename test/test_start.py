@@ -21,6 +21,7 @@ rclpy = pytest.importorskip(
 
 from eg_ros.domains import claim_domain_id, handing_over, node_environment  # noqa: E402
 from eg_ros.supervisor import BESIDE_CHAIN_NICE, Graph, beside_chain  # noqa: E402
+from rclpy.task import Future  # noqa: E402
 
 
 def test_the_nodes_beside_a_step_chain_are_those_that_serve_no_gains_and_the_explorer():
@@ -175,3 +176,42 @@ def test_a_run_script_takes_over_the_domain_its_parent_holds_and_no_other_proces
         )
     assert handed.returncode == 0, handed.stderr
     assert other.returncode != 0 and f"ROS_DOMAIN_ID {domain} is in use" in other.stderr
+
+
+class AnswersTheSecondGoal:
+    """An action client whose first goal's answer is lost, as when the server has not yet matched
+    the client's reader."""
+
+    def __init__(self) -> None:
+        self.sent = []
+
+    def wait_for_server(self, timeout_sec: float) -> bool:
+        return timeout_sec > 0
+
+    def send_goal_async(self, goal, feedback_callback=None):
+        future = Future()
+        self.sent.append(goal)
+        if len(self.sent) > 1:
+            future.set_result(f"handle of send {len(self.sent)}")
+        return future
+
+
+@pytest.mark.default_context
+def test_a_goal_whose_answer_is_lost_is_sent_again_and_one_never_answered_times_out():
+    from eg_ros.graph_client import GOAL_RESEND_AFTER, GraphClient
+
+    rclpy.init()
+    client = GraphClient("goal_client")
+    try:
+        action = AnswersTheSecondGoal()
+        started = time.monotonic()
+        assert client.send_goal(action, "goal") == "handle of send 2"
+        assert action.sent == ["goal", "goal"]
+        assert time.monotonic() - started >= GOAL_RESEND_AFTER
+        silent = AnswersTheSecondGoal()
+        silent.send_goal_async = lambda goal, feedback_callback=None: Future()
+        with pytest.raises(TimeoutError, match=r"not answered within 0.5 s \(1 sends\)"):
+            client.send_goal(silent, "goal", timeout=0.5)
+    finally:
+        client.destroy_node()
+        rclpy.try_shutdown()
