@@ -35,7 +35,10 @@ def open_room_file(side: int, folder: Path) -> Path:
     return path
 
 
-def run_one(args: argparse.Namespace, world: str, horizon: int, scratch: Path) -> int:
+def run_one(
+    args: argparse.Namespace, world: str, horizon: int, scratch: Path, options: str = ""
+) -> dict | None:
+    """One --compare-core run, printed; its summary (None if it failed)."""
     if world.startswith("open:"):
         world = str(open_room_file(int(world.split(":")[1]), scratch))
     out = scratch / f"run_{len(list(scratch.glob('run_*')))}"
@@ -56,11 +59,12 @@ def run_one(args: argparse.Namespace, world: str, horizon: int, scratch: Path) -
         str(out),
         "--compare-core",
         "--quiet",
+        *(["--world-options", options] if options else []),
     ]
     completed = subprocess.run(command, capture_output=True, text=True)
     if completed.returncode != 0:
         print(completed.stderr[-3000:], file=sys.stderr)
-        return completed.returncode
+        return None
     summary = json.loads((out / "summary.json").read_text())
     graph_ms = summary["seconds_exploring"] / args.steps * 1e3
     core_ms = summary["core_seconds"] / args.steps * 1e3
@@ -73,7 +77,7 @@ def run_one(args: argparse.Namespace, world: str, horizon: int, scratch: Path) -
         f" {summary['seconds_total'] - summary['seconds_exploring']:.1f} s; identical decisions:"
         f" {summary['graph_equals_core']}"
     )
-    return 0
+    return summary
 
 
 def main() -> int:
@@ -89,9 +93,8 @@ def main() -> int:
     scratch = Path(tempfile.mkdtemp(prefix="eg_ros_bench_"))
     for world in args.world:
         for horizon in args.horizon:
-            code = run_one(args, world, horizon, scratch)
-            if code:
-                return code
+            if run_one(args, world, horizon, scratch) is None:
+                return 1
     return 0
 
 

@@ -140,6 +140,9 @@ def run_experiment(arguments: argparse.Namespace) -> int:
             "seconds_total": time.monotonic() - started,
             "seconds_exploring": finished - ready,
             "steps_per_second": arguments.steps / max(finished - ready, 1e-9),
+            # The explorer's own rate, from its first step (since its last start, if it was
+            # respawned): the graph's per-step cost with no process start-up in it.
+            "explorer_steps_per_second": progress.steps_per_second,
             # Per-step latency the explorer measured (since its last start, if it was respawned).
             "step_ms": {
                 "p50": progress.step_p50_ms,

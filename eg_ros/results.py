@@ -86,3 +86,30 @@ def write_heat_map(grid: GridMap, visits: np.ndarray, path: Path, title: str) ->
     figure.tight_layout()
     figure.savefig(path, dpi=120)
     plt.close(figure)
+
+
+def write_learning_curve(curve: dict, path: Path, title: str) -> None:
+    """A run's learning curve as a PNG: the model's error against the true table (left) and the
+    coverage of reachable states and (s, a) pairs (right), against steps on a log axis."""
+    figure, (error, coverage) = plt.subplots(1, 2, figsize=(9, 3.4))
+    steps = curve["steps"]
+    error.plot(steps, curve["model_error"], marker="o", color="C0")
+    error.set_ylabel("mean total variation, model vs truth")
+    error.set_ylim(0, max(max(curve["model_error"]) * 1.05, 1e-3))
+    coverage.plot(steps, curve["state_coverage"], marker="o", label="states")
+    coverage.plot(steps, curve["pair_coverage"], marker="s", label="(s, a) pairs")
+    coverage.set_ylabel("share of the reachable ones visited")
+    coverage.set_ylim(0, 1.02)
+    coverage.legend(fontsize=8)
+    for axes in (error, coverage):
+        axes.set_xscale("log")
+        axes.set_xlabel("steps")
+        axes.grid(alpha=0.3)
+    figure.suptitle(
+        f"{title}; E^{curve['empowerment_horizon']} error at the end:"
+        f" {curve['empowerment_error']:.3f} nats",
+        fontsize=9,
+    )
+    figure.tight_layout()
+    figure.savefig(path, dpi=120)
+    plt.close(figure)

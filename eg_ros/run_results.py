@@ -80,7 +80,8 @@ def write_results(
     """Write the results folder; returns the summary (with private '_' entries for the caller).
     The records are checked first: a run whose records disagree leaves no results but its logs."""
     from eg_ros.bag import write_bag
-    from eg_ros.results import write_heat_map
+    from eg_ros.reproduction.learning import run_curve
+    from eg_ros.results import write_heat_map, write_learning_curve
 
     shape = world.shape
     states, actions, next_states, resets = transitions.T
@@ -128,20 +129,21 @@ def write_results(
     if landscape is not None:
         np.save(folder / "empowerment_landscape.npy", landscape)
     start = int(transitions[0, 0]) if len(transitions) else world.state
-    write_bag(
-        folder / BAG_NAME,
-        transitions,
-        state_cells(shape),
-        start,
-        read_try_outs(folder / MODEL_RECORD_NAME),
+    try_outs = read_try_outs(folder / MODEL_RECORD_NAME)
+    write_bag(folder / BAG_NAME, transitions, state_cells(shape), start, try_outs)
+    curve = run_curve(world, arguments.config, transitions, try_outs)
+    title = (
+        f"{arguments.criterion} T={arguments.horizon}, {Path(shape.name).name},"
+        f" {len(states)} steps"
     )
+    if curve is not None:
+        write_learning_curve(curve, folder / "learning.png", title)
     if shape.grid is not None:
         write_heat_map(
             shape.grid,
             shape.cell_values(visits),
             folder / "visitation.png",
-            f"{arguments.criterion} T={arguments.horizon}, {Path(shape.name).name},"
-            f" {len(states)} steps",
+            title,
         )
     summary = {
         "steps": int(len(states)),
@@ -158,6 +160,8 @@ def write_results(
         "model_observations": int(snapshot["total"]),
         **timing,
     }
+    # How far the model is from the world's true table, where the world has one.
+    summary["learning"] = curve
     summary["recorded_transitions"] = int(len(recorded))
     summary["respawns"] = dict(respawns)
     if summary["model_transitions"] != summary["steps"]:

@@ -77,6 +77,17 @@ START_CASES = [
     ("gridworld", {"noise": "stormy"}, "unknown noise preset 'stormy'"),
     ("gridworld", {"seed": -4}, "seed = -4 must be a whole number >= 0"),
     ("gridworld", {"seed": "four"}, "seed"),
+    (
+        "gridworld",
+        {"world": "gymnasium:Nope-v0"},
+        "NameNotFound: Environment `Nope` doesn't exist",
+    ),
+    ("gridworld", {"world": "gymnasium:Blackjack-v1"}, "must both be Discrete"),
+    (
+        "gridworld",
+        {"world": "gymnasium:FrozenLake-v1", "world_options": '{"map_nam": "8x8"}'},
+        "unexpected keyword argument 'map_nam'",
+    ),
     ("model", {"alpha": 0.0}, "alpha = 0.0 must be a number > 0"),
     ("model", {"alpha": -1.0}, "alpha = -1.0 must be a number > 0"),
     ("model", {"support": "nearby"}, "unknown support 'nearby'"),
@@ -96,7 +107,8 @@ def ros_arguments(parameters: dict) -> list[str]:
     arguments = ["--ros-args"]
     for key, value in parameters.items():
         # Strings quoted as YAML, the way the orchestration script passes them.
-        arguments += ["-p", f"{key}:={json.dumps(value) if key in ('noise', 'world') else value}"]
+        quoted = key in ("noise", "world", "world_options")
+        arguments += ["-p", f"{key}:={json.dumps(value) if quoted else value}"]
     return arguments
 
 

@@ -117,6 +117,34 @@ def test_graph_run_equals_core_run(tmp_path, criterion, horizon, extra):
     assert read_params_file(out / "parameters.yaml") == config["settings"]
 
 
+@pytest.mark.parametrize(
+    "world, options, on_a_grid",
+    [
+        ("gymnasium:FrozenLake-v1", '{"map_name": "8x8", "is_slippery": true}', True),
+        ("gymnasium:Taxi-v4", "", False),
+    ],
+)
+def test_a_gymnasium_world_runs_through_the_graph_as_in_the_core(
+    tmp_path, world, options, on_a_grid
+):
+    out = tmp_path / "run"
+    result = run_experiment(
+        tmp_path, "--world", world, "--world-options", options, "--criterion", "eg",
+        "--horizon", "2", "--steps", "150", "--seed", "3", "--out", str(out),
+        "--compare-core", "--quiet",
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr[-3000:]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["graph_equals_core"] is True and summary["world"] == world
+    # The learning curve against the env's own table, and a heat map where the env is a grid.
+    curve = summary["learning"]
+    assert curve["steps"] == [10, 20, 50, 100, 150]
+    assert curve["model_error"][-1] < curve["model_error"][0]
+    assert 0 < curve["pair_coverage"][-1] <= curve["state_coverage"][-1] <= 1
+    assert curve["empowerment_error"] >= 0 and (out / "learning.png").is_file()
+    assert (out / "visitation.png").is_file() == on_a_grid
+
+
 def test_a_run_is_repeated_from_its_parameter_file(tmp_path):
     first, again = tmp_path / "first", tmp_path / "again"
     result = run_experiment(
@@ -183,6 +211,12 @@ def test_orchestration_refuses_bad_arguments_and_existing_folders(tmp_path, monk
             "seed is 1 for gridworld but 2 for explorer",
         ),
         (["--params-file", str(unknown)], "'alpha' is not a parameter of explorer"),
+        (["--world", "gymnasium:Nope-v0"], "NameNotFound: Environment `Nope` doesn't exist"),
+        (["--world", "gymnasium:Blackjack-v1"], "must both be Discrete"),
+        (
+            ["--world", "gymnasium:FrozenLake-v1", "--world-options", '{"map_nam": "8x8"}'],
+            "unexpected keyword argument 'map_nam'",
+        ),
     ]
     for arguments, message in cases:
         assert main(arguments) == 2, arguments

@@ -13,6 +13,7 @@ from eg_ros.core.explorer import Explorer, ExplorerConfig
 from eg_ros.core.tabular_world import TabularWorld
 from eg_ros.core.world import GridWorld, action_sequences
 from eg_ros.gym_worlds import WorldError
+from eg_ros.reproduction import learning
 from eg_ros.worlds import make_world
 
 gymnasium = pytest.importorskip("gymnasium", reason="set up by scripts/bootstrap.py")
@@ -92,6 +93,41 @@ def test_a_learnt_model_converges_to_the_table(criterion):
     assert counts.sum() == 2400
 
 
+def test_a_runs_learning_curve_replays_its_record_into_the_model_the_run_learnt(monkeypatch):
+    # What the model of a run learnt, transition by transition or try-out by try-out, is what
+    # the graph's record holds; replayed, it gives the model the explorer had at the end.
+    import eg_ros.core.explorer as core_explorer
+
+    record, learn = [], core_explorer.learn
+
+    def recorded_learn(model, transition, try_outs=None):
+        step = (transition.state, transition.action, transition.next_state, transition.reset_to)
+        record.append((step, () if try_outs is None else tuple(int(s) for s in try_outs)))
+        learn(model, transition, try_outs)
+
+    monkeypatch.setattr(core_explorer, "learn", recorded_learn)
+    # IG learns the try-outs of every step, the random walk its transitions.
+    for config in (ExplorerConfig(criterion="ig", seed=4), ExplorerConfig(criterion="random")):
+        record.clear()
+        world = world_of("FrozenLake-v1", '{"is_slippery": true}', seed=4)
+        explorer = Explorer(world, config)
+        for _ in range(500):
+            explorer.step()
+        fresh = world_of("FrozenLake-v1", '{"is_slippery": true}', seed=4)
+        steps = np.array([step for step, _ in record])
+        curve = learning.run_curve(fresh, config, steps, [outs for _, outs in record])
+        table = fresh.transition_matrices()
+        reach = learning.reachable(table, fresh.initial)
+        counts = explorer.result.state_action_counts
+        at_end = learning.checkpoint(explorer.model, table, reach, counts, with_empowerment=True)
+        assert all(len(outs) == config.samples * config.learns_try_outs for _, outs in record)
+        assert curve["steps"] == [10, 20, 50, 100, 200, 500]
+        assert curve["empowerment_error"] == pytest.approx(at_end.pop("empowerment_error"))
+        assert {name: curve[name][-1] for name in at_end} == pytest.approx(at_end)
+        assert curve["model_error"][-1] < curve["model_error"][0]
+        assert curve["state_coverage"] == sorted(curve["state_coverage"])
+
+
 def test_a_terminal_state_is_a_sink_left_by_an_unobserved_reset_as_lava_is():
     # A corridor 0 - 1 - 2 whose right end (2) is terminal; actions: left, right.
     table = np.zeros((2, 3, 3))
@@ -168,6 +204,9 @@ def test_a_discrete_env_without_a_table_is_stepped_through_copies():
     assert any(t.reset_to >= 0 for t in history)
     copied.resume(history)
     assert copied.step_count == 200 and copied.transition_matrices() is None
+    # With no table there is no truth to learn against: a run's summary has no learning curve.
+    steps = np.array([(t.state, t.action, t.next_state, t.reset_to) for t in history])
+    assert learning.run_curve(copied, ExplorerConfig(), steps, [()] * len(steps)) is None
     assert all(len(s) == 16 for s in copied.shape.successors)
 
 

@@ -77,3 +77,60 @@ def checkpoint(
         exact = exact_empowerment(table)
         measures["empowerment_error"] = float(np.abs(learnt - exact)[states].mean())
     return measures
+
+
+#: A run's learning curve holds the world's (A, S, S) table in memory: only where it is this
+#: small (bytes). Taxi's is 12 MB; a 100 x 100 room's would be 4 GB.
+MAX_TABLE_BYTES = 2**27
+
+
+def curve_steps(steps: int) -> list[int]:
+    """The checkpoints of a run of ``steps`` steps: 10, 20, 50, 100, ... below it, then it."""
+    marks, scale = [], 10
+    while scale < steps:
+        marks += [m for m in (scale, 2 * scale, 5 * scale) if m < steps]
+        scale *= 10
+    return marks + [steps] if steps > 0 else []
+
+
+def run_curve(world, config, transitions: np.ndarray, try_outs: list[tuple[int, ...]]):
+    """A run's learning curve from its record, or None for a run of no steps or a world with no
+    known table (or one over MAX_TABLE_BYTES): the model rebuilt as the run's model node built
+    it and measured at curve_steps; the empowerment error (nats) at the end alone, as it costs
+    up to a second.
+
+    ``transitions`` is the run's (steps, 4) [state, action, next_state, reset_to]; ``try_outs`` the
+    next states the model learnt at each step instead of the transition (empty tuples if none)."""
+    from eg_ros.core.models import forward_model
+
+    if not len(transitions) or world.n_actions * world.n_states**2 * 8 > MAX_TABLE_BYTES:
+        return None
+    table = world.transition_matrices()
+    if table is None:
+        return None
+    model = forward_model(world.shape, config.alpha, config.support, config.model_storage)
+    # A grid world starts in one cell; a table world draws its start from a distribution.
+    start = np.zeros(world.n_states)
+    if len(transitions):
+        start[int(transitions[0, 0])] = 1.0
+    reach = reachable(table, getattr(world, "initial", start))
+    pairs = np.zeros((world.n_states, world.n_actions), dtype=np.int64)
+    marks = curve_steps(len(transitions))
+    rows, done = [], 0
+    for mark in marks:
+        for step in range(done, mark):
+            state, action, next_state, _ = map(int, transitions[step])
+            pairs[state, action] += 1
+            if try_outs[step]:
+                model.update_many(state, action, np.asarray(try_outs[step], dtype=np.int64))
+            else:
+                model.update(state, action, next_state)
+        done = mark
+        rows.append(checkpoint(model, table, reach, pairs, with_empowerment=mark == marks[-1]))
+    over_steps = [name for name in MEASURES if name != "empowerment_error"]
+    return {
+        "steps": marks,
+        **{name: [row[name] for row in rows] for name in over_steps},
+        "empowerment_error": rows[-1]["empowerment_error"],
+        "empowerment_horizon": EMPOWERMENT_HORIZON,
+    }
