@@ -74,9 +74,10 @@ def specifications(envs: list[Env], runs: int, steps: int) -> list[RunSpec]:
             f"worlds|{env.label}", env.world, label, settings, seed, steps,
             world_options=env.options, checkpoints=checkpoints,
         )
+        # Seed after seed: a study stopped early holds every env and explorer on its first seeds.
+        for seed in range(1, runs + 1)
         for env in envs
         for label, settings in EXPLORERS.items()
-        for seed in range(1, runs + 1)
     ]
 
 
