@@ -51,6 +51,7 @@ LOCAL = {
     "conftest",
     "office_map",
     "benchmark_graph",
+    "check_decisions",
 }
 #: pydocstyle checks that do not fit our docstrings: one-line summaries that may wrap (D205, D400,
 #: D415), noun-phrase summaries (D401), identifiers as first words (D403), and the closing quotes
