@@ -1,9 +1,9 @@
 # Fig. 4 under the noise study's reading 'EG T=2 seq K=1 sequence_execution=first':
 # of each chosen sequence only the first action is executed, then the sequences are
 # judged again. At 10 seeds x 50,000 steps in rooms of 7 and 9 it prefers the noiseless
-# left half where the default does not, and visits every cell, but it ends up spending
-# about half of its visits in one cell of that half
-# (reports/noise/verdicts/REPORT.md).
+# left half where the default does not, and visits every cell, but the report's stuck
+# check flags it: 0.41 of the visits in one cell of that half over the whole run, 0.47
+# in the last fifth (reports/noise/verdicts/REPORT.md).
 # python3 scripts/run_experiment.py --params-file config/state_noise_first_action.yaml
 gridworld:
   ros__parameters:

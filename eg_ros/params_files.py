@@ -133,9 +133,9 @@ def shipped_files() -> dict[str, tuple[dict[str, Value], str]]:
         f"Fig. 4 under the noise study's reading '{label}':\n"
         "of each chosen sequence only the first action is executed, then the sequences are\n"
         "judged again. At 10 seeds x 50,000 steps in rooms of 7 and 9 it prefers the noiseless\n"
-        "left half where the default does not, and visits every cell, but it ends up spending\n"
-        "about half of its visits in one cell of that half\n"
-        "(reports/noise/verdicts/REPORT.md).\n" + run.format("state_noise_first_action"),
+        "left half where the default does not, and visits every cell, but the report's stuck\n"
+        "check flags it: 0.41 of the visits in one cell of that half over the whole run, 0.47\n"
+        "in the last fifth (reports/noise/verdicts/REPORT.md).\n" + run.format("state_noise_first_action"),
     )
     return files
 

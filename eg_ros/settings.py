@@ -153,7 +153,13 @@ SETTINGS: dict[str, Setting] = _settings(
         low=0,
         high=1,
     ),
-    Setting("noise", "", "'' (the world's own), a preset, or JSON per-action probabilities"),
+    Setting(
+        "noise",
+        "",
+        "'' (the world's own), a preset, or JSON per-action probabilities p_a; an action is"
+        " replaced w.p. p_a by one drawn from all five (itself included), so another is taken"
+        " w.p. 4/5 p_a",
+    ),
     Setting("lava_reset_after", 1, "actions inside lava before a reset to a random cell", low=0),
     Setting("seed", 0, "seed of every random draw of the run", low=0),
     # -- the explorer's choice (Algorithm 1)
