@@ -37,6 +37,14 @@ ACTION_NAMES = {
     "CliffWalking": ("up", "right", "down", "left"),
     "Taxi": ("south", "north", "east", "west", "pickup", "dropoff"),
 }
+#: Options under which a toy-text env's step() departs from its table P, by a hidden state the
+#: observation does not hold: the env is then no finite MDP of its observations, and P no truth.
+OFF_TABLE_OPTIONS = {
+    "fickle_passenger": (
+        "Taxi's passenger may change destination after the first move, outside its table P and by"
+        " a flag the observation does not hold, so its observations are no finite MDP's states"
+    ),
+}
 #: MiniGrid's navigation actions (of its seven; the rest do nothing on a navigation env).
 MINIGRID_ACTIONS = ("left", "right", "forward")
 MINIGRID_STATIC = {"wall", "floor", "goal", "lava"}
@@ -113,6 +121,9 @@ def make_gymnasium_world(
         )
     names = ACTION_NAMES.get(env_id.split("-v")[0], None)
     names = names or tuple(f"action {a}" for a in range(int(env.action_space.n)))
+    for flag, why in OFF_TABLE_OPTIONS.items():
+        if getattr(unwrapped, flag, False):
+            raise WorldError(f"{name} with {flag} = true: {why}; leave {flag} false")
     if hasattr(unwrapped, "P"):
         return table_world(unwrapped, name, names, lava_reset_after, seed)
     return CopiedEnvWorld(env, name, names, lava_reset_after, seed)

@@ -135,7 +135,8 @@ def shipped_files() -> dict[str, tuple[dict[str, Value], str]]:
         "judged again. At 10 seeds x 50,000 steps in rooms of 7 and 9 it prefers the noiseless\n"
         "left half where the default does not, and visits every cell, but the report's stuck\n"
         "check flags it: 0.41 of the visits in one cell of that half over the whole run, 0.47\n"
-        "in the last fifth (reports/noise/verdicts/REPORT.md).\n" + run.format("state_noise_first_action"),
+        "in the last fifth (reports/noise/verdicts/REPORT.md).\n"
+        + run.format("state_noise_first_action"),
     )
     return files
 

@@ -4,6 +4,8 @@ table, an env without a table stepped through copies, and every refusal with its
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -63,8 +65,6 @@ def test_the_exact_empowerment_of_an_envs_table_is_blahut_arimoto_on_its_matrice
 
 
 def world_env_p(name: str, options: str):
-    import json
-
     return gymnasium.make(name, **(json.loads(options) if options else {})).unwrapped.P
 
 
@@ -219,11 +219,35 @@ def test_a_discrete_env_without_a_table_is_stepped_through_copies():
         ("FrozenLake-v1", "[1]", "must be a JSON object of keyword arguments"),
         ("FrozenLake-v1", "{map_name: 8x8}", "is not valid JSON"),
         ("MiniGrid-DoorKey-5x5-v0", "", "holds door, key: its state is more than the agent's"),
+        ("Taxi-v4", '{"fickle_passenger": true}', "fickle_passenger = true: Taxi's passenger"),
     ],
 )
 def test_an_env_that_cannot_be_a_world_is_refused_with_the_reason(name, options, message):
     with pytest.raises(WorldError, match=message.replace("(", r"\(").replace("?", r"\?")):
         world_of(name, options)
+
+
+@pytest.mark.parametrize(
+    "name, options",
+    [
+        ("Taxi-v4", '{"is_rainy": true}'),
+        ("CliffWalking-v1", '{"is_slippery": true}'),
+        ("FrozenLake-v1", '{"map_name": "4x4", "is_slippery": true, "success_rate": 0.5}'),
+    ],
+)
+def test_an_env_taken_by_its_table_steps_as_its_table_says(name, options):
+    # The table is the truth only if the env's own step() follows it: 4,000 of its steps, each
+    # next state one the table gives a positive probability from the state and action taken.
+    world = world_of(name, options)
+    table = world.transition_matrices()
+    env = gymnasium.make(name, **json.loads(options))
+    rng = np.random.default_rng(3)
+    state, _ = env.reset(seed=3)
+    for _ in range(4000):
+        action = int(rng.integers(world.n_actions))
+        next_state, _, terminated, truncated, _ = env.step(action)
+        assert table[action, state, next_state] > 0, (state, action, next_state)
+        state = env.reset()[0] if terminated or truncated else next_state
 
 
 def test_world_options_and_noise_belong_to_their_kinds_of_world():
