@@ -5,8 +5,10 @@ are answered, while the explorer explores an `explore` goal until cancelled.
 
 Prints each node's memory (VmRSS) over time, which must stay flat; the hostile client's tally per
 surface (tried, refused, answered, unanswered) with its answers' latency; the explorer's own
-calls' latency under attack; respawns (none); and whether the run decided exactly as the core run
-of the same steps. Exit 1 if a node died, a request went unanswered or the decisions differ."""
+calls' latency under attack; respawns (none); the transitions the model lost (none); and whether
+the run decided exactly as the core run of the same steps. With --figure, draws the tallies per
+surface and the memory over time. Exit 1 if a node died, a request went unanswered, a transition
+was lost or the decisions differ."""
 
 from __future__ import annotations
 
@@ -40,6 +42,7 @@ def main() -> int:
     parser.add_argument("--every", type=float, default=30.0, help="seconds between memory samples")
     parser.add_argument("--horizon", type=int, default=2)
     parser.add_argument("--seed", type=int, default=5)
+    parser.add_argument("--figure", type=Path, help="PNG of the tallies and the memory")
     arguments = parser.parse_args()
 
     import rclpy
@@ -106,6 +109,7 @@ def main() -> int:
         rclpy.spin_until_future_complete(client, outcome, timeout_sec=60)
         steps = int(outcome.result().result.steps_done)
         transitions = client.transitions(steps)
+        lost = steps - client.snapshot(steps, graph.check_alive)["sequence"]
         graph.check_alive()
         respawns = dict(graph.respawns)
     finally:
@@ -140,9 +144,50 @@ def main() -> int:
         f"\nthe explorer's {len(seconds)} calls under attack: p50 {p50:.1f} ms, p99 {p99:.1f} ms,"
         f" max {worst:.1f} ms"
     )
-    print(f"respawns: {respawns or 'none'}; decisions equal to the core's: {same}")
+    print(
+        f"respawns: {respawns or 'none'}; transitions lost by the model: {lost}; decisions equal"
+        f" to the core's: {same}"
+    )
+    if arguments.figure is not None:
+        title = f"{arguments.minutes:g} min, {steps} steps"
+        draw(arguments.figure, hostile.rows(), samples, title)
+        print(f"figure: {arguments.figure}")
     unanswered = sum(hostile.tallies[s].unanswered for s in SURFACES)
-    return 0 if same and not respawns and unanswered == 0 else 1
+    return 0 if same and not respawns and unanswered == 0 and lost == 0 else 1
+
+
+def draw(path: Path, rows: list[dict], samples: list, title: str) -> None:
+    """Per surface: requests tried, refused, answered and unanswered (log scale); each node's
+    memory (MiB) against time (s)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (tallies, memory) = plt.subplots(1, 2, figsize=(12, 4.2), width_ratios=(1.6, 1))
+    kinds = ("tried", "refused", "answered", "unanswered")
+    x = np.arange(len(rows))
+    for k, kind in enumerate(kinds):
+        counts = [row[kind] for row in rows]
+        bars = tallies.bar(x + (k - 1.5) * 0.2, counts, 0.2, label=kind)
+        # Each count written on its bar: a zero (no unanswered request) must read as 0.
+        tallies.bar_label(bars, [str(c) for c in counts], fontsize=6, rotation=90, padding=2)
+    tallies.set_xticks(x, [row["surface"] for row in rows], rotation=35, ha="right", fontsize=8)
+    tallies.set_ylabel("requests")
+    tallies.set_ylim(top=1.25 * max(row["tried"] for row in rows))
+    tallies.set_title(f"the hostile client per surface ({title})", fontsize=10)
+    tallies.legend(fontsize=8, ncol=4, loc="upper center")
+    seconds = [s for s, _, _ in samples]
+    for node in samples[0][2]:
+        memory.plot(seconds, [m[node] for _, _, m in samples], marker=".", label=node)
+    memory.set_ylim(0, 1.3 * max(max(m.values()) for _, _, m in samples))
+    memory.set_xlabel("s under attack")
+    memory.set_ylabel("resident memory (MiB)")
+    memory.set_title("each node's memory", fontsize=10)
+    memory.legend(fontsize=8, ncol=2, loc="upper center")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 if __name__ == "__main__":
