@@ -1,11 +1,11 @@
 #!/usr/bin/env python3
 """Does today's science core decide as the core a report was made on? A report's provenance check.
 
-A report made on an older core stands for today's only if today's core takes the same actions on the
-report's runs. For each case of the report (a built-in world and explorer settings of its study),
-each seed runs ``--steps`` steps in a fresh process of ``--checkout`` (a checkout of the report's
-core) and then in one of this checkout, with the older run's effective settings, defaults included:
-a default that changed since must not pass for a change of the core. Writes
+A report made on an older core stands for today's only if today's core takes the same actions on
+the report's runs. For each case of the report (a built-in world and explorer settings of its
+study), each seed runs ``--steps`` steps in a fresh process of ``--checkout`` (a checkout of the
+report's core) and then in one of this checkout, with the older run's effective settings, defaults
+included: a default that changed since must not pass for a change of the core. Writes
 reports/<report>/CORE_CHECK.md: per case and seed, the same actions or the first step that differs.
 """
 
@@ -59,8 +59,10 @@ config = ExplorerConfig(seed=seed, **known)
 explorer = Explorer(GridWorld.from_preset(world_name, seed=seed), config)
 for _ in range(steps):
     explorer.step()
-effective = {k: v for k, v in dataclasses.asdict(config).items() if isinstance(v, (int, float, str))}
-print(json.dumps(dict(core=eg_ros.core.__file__, actions=[int(a) for a in explorer.result.actions], config=effective,
+plain = (int, float, str)
+effective = {k: v for k, v in dataclasses.asdict(config).items() if isinstance(v, plain)}
+actions = [int(a) for a in explorer.result.actions]
+print(json.dumps(dict(core=eg_ros.core.__file__, actions=actions, config=effective,
                       unknown=sorted(set(settings) - set(fields)))))
 """
 
