@@ -332,8 +332,10 @@ def _noise_claims(m: dict) -> list[Claim]:
             Claim(
                 "3",
                 claim + " (at every noise level)",
-                "share of down+right minus share of up+left, vs random (whose null is the noise's"
-                " own, about -(q_left sigma_left + q_up sigma_up); one-sided Welch, Holm)",
+                "share of chosen down+right minus up+left, vs random in the same world and seeds"
+                " (not vs 0: the noise alone moves it by about -(q_left sigma_left + q_up"
+                " sigma_up) for an agent that does not press against walls, as novelty shows;"
+                " one-sided Welch, Holm)",
                 "; ".join(values),
                 _all(ps),
                 "; ".join(_beside(m[w], [label, NULL]) for w in levels),
