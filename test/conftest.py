@@ -12,7 +12,8 @@ from hypothesis import settings as hypothesis_settings
 
 HERE = Path(__file__).resolve().parent
 # Property-based tests: `ci` (the suite's budget, derandomised so that a run is repeatable) unless
-# pytest is given --hypothesis-profile long (bench/run_properties.py), which searches far longer.
+# pytest is given --hypothesis-profile long, which searches far longer (about 3 min:
+# `python3 scripts/run_tests.py test/test_properties_*.py --hypothesis-profile long`).
 hypothesis_settings.register_profile(
     "ci", max_examples=150, deadline=None, derandomize=True, database=None
 )

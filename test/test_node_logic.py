@@ -152,6 +152,25 @@ def test_every_cell_kind_survives_the_map_topic_encoding():
     assert np.allclose(decoded.origin, grid.origin)
 
 
+def test_call_rows_come_back_in_order_and_as_the_csv_of_the_call_log(tmp_path):
+    from eg_ros.nodes.calls import CallTimes
+
+    calls, quiet = CallTimes(keep_rows=True), CallTimes()
+    added = [("execute", 0.0021, 1), ("empowerment/compute_gains", 0.0134, 3), ("execute", 1.5, 1)]
+    for row in added:
+        calls.add(*row)
+        quiet.add(*row)
+    assert calls.rows == added and quiet.rows == []
+    assert calls.resent == quiet.resent == 1 and quiet.latencies.count == 3
+    calls.write(str(tmp_path / "calls.csv"))
+    assert (tmp_path / "calls.csv").read_text().splitlines() == [
+        "service,seconds,sends",
+        "execute,0.002100,1",
+        "empowerment/compute_gains,0.013400,3",
+        "execute,1.500000,1",
+    ]
+
+
 def test_latencies_give_percentiles_within_their_bins_in_fixed_memory():
     from eg_ros.nodes.calls import Latencies
 

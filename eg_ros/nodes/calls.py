@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import time
+from array import array
 from typing import Callable
 
 import numpy as np
@@ -49,13 +50,31 @@ class CallTimes:
     def __init__(self, keep_rows: bool = False) -> None:
         self.latencies = Latencies()
         self.resent = 0
-        self.rows: list[tuple[str, float, int]] | None = [] if keep_rows else None
+        self.keep_rows = keep_rows
+        # Rows in typed arrays, about 13 bytes a call: as tuples they took about 100, and a soak
+        # asking for its call log then grew the explorer by 10 MiB in 45,000 calls.
+        self._services: list[str] = []
+        self._service_of = array("H")
+        self._seconds = array("d")
+        self._sends = array("H")
 
     def add(self, service: str, seconds: float, sends: int) -> None:
         self.latencies.add(seconds)
         self.resent += int(sends > 1)
-        if self.rows is not None:
-            self.rows.append((service, seconds, sends))
+        if self.keep_rows:
+            if service not in self._services:
+                self._services.append(service)
+            self._service_of.append(self._services.index(service))
+            self._seconds.append(seconds)
+            self._sends.append(min(sends, 0xFFFF))
+
+    @property
+    def rows(self) -> list[tuple[str, float, int]]:
+        """Every call's (service, seconds, sends), in order (empty without ``keep_rows``)."""
+        return [
+            (self._services[k], seconds, sends)
+            for k, seconds, sends in zip(self._service_of, self._seconds, self._sends)
+        ]
 
     def summary(self) -> str:
         """One line: calls, resent calls, and the 50th, 99th and 100th percentiles of the latency
@@ -75,7 +94,7 @@ class CallTimes:
         with open(partial, "w") as handle:
             handle.write("service,seconds,sends\n")
             handle.writelines(
-                f"{name},{seconds:.6f},{sends}\n" for name, seconds, sends in self.rows or ()
+                f"{name},{seconds:.6f},{sends}\n" for name, seconds, sends in self.rows
             )
         os.replace(partial, path)
 
