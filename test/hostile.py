@@ -15,6 +15,7 @@ from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, Paramet
 from rcl_interfaces.srv import SetParameters
 from rclpy.node import Node
 
+from eg_ros.graph_client import RESEND_AFTER, SERVICE_TYPES
 from eg_ros.nodes.calls import call_until_answered
 from eg_ros.nodes.qos import SERVICE_QOS
 from eg_ros.settings import NODE_SETTINGS, SETTINGS
@@ -29,8 +30,6 @@ from eg_ros_interfaces.srv import (
 )
 
 UINT32, UINT64 = 2**32 - 1, 2**64 - 1
-#: Seconds before an unanswered request is sent again (doubling), as the explorer's resend_after.
-RESEND_AFTER = 1.0
 SURFACES = (
     "empowerment/compute_gains",
     "model/compute_gains",
@@ -41,15 +40,8 @@ SURFACES = (
     "empowerment/landscape",
     "parameters",
 )
-TYPES = {
-    "empowerment/compute_gains": ComputeGains,
-    "model/compute_gains": ComputeGains,
-    "execute": Execute,
-    "probe": Probe,
-    "gridworld/transitions": GetTransitions,
-    "model/snapshot": GetSnapshot,
-    "empowerment/landscape": GetLandscape,
-}
+#: Each service surface's type, as the graph's clients know it.
+TYPES = {name: SERVICE_TYPES[name] for name in SURFACES if name != "parameters"}
 
 
 @dataclass
