@@ -91,8 +91,7 @@ def first_difference(a: list[int], b: list[int]) -> int | None:
 
 
 def main() -> int:
-    from eg_ros.core.kernel_cache import sources_digest
-    from eg_ros.reproduction.runner import core_version
+    from eg_ros.reproduction.runner import core_version, core_version_at
 
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--report", choices=sorted(CASES), required=True)
@@ -103,7 +102,7 @@ def main() -> int:
     parser.add_argument("--out", type=Path, help="default reports/<report>/CORE_CHECK.md")
     arguments = parser.parse_args()
     old = arguments.checkout.resolve()
-    old_version = sources_digest(old / "eg_ros" / "core", code_only=True, data="maps/*.txt")[:16]
+    old_version = core_version_at(old / "eg_ros" / "core")
     rows, same_runs, runs = [], 0, 0
     for world, settings in CASES[arguments.report]:
         for seed in arguments.seeds:

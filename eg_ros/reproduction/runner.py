@@ -43,7 +43,11 @@ def core_version() -> str:
     """Hash of the science core's code and built-in maps: part of every cache key. Docstrings and
     comments are left out, so documenting the core keeps its cached runs. Once per process: it is
     the code this process has loaded, and parsing the core took half a second a run."""
-    core = Path(__file__).resolve().parents[1] / "core"
+    return core_version_at(Path(__file__).resolve().parents[1] / "core")
+
+
+def core_version_at(core: Path) -> str:
+    """core_version of the science core in folder ``core`` (another checkout's, say)."""
     return sources_digest(core, code_only=True, data="maps/*.txt")[:16]
 
 
