@@ -33,7 +33,7 @@ from eg_ros.supervisor import Graph, beside_chain
 
 def run_experiment(arguments: argparse.Namespace) -> int:
     import rclpy
-    from eg_ros.graph_client import GraphClient
+    from eg_ros.graph_client import GraphClient, StalledError
 
     folder: Path = arguments.out
     (folder / "logs").mkdir(parents=True)
@@ -75,7 +75,9 @@ def run_experiment(arguments: argparse.Namespace) -> int:
 
     client = None
     try:
-        for node in ("gridworld", "model", "empowerment"):
+        # The explorer starts with its servers: it waits for them itself (await_services), and
+        # started once they serve it spent seconds more on its own start and discovery.
+        for node in ("gridworld", "model", "empowerment", "explorer"):
             if node not in arguments.remote:
                 graph.start(node, parameters[node])
         client = GraphClient()
@@ -90,8 +92,6 @@ def run_experiment(arguments: argparse.Namespace) -> int:
             arguments.start_timeout,
             check_alive,
         )
-        if "explorer" not in arguments.remote:
-            graph.start("explorer", parameters["explorer"])
         graph.lower_shares()
         ready = time.monotonic()
         threading.Thread(target=import_writers, daemon=True).start()
@@ -101,7 +101,11 @@ def run_experiment(arguments: argparse.Namespace) -> int:
                 arguments.steps,
                 check_alive,
                 None if display is None else lambda p: display.update(p.steps_done),
+                arguments.stall_timeout,
             )
+        except StalledError as error:
+            tails = graph.log_tails()
+            raise StalledError(f"{error}; the nodes' last log lines:\n{tails}") from None
         finally:
             if display is not None:
                 display.close()
