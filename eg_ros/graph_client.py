@@ -3,6 +3,7 @@ here, in a script, never inside a node's callbacks."""
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Callable
 
@@ -15,9 +16,11 @@ from rclpy.node import Node
 
 from eg_ros.core.work_bounds import MAX_TRANSITIONS_PER_ANSWER
 from eg_ros.nodes.calls import call_until_answered, CallTimes
-from eg_ros.nodes.qos import LATCHED_QOS, SERVICE_QOS
+from eg_ros.nodes.goals import PAUSED
+from eg_ros.nodes.qos import LATCHED_QOS, SERVICE_QOS, STATUS_QOS
 from eg_ros_interfaces.msg import Progress
 from rcl_interfaces.srv import SetParameters
+from std_msgs.msg import String
 from eg_ros_interfaces.srv import (
     ComputeGains,
     Execute,
@@ -54,16 +57,24 @@ GOAL_RESEND_AFTER = 2.0
 READY_POLL = 0.02
 
 
+class StalledError(TimeoutError):
+    """The explorer made no progress for longer than the run allows, though no node died."""
+
+
 class GraphClient(Node):
     def __init__(self, name: str = "eg_ros_run") -> None:
         super().__init__(name)
         self.progress: Progress | None = None
+        self.status = ""  # the explorer's last explore/status, while follow() runs
         self.call_times = CallTimes(keep_rows=True)  # cpu_load.py reads every call
         self._kept_clients: dict[str, Client] = {}
         self.create_subscription(Progress, "progress", self._on_progress, LATCHED_QOS)
 
     def _on_progress(self, msg: Progress) -> None:
         self.progress = msg
+
+    def _on_status(self, msg: String) -> None:
+        self.status = msg.data
 
     # Fast DDS delivers every response of a service to every client of it, each discarding the ones
     # for others (ros2/rmw_fastrtps#559). So wait_ready's clients live only while they wait: held
@@ -167,23 +178,44 @@ class GraphClient(Node):
         steps: int,
         check_alive: Callable[[], None],
         on_progress: Callable[[Progress], None] | None,
+        stall_timeout: float = math.inf,
     ) -> Progress:
-        """Spin until the explorer reports ``steps`` steps done; the last progress message."""
-        seen = -1
-        while (
-            self.progress is None
-            or self.progress.steps_done < steps
-            or self.progress.steps_total != steps
-        ):
-            rclpy.spin_once(self, timeout_sec=0.2)
-            check_alive()
-            if (
-                self.progress is not None
-                and self.progress.steps_done != seen
-                and on_progress is not None
+        """Spin until the explorer reports ``steps`` steps done; the last progress message.
+
+        StalledError once no progress came for ``stall_timeout`` s while the run was not paused:
+        a node that is alive but stuck would otherwise leave the run waiting for ever, as no
+        process died for check_alive to see."""
+        seen, moved = -1, time.monotonic()
+        status = self.create_subscription(
+            String, "explore/status", self._on_status, STATUS_QOS
+        )
+        try:
+            while (
+                self.progress is None
+                or self.progress.steps_done < steps
+                or self.progress.steps_total != steps
             ):
-                seen = self.progress.steps_done
-                on_progress(self.progress)
+                done = None if self.progress is None else self.progress.steps_done
+                rclpy.spin_once(self, timeout_sec=0.2)
+                check_alive()
+                if self.status == PAUSED or (
+                    self.progress is not None and self.progress.steps_done != done
+                ):
+                    moved = time.monotonic()
+                elif time.monotonic() - moved > stall_timeout:
+                    raise StalledError(
+                        f"no progress for {stall_timeout:g} s at step {done or 0} of {steps},"
+                        " though every node is alive"
+                    )
+                if (
+                    self.progress is not None
+                    and self.progress.steps_done != seen
+                    and on_progress is not None
+                ):
+                    seen = self.progress.steps_done
+                    on_progress(self.progress)
+        finally:
+            self.destroy_subscription(status)
         if on_progress is not None and self.progress.steps_done != seen:
             on_progress(self.progress)
         return self.progress

@@ -81,6 +81,15 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
         "--start-timeout", type=float, default=60.0, help="seconds to wait for the nodes to serve"
     )
     parser.add_argument(
+        "--stall-timeout",
+        type=float,
+        default=300.0,
+        help=(
+            "end the run (exit 1, naming the stall, the nodes' last log lines kept) when the"
+            " explorer reports no progress for this many seconds while not paused (default 300)"
+        ),
+    )
+    parser.add_argument(
         "--remote",
         nargs="+",
         default=[],
@@ -149,6 +158,12 @@ def check_arguments(arguments: argparse.Namespace) -> None:
             f"--remote {' '.join(unknown)}: not a node of the graph; use some of "
             f"{', '.join(RESPAWNABLE)}"
         )
+    for option in ("start_timeout", "stall_timeout"):
+        if not getattr(arguments, option) > 0:  # NaN too
+            raise ExperimentError(
+                f"--{option.replace('_', '-')} {getattr(arguments, option)} must be a positive"
+                " number of seconds"
+            )
     if arguments.domain_id is not None and arguments.domain_id not in DOMAIN_IDS:
         raise ExperimentError(
             f"--domain-id {arguments.domain_id} must be from 1 to {DOMAIN_IDS[-1]}"

@@ -137,11 +137,21 @@ class Graph:
         for node in sorted(self.beside_chain & self.processes.keys()):
             lower_share(self.processes[node].pid)
 
+    def log_tail(self, node: str, lines: int = 15) -> str:
+        """The last ``lines`` lines of ``node``'s log."""
+        return "\n".join((self.folder / "logs" / f"{node}.log").read_text().splitlines()[-lines:])
+
+    def log_tails(self, lines: int = 5) -> str:
+        """The last ``lines`` lines of every node's log, each under its node's name."""
+        return "\n".join(
+            f"[{node}]\n{self.log_tail(node, lines)}" for node in self.processes
+        )
+
     def check_alive(self) -> None:
         for node, process in list(self.processes.items()):
             if process.poll() is None:
                 continue
-            tail = "\n".join((self.folder / "logs" / f"{node}.log").read_text().splitlines()[-15:])
+            tail = self.log_tail(node)
             if self.respawn and node in RESPAWNABLE and self.respawns.get(node, 0) < MAX_RESPAWNS:
                 self.respawns[node] = self.respawns.get(node, 0) + 1
                 # A node that ended itself (code > 0) gave its reason in its last log lines.

@@ -3,8 +3,10 @@ uninterrupted core run, with every step recorded exactly once. Real processes, o
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -124,6 +126,29 @@ def test_without_respawn_a_dead_node_ends_the_run_naming_it(tmp_path):
     _, stderr = process.communicate(timeout=120)
     assert process.returncode == 2
     assert "node 'model' died with exit code -9; its last log lines:" in stderr
+
+
+def test_a_node_alive_but_stuck_ends_the_run_naming_the_stall(tmp_path):
+    # SIGSTOP: the empowerment node stays alive and answers nothing, so no respawn can help.
+    process, out = start_run(
+        tmp_path, "--criterion", "eg", "--stall-timeout", "6", "--progress-every", "10"
+    )
+    wait_for_recorded(out, 50)
+    pid = json.loads((out / "nodes.json").read_text())["empowerment"]["pid"]
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        _, stderr = process.communicate(timeout=120)
+    finally:
+        with contextlib.suppress(ProcessLookupError):  # gone once the graph was stopped
+            os.kill(pid, signal.SIGCONT)
+    assert process.returncode == 1, stderr[-3000:]
+    assert re.search(r"no progress for 6 s at step \d+ of 400, though every node is alive", stderr)
+    for node in ("gridworld", "model", "empowerment", "explorer"):
+        assert f"[{node}]" in stderr
+    assert not (out / "summary.json").exists()
+    nodes = json.loads((out / "nodes.json").read_text())
+    for node in nodes.values():  # the graph was stopped, the frozen node too
+        assert not Path(f"/proc/{node['pid']}").exists()
 
 
 def test_record_refuses_another_run_a_repeated_step_and_a_hole(tmp_path):
