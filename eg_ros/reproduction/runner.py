@@ -13,6 +13,7 @@ import functools
 import hashlib
 import json
 import os
+import socket
 import subprocess
 import sys
 import tempfile
@@ -327,8 +328,13 @@ def executor(workers: int, dask: str | None):
             yield pool
         return
     from distributed import Client
+    from distributed.comm.addressing import parse_address, parse_host_port
 
     try:
+        scheme, location = parse_address(dask)
+        if scheme == "tcp" and location.rpartition(":")[2].isdigit():
+            # A refused port is named at once, not after Client's 10 s of retries.
+            socket.create_connection(parse_host_port(location), timeout=10).close()
         client = Client(dask, timeout=10)
     except (OSError, TimeoutError) as error:
         raise RuntimeError(f"--dask {dask}: no Dask scheduler answers there ({error})") from None
