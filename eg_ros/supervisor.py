@@ -29,7 +29,7 @@ def executable(node: str) -> Path:
     except PackageNotFoundError:
         raise ExperimentError(
             "package eg_ros is not built or not on AMENT_PREFIX_PATH; run "
-            "python3 scripts/bootstrap.py (or colcon build --paths . eg_ros_interfaces)"
+            "python3 scripts/bootstrap.py"
         ) from None
     path = prefix / "lib" / "eg_ros" / node
     if not path.exists():
