@@ -226,3 +226,44 @@ def test_the_explorer_starts_its_clock_once_its_first_steps_services_are_discove
     finally:
         rclpy.shutdown(context=context)
         lock.close()
+
+
+def test_waiting_for_answers_on_the_events_executor_keeps_no_memory_per_call(busy_service):
+    # rclpy's EventsExecutor.spin_until_future_complete keeps about 25 bytes a call: 2,000 calls
+    # through it grew by about 50 KiB, block after block. The explorer waits with spin_until_done.
+    import tracemalloc
+
+    from rclpy.experimental import EventsExecutor
+
+    from eg_ros.nodes.calls import spin_until_done
+
+    context, _, flooding = busy_service
+    flooding.clear()  # the server answers only us
+    node = rclpy.create_node("steady", context=context)
+    client = node.create_client(GetParameterTypes, "busy", qos_profile=SERVICE_QOS)
+    assert client.wait_for_service(timeout_sec=10)
+    executor = EventsExecutor(context=context)
+    executor.add_node(node)
+
+    def calls(count: int) -> None:
+        for _ in range(count):
+            response, _ = call_until_answered(
+                client,
+                GetParameterTypes.Request(),
+                lambda future, seconds: spin_until_done(executor, future, seconds, 0.05),
+                resend_after=5.0,
+                deadline=time.monotonic() + 20,
+            )
+            assert response is not None
+
+    calls(500)  # rclpy's and the allocator's pools fill first
+    tracemalloc.start()
+    try:
+        calls(2000)
+        before = tracemalloc.get_traced_memory()[0]
+        calls(2000)
+        grown = tracemalloc.get_traced_memory()[0] - before
+    finally:
+        tracemalloc.stop()
+        executor.shutdown()
+    assert grown < 10_000, f"{grown} bytes kept by 2,000 calls"

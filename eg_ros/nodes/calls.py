@@ -10,6 +10,7 @@ from typing import Callable
 
 import numpy as np
 from rclpy.client import Client
+from rclpy.executors import Executor
 from rclpy.task import Future
 
 from eg_ros.nodes.executor import SHUTDOWN_CHECK_PERIOD
@@ -97,6 +98,17 @@ class CallTimes:
                 f"{name},{seconds:.6f},{sends}\n" for name, seconds, sends in self.rows
             )
         os.replace(partial, path)
+
+
+def spin_until_done(executor: Executor, future: Future, seconds: float, slice_: float) -> None:
+    """Serve ``executor``'s callbacks until ``future`` is done or ``seconds`` have passed, in
+    spin_once slices of ``slice_`` s (always the same: see ExplorerNode._spin_for).
+
+    Not spin_until_future_complete: rclpy's EventsExecutor keeps about 25 bytes of every future it
+    spins until complete, and an explorer making two calls a step grew without end."""
+    deadline = time.monotonic() + seconds
+    while not future.done() and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=slice_)
 
 
 def call_until_answered(

@@ -23,6 +23,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.task import Future
 from std_msgs.msg import Bool, String
 from visualization_msgs.msg import MarkerArray
 
@@ -34,7 +35,7 @@ from eg_ros.core.world import Transition
 from eg_ros.nodes.parameters import declare_settings
 from eg_ros.settings import NODE_SETTINGS
 from eg_ros.nodes.answers import RETRY_LATER
-from eg_ros.nodes.calls import call_until_answered, CallTimes, Latencies
+from eg_ros.nodes.calls import call_until_answered, CallTimes, Latencies, spin_until_done
 from eg_ros.nodes.executor import exit_with, spin
 from eg_ros.nodes.goals import (
     COMPLETE,
@@ -197,7 +198,7 @@ class ExplorerNode(Node):
                 response, sent = call_until_answered(
                     client,
                     request,
-                    self.executor_.spin_until_future_complete,
+                    self._spin_until,
                     self.values["resend_after"],
                     time.monotonic() + self.values["service_timeout"],
                     client.service_is_ready,
@@ -229,6 +230,9 @@ class ExplorerNode(Node):
         for client in clients:
             while not client.service_is_ready() and time.monotonic() < deadline:
                 self._spin_for(0.05)
+
+    def _spin_until(self, future: Future, seconds: float) -> None:
+        spin_until_done(self.executor_, future, seconds, SPIN_SLICE)
 
     def _spin_for(self, seconds: float) -> None:
         """Serve callbacks (parameter requests, ...) for ``seconds`` instead of sleeping.
