@@ -42,7 +42,9 @@ def test_claim_table_is_built_from_cached_runs(tmp_path):
     best = fidelity_report.write(tmp_path / "report", results, records, setup, {})
     report = (tmp_path / "report" / "REPORT.md").read_text()
     assert "| Fig. | claim | transition, all | try-outs, neighbours |" in report
-    assert best in readings and f"**Best reading: {best}.**" in report
+    scores = {r.reading: fidelity.robust_count(r) for r in results}
+    tie = fidelity_report._tie(best, scores)
+    assert best in readings and f"**Best reading: {best}{tie}.**" in report
     for figure in ("coverage_vs_steps", "shares_vs_steps", "decomposition_vs_steps", "heat_maps"):
         assert (tmp_path / "report" / f"{figure}.png").read_bytes()[:4] == b"\x89PNG"
     # The coverage row states the least coverage of the cached runs, per room size.
@@ -156,3 +158,11 @@ def test_the_cache_key_follows_the_code_not_its_documentation():
     )
     assert _code_of(documented) == _code_of("def f(x):\n    return 2 * x\n")
     assert _code_of(documented) != _code_of("def f(x):\n    return 3 * x\n")
+
+
+def test_a_tie_for_the_best_reading_is_said_not_hidden():
+    scores = {"transition, all": 13, "transition, neighbours": 15, "try-outs, neighbours": 15}
+    said = fidelity_report._tie("transition, neighbours", scores)
+    assert said.startswith(", tied with try-outs, neighbours:")
+    scores["try-outs, neighbours"] = 14
+    assert fidelity_report._tie("transition, neighbours", scores) == ""

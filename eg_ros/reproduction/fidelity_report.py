@@ -213,6 +213,18 @@ def _table(results: list[ReadingResult], attribute: str, with_late: bool) -> lis
     return lines
 
 
+def _tie(best: str, scores: dict[str, int]) -> str:
+    """``, tied with ...`` where other readings score as ``best`` does (the first in the table's
+    order is the one taken), else nothing."""
+    tied = [name for name, score in scores.items() if score == scores[best] and name != best]
+    if not tied:
+        return ""
+    return (
+        f", tied with {', '.join(tied)}: the first of the tied in the table's order is taken for"
+        " the runs below, and the choice between them is the unseen seeds' and rooms'"
+    )
+
+
 def findings(
     results: list[ReadingResult],
     scores: dict,
@@ -223,7 +235,7 @@ def findings(
 ) -> list[str]:
     """The study's conclusions as sentences, every number taken from the runs."""
     lines = [
-        f"- **Best reading: {best}** ({scores[best]} claims hold robustly; "
+        f"- **Best reading: {best}**{_tie(best, scores)} ({scores[best]} claims hold robustly; "
         + ", ".join(f"{name}: {score}" for name, score in scores.items() if name != best)
         + ")."
     ]
@@ -460,7 +472,7 @@ def write(
         "Robust score (paper claims holding on the whole run and in the last window, plus"
         " room-size claims holding): "
         + ", ".join(f"{name}: {scores[name]}" for name in readings)
-        + f". **Best reading: {best}.**",
+        + f". **Best reading: {best}{_tie(best, scores)}.**",
         "",
     ]
     lines += ["## Values", ""]
