@@ -129,12 +129,14 @@ def test_without_respawn_a_dead_node_ends_the_run_naming_it(tmp_path):
 
 
 def test_a_node_alive_but_stuck_ends_the_run_naming_the_stall(tmp_path):
-    # SIGSTOP: the empowerment node stays alive and answers nothing, so no respawn can help.
+    # SIGSTOP: the explorer stays alive and does nothing, so no respawn can help. Not a server: the
+    # run script may still be waiting for a server's discovery when the explorer, started beside
+    # them, has taken its first steps.
     process, out = start_run(
         tmp_path, "--criterion", "eg", "--stall-timeout", "6", "--progress-every", "10"
     )
     wait_for_recorded(out, 50)
-    pid = json.loads((out / "nodes.json").read_text())["empowerment"]["pid"]
+    pid = json.loads((out / "nodes.json").read_text())["explorer"]["pid"]
     os.kill(pid, signal.SIGSTOP)
     try:
         _, stderr = process.communicate(timeout=120)
