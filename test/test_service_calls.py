@@ -229,9 +229,10 @@ def test_the_explorer_starts_its_clock_once_its_first_steps_services_are_discove
 
 
 def test_waiting_for_answers_on_the_events_executor_keeps_no_memory_per_call(busy_service):
-    # rclpy's EventsExecutor.spin_until_future_complete keeps about 25 bytes a call, block after
-    # block: 2,000 calls through it kept 68 KB. The explorer waits with spin_until_done, whose
-    # 2,000 calls after the warm-up keep well under 15 bytes a call (rclpy's pools still fill).
+    # rclpy's EventsExecutor.spin_until_future_complete keeps about 25 bytes a call in every block
+    # of calls: about 12 KB a block of 500. spin_until_done, the explorer's wait, keeps nothing
+    # per call once rclpy's and tracemalloc's pools are full. Under load the pools fill over
+    # several blocks, growth falling block by block; a leak keeps every block above 12 KB.
     import tracemalloc
 
     from rclpy.experimental import EventsExecutor
@@ -259,12 +260,14 @@ def test_waiting_for_answers_on_the_events_executor_keeps_no_memory_per_call(bus
 
     calls(500)  # rclpy's and the allocator's pools fill first
     tracemalloc.start()
+    grown = []
     try:
-        calls(1000)
-        before = tracemalloc.get_traced_memory()[0]
-        calls(2000)
-        grown = tracemalloc.get_traced_memory()[0] - before
+        calls(500)  # and tracemalloc's own
+        for _ in range(8):
+            before = tracemalloc.get_traced_memory()[0]
+            calls(500)
+            grown.append(tracemalloc.get_traced_memory()[0] - before)
     finally:
         tracemalloc.stop()
         executor.shutdown()
-    assert grown < 30_000, f"{grown} bytes kept by 2,000 calls"
+    assert min(grown) < 4_000, f"bytes kept by each block of 500 calls: {grown}"
