@@ -5,7 +5,7 @@ Runs launch/eg_ros.launch.py (installed) three times in a session of its own: a 
 end (seconds from start to return, and whether any process was left), then a long one stopped by
 SIGINT once the explorer explores (seconds from the signal until no node is left, and until no
 process of the session, the launch included, is left). Needs launch_ros: ROS 2's, or the
-packages test/test_launch.py builds into build/launch."""
+packages scripts/launch_packages.py builds into build/launch (built here if needed)."""
 
 from __future__ import annotations
 
@@ -38,16 +38,7 @@ RUN_LAUNCH = (
 
 
 def environment(domain: int) -> dict:
-    env = node_environment(domain)
-    prefix = ROOT / "build" / "launch"
-    sites = list(prefix.glob("lib/python3*/site-packages"))
-    if sites:
-        env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(sites[0]), env.get("PYTHONPATH")]))
-        env["AMENT_PREFIX_PATH"] = os.pathsep.join([env["AMENT_PREFIX_PATH"], str(prefix)])
-        env["LD_LIBRARY_PATH"] = os.pathsep.join(
-            filter(None, [str(prefix / "lib"), env.get("LD_LIBRARY_PATH")])
-        )
-    return env
+    return with_launch_packages(node_environment(domain))
 
 
 def alive(process: subprocess.Popen, nodes_only: bool = False) -> bool:
@@ -80,6 +71,8 @@ def main() -> int:
     parser.add_argument("--steps", type=int, default=300, help="steps of the short run")
     parser.add_argument("--repeats", type=int, default=3, help="runs of each kind")
     arguments = parser.parse_args()
+    if not ensure_built(dict(os.environ)):
+        raise SystemExit("launch_ros does not import here and ../shared/ros-launch is not there")
     # A domain no other eg_ros run of this machine holds (tests and runs take the same locks).
     domain, lock = claim_domain_id(None)
     with lock, tempfile.TemporaryDirectory(prefix="eg_ros_launch_bench_") as scratch:
@@ -115,6 +108,7 @@ if __name__ == "__main__":
 sys.path.insert(0, str(ROOT))
 
 from eg_ros.domains import claim_domain_id, node_environment  # noqa: E402
+from launch_packages import ensure_built, with_launch_packages  # noqa: E402
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -7,12 +7,14 @@ them ``world_record`` and ``model_record`` in the parameter file so that a resta
 graph down: ``ros2 launch`` returns 0, or 1 if the explorer or a node that is not respawned
 failed."""
 
+import shutil
+import tempfile
 from pathlib import Path
 
 import yaml
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction, RegisterEventHandler, Shutdown
-from launch.event_handlers import OnProcessExit
+from launch.event_handlers import OnProcessExit, OnShutdown
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
@@ -73,9 +75,25 @@ def node_sections(path: str) -> dict[str, dict]:
     return {name: {**wildcard, **own[name]} for name in NODES}
 
 
+def _parameter_files(sections: dict[str, dict]) -> tuple[Path, dict[str, str]]:
+    """Each node's parameters in a file of its own, in a new folder; (the folder, each node's
+    file).
+
+    launch_ros would write a dict of parameters to a temporary file it never deletes
+    (ros2/launch_ros#5): four files in /tmp per launch. These go with the launch's shutdown."""
+    folder = Path(tempfile.mkdtemp(prefix="eg_ros_launch_"))
+    files = {}
+    for name, parameters in sections.items():
+        files[name] = str(folder / f"{name}.yaml")
+        Path(files[name]).write_text(yaml.safe_dump({"/**": {"ros__parameters": parameters}}))
+    return folder, files
+
+
 def _graph(context) -> list:
     """The four nodes with their parameters, and what happens when each one ends."""
     sections = node_sections(LaunchConfiguration("params_file").perform(context))
+    sections["explorer"] = {**sections["explorer"], "exit_when_done": True}
+    folder, files = _parameter_files(sections)
     common = {
         "package": "eg_ros",
         "namespace": LaunchConfiguration("namespace"),
@@ -86,7 +104,7 @@ def _graph(context) -> list:
         Node(
             executable=name,
             name=name,
-            parameters=[sections[name]],
+            parameters=[files[name]],
             respawn=LaunchConfiguration("respawn"),
             respawn_delay=1.0,
             **common,
@@ -96,7 +114,7 @@ def _graph(context) -> list:
     explorer = Node(
         executable="explorer",
         name="explorer",
-        parameters=[{**sections["explorer"], "exit_when_done": True}],
+        parameters=[files["explorer"]],
         **common,
     )
     handlers = [
@@ -105,6 +123,11 @@ def _graph(context) -> list:
     ]
     handlers.append(
         RegisterEventHandler(OnProcessExit(target_action=explorer, on_exit=_on_exit(False)))
+    )
+    handlers.append(
+        RegisterEventHandler(
+            OnShutdown(on_shutdown=lambda event, context: shutil.rmtree(folder, True))
+        )
     )
     return [*servers, explorer, *handlers]
 

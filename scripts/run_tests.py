@@ -10,6 +10,9 @@ process); a file's tests that start processes (marker ``process``) stay on one w
 runs only the tests that start no process and leaves out the long reference comparisons (marker
 ``slow``).
 
+The set-up also builds the launch packages the launch tests need, where ROS 2's do not import
+(scripts/launch_packages.py), before the first test.
+
 ``--with-load N`` keeps N cores busy (one ``while True: pass`` process each) for the whole run: the
 suite must pass on a shared machine too."""
 
@@ -39,7 +42,8 @@ if __name__ == "__main__":
         load = int(arguments.pop(at + 1))
         arguments.pop(at)
     selection = []
-    if "--quick" in arguments:
+    quick = "--quick" in arguments
+    if quick:
         arguments.remove("--quick")
         selection = ["-m", "not process and not slow"]
     if not any(a == "-n" or a.startswith(("-n=", "--numprocesses")) for a in arguments):
@@ -52,6 +56,14 @@ if __name__ == "__main__":
     )
     from cpu_load import busy_cores
 
+    if not quick and (not named or any("test_launch" in a for a in arguments)):
+        import launch_packages
+
+        try:
+            launch_packages.ensure_built(dict(os.environ), bootstrap.log)
+        except launch_packages.LaunchBuildError as error:
+            print(f"eg_ros set-up failed: {error}", file=sys.stderr)
+            raise SystemExit(2) from None
     with busy_cores(load):
         code = pytest.main(
             [

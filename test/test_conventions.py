@@ -34,8 +34,9 @@ PYTHON_KEYS = {
     "minigrid": "python3-minigrid-pip",
     "setuptools": "python3-setuptools",
 }
-#: ROS packages the launch file imports: on no registry reached here (the launch tests build them
-#: into build/launch, outside the ament index this test reads), in every ROS 2 installation.
+#: ROS packages the launch file imports: on no registry reached here (scripts/launch_packages.py
+#: builds them into build/launch, outside the ament index this test reads), in every ROS 2
+#: installation.
 LAUNCH_PACKAGES = {"launch", "launch_ros"}
 #: Our own modules, the test helpers beside the tests, the scripts' modules and the benchmarks' map
 #: generator.
@@ -43,6 +44,7 @@ LOCAL = {
     "eg_ros",
     "bootstrap",
     "cpu_load",
+    "launch_packages",
     "reproduce_paper",
     "reference_impl",
     "two_hosts",

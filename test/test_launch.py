@@ -1,13 +1,13 @@
 """The launch file through launch.LaunchService, what `ros2 launch eg_ros eg_ros.launch.py` runs.
 
-The launch packages come from ROS 2 where it is installed; otherwise they are built once (per
-source archive) from ../shared/ros-launch into build/launch. Without either the tests are skipped,
-saying why. Each launch runs in a process of its own (LaunchService must own its main thread and
-the nodes' signals), in its own session, so that "nothing left running" can be checked."""
+The launch packages come from ROS 2 where it is installed; otherwise from build/launch, which
+scripts/launch_packages.py builds from ../shared/ros-launch (scripts/run_tests.py, before the
+tests start). Without either the tests are skipped, saying why. Each launch runs in a process of
+its own (LaunchService must own its main thread and the nodes' signals), in its own session, so
+that "nothing left running" can be checked."""
 
 from __future__ import annotations
 
-import hashlib
 import os
 import signal
 import subprocess
@@ -22,14 +22,16 @@ from eg_ros.core.explorer import ExplorerConfig, explore
 from eg_ros.core.world import GridWorld
 from eg_ros.domains import claim_domain_id, node_environment
 from eg_ros.transition_record import read_transitions
+from launch_packages import (
+    BUILD_SCRIPT,
+    LAUNCH_PATHS,
+    ensure_built,
+    has_launch_ros,
+    with_launch_packages,
+)
 
 pytestmark = pytest.mark.process
 
-ROOT = Path(__file__).resolve().parents[1]
-BUILD_SCRIPT = ROOT.parent / "shared" / "ros-launch" / "build.sh"
-PREFIX = ROOT / "build" / "launch"
-#: The variables that find the launch packages.
-LAUNCH_PATHS = ("PYTHONPATH", "AMENT_PREFIX_PATH", "LD_LIBRARY_PATH")
 RUN_LAUNCH = """
 import sys
 from ament_index_python.packages import get_package_share_directory
@@ -49,49 +51,26 @@ sys.exit(service.run())
 """
 
 
-def _has_launch_ros(env: dict) -> bool:
-    probe = [sys.executable, "-c", "from launch import LaunchService; import launch_ros"]
-    # Not from the checkout, whose launch/ folder would pass for the launch package.
-    return subprocess.run(probe, env=env, capture_output=True, cwd="/").returncode == 0
-
-
 @pytest.fixture(scope="module")
 def launch_env() -> dict:
     """The environment in which launch_ros imports: this one, or this one plus the packages
-    built from ../shared/ros-launch."""
-    env = dict(os.environ)
-    if _has_launch_ros(env):
-        return env
-    if not BUILD_SCRIPT.exists():
+    built from ../shared/ros-launch (scripts/run_tests.py builds them before the tests)."""
+    if not ensure_built(dict(os.environ)):
         pytest.skip(f"launch_ros does not import and {BUILD_SCRIPT} is not there to build it")
-    archive = BUILD_SCRIPT.parent / "src.tgz"
-    stamp = PREFIX / ".source-digest"
-    digest = hashlib.sha256(archive.read_bytes()).hexdigest()
-    if not stamp.exists() or stamp.read_text() != digest:
-        built = subprocess.run(
-            ["bash", str(BUILD_SCRIPT), str(PREFIX), sys.prefix],
-            capture_output=True,
-            text=True,
-        )
-        assert built.returncode == 0, built.stdout + built.stderr
-        stamp.write_text(digest)
-    site = next(PREFIX.glob("lib/python3*/site-packages"))
-    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(site), env.get("PYTHONPATH")]))
-    env["AMENT_PREFIX_PATH"] = os.pathsep.join([env["AMENT_PREFIX_PATH"], str(PREFIX)])
-    env["LD_LIBRARY_PATH"] = os.pathsep.join(
-        filter(None, [str(PREFIX / "lib"), env.get("LD_LIBRARY_PATH")])
-    )
-    assert _has_launch_ros(env), "the launch packages were built but do not import"
+    env = with_launch_packages(dict(os.environ))
+    assert has_launch_ros(env), "the launch packages were built but do not import"
     return env
 
 
 def start_launch(env: dict, log: Path, *arguments: str) -> tuple[subprocess.Popen, object]:
     """A launch of eg_ros.launch.py with ``arguments`` (name:=value) on a free domain, in a new
-    session, its output into the file ``log`` (a pipe nobody reads would stall it); returns the
-    process and the domain's lock."""
+    session, its output into the file ``log`` (a pipe nobody reads would stall it), its temporary
+    files into launch_tmp beside ``log``; returns the process and the domain's lock."""
     domain, lock = claim_domain_id(None)
     run_env = node_environment(domain)
     run_env.update({name: env[name] for name in LAUNCH_PATHS if name in env})
+    run_env["TMPDIR"] = str(launch_tmp(log))
+    launch_tmp(log).mkdir(exist_ok=True)
     process = subprocess.Popen(
         [sys.executable, "-c", RUN_LAUNCH, *arguments],
         env=run_env,
@@ -102,6 +81,11 @@ def start_launch(env: dict, log: Path, *arguments: str) -> tuple[subprocess.Pope
         cwd="/",
     )
     return process, lock
+
+
+def launch_tmp(log: Path) -> Path:
+    """The temporary folder of the launch whose output is ``log``."""
+    return log.parent / "launch_tmp"
 
 
 def session_alive(process: subprocess.Popen) -> bool:
@@ -146,6 +130,7 @@ def test_a_short_run_ends_by_itself_with_the_cores_transitions(launch_env, tmp_p
     output = finish(process, lock, log)
     assert process.returncode == 0, output[-3000:]
     assert not session_alive(process), "a node outlived the launch"
+    assert not list(launch_tmp(log).iterdir()), "the launch left temporary files"
     executed = np.array(read_transitions(record))
     core = explore(
         GridWorld.from_preset("action_noise_small", seed=4),
@@ -209,5 +194,6 @@ def test_ctrl_c_stops_every_node(launch_env, tmp_path):
             time.sleep(0.05)
         assert not session_alive(process), "nodes still running after Ctrl-C"
         assert process.wait(timeout=5) == 0
+        assert not list(launch_tmp(log).iterdir()), "the launch left temporary files"
     finally:
         finish(process, lock, log, timeout=5)
