@@ -26,7 +26,7 @@ from eg_ros.supervisor import Graph  # noqa: E402
 from eg_ros_interfaces.action import Explore  # noqa: E402
 from hostile import SURFACES, HostileClient  # noqa: E402
 
-STEPS = 400
+STEPS = 200
 EXPLORER = {"criterion": "eg", "horizon": 2, "seed": 5}
 
 

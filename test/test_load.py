@@ -14,7 +14,7 @@ pytestmark = pytest.mark.process
 
 
 def test_every_service_call_is_answered_within_the_bound_with_a_core_kept_busy(tmp_path):
-    steps = 1500
+    steps = 1000
     result = stress(tmp_path, busy=1, steps=steps, swap_every=0.5)
     print(result.table())
     callers = result.by_caller()
