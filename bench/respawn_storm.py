@@ -1,0 +1,135 @@
+#!/usr/bin/env python3
+"""Kill every node of a running graph over and over, at random moments: each run SIGKILLs each
+of the four nodes up to three times (the most a run respawns), in a random order, a random 0.2 to
+--gap s apart, so that a node may die while another is still being respawned or catching up.
+
+A sharper search for the respawn hang than bench/fault_loop.py, which kills one node a run at a
+fixed step: here every run respawns up to 12 times, with --load cores kept busy. Each run must end
+by itself (exit 0, within --timeout), equal the core run of its steps and hold each step exactly
+once; a run that does not keeps its output in --keep. Runs use scripts/run_experiment.py with
+--stall-timeout, so a stuck graph ends with every node's last log lines. Prints a line per run and
+a table per criterion."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "scripts"))
+import bootstrap  # noqa: E402
+from cpu_load import busy_cores  # noqa: E402
+
+NODES = ("gridworld", "model", "empowerment", "explorer")
+CRITERIA = ("ig", "eg", "pe")
+
+
+def alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # A zombie is dead too: its parent, the run script, has not reaped it yet.
+    status = Path(f"/proc/{pid}/status")
+    return status.exists() and "State:\tZ" not in status.read_text()
+
+
+def node_pid(out: Path, node: str) -> int | None:
+    try:
+        return json.loads((out / "nodes.json").read_text())[node]["pid"]
+    except (OSError, ValueError, KeyError):
+        return None
+
+
+def one_run(folder: Path, criterion: str, steps: int, gap: float, seed: int,
+            timeout: float) -> tuple[bool, int, float, str]:
+    """One run under a storm of kills; (passed, kills, seconds, output)."""
+    out = folder / "run"
+    started = time.monotonic()
+    process = subprocess.Popen(
+        [
+            sys.executable, str(ROOT / "scripts" / "run_experiment.py"),
+            "--world", "lava_room", "--steps", str(steps), "--seed", str(seed),
+            "--criterion", criterion, "--horizon", "1", "--out", str(out),
+            "--compare-core", "--quiet", "--stall-timeout", "60",
+        ],
+        cwd=folder, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )
+    chooser = random.Random(seed)
+    victims = [node for node in NODES for _ in range(3)]
+    chooser.shuffle(victims)
+    kills = 0
+    for victim in victims:
+        time.sleep(chooser.uniform(0.2, gap))
+        # The victim's live process: wait while it is being respawned.
+        deadline = time.monotonic() + 60
+        while process.poll() is None and time.monotonic() < deadline:
+            pid = node_pid(out, victim)
+            if pid is not None and alive(pid):
+                os.kill(pid, signal.SIGKILL)
+                kills += 1
+                break
+            time.sleep(0.05)
+        if process.poll() is not None:
+            break
+    try:
+        output, _ = process.communicate(timeout=max(1.0, timeout - (time.monotonic() - started)))
+    except subprocess.TimeoutExpired:
+        process.kill()
+        output = f"TIMEOUT after {timeout} s\n{process.communicate()[0]}"
+        return False, kills, time.monotonic() - started, output
+    seconds = time.monotonic() - started
+    if process.returncode != 0:
+        return False, kills, seconds, output
+    summary = json.loads((out / "summary.json").read_text())
+    passed = (
+        summary["graph_equals_core"] is True
+        and summary["model_transitions"] == summary["recorded_transitions"] == steps
+        and sum(summary["respawns"].values()) == kills
+    )
+    return passed, kills, seconds, output + "\n" + json.dumps(summary)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--runs", type=int, default=20)
+    parser.add_argument("--steps", type=int, default=4000)
+    parser.add_argument("--gap", type=float, default=3.0, help="most seconds between two kills")
+    parser.add_argument("--timeout", type=float, default=600.0, help="seconds a run may take")
+    parser.add_argument("--load", type=int, default=1, help="cores kept busy (default 1)")
+    parser.add_argument("--keep", type=Path, default=Path("/tmp/eg_ros_respawn_storm"))
+    arguments = parser.parse_args()
+    arguments.keep.mkdir(parents=True, exist_ok=True)
+    rows: dict[str, list[tuple[bool, int, float]]] = {c: [] for c in CRITERIA}
+    with busy_cores(arguments.load):
+        for run in range(arguments.runs):
+            criterion = CRITERIA[run % len(CRITERIA)]
+            with tempfile.TemporaryDirectory(prefix="eg_ros_storm_") as scratch:
+                passed, kills, seconds, output = one_run(
+                    Path(scratch), criterion, arguments.steps, arguments.gap, run,
+                    arguments.timeout,
+                )
+            rows[criterion].append((passed, kills, seconds))
+            if not passed:
+                (arguments.keep / f"{run:03d}_{criterion}.log").write_text(output)
+            print(f"[{run + 1}/{arguments.runs}] {criterion}: {kills} kills, "
+                  f"{'ok' if passed else 'FAILED'} in {seconds:.0f} s", flush=True)
+    print("\n| criterion | runs | kills | failed | slowest (s) |\n| --- | --- | --- | --- | --- |")
+    for criterion, done in rows.items():
+        if done:
+            print(f"| {criterion} | {len(done)} | {sum(k for _, k, _ in done)} | "
+                  f"{sum(not ok for ok, _, _ in done)} | {max(s for _, _, s in done):.0f} |")
+    return int(any(not ok for done in rows.values() for ok, _, _ in done))
+
+
+if __name__ == "__main__":
+    bootstrap.reexec_in_environment(__file__, sys.argv[1:])
+    raise SystemExit(main())
