@@ -36,7 +36,9 @@ def reachable(table: np.ndarray, initial: np.ndarray) -> np.ndarray:
 
 @functools.lru_cache(maxsize=16)
 def _exact_empowerment(key: bytes, shape: tuple, horizon: int) -> np.ndarray:
-    table = np.frombuffer(key).reshape(shape)
+    # A copy: frombuffer's array is read-only, which numba compiles as a signature of its own (for
+    # seconds, at the first run's end) where the set-up's kernels are writable arrays.
+    table = np.frombuffer(key).reshape(shape).copy()
     return empowerment_landscape(table, horizon, max_iterations=5000).capacity
 
 
