@@ -37,8 +37,12 @@ RUN_LAUNCH = (
 )
 
 
-def environment(domain: int) -> dict:
-    return with_launch_packages(node_environment(domain))
+def environment(domain: int, launch: dict) -> dict:
+    """A launch's environment on ``domain``: the nodes', with ``launch``'s paths to the launch
+    packages."""
+    env = node_environment(domain)
+    env.update({name: launch[name] for name in LAUNCH_PATHS if name in launch})
+    return env
 
 
 def alive(process: subprocess.Popen, nodes_only: bool = False) -> bool:
@@ -49,10 +53,10 @@ def alive(process: subprocess.Popen, nodes_only: bool = False) -> bool:
     return bool(pids - {process.pid}) if nodes_only else bool(pids)
 
 
-def launch(params: Path, log: Path, domain: int) -> subprocess.Popen:
+def launch(params: Path, log: Path, env: dict) -> subprocess.Popen:
     return subprocess.Popen(
         [sys.executable, "-c", RUN_LAUNCH, f"params_file:={params}"],
-        env=environment(domain),
+        env=env,
         stdout=log.open("w"),
         stderr=subprocess.STDOUT,
         start_new_session=True,
@@ -71,22 +75,24 @@ def main() -> int:
     parser.add_argument("--steps", type=int, default=300, help="steps of the short run")
     parser.add_argument("--repeats", type=int, default=3, help="runs of each kind")
     arguments = parser.parse_args()
-    if not ensure_built(dict(os.environ)):
+    launch_env = launch_environment(dict(os.environ))
+    if launch_env is None:
         raise SystemExit("launch_ros does not import here and ../shared/ros-launch is not there")
     # A domain no other eg_ros run of this machine holds (tests and runs take the same locks).
     domain, lock = claim_domain_id(None)
+    env = environment(domain, launch_env)
     with lock, tempfile.TemporaryDirectory(prefix="eg_ros_launch_bench_") as scratch:
         folder = Path(scratch)
         for repeat in range(arguments.repeats):
             started = time.monotonic()
-            process = launch(params_file(folder, arguments.steps), folder / "short.log", domain)
+            process = launch(params_file(folder, arguments.steps), folder / "short.log", env)
             code = process.wait(timeout=600)
             print(
                 f"run {repeat}: {arguments.steps} steps, launch returned {code} after "
                 f"{time.monotonic() - started:.1f} s; processes left: {alive(process)}"
             )
             log = folder / "long.log"
-            process = launch(params_file(folder, 50_000), log, domain)
+            process = launch(params_file(folder, 50_000), log, env)
             while "exploring from state" not in log.read_text():
                 time.sleep(0.05)
             os.killpg(process.pid, signal.SIGINT)
@@ -108,7 +114,7 @@ if __name__ == "__main__":
 sys.path.insert(0, str(ROOT))
 
 from eg_ros.domains import claim_domain_id, node_environment  # noqa: E402
-from launch_packages import ensure_built, with_launch_packages  # noqa: E402
+from launch_packages import LAUNCH_PATHS, launch_environment  # noqa: E402
 
 if __name__ == "__main__":
     raise SystemExit(main())

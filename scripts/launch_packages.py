@@ -38,34 +38,29 @@ def is_built() -> bool:
     return stamp.exists() and archive.exists() and stamp.read_text() == _source_digest()
 
 
-def ensure_built(env: dict[str, str], log: Callable[[str], None] = print) -> bool:
-    """Build the launch packages unless ROS 2's import or today's build is there, saying so with
-    ``log``; False if neither is possible (no build script beside the checkout)."""
-    if has_launch_ros(env) or is_built():
-        return True
-    if not BUILD_SCRIPT.exists():
-        return False
-    log(f"build the launch packages (for the launch tests) into {PREFIX}: {BUILD_SCRIPT}")
-    built = subprocess.run(
-        ["bash", str(BUILD_SCRIPT), str(PREFIX), sys.prefix], capture_output=True, text=True
-    )
-    if built.returncode != 0:
-        raise LaunchBuildError(
-            f"{BUILD_SCRIPT} failed (exit {built.returncode}):\n{built.stdout}{built.stderr}"
-        )
-    (PREFIX / ".source-digest").write_text(_source_digest())
-    return True
-
-
-def with_launch_packages(env: dict[str, str]) -> dict[str, str]:
-    """``env`` plus the paths of the packages in build/launch, if ROS 2's do not import."""
-    env = dict(env)
+def launch_environment(
+    env: dict[str, str], log: Callable[[str], None] = print
+) -> dict[str, str] | None:
+    """``env`` if ROS 2's launch packages import under it, else ``env`` plus the paths of those in
+    build/launch, built first (saying so with ``log``) unless today's build is there; None if
+    neither is possible (no build script beside the checkout)."""
     if has_launch_ros(env):
-        return env
-    sites = sorted(PREFIX.glob("lib/python3*/site-packages"))
-    if not sites:
-        return env
-    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(sites[-1]), env.get("PYTHONPATH")]))
+        return dict(env)
+    if not is_built():
+        if not BUILD_SCRIPT.exists():
+            return None
+        log(f"build the launch packages (for the launch tests) into {PREFIX}: {BUILD_SCRIPT}")
+        built = subprocess.run(
+            ["bash", str(BUILD_SCRIPT), str(PREFIX), sys.prefix], capture_output=True, text=True
+        )
+        if built.returncode != 0:
+            raise LaunchBuildError(
+                f"{BUILD_SCRIPT} failed (exit {built.returncode}):\n{built.stdout}{built.stderr}"
+            )
+        (PREFIX / ".source-digest").write_text(_source_digest())
+    env = dict(env)
+    site = sorted(PREFIX.glob("lib/python3*/site-packages"))[-1]
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(site), env.get("PYTHONPATH")]))
     env["AMENT_PREFIX_PATH"] = os.pathsep.join(
         filter(None, [env.get("AMENT_PREFIX_PATH"), str(PREFIX)])
     )

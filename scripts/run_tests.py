@@ -60,7 +60,7 @@ if __name__ == "__main__":
         import launch_packages
 
         try:
-            launch_packages.ensure_built(dict(os.environ), bootstrap.log)
+            launch_packages.launch_environment(dict(os.environ), bootstrap.log)
         except launch_packages.LaunchBuildError as error:
             print(f"eg_ros set-up failed: {error}", file=sys.stderr)
             raise SystemExit(2) from None

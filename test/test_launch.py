@@ -22,13 +22,7 @@ from eg_ros.core.explorer import ExplorerConfig, explore
 from eg_ros.core.world import GridWorld
 from eg_ros.domains import claim_domain_id, node_environment
 from eg_ros.transition_record import read_transitions
-from launch_packages import (
-    BUILD_SCRIPT,
-    LAUNCH_PATHS,
-    ensure_built,
-    has_launch_ros,
-    with_launch_packages,
-)
+from launch_packages import BUILD_SCRIPT, LAUNCH_PATHS, has_launch_ros, launch_environment
 
 pytestmark = pytest.mark.process
 
@@ -55,9 +49,9 @@ sys.exit(service.run())
 def launch_env() -> dict:
     """The environment in which launch_ros imports: this one, or this one plus the packages
     built from ../shared/ros-launch (scripts/run_tests.py builds them before the tests)."""
-    if not ensure_built(dict(os.environ)):
+    env = launch_environment(dict(os.environ))
+    if env is None:
         pytest.skip(f"launch_ros does not import and {BUILD_SCRIPT} is not there to build it")
-    env = with_launch_packages(dict(os.environ))
     assert has_launch_ros(env), "the launch packages were built but do not import"
     return env
 
