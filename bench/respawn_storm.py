@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Kill every node of a running graph over and over, at random moments: each run SIGKILLs each
-of the four nodes up to three times (the most a run respawns), in a random order, a random 0.2 to
+of the four nodes as often as a run respawns it (three times), in a random order, a random 0.2 to
 --gap s apart, so that a node may die while another is still being respawned or catching up.
 
 A sharper search for the respawn hang than bench/fault_loop.py, which kills one node a run at a
@@ -28,7 +28,11 @@ sys.path.insert(0, str(ROOT / "scripts"))
 import bootstrap  # noqa: E402
 from cpu_load import busy_cores  # noqa: E402
 
-NODES = ("gridworld", "model", "empowerment", "explorer")
+if __name__ == "__main__":
+    bootstrap.reexec_in_environment(__file__, sys.argv[1:])
+
+from eg_ros.supervisor import MAX_RESPAWNS, RESPAWNABLE  # noqa: E402
+
 CRITERIA = ("ig", "eg", "pe")
 
 
@@ -64,7 +68,7 @@ def one_run(folder: Path, criterion: str, steps: int, gap: float, seed: int,
         cwd=folder, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )
     chooser = random.Random(seed)
-    victims = [node for node in NODES for _ in range(3)]
+    victims = [node for node in RESPAWNABLE for _ in range(MAX_RESPAWNS)]
     chooser.shuffle(victims)
     kills = 0
     for victim in victims:
@@ -131,5 +135,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    bootstrap.reexec_in_environment(__file__, sys.argv[1:])
     raise SystemExit(main())
