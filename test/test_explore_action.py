@@ -78,7 +78,27 @@ class Graph:
         self.threads.append(threading.Thread(target=self._drive, args=(drive,), daemon=True))
         for thread in self.threads:
             thread.start()
-        assert self.action.wait_for_server(timeout_sec=60), "no explore action"
+
+    def ready(self) -> None:
+        """Wait for the action and the explorer's first status (inside the fixture's cleanup: a
+        graph left running would spin on into the next tests of this process)."""
+        if not self.action.wait_for_server(timeout_sec=60):
+            # What the client's graph holds, for a failure that has not been reproduced yet.
+            action = "explore/_action/"
+            servers = {
+                name: (self.client.count_services(action + name), self.client.count_clients(
+                    action + name))
+                for name in ("send_goal", "cancel_goal", "get_result")
+            }
+            topics = {
+                name: (self.client.count_publishers(action + name), self.client.count_subscribers(
+                    action + name))
+                for name in ("status", "feedback")
+            }
+            raise AssertionError(
+                f"no explore action after 60 s: (servers, clients) {servers}, (publishers,"
+                f" subscribers) {topics}, explorer failure {self.failure!r}"
+            )
         self.until(lambda: "idle" in self.status, "the explorer's first status")
 
     def _serve(self, executor) -> None:
@@ -137,6 +157,7 @@ def graph(request):
     rclpy.init(context=context, domain_id=domain)
     running = Graph(context, **getattr(request, "param", {}))
     try:
+        running.ready()
         yield running
     finally:
         rclpy.shutdown(context=context)
