@@ -146,6 +146,7 @@ class Graph:
         """Stop serving and destroy every node: a transient-local writer left alive would serve
         the next test's readers on a reused domain."""
         self._stop = True
+        self.action.destroy()  # (destroy_node leaves it on the graph)
         for node in (*self.servers, self.explorer, self.client):
             node.destroy_node()
 
@@ -278,3 +279,30 @@ def test_a_newer_goal_preempts_the_running_one(graph):
     assert done.status == Explore.Result.SUCCEEDED and graph.step == start + 25
     assert graph.history() == core_history(graph.step)
     assert np.all(graph.explorer.visits >= 0)
+
+
+def test_a_destroyed_explorer_leaves_no_action_on_the_graph():
+    # rclpy's destroy_node leaves action servers alive: the next graph on the domain met a ghost.
+    domain, lock = claim_domain_id(None)
+    contexts = [rclpy.Context(), rclpy.Context()]
+    try:
+        rclpy.init(context=contexts[0], domain_id=domain)
+        rclpy.init(context=contexts[1], domain_id=domain)
+        explorer = ExplorerNode(context=contexts[0])
+        explorer.start(GridWorld.from_preset("open_room").shape)
+        looker = rclpy.create_node("looker", context=contexts[1])
+        goals = "explore/_action/send_goal"
+        deadline = time.monotonic() + 30
+        while looker.count_services(goals) == 0:
+            assert time.monotonic() < deadline, "the explorer's action never appeared"
+            time.sleep(0.05)
+        explorer.destroy_node()
+        deadline = time.monotonic() + 30
+        while looker.count_services(goals) or looker.count_publishers("explore/_action/status"):
+            assert time.monotonic() < deadline, "the destroyed explorer's action stayed"
+            time.sleep(0.05)
+        looker.destroy_node()
+    finally:
+        for context in contexts:
+            rclpy.try_shutdown(context=context)
+        lock.close()

@@ -81,7 +81,15 @@ class ExplorerNode(Node):
         # Every call's row only where a CSV of them is asked for: a long run keeps no list.
         self.call_times = CallTimes(keep_rows=bool(self.values["call_log"]))
         self.executor_: Executor | None = None
+        self.explore_action: ActionServer | None = None
         learn_world(self, self.start)
+
+    def destroy_node(self) -> None:
+        # rclpy's destroy_node leaves a node's action servers alive: the action would stay on the
+        # graph, served by nobody, until the garbage collector freed this node.
+        if self.explore_action is not None:
+            self.explore_action.destroy()
+        super().destroy_node()
 
     def start(self, shape: WorldShape) -> None:
         """Explore a world of ``shape``: the clients, publishers, the action and the counts
@@ -109,7 +117,7 @@ class ExplorerNode(Node):
                 OccupancyGrid, "empowerment_landscape", self.on_landscape, LATCHED_QOS
             )
         # Reentrant: an executing goal awaits its result while the loop runs the goal.
-        ActionServer(
+        self.explore_action = ActionServer(
             self,
             Explore,
             "explore",
