@@ -18,6 +18,13 @@ DOMAIN_IDS = range(1, 102)  # valid ROS 2 domain ids on Linux with the default p
 INHERITED_LOCK = "EG_ROS_DOMAIN_LOCK"
 
 
+#: Where this process's next search for a free domain starts. Each process starts at its own place,
+#: so that processes started together do not all contend for the same first domain; then after
+#: the domain it claimed last, so that its next graph never meets what is left of the one before
+#: (participants the garbage collector has not freed yet stay on their domain).
+_search_start = [os.getpid() % len(DOMAIN_IDS)]
+
+
 def claim_domain_id(requested: int | None):
     """A domain id and the lock that keeps other runs of this machine off it while we hold it.
 
@@ -31,15 +38,15 @@ def claim_domain_id(requested: int | None):
         return requested, handle
     locks = Path(tempfile.gettempdir()) / "eg_ros_domains"
     locks.mkdir(exist_ok=True)
-    # Each process starts its search at its own place, so that processes started together do not
-    # all contend for the same first domain.
-    start = os.getpid() % len(DOMAIN_IDS)
+    start = _search_start[0]
     ordered = list(DOMAIN_IDS[start:]) + list(DOMAIN_IDS[:start])
     candidates = [requested] if requested is not None else ordered
     for domain in candidates:
         handle = open(locks / f"{domain}.lock", "w")
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            if requested is None:
+                _search_start[0] = (DOMAIN_IDS.index(domain) + 1) % len(DOMAIN_IDS)
             return domain, handle
         except BlockingIOError:
             handle.close()

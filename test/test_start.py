@@ -178,6 +178,16 @@ def test_a_run_script_takes_over_the_domain_its_parent_holds_and_no_other_proces
     assert other.returncode != 0 and f"ROS_DOMAIN_ID {domain} is in use" in other.stderr
 
 
+def test_a_process_never_claims_the_domain_it_released_last_while_others_are_free():
+    # What is left of a graph (a participant not yet freed) stays on its domain for a while.
+    claimed = []
+    for _ in range(3):
+        domain, lock = claim_domain_id(None)
+        claimed.append(domain)
+        lock.close()
+    assert len(set(claimed)) == 3, claimed
+
+
 class AnswersTheSecondGoal:
     """An action client whose first goal's answer is lost, as when the server has not yet matched
     the client's reader."""
