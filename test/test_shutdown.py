@@ -1,18 +1,20 @@
-"""A node stops whenever its context is shut down: while it waits for work, or half-way through
-being built.
+"""A node stops whenever it is asked to: on SIGINT or SIGTERM, while it waits for work, or when its
+context is shut down under it, half-way through being built.
 
-rclpy's signal handler (SIGINT, SIGTERM) runs in a thread of its own: it triggers the executors'
-guard conditions, then shuts every context down at the C level, which calls no Python on-shutdown
-callback and so wakes no executor. An executor woken by the trigger before the shutdown waits again
-with nothing to wake it; a node being built when the shutdown lands gets "context is invalid" from
-whatever it was creating. Each test below does what that thread does, at the moment that used to go
-wrong, to a node run by ``eg_ros.nodes.executor.spin`` in a process of its own."""
+The nodes take SIGINT and SIGTERM themselves (``eg_ros.nodes.executor.stop_when_signalled``):
+rclpy's own handler runs in a thread of its own and shuts every context down at the C level under
+the executor spinning in the main thread. That calls no Python on-shutdown callback and so wakes no
+executor, and rclpy's EventsExecutor.spin_once sometimes failed under it. The tests with
+``shut_down()`` do what that thread does, to a node run by ``eg_ros.nodes.executor.spin`` in a
+process of its own: a context can still be shut down by another thread of a node's process."""
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
 import textwrap
+import time
 
 import pytest
 
@@ -106,6 +108,75 @@ def test_a_node_whose_context_is_shut_down_while_it_is_built_stops_without_a_tra
     assert result.returncode == 0, result.stdout + result.stderr
     assert "spin returned 0" in result.stdout
     assert "Traceback" not in result.stderr, result.stderr
+
+
+BUSY_NODE = textwrap.dedent("""
+    import sys, time
+    from rclpy.node import Node
+    from std_msgs.msg import String
+    from eg_ros.nodes.executor import spin
+
+    class Busy(Node):
+        def __init__(self):
+            super().__init__("busy")
+            pub = self.create_publisher(String, "chatter", 10)
+            self.create_subscription(String, "chatter", self.heard, 10)
+            self.create_timer(0.001, lambda: pub.publish(String(data="x")))
+            self.heard_any = False
+
+        def heard(self, msg):
+            if not self.heard_any:
+                self.heard_any = True
+                print("serving", flush=True)
+            if sys.argv[1] == "stuck":
+                while True:  # a callback that never returns to the executor
+                    time.sleep(0.01)
+
+        def destroy_node(self):
+            print("destroyed", flush=True)
+            super().destroy_node()
+
+    code = spin(Busy)
+    print(f"spin returned {code}", flush=True)
+    raise SystemExit(code)
+""")
+
+
+def signalled(env, signals: list[int], behaviour: str = "serving"):
+    """Start BUSY_NODE, send ``signals`` 0.5 s apart once it serves; (exit code, output, seconds
+    from the first signal to the exit)."""
+    process = subprocess.Popen(
+        [sys.executable, "-c", BUSY_NODE, behaviour],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        assert process.stdout.readline().strip() == "serving", process.stdout.read()
+        started = time.monotonic()
+        for signum in signals:
+            time.sleep(0.5)
+            process.send_signal(signum)
+        code = process.wait(timeout=30)
+        return code, process.stdout.read(), time.monotonic() - started - 0.5
+    finally:
+        process.kill()
+        process.wait()
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_a_busy_node_stops_at_a_signal_between_two_spins_and_is_destroyed(env, signum):
+    code, output, seconds = signalled(env, [signum])
+    assert code == 0, output
+    assert output.split() == ["destroyed", "spin", "returned", "0"], output
+    assert seconds < SHUTDOWN_CHECK_PERIOD + 2.0, seconds
+
+
+def test_a_second_signal_stops_a_node_whose_callback_never_returns(env):
+    code, output, _ = signalled(env, [signal.SIGINT, signal.SIGINT], "stuck")
+    assert code == 0 and "destroyed" in output and "spin returned 0" in output, output
+    assert "Traceback" not in output, output
 
 
 def test_the_executor_is_chosen_by_the_environment_and_a_bad_choice_is_named(monkeypatch):

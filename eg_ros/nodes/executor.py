@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import logging
 import os
+import signal
 import sys
+import threading
 from typing import Callable
 
 import rclpy
@@ -13,6 +15,7 @@ from rclpy.context import Context
 from rclpy.exceptions import ParameterException
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from eg_ros.core.allocator import reuse_freed_memory
 
@@ -32,11 +35,16 @@ def spin(node_factory: Callable[[], Node], args: list[str] | None = None) -> int
     The executor comes from make_executor()."""
     # Every request allocates and frees MB-sized arrays: see eg_ros.core.allocator.
     reuse_freed_memory()
-    context = rclpy.init(args=args).context
+    # Not rclpy's signal handlers: their thread shuts the context down under the executor spinning
+    # in this one, and EventsExecutor.spin_once then raised "Unable to convert call argument" or
+    # crashed the process (SIGSEGV) at a Ctrl-C. A signal here asks; the executor stops between
+    # two spins.
+    context = rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO).context
+    asked = stop_when_signalled()
     node = None
     try:
         node = node_factory()
-        executor = make_executor(context)
+        executor = StopsWhenAsked(make_executor(context), asked)
         executor.add_node(node)
         if hasattr(node, "drive"):
             # A script-style node (the explorer) runs its loop in this thread first
@@ -46,8 +54,8 @@ def spin(node_factory: Callable[[], Node], args: list[str] | None = None) -> int
         pass
     except Exception as error:
         if not context.ok():
-            # A signal during start-up shut the context down under the node being built (rclpy then
-            # raises "context is invalid" from whatever it was creating): that is a stop, not a
+            # The context was shut down under the node being built, by another thread (rclpy
+            # then raises "context is invalid" from whatever it was creating): a stop, not a
             # failure.
             return 0
         if not isinstance(error, (ValueError, TypeError, MemoryError, ParameterException)):
@@ -67,6 +75,39 @@ def spin(node_factory: Callable[[], Node], args: list[str] | None = None) -> int
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def stop_when_signalled() -> threading.Event:
+    """An event set by SIGINT or SIGTERM (Python's handlers run in the main thread, between two
+    bytecodes); a second signal stops at once, for a node that does not get to its next spin."""
+    asked = threading.Event()
+
+    def ask(*_) -> None:  # (signal number, frame)
+        if asked.is_set():
+            raise KeyboardInterrupt
+        asked.set()
+
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, ask)
+    return asked
+
+
+class StopsWhenAsked:
+    """``executor``, whose spin_once raises ExternalShutdownException (as rclpy's executors do once
+    their context is shut down) after the spin during which ``asked`` was set: spin() then
+    destroys the node and shuts the context down, in the thread that spins, never under a
+    spin."""
+
+    def __init__(self, executor: Executor, asked: threading.Event) -> None:
+        self.executor, self.asked = executor, asked
+
+    def spin_once(self, timeout_sec: float | None = None) -> None:
+        self.executor.spin_once(timeout_sec=timeout_sec)
+        if self.asked.is_set():
+            raise ExternalShutdownException()
+
+    def __getattr__(self, name: str):
+        return getattr(self.executor, name)
 
 
 def exit_with(main: Callable[[], int]) -> None:
@@ -115,8 +156,8 @@ def serve(executor: Executor, context: Context) -> None:
 
     Two reasons for the slices. EventsExecutor.spin() (rclpy 9.1.2) never serves: it takes a whole
     core inside clock_gettime and answers no request, while spin_once() with a timeout works. And
-    rclpy's signal handler shuts contexts down at the C level, which wakes no executor: an executor
-    waiting without a timeout would wait for ever after SIGTERM (3 SIGTERMs in 390 hung the
-    gridworld on a loaded machine)."""
+    a signal is acted on between two spins (StopsWhenAsked), as is a context shut down at the C
+    level by another thread, which wakes no executor: an executor waiting without a timeout would
+    wait for ever."""
     while context.ok():
         executor.spin_once(timeout_sec=SHUTDOWN_CHECK_PERIOD)

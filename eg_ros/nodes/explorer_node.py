@@ -89,6 +89,7 @@ class ExplorerNode(Node):
         # graph, served by nobody, until the garbage collector freed this node.
         if self.explore_action is not None:
             self.explore_action.destroy()
+            self.explore_action = None
         super().destroy_node()
 
     def start(self, shape: WorldShape) -> None:
