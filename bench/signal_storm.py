@@ -2,8 +2,9 @@
 """Stop busy nodes with SIGINT at random moments, over and over: each round starts --nodes
 processes, each a node run by eg_ros.nodes.executor.spin() that publishes to itself and the others
 every millisecond, then signals all of them at once after a random 0.2 to 1.5 s, as a launch's
-Ctrl-C does. Every node must exit 0 within 20 s; prints each other ending with its last output,
-and the count of every exit code (a node still running after 20 s counts as "hung").
+Ctrl-C does. Every node must exit 0 within 20 s; prints each other ending with its last output
+(a node still running after 20 s counts as "hung", and its threads' stacks are printed), and the
+count of every exit code.
 
 The nodes take the signal in their own thread (stop_when_signalled). With rclpy's own handler,
 which shuts the context down from a thread of its own, rclpy's EventsExecutor.spin_once failed now
@@ -30,7 +31,8 @@ if __name__ == "__main__":
 from eg_ros.domains import claim_domain_id, node_environment  # noqa: E402
 
 NODE = """
-import sys
+import faulthandler, signal, sys
+faulthandler.register(signal.SIGUSR1, all_threads=True)  # a hung node's stacks, for the report
 import rclpy
 from rclpy.node import Node
 from std_msgs.msg import String
@@ -49,7 +51,12 @@ def make_node():
     print("ready", flush=True)
     return node
 
-raise SystemExit(executor.spin(make_node))
+def main():
+    code = executor.spin(make_node)
+    print(f"spin returned {code}", flush=True)
+    return code
+
+executor.exit_with(main)  # as the nodes' console scripts end
 """
 
 
@@ -76,6 +83,8 @@ def one_round(env: dict, nodes: int, handler: str) -> list[tuple[int | str, str]
         try:
             code: int | str = process.wait(timeout=20)
         except subprocess.TimeoutExpired:
+            process.send_signal(signal.SIGUSR1)
+            time.sleep(1.0)
             process.kill()
             process.wait()
             code = "hung"
