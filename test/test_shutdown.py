@@ -133,7 +133,8 @@ BUSY_NODE = textwrap.dedent("""
                     time.sleep(0.01)
 
         def destroy_node(self):
-            print("destroyed", flush=True)
+            # How many nodes its executor still holds: it must let go of them first.
+            print("destroyed", len(self.executor.get_nodes()), flush=True)
             super().destroy_node()
 
     code = spin(Busy)
@@ -169,7 +170,7 @@ def signalled(env, signals: list[int], behaviour: str = "serving"):
 def test_a_busy_node_stops_at_a_signal_between_two_spins_and_is_destroyed(env, signum):
     code, output, seconds = signalled(env, [signum])
     assert code == 0, output
-    assert output.split() == ["destroyed", "spin", "returned", "0"], output
+    assert output.split() == ["destroyed", "0", "spin", "returned", "0"], output
     assert seconds < SHUTDOWN_CHECK_PERIOD + 2.0, seconds
 
 

@@ -41,7 +41,7 @@ def spin(node_factory: Callable[[], Node], args: list[str] | None = None) -> int
     # two spins.
     context = rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO).context
     asked = stop_when_signalled()
-    node = None
+    node, executor = None, None
     try:
         node = node_factory()
         executor = StopsWhenAsked(make_executor(context), asked)
@@ -71,6 +71,11 @@ def spin(node_factory: Callable[[], Node], args: list[str] | None = None) -> int
         print(f"[{name}] cannot start: {error}", flush=True)
         return 2
     finally:
+        # The executor first: it holds the node's entities while it lives, and the last holder
+        # destroys them. Freed with spin()'s frame, EventsExecutor destroyed them under rclpy's
+        # event handlers and hung the process now and then.
+        if executor is not None:
+            executor.shutdown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
