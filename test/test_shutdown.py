@@ -180,6 +180,24 @@ def test_a_second_signal_stops_a_node_whose_callback_never_returns(env):
     assert "Traceback" not in output, output
 
 
+def test_a_node_ending_by_system_exit_takes_the_quick_exit_with_its_code():
+    # The explorer's drive() ends with SystemExit: past exit_with, the interpreter's teardown freed
+    # rclpy's objects in any order (and ran every atexit handler, numba's among them).
+    script = textwrap.dedent("""
+        import atexit
+        from eg_ros.nodes.executor import exit_with
+        atexit.register(lambda: print("teardown", flush=True))
+        def main():
+            print("main", flush=True)
+            raise SystemExit(3)
+        exit_with(main)
+    """)
+    result = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=60
+    )
+    assert (result.returncode, result.stdout.split()) == (3, ["main"]), result
+
+
 def test_the_executor_is_chosen_by_the_environment_and_a_bad_choice_is_named(monkeypatch):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor

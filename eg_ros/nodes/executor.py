@@ -121,8 +121,13 @@ def exit_with(main: Callable[[], int]) -> None:
 
     Finalising numba's, llvmlite's and scipy's modules takes a large part of a second, which Ctrl-C
     would wait for. By the time main returns the node has closed its records (destroy_node) and
-    shut rclpy down (the run its results files); the streams and logging are flushed here."""
-    code = main()
+    shut rclpy down (the run its results files); the streams and logging are flushed here. A
+    SystemExit (the explorer's end: ExplorerNode.drive) ends the same way, with its code: through
+    the teardown, rclpy's objects were freed in any order, under the threads of the middleware."""
+    try:
+        code = main()
+    except SystemExit as stop:
+        code = stop.code if isinstance(stop.code, int) else int(stop.code is not None)
     logging.shutdown()
     sys.stdout.flush()
     sys.stderr.flush()
