@@ -180,6 +180,31 @@ def test_a_second_signal_stops_a_node_whose_callback_never_returns(env):
     assert "Traceback" not in output, output
 
 
+def test_a_stop_whose_teardown_hangs_ends_after_the_grace_with_the_stops_code(env):
+    # rclpy's teardown hung now and then in destroy_node; the records are closed before it.
+    result, _ = run_spin(
+        env,
+        """
+        import eg_ros.nodes.executor
+        eg_ros.nodes.executor.STOP_GRACE = 1.0
+
+        class Stuck(Node):
+            def destroy_node(self):
+                print("records closed", flush=True)
+                time.sleep(600)
+
+        def make_node():
+            node = Stuck("stuck")
+            threading.Timer(0.5, shut_down).start()
+            return node
+    """,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert result.stdout.split("\n")[:2] == [
+        "records closed", "rclpy's teardown took over 1 s: ending without it"
+    ], result.stdout
+
+
 def test_a_node_ending_by_system_exit_takes_the_quick_exit_with_its_code():
     # The explorer's drive() ends with SystemExit: past exit_with, the interpreter's teardown freed
     # rclpy's objects in any order (and ran every atexit handler, numba's among them).

@@ -22,6 +22,9 @@ from eg_ros.core.allocator import reuse_freed_memory
 
 #: Seconds: the longest a node goes without noticing that its context was shut down (see spin).
 SHUTDOWN_CHECK_PERIOD = 0.25
+#: Seconds a stopping node gives rclpy's teardown (destroying its entities, the context) before
+#: it ends without it.
+STOP_GRACE = 10.0
 
 
 def spin(node_factory: Callable[[], Node], args: list[str] | None = None) -> int:
@@ -42,6 +45,7 @@ def spin(node_factory: Callable[[], Node], args: list[str] | None = None) -> int
     context = rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO).context
     asked = stop_when_signalled()
     node, executor = None, None
+    code = 1  # what the process ends with should the teardown hang: unknown until set below
     try:
         node = node_factory()
         executor = StopsWhenAsked(make_executor(context), asked)
@@ -50,10 +54,15 @@ def spin(node_factory: Callable[[], Node], args: list[str] | None = None) -> int
             # A script-style node (the explorer) runs its loop in this thread first
             node.drive(executor)
         serve(executor, context)
+        code = 0
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        code = 0
+    except SystemExit as stop:  # the explorer's end (drive)
+        code = exit_code(stop)
+        raise
     except Exception as error:
         if not context.ok():
+            code = 0
             # The context was shut down under the node being built, by another thread (rclpy
             # then raises "context is invalid" from whatever it was creating): a stop, not a
             # failure.
@@ -69,17 +78,30 @@ def spin(node_factory: Callable[[], Node], args: list[str] | None = None) -> int
             else getattr(node_factory, "__name__", "eg_ros").removesuffix("Node").lower()
         )
         print(f"[{name}] cannot start: {error}", flush=True)
+        code = 2
         return 2
     finally:
+        # rclpy's teardown under the middleware's threads hangs now and then (in destroy_node,
+        # in EventsExecutor's release of the node's entities): the node's records are closed by
+        # then (its destroy_node), so a stop that takes longer ends the process anyway.
+        watchdog = threading.Timer(STOP_GRACE, end_stuck_stop, (code,))
+        watchdog.daemon = True
+        watchdog.start()
         # The executor first: it holds the node's entities while it lives, and the last holder
-        # destroys them. Freed with spin()'s frame, EventsExecutor destroyed them under rclpy's
-        # event handlers and hung the process now and then.
+        # destroys them (freed with spin()'s frame, under rclpy's event handlers).
         if executor is not None:
             executor.shutdown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        watchdog.cancel()
     return 0
+
+
+def end_stuck_stop(code: int) -> None:
+    """End the process with ``code``: its rclpy teardown has taken STOP_GRACE s."""
+    print(f"rclpy's teardown took over {STOP_GRACE:.0f} s: ending without it", flush=True)
+    os._exit(code)
 
 
 def stop_when_signalled() -> threading.Event:
@@ -115,6 +137,11 @@ class StopsWhenAsked:
         return getattr(self.executor, name)
 
 
+def exit_code(stop: SystemExit) -> int:
+    """The process's exit code for ``stop``, as the interpreter would give it (a message: 1)."""
+    return stop.code if isinstance(stop.code, int) else int(stop.code is not None)
+
+
 def exit_with(main: Callable[[], int]) -> None:
     """A node's console script (or the run's): run ``main`` and end the process with its code,
     without the interpreter's teardown.
@@ -127,7 +154,7 @@ def exit_with(main: Callable[[], int]) -> None:
     try:
         code = main()
     except SystemExit as stop:
-        code = stop.code if isinstance(stop.code, int) else int(stop.code is not None)
+        code = exit_code(stop)
     logging.shutdown()
     sys.stdout.flush()
     sys.stderr.flush()
