@@ -82,8 +82,8 @@ def spin(node_factory: Callable[[], Node], args: list[str] | None = None) -> int
         return 2
     finally:
         # rclpy's teardown under the middleware's threads hangs now and then (in destroy_node,
-        # in EventsExecutor's release of the node's entities): the node's records are closed by
-        # then (its destroy_node), so a stop that takes longer ends the process anyway.
+        # in EventsExecutor's release of the node's entities). What a node records is committed
+        # as it goes (its destroy_node only checkpoints), so a stop that takes longer ends anyway.
         watchdog = threading.Timer(STOP_GRACE, end_stuck_stop, (code,))
         watchdog.daemon = True
         watchdog.start()
