@@ -51,33 +51,49 @@ def test_install_layout_is_what_ros2_run_looks_up():
     ).is_file()
 
 
-@pytest.mark.parametrize(
-    "criterion, horizon, extra",
-    [
-        ("eg", 2, []),
-        ("eg", 1, ["--gain-mode", "predictive"]),
-        ("eg", 2, ["--objective", "sequence"]),
-        ("ig", 1, []),
-        ("pe", 1, ["--noise", '{"up": 0.3}']),
-        ("novelty", 1, []),
-        ("random", 1, []),
-        (
-            "eg",
-            2,
-            [
-                "--update",
-                "try_outs",
-                "--noise",
-                '{"up": 0.3, "left": 0.2}',
-                "--support",
-                "neighbours",
-            ],
-        ),
-        ("eg", 2, ["--update", "try_outs", "--objective", "sequence", "--noise", '{"up": 0.3}']),
-        ("eg", 1, ["--update", "transition", "--support", "all"]),
-        ("eg", 2, ["--batches", "3", "--noise", '{"up": 0.3, "left": 0.2}']),
-    ],
-)
+#: (criterion, horizon, options): every criterion, and every setting the core reads, each in one
+#: case at least. A case holds several settings at once, as each graph costs seconds; in each, the
+#: core run without any one of them takes other actions (tested below), so a node that ignored it
+#: would decide apart from the core.
+GRAPH_CASES = [
+    ("eg", 2, ["--batches", "3", "--noise", '{"up": 0.3, "left": 0.2}']),  # the defaults
+    ("eg", 1, ["--gain-mode", "predictive", "--support", "all"]),
+    ("eg", 2, ["--objective", "sequence", "--update", "transition", "--noise", '{"up": 0.3}']),
+    ("ig", 1, []),
+    ("pe", 1, ["--noise", '{"up": 0.3}']),
+    ("novelty", 1, []),
+    ("random", 1, []),
+]
+GRAPH_STEPS = 120
+
+
+def core_actions(tmp_path: Path, criterion: str, horizon: int, options: list[str]) -> list:
+    """The actions of the core run of a graph case."""
+    from eg_ros.core.explorer import explore
+    from eg_ros.orchestration import make_core_world
+    from eg_ros.run_options import parse_arguments
+
+    arguments = parse_arguments(
+        ["--world", "lava_room", "--criterion", criterion, "--horizon", str(horizon),
+         "--steps", str(GRAPH_STEPS), "--seed", "4", "--out", str(tmp_path / "run"), *options]
+    )  # fmt: skip
+    return explore(make_core_world(arguments), arguments.config, GRAPH_STEPS).actions
+
+
+@pytest.mark.parametrize("criterion, horizon, options", [c for c in GRAPH_CASES if c[2]])
+def test_every_option_of_a_graph_case_changes_the_cores_actions(
+    tmp_path, criterion, horizon, options
+):
+    actions = core_actions(tmp_path, criterion, horizon, options)
+    for at in range(0, len(options), 2):
+        without = options[:at] + options[at + 2:]
+        assert core_actions(tmp_path, criterion, horizon, without) != actions, (
+            f"{options[at]} {options[at + 1]} does not change the actions: its graph case does"
+            " not test that the nodes honour it"
+        )
+
+
+@pytest.mark.parametrize("criterion, horizon, extra", GRAPH_CASES)
 def test_graph_run_equals_core_run(tmp_path, criterion, horizon, extra):
     out = tmp_path / "run"
     result = run_experiment(
@@ -89,7 +105,7 @@ def test_graph_run_equals_core_run(tmp_path, criterion, horizon, extra):
         "--horizon",
         str(horizon),
         "--steps",
-        "120",
+        str(GRAPH_STEPS),
         "--seed",
         "4",
         "--out",
@@ -101,18 +117,18 @@ def test_graph_run_equals_core_run(tmp_path, criterion, horizon, extra):
     assert result.returncode == 0, result.stderr[-3000:]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["graph_equals_core"] is True
-    assert summary["steps"] == summary["model_transitions"] == 120
+    assert summary["steps"] == summary["model_transitions"] == GRAPH_STEPS
     latency = summary["step_ms"]
     assert 0 < latency["p50"] <= latency["p99"] <= latency["max"] < 60_000
     visits = np.load(out / "visits.npy")
-    assert visits.sum() == 120
+    assert visits.sum() == GRAPH_STEPS
     transitions = np.load(out / "transitions.npy")
     assert np.array_equal(np.bincount(transitions[:, 0], minlength=len(visits)), visits)
     assert (out / "visitation.png").stat().st_size > 1000
     config = json.loads((out / "config.json").read_text())
     assert (
         config["settings"]["criterion"] == criterion
-        and config["node_parameters"]["explorer"]["steps"] == 120
+        and config["node_parameters"]["explorer"]["steps"] == GRAPH_STEPS
     )
     assert read_params_file(out / "parameters.yaml") == config["settings"]
 
