@@ -28,6 +28,7 @@ from eg_ros.run_results import (
     run_files,
     write_results,
 )
+from eg_ros.stacks import answer_stack_requests
 from eg_ros.supervisor import Graph, beside_chain
 
 
@@ -105,7 +106,10 @@ def run_experiment(arguments: argparse.Namespace) -> int:
             )
         except StalledError as error:
             tails = graph.log_tails()
-            raise StalledError(f"{error}; the nodes' last log lines:\n{tails}") from None
+            raise StalledError(
+                f"{error}; the nodes' last log lines:\n{tails}\nwhere each node waits:\n"
+                f"{graph.stacks()}"
+            ) from None
         finally:
             if display is not None:
                 display.close()
@@ -193,6 +197,7 @@ def main(argv: list[str]) -> int:
     """The command line of scripts/run_experiment.py (also ``python -m eg_ros.orchestration`` once
     set up)."""
     signal.signal(signal.SIGTERM, _terminate)
+    answer_stack_requests()
     try:
         arguments = parse_arguments(argv)
         return run_experiment(arguments)

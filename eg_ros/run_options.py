@@ -85,8 +85,9 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
         type=float,
         default=300.0,
         help=(
-            "end the run (exit 1, naming the stall, the nodes' last log lines kept) when the"
-            " explorer reports no progress for this many seconds while not paused (default 300)"
+            "end the run (exit 1, naming the stall, the nodes' last log lines and where each"
+            " waits) when the explorer reports no progress for this many seconds while not paused"
+            " (default 300)"
         ),
     )
     parser.add_argument(

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from eg_ros.run_errors import ExperimentError
+from eg_ros.stacks import ask_for_stacks
 
 #: Nodes whose state survives a restart: the gridworld's and the model's records, the model's
 #: snapshot for the empowerment node, the gridworld's state and history for the explorer.
@@ -145,6 +146,14 @@ class Graph:
         """The last ``lines`` lines of every node's log, each under its node's name."""
         return "\n".join(
             f"[{node}]\n{self.log_tail(node, lines)}" for node in self.processes
+        )
+
+    def stacks(self) -> str:
+        """Where every node's Python threads are (their stacks, from their logs), each under its
+        node's name."""
+        return ask_for_stacks(
+            {node: process.pid for node, process in self.processes.items()},
+            {node: self.folder / "logs" / f"{node}.log" for node in self.processes},
         )
 
     def check_alive(self) -> None:

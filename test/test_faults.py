@@ -22,6 +22,7 @@ ROOT = Path(__file__).resolve().parents[1]
 pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
 
 from eg_ros.bag import read_bag_transitions  # noqa: E402
+from eg_ros.stacks import STACKS_SIGNAL, ask_for_stacks  # noqa: E402
 from eg_ros.transition_record import (  # noqa: E402
     RecordError,
     Step,
@@ -50,6 +51,10 @@ def start_run(tmp_path: Path, *arguments: str) -> tuple[subprocess.Popen, Path]:
             str(out),
             "--compare-core",
             "--quiet",
+            # Under the test's own timeout: a run stuck after a respawn ends naming where each
+            # node waits.
+            "--stall-timeout",
+            "90",
             *arguments,
         ],
         cwd=tmp_path,
@@ -72,6 +77,22 @@ def wait_for_recorded(out: Path, count: int, timeout: float = 120.0) -> None:
     raise AssertionError(f"the record did not reach {count} transitions in {timeout} s")
 
 
+def stacks(process: subprocess.Popen, out: Path) -> str:
+    """Where the run script and each of its nodes wait, and their logs' last lines; the run
+    script killed."""
+    nodes = json.loads((out / "nodes.json").read_text())
+    where = ask_for_stacks(
+        {name: node["pid"] for name, node in nodes.items()},
+        {name: out / "logs" / f"{name}.log" for name in nodes},
+    )
+    os.kill(process.pid, STACKS_SIGNAL)
+    time.sleep(1.0)
+    process.kill()
+    _, stderr = process.communicate()
+    logs = {log.stem: log.read_text()[-2000:] for log in (out / "logs").glob("*.log")}
+    return f"{where}\n[run script] {stderr[-4000:]}\nlogs: {logs}"
+
+
 @pytest.mark.parametrize(
     "victim, criterion",
     [("model", "ig"), ("empowerment", "eg"), ("gridworld", "eg"), ("explorer", "pe")],
@@ -84,11 +105,9 @@ def test_a_killed_node_is_respawned_and_the_run_equals_the_core(tmp_path, victim
     try:
         stdout, stderr = process.communicate(timeout=300)
     except subprocess.TimeoutExpired:
-        process.kill()
-        process.communicate()
-        logs = {log.stem: log.read_text()[-2000:] for log in (out / "logs").glob("*.log")}
-        raise AssertionError(f"the run did not end in 300 s after the kill; logs: {logs}")
-    assert process.returncode == 0, stderr[-3000:]
+        where = stacks(process, out)
+        raise AssertionError(f"the run did not end in 300 s after the kill:\n{where}") from None
+    assert process.returncode == 0, stderr[-8000:]
     assert f"node '{victim}' died with exit code -9; respawning it (1 of at most 3)" in stderr
     summary = json.loads((out / "summary.json").read_text())
     # Visits and actions equal an uninterrupted in-process run with the same seed.
@@ -147,6 +166,13 @@ def test_a_node_alive_but_stuck_ends_the_run_naming_the_stall(tmp_path):
     assert re.search(r"no progress for 6 s at step \d+ of 400, though every node is alive", stderr)
     for node in ("gridworld", "model", "empowerment", "explorer"):
         assert f"[{node}]" in stderr
+    # Where each node waits: the frozen one is named; the others, alive, serve in spin().
+    where = stderr.split("where each node waits:\n")[1]
+    assert "[explorer] stopped (state T): a stopped process cannot answer" in where
+    for node in ("gridworld", "model", "empowerment"):
+        answer = where.split(f"[{node}] ")[1].split("\n[")[0]
+        assert "(most recent call first)" in answer
+        assert re.search(r"executor\.py.* in spin", answer)
     assert not (out / "summary.json").exists()
     nodes = json.loads((out / "nodes.json").read_text())
     for node in nodes.values():  # the graph was stopped, the frozen node too

@@ -18,6 +18,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from eg_ros.core.allocator import reuse_freed_memory
+from eg_ros.stacks import answer_stack_requests
 
 
 #: Seconds: the longest a node goes without noticing that its context was shut down (see spin).
@@ -44,6 +45,7 @@ def spin(node_factory: Callable[[], Node], args: list[str] | None = None) -> int
     # two spins.
     context = rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO).context
     asked = stop_when_signalled()
+    answer_stack_requests()  # a stalled run asks where this node waits
     node, executor = None, None
     code = 1  # what the process ends with should the teardown hang: unknown until set below
     try:
