@@ -58,7 +58,11 @@ def ask_for_stacks(processes: dict[str, int], logs: dict[str, Path], timeout: fl
             said[name] = "does not answer stack requests (yet)"
         else:
             asked[name] = logs[name].stat().st_size
-            os.kill(pid, STACKS_SIGNAL)
+            try:
+                os.kill(pid, STACKS_SIGNAL)
+            except ProcessLookupError:  # it ended since
+                said[name] = "gone"
+                del asked[name]
     deadline, answers, sizes = time.monotonic() + timeout, {}, {}
     while asked.keys() - answers.keys() and time.monotonic() < deadline:
         time.sleep(0.1)
