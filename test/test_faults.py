@@ -65,7 +65,11 @@ def start_run(tmp_path: Path, *arguments: str) -> tuple[subprocess.Popen, Path]:
     return process, out
 
 
-def wait_for_recorded(out: Path, count: int, timeout: float = 120.0) -> None:
+def wait_for_recorded(
+    process: subprocess.Popen, out: Path, count: int, timeout: float = 120.0
+) -> None:
+    """Return once the model's record holds ``count`` transitions; AssertionError with the run's
+    own error once it ended, or with where every process waits after ``timeout`` s."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         try:
@@ -73,14 +77,22 @@ def wait_for_recorded(out: Path, count: int, timeout: float = 120.0) -> None:
                 return
         except Exception:  # noqa: BLE001 - the record may not exist yet
             pass
+        if process.poll() is not None:
+            _, stderr = process.communicate()
+            raise AssertionError(
+                f"the run ended (exit {process.returncode}) before its record held {count}"
+                f" transitions:\n{stderr[-8000:]}"
+            )
         time.sleep(0.1)
-    raise AssertionError(f"the record did not reach {count} transitions in {timeout} s")
+    where = stacks(process, out)
+    raise AssertionError(f"the record did not reach {count} transitions in {timeout} s:\n{where}")
 
 
 def stacks(process: subprocess.Popen, out: Path) -> str:
     """Where the run script and each of its nodes wait, and their logs' last lines; the run
     script killed."""
-    nodes = json.loads((out / "nodes.json").read_text())
+    started = out / "nodes.json"
+    nodes = json.loads(started.read_text()) if started.exists() else {}
     where = ask_for_stacks(
         {name: node["pid"] for name, node in nodes.items()},
         {name: out / "logs" / f"{name}.log" for name in nodes},
@@ -99,7 +111,7 @@ def stacks(process: subprocess.Popen, out: Path) -> str:
 )
 def test_a_killed_node_is_respawned_and_the_run_equals_the_core(tmp_path, victim, criterion):
     process, out = start_run(tmp_path, "--criterion", criterion, "--horizon", "1")
-    wait_for_recorded(out, STEPS // 3)
+    wait_for_recorded(process, out, STEPS // 3)
     pid = json.loads((out / "nodes.json").read_text())[victim]["pid"]
     os.kill(pid, signal.SIGKILL)
     try:
@@ -140,7 +152,7 @@ def test_a_killed_node_is_respawned_and_the_run_equals_the_core(tmp_path, victim
 
 def test_without_respawn_a_dead_node_ends_the_run_naming_it(tmp_path):
     process, out = start_run(tmp_path, "--criterion", "ig", "--no-respawn")
-    wait_for_recorded(out, 50)
+    wait_for_recorded(process, out, 50)
     os.kill(json.loads((out / "nodes.json").read_text())["model"]["pid"], signal.SIGKILL)
     _, stderr = process.communicate(timeout=120)
     assert process.returncode == 2
@@ -154,7 +166,7 @@ def test_a_node_alive_but_stuck_ends_the_run_naming_the_stall(tmp_path):
     process, out = start_run(
         tmp_path, "--criterion", "eg", "--stall-timeout", "6", "--progress-every", "10"
     )
-    wait_for_recorded(out, 50)
+    wait_for_recorded(process, out, 50)
     pid = json.loads((out / "nodes.json").read_text())["explorer"]["pid"]
     os.kill(pid, signal.SIGSTOP)
     try:
