@@ -16,11 +16,13 @@ _STACK_HEADER = "(most recent call first)"
 
 
 def answer_stack_requests() -> None:
-    """Write every thread's stack to stderr on STACKS_SIGNAL (a node's stderr is its log).
+    """Write every thread's stack to file descriptor 2 on STACKS_SIGNAL (a node's stderr is its
+    log).
 
     faulthandler writes from its C signal handler, without the interpreter: it answers even while
-    the main thread is stuck inside rclpy or the middleware, where a Python handler never runs."""
-    faulthandler.register(STACKS_SIGNAL, all_threads=True)
+    the main thread is stuck inside rclpy or the middleware, where a Python handler never runs.
+    The descriptor, not sys.stderr, which may be an object without one (pytest's capture)."""
+    faulthandler.register(STACKS_SIGNAL, file=2, all_threads=True)
 
 
 def process_state(pid: int) -> str | None:

@@ -39,13 +39,13 @@ def spin(node_factory: Callable[[], Node], args: list[str] | None = None) -> int
     The executor comes from make_executor()."""
     # Every request allocates and frees MB-sized arrays: see eg_ros.core.allocator.
     reuse_freed_memory()
+    answer_stack_requests()  # a stalled run asks where this node waits
     # Not rclpy's signal handlers: their thread shuts the context down under the executor spinning
     # in this one, and EventsExecutor.spin_once then raised "Unable to convert call argument" or
     # crashed the process (SIGSEGV) at a Ctrl-C. A signal here asks; the executor stops between
     # two spins.
     context = rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO).context
     asked = stop_when_signalled()
-    answer_stack_requests()  # a stalled run asks where this node waits
     node, executor = None, None
     code = 1  # what the process ends with should the teardown hang: unknown until set below
     try:
