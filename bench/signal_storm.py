@@ -40,7 +40,7 @@ from eg_ros.nodes import executor
 
 if sys.argv[2] == "rclpy":  # rclpy's handler, as before stop_when_signalled
     init = rclpy.init
-    executor.stop_when_signalled = lambda: __import__("threading").Event()
+    executor.stop_when_signalled = executor.StopRequest  # installed nowhere: never asked
     rclpy.init = lambda args=None, signal_handler_options=None: init(args=args)
 
 def make_node():

@@ -241,3 +241,63 @@ def test_the_executor_is_chosen_by_the_environment_and_a_bad_choice_is_named(mon
             make_executor(context)
     finally:
         rclpy.shutdown(context=context)
+
+
+# A second SIGTERM at the n-th line the stop handler runs (its callees' lines too), raised from a
+# trace function: Python runs the nested handler right there, as when signals come close together.
+SIGNAL_INSIDE_THE_HANDLER = textwrap.dedent(
+    """
+    import signal, sys
+    from eg_ros.nodes.executor import stop_when_signalled
+
+    request = stop_when_signalled()
+    target, lines, depth = int(sys.argv[1]), [0], [0]
+
+    def inside(frame, event, arg):
+        if event == "line":
+            lines[0] += 1
+            if lines[0] == target:
+                signal.raise_signal(signal.SIGTERM)
+        elif event == "return":
+            depth[0] -= 1
+        return inside
+
+    def calls(frame, event, arg):
+        if event == "call" and (depth[0] or frame.f_code.co_name == "__call__"):
+            depth[0] += 1
+            return inside
+
+    sys.settrace(calls)
+    try:
+        signal.raise_signal(signal.SIGTERM)
+        sys.settrace(None)
+        print("asked" if request.asked else "not asked", lines[0])
+    except KeyboardInterrupt:
+        sys.settrace(None)
+        print("stopped at once", lines[0])
+    """
+)
+
+
+def test_a_signal_inside_the_stop_handler_still_stops_the_node():
+    # Every line of the handler in turn, until a run's handler ran fewer lines than the target.
+    # Before StopRequest, the handler set a threading.Event: a second signal inside Event.set
+    # waited for ever on the lock the first had taken.
+    target, seen = 1, []
+    while True:
+        try:
+            done = subprocess.run(
+                [sys.executable, "-c", SIGNAL_INSIDE_THE_HANDLER, str(target)],
+                capture_output=True, text=True, timeout=20,
+            )  # fmt: skip
+        except subprocess.TimeoutExpired:
+            raise AssertionError(
+                f"a signal at line {target} of the stop handler left the process hanging"
+            ) from None
+        said, lines = done.stdout.rsplit(maxsplit=1)
+        assert done.returncode == 0 and said in ("asked", "stopped at once"), done.stderr
+        seen.append(said)
+        if int(lines) < target:  # no line left to interrupt
+            break
+        target += 1
+    assert "stopped at once" in seen, seen  # the second signal was taken at least once

@@ -45,12 +45,12 @@ def spin(node_factory: Callable[[], Node], args: list[str] | None = None) -> int
     # crashed the process (SIGSEGV) at a Ctrl-C. A signal here asks; the executor stops between
     # two spins.
     context = rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO).context
-    asked = stop_when_signalled()
+    request = stop_when_signalled()
     node, executor = None, None
     code = 1  # what the process ends with should the teardown hang: unknown until set below
     try:
         node = node_factory()
-        executor = StopsWhenAsked(make_executor(context), asked)
+        executor = StopsWhenAsked(make_executor(context), request)
         executor.add_node(node)
         if hasattr(node, "drive"):
             # A script-style node (the explorer) runs its loop in this thread first
@@ -106,33 +106,45 @@ def end_stuck_stop(code: int) -> None:
     os._exit(code)
 
 
-def stop_when_signalled() -> threading.Event:
-    """An event set by SIGINT or SIGTERM (Python's handlers run in the main thread, between two
-    bytecodes); a second signal stops at once, for a node that does not get to its next spin."""
-    asked = threading.Event()
+class StopRequest:
+    """Set by SIGINT or SIGTERM (Python's handlers run in the main thread, between two bytecodes);
+    read between two spins. A second signal stops at once, for a node that does not get to its
+    next spin.
 
-    def ask(*_) -> None:  # (signal number, frame)
-        if asked.is_set():
+    A plain attribute and no lock: a handler runs inside whatever the main thread runs, itself
+    included, when signals come close together. A handler that set a threading.Event once waited
+    for ever on the Event's lock, which an interrupted handler of its own held: a node ignored
+    every later signal, its parent gone."""
+
+    def __init__(self) -> None:
+        self.asked = False
+
+    def __call__(self, *_) -> None:  # (signal number, frame)
+        if self.asked:
             raise KeyboardInterrupt
-        asked.set()
+        self.asked = True
 
+
+def stop_when_signalled() -> StopRequest:
+    """The stop request that SIGINT and SIGTERM set from now on."""
+    request = StopRequest()
     for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, ask)
-    return asked
+        signal.signal(signum, request)
+    return request
 
 
 class StopsWhenAsked:
     """``executor``, whose spin_once raises ExternalShutdownException (as rclpy's executors do once
-    their context is shut down) after the spin during which ``asked`` was set: spin() then
+    their context is shut down) after the spin during which ``request`` was set: spin() then
     destroys the node and shuts the context down, in the thread that spins, never under a
     spin."""
 
-    def __init__(self, executor: Executor, asked: threading.Event) -> None:
-        self.executor, self.asked = executor, asked
+    def __init__(self, executor: Executor, request: StopRequest) -> None:
+        self.executor, self.request = executor, request
 
     def spin_once(self, timeout_sec: float | None = None) -> None:
         self.executor.spin_once(timeout_sec=timeout_sec)
-        if self.asked.is_set():
+        if self.request.asked:
             raise ExternalShutdownException()
 
     def __getattr__(self, name: str):
