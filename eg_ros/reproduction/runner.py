@@ -199,6 +199,7 @@ def _run_graph(spec: RunSpec) -> dict:
         out = Path(scratch) / "run"
         command = [
             sys.executable,
+            "-P",
             "-m",
             "eg_ros.orchestration",
             "--world",
@@ -233,6 +234,10 @@ def _run_graph(spec: RunSpec) -> dict:
         ]
         env = dict(os.environ)
         env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        # The package this process runs: `-m` alone would take the one in the working directory
+        # first (-P: not), a checkout's source tree, whose numba kernels set-up did not compile.
+        package = str(Path(__file__).resolve().parents[2])
+        env["PYTHONPATH"] = os.pathsep.join(filter(None, [package, env.get("PYTHONPATH")]))
         finished = subprocess.run(command, capture_output=True, text=True, env=env)
         if finished.returncode != 0:
             raise RuntimeError(
