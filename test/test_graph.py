@@ -56,7 +56,7 @@ def test_install_layout_is_what_ros2_run_looks_up():
 #: core run without any one of them takes other actions (tested below), so a node that ignored it
 #: would decide apart from the core.
 GRAPH_CASES = [
-    ("eg", 2, ["--batches", "3", "--noise", '{"up": 0.3, "left": 0.2}']),  # the defaults
+    ("eg", 2, ["--batches", "3", "--noise", '{"up": 0.3, "left": 0.2}']),  # default readings
     ("eg", 1, ["--gain-mode", "predictive", "--support", "all"]),
     ("eg", 2, ["--objective", "sequence", "--update", "transition", "--noise", '{"up": 0.3}']),
     ("ig", 1, []),

@@ -280,9 +280,9 @@ SIGNAL_INSIDE_THE_HANDLER = textwrap.dedent(
 
 
 def test_a_signal_inside_the_stop_handler_still_stops_the_node():
-    # Every line of the handler in turn, until a run's handler ran fewer lines than the target.
-    # Before StopRequest, the handler set a threading.Event: a second signal inside Event.set
-    # waited for ever on the lock the first had taken.
+    # Every line of the handler in turn, until a run's handler ran fewer lines than the target. A
+    # handler that set a threading.Event hangs here: the second, inside Event.set, waits for ever
+    # on the lock the first has taken.
     target, seen = 1, []
     while True:
         try:

@@ -112,9 +112,10 @@ class StopRequest:
     next spin.
 
     A plain attribute and no lock: a handler runs inside whatever the main thread runs, itself
-    included, when signals come close together. A handler that set a threading.Event once waited
-    for ever on the Event's lock, which an interrupted handler of its own held: a node ignored
-    every later signal, its parent gone."""
+    included, when signals come close together (a dying run script's parent-death SIGTERM comes
+    once for each of its threads that exits). A handler that took a lock, as threading.Event.set
+    does, would wait for ever on the lock its interrupted self holds, deaf to every later
+    signal."""
 
     def __init__(self) -> None:
         self.asked = False
