@@ -108,7 +108,7 @@ class Graph:
             arguments += ["--params-file", str(self.params_file)]
         for key, value in parameters.items():
             arguments += ["-p", f"{key}:={json.dumps(value) if isinstance(value, str) else value}"]
-        log = open(self.folder / "logs" / f"{node}.log", "a" if node in self.processes else "w")
+        log = open(self.log_path(node), "a" if node in self.processes else "w")
         self.processes[node] = subprocess.Popen(
             arguments,
             env=self.env,
@@ -138,9 +138,13 @@ class Graph:
         for node in sorted(self.beside_chain & self.processes.keys()):
             lower_share(self.processes[node].pid)
 
+    def log_path(self, node: str) -> Path:
+        """The file that ``node``'s stdout and stderr go to."""
+        return self.folder / "logs" / f"{node}.log"
+
     def log_tail(self, node: str, lines: int = 15) -> str:
         """The last ``lines`` lines of ``node``'s log."""
-        return "\n".join((self.folder / "logs" / f"{node}.log").read_text().splitlines()[-lines:])
+        return "\n".join(self.log_path(node).read_text().splitlines()[-lines:])
 
     def log_tails(self, lines: int = 5) -> str:
         """The last ``lines`` lines of every node's log, each under its node's name."""
@@ -153,7 +157,7 @@ class Graph:
         node's name."""
         return ask_for_stacks(
             {node: process.pid for node, process in self.processes.items()},
-            {node: self.folder / "logs" / f"{node}.log" for node in self.processes},
+            {node: self.log_path(node) for node in self.processes},
         )
 
     def check_alive(self) -> None:
