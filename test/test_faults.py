@@ -89,8 +89,10 @@ def wait_for_recorded(
 
 
 def stacks(process: subprocess.Popen, out: Path) -> str:
-    """Where the run script and each of its nodes wait, and their logs' last lines; the run
+    """Their logs' last lines, then where the run script and each of its nodes wait; the run
     script killed."""
+    # The tails first: the answers go to the same logs, and are printed below from the question.
+    logs = {log.stem: log.read_text()[-2000:] for log in (out / "logs").glob("*.log")}
     started = out / "nodes.json"
     nodes = json.loads(started.read_text()) if started.exists() else {}
     where = ask_for_stacks(
@@ -101,8 +103,7 @@ def stacks(process: subprocess.Popen, out: Path) -> str:
     time.sleep(1.0)
     process.kill()
     _, stderr = process.communicate()
-    logs = {log.stem: log.read_text()[-2000:] for log in (out / "logs").glob("*.log")}
-    return f"{where}\n[run script] {stderr[-4000:]}\nlogs: {logs}"
+    return f"logs: {logs}\n{where}\n[run script] {stderr[-4000:]}"
 
 
 @pytest.mark.parametrize(
