@@ -21,8 +21,10 @@ def answer_stack_requests() -> None:
 
     faulthandler writes from its C signal handler, without the interpreter: it answers even while
     the main thread is stuck inside rclpy or the middleware, where a Python handler never runs.
-    The descriptor, not sys.stderr, which may be an object without one (pytest's capture)."""
+    The descriptor, not sys.stderr, which may be an object without one (pytest's capture). A
+    crash (SIGSEGV, SIGABRT...) writes the stacks too, before the process ends as it would have."""
     faulthandler.register(STACKS_SIGNAL, file=2, all_threads=True)
+    faulthandler.enable(file=2, all_threads=True)
 
 
 def process_state(pid: int) -> str | None:

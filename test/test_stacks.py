@@ -66,3 +66,11 @@ def test_each_process_says_where_it_waits_or_why_it_cannot(tmp_path):
             process.wait()
         for file in files.values():
             file.close()
+
+
+def test_a_crash_writes_where_each_thread_was_and_ends_as_before(tmp_path):
+    crash = ANSWERING.replace("\nwaiting_here()\n", "\nimport ctypes\nctypes.string_at(0)\n")
+    done = subprocess.run([sys.executable, "-c", crash], capture_output=True, text=True)
+    assert done.returncode == -signal.SIGSEGV
+    assert "Fatal Python error: Segmentation fault" in done.stderr
+    assert "(most recent call first)" in done.stderr and "string_at" in done.stderr
