@@ -156,7 +156,7 @@ def test_without_respawn_a_dead_node_ends_the_run_naming_it(tmp_path):
     wait_for_recorded(process, out, 50)
     os.kill(json.loads((out / "nodes.json").read_text())["model"]["pid"], signal.SIGKILL)
     _, stderr = process.communicate(timeout=120)
-    assert process.returncode == 2
+    assert process.returncode == 2, stderr[-8000:]
     assert "node 'model' died with exit code -9; its last log lines:" in stderr
 
 
