@@ -128,6 +128,7 @@ class GraphClient(Node):
             ),
             resend_after,
             started + timeout,
+            servers=lambda: self.count_services(client.srv_name),
         )
         if response is None:
             raise TimeoutError(

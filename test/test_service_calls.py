@@ -186,6 +186,47 @@ def test_a_call_nobody_answers_ends_at_its_deadline_or_when_the_server_is_gone()
         lock.close()
 
 
+def test_a_respawned_server_is_sent_the_request_as_soon_as_it_appears():
+    # A killed server stays listed until discovery drops it, so the client still sees a server and
+    # would wait out its doubling resends; here the dead one is a server nobody spins, and its
+    # successor appears after the first send. Waiting for the next resend would take 20 s.
+    domain, lock = claim_domain_id(None)
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain)
+    try:
+        dead = rclpy.create_node("dead", context=context)
+        dead.create_service(GetParameterTypes, "respawned", lambda request, response: response)
+        node = rclpy.create_node("caller", context=context)
+        client = node.create_client(GetParameterTypes, "respawned", qos_profile=SERVICE_QOS)
+        assert client.wait_for_service(timeout_sec=10)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+
+        def respawn_then_spin(future, seconds):
+            if len(executor.get_nodes()) == 1:
+                successor = rclpy.create_node("successor", context=context)
+                successor.create_service(
+                    GetParameterTypes, "respawned", lambda request, response: response
+                )
+                executor.add_node(successor)
+            executor.spin_until_future_complete(future, timeout_sec=seconds)
+
+        started = time.monotonic()
+        response, sends = call_until_answered(
+            client,
+            GetParameterTypes.Request(),
+            respawn_then_spin,
+            resend_after=20.0,
+            deadline=started + 30,
+            servers=lambda: node.count_services(client.srv_name),
+        )
+        assert response is not None and sends >= 2
+        assert time.monotonic() - started < 20.0
+    finally:
+        rclpy.shutdown(context=context)
+        lock.close()
+
+
 def test_the_explorer_starts_its_clock_once_its_first_steps_services_are_discovered():
     # Discovering the servers is the explorer's start-up: counted in the first step, it would be
     # the run's slowest step. The explorer serves callbacks meanwhile, and goes on as soon as the

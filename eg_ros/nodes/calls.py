@@ -118,14 +118,18 @@ def call_until_answered(
     resend_after: float,
     deadline: float,
     alive: Callable[[], bool] = lambda: True,
+    servers: Callable[[], int] = lambda: 1,
 ):
     """Send ``request`` and spin until any copy of it is answered; (response or None, sends).
 
     The request is sent again each time ``resend_after`` seconds (doubling per send) pass without
-    an answer, until the monotonic ``deadline`` or until ``alive()`` turns false. Only for
-    idempotent requests: every request of this graph is (a step is executed once; gains and probes
-    are functions of step and sequence). Earlier copies stay pending, so a slow answer is still
-    taken; a lost one costs ``resend_after``."""
+    an answer, until the monotonic ``deadline`` or until ``alive()`` turns false. It is also sent
+    again at once, and the wait starts from ``resend_after`` again, when the number of servers
+    ``servers()`` changes: a respawned server appears beside its dead predecessor (which the graph
+    still lists), and the copies sent before it appeared never reach it. Only for idempotent
+    requests: every request of this graph is (a step is executed once; gains and probes are
+    functions of step and sequence). Earlier copies stay pending, so a slow answer is still taken;
+    a lost one costs ``resend_after``."""
     answered = Future()
     futures: list[Future] = []
 
@@ -136,15 +140,20 @@ def call_until_answered(
     wait = resend_after
     try:
         while True:
+            seen = servers()
             future = client.call_async(request)
             future.add_done_callback(settle)
             futures.append(future)
             resend_at = min(time.monotonic() + wait, deadline)
+            changed = False
             while not answered.done() and (left := resend_at - time.monotonic()) > 0 and alive():
                 spin(answered, min(left, SHUTDOWN_CHECK_PERIOD))
+                if not answered.done() and servers() != seen:
+                    changed = True
+                    break
             if answered.done() or time.monotonic() >= deadline or not alive():
                 return answered.result() if answered.done() else None, len(futures)
-            wait *= 2
+            wait = resend_after if changed else wait * 2
     finally:
         for future in futures:
             if not future.done():

@@ -211,6 +211,7 @@ class ExplorerNode(Node):
                     self.values["resend_after"],
                     time.monotonic() + self.values["service_timeout"],
                     client.service_is_ready,
+                    lambda: self.count_services(client.srv_name),
                 )
                 sends += sent
                 if response is not None and response.status != RETRY_LATER:
