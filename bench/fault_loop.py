@@ -1,12 +1,16 @@
 #!/usr/bin/env python3
 """The fault tests over and over under load: each run kills one node of a running graph
 (test/test_faults.py, one case per victim) with --with-load cores kept busy, and a run that fails
-or hangs keeps its whole output in --keep. Prints, per case, the runs, the failures and the
-slowest run: a hang that shows once in a hundred runs shows here."""
+or hangs keeps its whole output in --keep. Prints, per case, the runs, the failures, the median
+and slowest run, and how many node stops rclpy's teardown held up until the node ended itself
+(eg_ros.nodes.executor.STOP_GRACE): unbounded, each of those would have been a run that never ends.
+A hang that shows once in a hundred runs shows here."""
 
 from __future__ import annotations
 
 import argparse
+import shutil
+import statistics
 import subprocess
 import sys
 import time
@@ -14,6 +18,15 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = ("model-ig", "empowerment-eg", "gridworld-eg", "explorer-pe")
+#: What a node prints when its stop outlasted STOP_GRACE (eg_ros.nodes.executor.end_stuck_stop).
+STUCK_STOP = "rclpy's teardown took over"
+
+
+def stuck_stops(folder: Path) -> list[str]:
+    """The node logs under ``folder`` that say their stop was ended by the grace bound."""
+    return sorted(
+        log.stem for log in folder.rglob("logs/*.log") if STUCK_STOP in log.read_text()
+    )
 
 
 def main() -> int:
@@ -26,6 +39,8 @@ def main() -> int:
     arguments = parser.parse_args()
     arguments.keep.mkdir(parents=True, exist_ok=True)
     results: dict[str, list[tuple[bool, float]]] = {case: [] for case in arguments.cases}
+    stuck: dict[str, list[str]] = {case: [] for case in arguments.cases}
+    temporary = arguments.keep / "current"
     for run in range(arguments.runs):
         case = arguments.cases[run % len(arguments.cases)]
         command = [
@@ -33,6 +48,7 @@ def main() -> int:
             "test/test_faults.py", "-n", "0", "-x",
             "-k", f"test_a_killed_node_is_respawned_and_the_run_equals_the_core and {case}",
             "--with-load", str(arguments.load),
+            "--basetemp", str(temporary),
         ]
         started = time.monotonic()
         try:
@@ -45,14 +61,27 @@ def main() -> int:
             output = f"TIMEOUT after {arguments.timeout} s\n{expired.stdout or ''}"
         seconds = time.monotonic() - started
         results[case].append((passed, seconds))
+        held = stuck_stops(temporary) if temporary.exists() else []
+        stuck[case] += held
         if not passed:
             (arguments.keep / f"{run:03d}_{case}.log").write_text(str(output))
+        if held or not passed:
+            shutil.copytree(temporary, arguments.keep / f"{run:03d}_{case}", dirs_exist_ok=True)
+        shutil.rmtree(temporary, ignore_errors=True)
+        note = f"; stop held up by the teardown: {', '.join(held)}" if held else ""
         print(f"[{run + 1}/{arguments.runs}] {case}: {'ok' if passed else 'FAILED'}"
-              f" in {seconds:.0f} s", flush=True)
-    print("\n| case | runs | failed | slowest (s) |\n| --- | --- | --- | --- |")
+              f" in {seconds:.0f} s{note}", flush=True)
+    print(
+        "\n| case | runs | failed | median (s) | slowest (s) | stops ended by the grace bound |"
+        "\n| --- | --- | --- | --- | --- | --- |"
+    )
     for case, rows in results.items():
+        if not rows:
+            continue
         failed = sum(not ok for ok, _ in rows)
-        print(f"| {case} | {len(rows)} | {failed} | {max(s for _, s in rows):.0f} |")
+        times = [s for _, s in rows]
+        print(f"| {case} | {len(rows)} | {failed} | {statistics.median(times):.0f} |"
+              f" {max(times):.0f} | {len(stuck[case])} {' '.join(stuck[case])} |")
     return int(any(not ok for rows in results.values() for ok, _ in rows))
 
 
