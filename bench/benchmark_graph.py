@@ -73,8 +73,8 @@ def run_one(
         f"{args.criterion} T={horizon} {world}, {args.steps} steps: graph {graph_ms:.2f}"
         f" ms/step (step p50 {latency['p50']:.2f}, p99 {latency['p99']:.2f}, max"
         f" {latency['max']:.1f} ms), core {core_ms:.2f} ms/step, graph overhead"
-        f" {graph_ms - core_ms:.2f} ms/step; start-up and collection"
-        f" {summary['seconds_total'] - summary['seconds_exploring']:.1f} s; identical decisions:"
+        f" {graph_ms - core_ms:.2f} ms/step; the explorer's own rate"
+        f" {summary['explorer_steps_per_second']:.0f} steps/s; identical decisions:"
         f" {summary['graph_equals_core']}"
     )
     return summary

@@ -77,7 +77,9 @@ def run_experiment(arguments: argparse.Namespace) -> int:
     client = None
     try:
         # The explorer starts with its servers: it waits for them itself (await_services), and
-        # started once they serve it spent seconds more on its own start and discovery.
+        # started once they serve it spent seconds more on its own start and discovery. So it may
+        # be exploring before this script sees every service: the exploring time counts from here.
+        launched = time.monotonic()
         for node in ("gridworld", "model", "empowerment", "explorer"):
             if node not in arguments.remote:
                 graph.start(node, parameters[node])
@@ -94,7 +96,6 @@ def run_experiment(arguments: argparse.Namespace) -> int:
             check_alive,
         )
         graph.lower_shares()
-        ready = time.monotonic()
         threading.Thread(target=import_writers, daemon=True).start()
         display = None if arguments.quiet else Progress(arguments.steps)
         try:
@@ -146,8 +147,9 @@ def run_experiment(arguments: argparse.Namespace) -> int:
         {
             "domain_id": domain,
             "seconds_total": time.monotonic() - started,
-            "seconds_exploring": finished - ready,
-            "steps_per_second": arguments.steps / max(finished - ready, 1e-9),
+            # From the nodes' launch to the explorer's last step: their start-up is in it.
+            "seconds_exploring": finished - launched,
+            "steps_per_second": arguments.steps / max(finished - launched, 1e-9),
             # The explorer's own rate, from its first step (since its last start, if it was
             # respawned): the graph's per-step cost with no process start-up in it.
             "explorer_steps_per_second": progress.steps_per_second,
@@ -174,8 +176,9 @@ def run_experiment(arguments: argparse.Namespace) -> int:
             print(f"graph and core runs differ: see {folder}", file=sys.stderr)
             return 1
     print(
-        f"results in {folder}: {arguments.steps} steps in {finished - ready:.1f} s "
-        f"({arguments.steps / max(finished - ready, 1e-9):.0f} steps/s)"
+        f"results in {folder}: {arguments.steps} steps in {finished - launched:.1f} s from the"
+        f" nodes' launch; the explorer took {progress.steps_per_second:.0f} steps/s from its"
+        " first step"
     )
     return 0
 

@@ -120,6 +120,11 @@ def test_graph_run_equals_core_run(tmp_path, criterion, horizon, extra):
     assert summary["steps"] == summary["model_transitions"] == GRAPH_STEPS
     latency = summary["step_ms"]
     assert 0 < latency["p50"] <= latency["p99"] <= latency["max"] < 60_000
+    # Half the steps took their median or longer (to the 2.3 % of its bin), and the rates count
+    # every step: the run's from the nodes' launch, the explorer's from its first step.
+    least = GRAPH_STEPS / 2 * latency["p50"] / 1e3 / 1.05
+    assert summary["seconds_exploring"] >= least
+    assert summary["explorer_steps_per_second"] <= GRAPH_STEPS / least
     visits = np.load(out / "visits.npy")
     assert visits.sum() == GRAPH_STEPS
     transitions = np.load(out / "transitions.npy")

@@ -98,8 +98,8 @@ def test_a_graph_split_over_two_hosts_equals_the_core_run(tmp_path, discovery):
     assert result.returncode == 0, result.stderr[-3000:] + empowerment_log[-2000:]
     summary = json.loads((out / "summary.json").read_text())
     print(
-        f"{discovery}: {summary['steps_per_second']:.0f} steps/s, start-up "
-        f"{summary['seconds_total'] - summary['seconds_exploring']:.1f} s"
+        f"{discovery}: {summary['steps_per_second']:.0f} steps/s from the nodes' launch,"
+        f" {summary['explorer_steps_per_second']:.0f} from the first step"
     )
     assert (
         summary["graph_equals_core"] is True

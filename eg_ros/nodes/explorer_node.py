@@ -504,6 +504,7 @@ class ExplorerNode(Node):
         startup = Goal(None, max(0, self.values["steps"] - self.step))
         if startup.steps:
             self.await_services(self.config)
+            self.started = time.monotonic()  # the rate counts from the first step, not discovery
             self.begin(startup)
         else:
             self.announce_status(IDLE)
