@@ -214,7 +214,9 @@ def ensure_build(ros_setup: Path | None) -> None:
         f"-DPython3_EXECUTABLE={VENV_PYTHON}",
         "-DBUILD_TESTING=OFF",
     ]
-    inputs = digest([ROOT / p for p in BUILD_INPUTS if (ROOT / p).exists()]) + " ".join(command)
+    # The steps after colcon are part of the build: a build from before one of them is redone.
+    steps = " ".join(command) + " then byte-compile, numba kernels"
+    inputs = digest([ROOT / p for p in BUILD_INPUTS if (ROOT / p).exists()]) + steps
     stamp = INSTALL / ".eg_ros_build"
     if stamp.exists() and stamp.read_text() == inputs and (INSTALL / "setup.bash").exists():
         return
@@ -226,6 +228,7 @@ def ensure_build(ros_setup: Path | None) -> None:
         link.symlink_to(ROOT, target_is_directory=True)
     drop_moved_cmake_builds()
     run(command, env=env, what="build eg_ros and eg_ros_interfaces with colcon", cwd=WORKSPACE)
+    compile_bytecode()
     compile_kernels()
     stamp.write_text(inputs)
 
@@ -239,6 +242,17 @@ def drop_moved_cmake_builds() -> None:
         if source and not Path(source.group(1)).is_relative_to(WORKSPACE / "src"):
             log(f"remove {cache.parent}: built from {source.group(1)}, not from {WORKSPACE}")
             shutil.rmtree(cache.parent)
+
+
+def compile_bytecode() -> None:
+    """Byte-compile the installed packages, as pip does for the wheels: under
+    PYTHONDONTWRITEBYTECODE the build writes no .pyc, and every node, script and test process
+    then compiled eg_ros from source again (about 0.3 s a process)."""
+    packages = [str(INSTALL / "eg_ros"), str(INSTALL / "eg_ros_interfaces")]
+    run(
+        [str(VENV_PYTHON), "-m", "compileall", "-q", "-j", "0", *packages],
+        what="byte-compile the installed packages",
+    )
 
 
 def compile_kernels() -> None:

@@ -49,6 +49,13 @@ def test_install_layout_is_what_ros2_run_looks_up():
     assert Path(
         get_package_share_directory("eg_ros_interfaces"), "srv", "ComputeGains.srv"
     ).is_file()
+    # Byte-compiled by the set-up: no process compiles eg_ros's modules when it starts.
+    import importlib.util
+
+    import eg_ros
+
+    modules = list(Path(eg_ros.__file__).parent.rglob("*.py"))
+    assert modules and all(Path(importlib.util.cache_from_source(m)).is_file() for m in modules)
 
 
 #: (criterion, horizon, options): every criterion, and every setting the core reads, each in one
