@@ -1,10 +1,11 @@
 #!/usr/bin/env python3
 """The fault tests over and over under load: each run kills one node of a running graph
-(test/test_faults.py, one case per victim) with --with-load cores kept busy, and a run that fails
-or hangs keeps its whole output in --keep. Prints, per case, the runs, the failures, the median
-and slowest run, and how many node stops rclpy's teardown held up until the node ended itself
-(eg_ros.nodes.executor.STOP_GRACE): unbounded, each of those would have been a run that never ends.
-A hang that shows once in a hundred runs shows here."""
+(test/test_faults.py, one case per victim; --cases no-respawn for the run a dead model ends) with
+--with-load cores kept busy, and a run that fails or hangs keeps its whole output in --keep.
+Prints, per case, the runs, the failures, the median and slowest run, and how many node stops
+rclpy's teardown held up until the node ended itself (eg_ros.nodes.executor.STOP_GRACE):
+unbounded, each of those would have been a run that never ends. A hang that shows once in a
+hundred runs shows here."""
 
 from __future__ import annotations
 
@@ -17,7 +18,14 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-CASES = ("model-ig", "empowerment-eg", "gridworld-eg", "explorer-pe")
+RESPAWN = "test_a_killed_node_is_respawned_and_the_run_equals_the_core and {case}"
+DEFAULT_CASES = ("model-ig", "empowerment-eg", "gridworld-eg", "explorer-pe")
+#: Each case's test: the respawn test of one victim, or (no-respawn) the run that a dead model
+#: ends, whose run script once died by SIGSEGV in a clean clone.
+CASES = {
+    **{case: RESPAWN.format(case=case) for case in DEFAULT_CASES},
+    "no-respawn": "test_without_respawn_a_dead_node_ends_the_run_naming_it",
+}
 #: What a node prints when its stop outlasted STOP_GRACE (eg_ros.nodes.executor.end_stuck_stop).
 STUCK_STOP = "rclpy's teardown took over"
 
@@ -33,7 +41,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--runs", type=int, default=100, help="runs in all (default 100)")
     parser.add_argument("--load", type=int, default=1, help="cores kept busy (default 1)")
-    parser.add_argument("--cases", nargs="+", default=list(CASES), choices=CASES)
+    parser.add_argument("--cases", nargs="+", default=list(DEFAULT_CASES), choices=CASES)
     parser.add_argument("--keep", type=Path, default=Path("/tmp/eg_ros_fault_loop"))
     parser.add_argument("--timeout", type=float, default=420.0, help="seconds a run may take")
     arguments = parser.parse_args()
@@ -46,7 +54,7 @@ def main() -> int:
         command = [
             sys.executable, str(ROOT / "scripts" / "run_tests.py"),
             "test/test_faults.py", "-n", "0", "-x",
-            "-k", f"test_a_killed_node_is_respawned_and_the_run_equals_the_core and {case}",
+            "-k", CASES[case],
             "--with-load", str(arguments.load),
             "--basetemp", str(temporary),
         ]
