@@ -74,7 +74,8 @@ def main() -> int:
         if not passed:
             (arguments.keep / f"{run:03d}_{case}.log").write_text(str(output))
         if held or not passed:
-            shutil.copytree(temporary, arguments.keep / f"{run:03d}_{case}", dirs_exist_ok=True)
+            kept = arguments.keep / f"{run:03d}_{case}"
+            shutil.copytree(temporary, kept, symlinks=True, dirs_exist_ok=True)
         shutil.rmtree(temporary, ignore_errors=True)
         note = f"; stop held up by the teardown: {', '.join(held)}" if held else ""
         print(f"[{run + 1}/{arguments.runs}] {case}: {'ok' if passed else 'FAILED'}"
