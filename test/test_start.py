@@ -9,6 +9,7 @@ import contextlib
 import os
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
@@ -225,3 +226,40 @@ def test_a_goal_whose_answer_is_lost_is_sent_again_and_one_never_answered_times_
     finally:
         client.destroy_node()
         rclpy.try_shutdown()
+
+
+def test_an_explorer_takes_the_gridworlds_state_from_its_reader_when_the_executor_never_delivers():
+    # A respawned explorer once waited for ever for the gridworld's latched state with the
+    # gridworld up: the executor is not told of a sample whose new-message event it misses. Here
+    # the executor serves another node only, so no event of the explorer's reaches it at all.
+    from rclpy.executors import SingleThreadedExecutor
+
+    from eg_ros.core.world import GridWorld
+    from eg_ros.nodes.explorer_node import ExplorerNode
+    from eg_ros.nodes.qos import LATCHED_QOS
+    from eg_ros_interfaces.msg import State
+
+    domain, lock = claim_domain_id(None)
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain)
+    try:
+        explorer = ExplorerNode(context=context)
+        explorer.start(GridWorld.from_preset("open_room").shape)
+        gridworld = rclpy.create_node("gridworld", context=context)
+        publisher = gridworld.create_publisher(State, "state", LATCHED_QOS)
+        publisher.publish(State(step=7, state=12))
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(gridworld)
+        explorer.executor_ = executor
+        states = []
+        # In a thread, so that a wait for ever fails the test instead of hanging it.
+        waiting = threading.Thread(
+            target=lambda: states.append(explorer.await_first_state(look_every=0.5)), daemon=True
+        )
+        waiting.start()
+        waiting.join(timeout=10)
+        assert states, "no state in 10 s though the gridworld's sits in the explorer's reader"
+        assert (states[0].step, states[0].state) == (7, 12)
+    finally:
+        rclpy.shutdown(context=context)
+        lock.close()

@@ -47,7 +47,7 @@ from eg_ros.nodes.goals import (
     Goal,
     goal_problem,
 )
-from eg_ros.nodes.maps import learn_world
+from eg_ros.nodes.maps import learn_world, REMIND_EVERY
 from eg_ros.nodes.markers import decision_markers, landscape_markers
 from eg_ros.nodes.messages import grid_message, probe_from_msg, transition_from_msg
 from eg_ros.nodes.qos import LATCHED_QOS, SERVICE_QOS, STATUS_QOS
@@ -259,6 +259,31 @@ class ExplorerNode(Node):
     def on_state(self, msg: State) -> None:
         if self._first_state is None:
             self._first_state = msg
+
+    def await_first_state(self, look_every: float = REMIND_EVERY) -> State:
+        """The gridworld's latched state, delivered by the executor or, every ``look_every`` s
+        without it, taken from the subscription's reader directly: rclpy's EventsExecutor learns
+        of a sample only from the middleware's new-message event, and a respawned explorer once
+        waited for ever with the gridworld up and its state published."""
+        looked = time.monotonic()
+        while self._first_state is None:
+            self.executor_.spin_once(timeout_sec=0.25)
+            if self._first_state is None and time.monotonic() - looked >= look_every:
+                looked = time.monotonic()
+                subscription = self._state_subscription
+                with subscription.handle:
+                    taken = subscription.handle.take_message(State, subscription.raw)
+                if taken is not None:
+                    self.get_logger().warning(
+                        "the gridworld's state sat in the reader, never delivered by the"
+                        " executor: taken directly"
+                    )
+                    return taken[0]
+                self.get_logger().info(
+                    f"waiting for the gridworld's state on {subscription.topic_name}"
+                    f" ({self.count_publishers(subscription.topic_name)} publisher(s))"
+                )
+        return self._first_state
 
     def gains(self, config: ExplorerConfig, state: int, step: int, probe):
         """The (C,) gains of the candidates at ``state`` (nats), and the probe they came from
@@ -494,8 +519,9 @@ class ExplorerNode(Node):
         raise SystemExit(0)
 
     def _run(self) -> None:
-        while self.shape is None or self._first_state is None:
+        while self.shape is None:
             self.executor_.spin_once(timeout_sec=0.25)
+        self._first_state = self.await_first_state()
         self.destroy_subscription(self._state_subscription)
         self.step, self.state = int(self._first_state.step), int(self._first_state.state)
         if self.step:
