@@ -34,6 +34,9 @@ if __name__ == "__main__":
 from eg_ros.supervisor import MAX_RESPAWNS, RESPAWNABLE  # noqa: E402
 
 CRITERIA = ("ig", "eg", "pe")
+#: What a respawned explorer logs when it takes the gridworld's state from its reader because the
+#: executor never delivered it (ExplorerNode.await_first_state).
+MISSED_STATE = "never delivered by the executor"
 
 
 def alive(pid: int) -> bool:
@@ -91,6 +94,12 @@ def one_run(folder: Path, criterion: str, steps: int, gap: float, seed: int,
         output = f"TIMEOUT after {timeout} s\n{process.communicate()[0]}"
         return False, kills, time.monotonic() - started, output
     seconds = time.monotonic() - started
+    explorer_log = out / "logs" / "explorer.log"
+    if explorer_log.exists():
+        output += "".join(
+            f"\n[explorer] {line}" for line in explorer_log.read_text().splitlines()
+            if MISSED_STATE in line or "waiting for the gridworld's state" in line
+        )
     if process.returncode != 0:
         return False, kills, seconds, output
     summary = json.loads((out / "summary.json").read_text())
@@ -110,22 +119,29 @@ def main() -> int:
     parser.add_argument("--timeout", type=float, default=600.0, help="seconds a run may take")
     parser.add_argument("--load", type=int, default=1, help="cores kept busy (default 1)")
     parser.add_argument("--keep", type=Path, default=Path("/tmp/eg_ros_respawn_storm"))
+    parser.add_argument(
+        "--repeat-seed", type=int, default=None,
+        help="every run with this run's seed, criterion and kill schedule (one that failed)",
+    )
     arguments = parser.parse_args()
     arguments.keep.mkdir(parents=True, exist_ok=True)
     rows: dict[str, list[tuple[bool, int, float]]] = {c: [] for c in CRITERIA}
     with busy_cores(arguments.load):
         for run in range(arguments.runs):
-            criterion = CRITERIA[run % len(CRITERIA)]
+            seed = run if arguments.repeat_seed is None else arguments.repeat_seed
+            criterion = CRITERIA[seed % len(CRITERIA)]
             with tempfile.TemporaryDirectory(prefix="eg_ros_storm_") as scratch:
                 passed, kills, seconds, output = one_run(
-                    Path(scratch), criterion, arguments.steps, arguments.gap, run,
+                    Path(scratch), criterion, arguments.steps, arguments.gap, seed,
                     arguments.timeout,
                 )
             rows[criterion].append((passed, kills, seconds))
             if not passed:
                 (arguments.keep / f"{run:03d}_{criterion}.log").write_text(output)
-            print(f"[{run + 1}/{arguments.runs}] {criterion}: {kills} kills, "
-                  f"{'ok' if passed else 'FAILED'} in {seconds:.0f} s", flush=True)
+            missed = output.count(MISSED_STATE)
+            note = f"; a state taken from the reader {missed} time(s)" if missed else ""
+            print(f"[{run + 1}/{arguments.runs}] {criterion} (seed {seed}): {kills} kills, "
+                  f"{'ok' if passed else 'FAILED'} in {seconds:.0f} s{note}", flush=True)
     print("\n| criterion | runs | kills | failed | slowest (s) |\n| --- | --- | --- | --- | --- |")
     for criterion, done in rows.items():
         if done:
