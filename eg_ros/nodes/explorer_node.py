@@ -264,7 +264,7 @@ class ExplorerNode(Node):
         """The gridworld's latched state, delivered by the executor or, every ``look_every`` s
         without it, taken from the subscription's reader directly: rclpy's EventsExecutor learns
         of a sample only from the middleware's new-message event, and a respawned explorer once
-        waited for ever with the gridworld up and its state published."""
+        waited here until the run's stall timeout, with the gridworld up and serving."""
         looked = time.monotonic()
         while self._first_state is None:
             self.executor_.spin_once(timeout_sec=0.25)
