@@ -263,3 +263,33 @@ def test_an_explorer_takes_the_gridworlds_state_from_its_reader_when_the_executo
     finally:
         rclpy.shutdown(context=context)
         lock.close()
+
+
+def test_a_node_waiting_for_its_world_takes_it_from_the_reader_when_the_executor_never_delivers():
+    # The same for the world every node but the gridworld waits for: the reminder, due every
+    # REMIND_EVERY s, is called here by hand on a node that no executor serves.
+    from eg_ros.nodes.maps import when_map_arrives
+    from eg_ros.nodes.qos import LATCHED_QOS
+    from eg_ros_interfaces.msg import WorldInfo
+
+    domain, lock = claim_domain_id(None)
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain)
+    try:
+        waiting = rclpy.create_node("model", context=context)
+        started = []
+        when_map_arrives(waiting, "world", "the gridworld's world", started.append, WorldInfo)
+        gridworld = rclpy.create_node("gridworld", context=context)
+        gridworld.create_publisher(WorldInfo, "world", LATCHED_QOS).publish(
+            WorldInfo(n_states=81)
+        )
+        (reminder,) = waiting.timers
+        deadline = time.monotonic() + 10
+        while not started and time.monotonic() < deadline:
+            time.sleep(0.1)  # the sample reaches the reader
+            reminder.callback()
+        assert [msg.n_states for msg in started] == [81]
+        assert reminder.is_canceled()
+    finally:
+        rclpy.shutdown(context=context)
+        lock.close()

@@ -47,6 +47,7 @@ from eg_ros.nodes.goals import (
     Goal,
     goal_problem,
 )
+from eg_ros.nodes.latched import take_undelivered
 from eg_ros.nodes.maps import learn_world, REMIND_EVERY
 from eg_ros.nodes.markers import decision_markers, landscape_markers
 from eg_ros.nodes.messages import grid_message, probe_from_msg, transition_from_msg
@@ -262,23 +263,18 @@ class ExplorerNode(Node):
 
     def await_first_state(self, look_every: float = REMIND_EVERY) -> State:
         """The gridworld's latched state, delivered by the executor or, every ``look_every`` s
-        without it, taken from the subscription's reader directly: rclpy's EventsExecutor learns
-        of a sample only from the middleware's new-message event, and a respawned explorer once
-        waited here until the run's stall timeout, with the gridworld up and serving."""
+        without it, taken from the subscription's reader (take_undelivered): a respawned
+        explorer once waited here until the run's stall timeout, with the gridworld up and
+        serving."""
         looked = time.monotonic()
         while self._first_state is None:
             self.executor_.spin_once(timeout_sec=0.25)
             if self._first_state is None and time.monotonic() - looked >= look_every:
                 looked = time.monotonic()
                 subscription = self._state_subscription
-                with subscription.handle:
-                    taken = subscription.handle.take_message(State, subscription.raw)
+                taken = take_undelivered(self, subscription, "the gridworld's state")
                 if taken is not None:
-                    self.get_logger().warning(
-                        "the gridworld's state sat in the reader, never delivered by the"
-                        " executor: taken directly"
-                    )
-                    return taken[0]
+                    return taken
                 self.get_logger().info(
                     f"waiting for the gridworld's state on {subscription.topic_name}"
                     f" ({self.count_publishers(subscription.topic_name)} publisher(s))"

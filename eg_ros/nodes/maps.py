@@ -13,6 +13,7 @@ from rclpy.node import Node
 from eg_ros.core.gridmap import GridMap
 from eg_ros.core.ros_map import grid_of_occupancy, occupancy_of_grid_message
 from eg_ros.core.shape import WorldShape
+from eg_ros.nodes.latched import take_undelivered
 from eg_ros.nodes.messages import pose_of, shape_of_msg
 from eg_ros.nodes.qos import LATCHED_QOS
 from eg_ros_interfaces.msg import WorldInfo
@@ -56,20 +57,12 @@ def when_map_arrives(
     node: Node, topic: str, whose: str, start: Callable, kind: type = OccupancyGrid
 ) -> None:
     """Call ``start`` with the first message (an OccupancyGrid, or ``kind``) on the latched
-    ``topic``, from the node's own
-    executor, saying every REMIND_EVERY s what the node waits for. The node serves its parameters
+    ``topic``, from the node's own executor, saying every REMIND_EVERY s what the node waits for
+    and looking into the reader itself then (take_undelivered). The node serves its parameters
     meanwhile (``ros2 param get`` and ``ros2 node list`` see it); what ``start`` raises ends the
     node's spin, as a constructor's error would."""
     started = time.monotonic()
     arrived: list[bool] = []
-
-    def remind() -> None:
-        node.get_logger().info(
-            f"waiting for {whose} on {node.resolve_topic_name(topic)}"
-            f" ({time.monotonic() - started:.0f} s)"
-        )
-
-    reminder = node.create_timer(REMIND_EVERY, remind)
 
     def on_map(msg) -> None:
         # Latched, so one message comes; a later one (a republished map) changes nothing. The
@@ -81,7 +74,19 @@ def when_map_arrives(
         reminder.cancel()
         start(msg)
 
-    node.create_subscription(kind, topic, on_map, LATCHED_QOS)
+    subscription = node.create_subscription(kind, topic, on_map, LATCHED_QOS)
+
+    def remind() -> None:
+        taken = take_undelivered(node, subscription, whose)
+        if taken is not None:
+            on_map(taken)
+            return
+        node.get_logger().info(
+            f"waiting for {whose} on {node.resolve_topic_name(topic)}"
+            f" ({time.monotonic() - started:.0f} s)"
+        )
+
+    reminder = node.create_timer(REMIND_EVERY, remind)
 
 
 def learn_world(node: Node, start: Callable[[WorldShape], None]) -> None:
