@@ -293,3 +293,30 @@ def test_a_node_waiting_for_its_world_takes_it_from_the_reader_when_the_executor
     finally:
         rclpy.shutdown(context=context)
         lock.close()
+
+
+def test_an_explorer_without_the_gridworlds_state_ends_naming_what_it_knows():
+    # A gap in the process's discovery is not mended by waiting: ending lets the respawned
+    # process discover the graph afresh.
+    from rclpy.executors import SingleThreadedExecutor
+
+    from eg_ros.core.world import GridWorld
+    from eg_ros.nodes.explorer_node import ExplorerNode
+
+    domain, lock = claim_domain_id(None)
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain)
+    try:
+        explorer = ExplorerNode(context=context)
+        explorer.start(GridWorld.from_preset("open_room").shape)
+        explorer.executor_ = SingleThreadedExecutor(context=context)
+        explorer.executor_.add_node(explorer)
+        with pytest.raises(RuntimeError) as refused:
+            explorer.await_first_state(look_every=0.2, give_up_after=0.5)
+        assert str(refused.value) == (
+            "no state from the gridworld on /state 0.5 s after its world came (0 publisher(s)"
+            " of it, 0 of /execute known): ending, so that a new process discovers it"
+        )
+    finally:
+        rclpy.shutdown(context=context)
+        lock.close()

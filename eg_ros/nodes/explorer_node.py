@@ -65,6 +65,8 @@ CONFIG_PARAMETERS = tuple(
 DISCOVERY_WAIT = 5.0
 #: Seconds of one spin while the explorer waits (see _spin_for).
 SPIN_SLICE = 0.05
+#: Longest wait, s, for the gridworld's state once its world came: both are published together.
+STATE_WAIT = 30.0
 
 
 class ServiceUnavailable(RuntimeError):
@@ -261,12 +263,18 @@ class ExplorerNode(Node):
         if self._first_state is None:
             self._first_state = msg
 
-    def await_first_state(self, look_every: float = REMIND_EVERY) -> State:
+    def await_first_state(
+        self, look_every: float = REMIND_EVERY, give_up_after: float = STATE_WAIT
+    ) -> State:
         """The gridworld's latched state, delivered by the executor or, every ``look_every`` s
-        without it, taken from the subscription's reader (take_undelivered): a respawned
-        explorer once waited here until the run's stall timeout, with the gridworld up and
-        serving."""
-        looked = time.monotonic()
+        without it, taken from the subscription's reader (take_undelivered); RuntimeError after
+        ``give_up_after`` s without one, so that the node ends and its respawn discovers the
+        graph afresh.
+
+        The world and the state come from the gridworld together, yet a respawned explorer
+        once had the world and no publisher of the state at all for a minute (a gap in its
+        process's discovery), until the run's stall timeout."""
+        started = looked = time.monotonic()
         while self._first_state is None:
             self.executor_.spin_once(timeout_sec=0.25)
             if self._first_state is None and time.monotonic() - looked >= look_every:
@@ -275,10 +283,18 @@ class ExplorerNode(Node):
                 taken = take_undelivered(self, subscription, "the gridworld's state")
                 if taken is not None:
                     return taken
-                self.get_logger().info(
-                    f"waiting for the gridworld's state on {subscription.topic_name}"
-                    f" ({self.count_publishers(subscription.topic_name)} publisher(s))"
+                topic = subscription.topic_name
+                execute = self.resolve_service_name(self.execute_client.srv_name)
+                known = (
+                    f"{self.count_publishers(topic)} publisher(s) of it,"
+                    f" {self.count_services(execute)} of {execute} known"
                 )
+                if looked - started >= give_up_after:
+                    raise RuntimeError(
+                        f"no state from the gridworld on {topic} {give_up_after:g} s after its"
+                        f" world came ({known}): ending, so that a new process discovers it"
+                    )
+                self.get_logger().info(f"waiting for the gridworld's state on {topic} ({known})")
         return self._first_state
 
     def gains(self, config: ExplorerConfig, state: int, step: int, probe):
