@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Kill every node of a running graph over and over, at random moments: each run SIGKILLs each
-of the four nodes as often as a run respawns it (three times), in a random order, a random 0.2 to
---gap s apart, so that a node may die while another is still being respawned or catching up.
+of the four nodes --kills-per-node times (by default as often as a run respawns it, three), in a
+random order, a random 0.2 to --gap s apart, so that a node may die while another is still being respawned or catching up.
 
 A sharper search for the respawn hang than bench/fault_loop.py, which kills one node a run at a
 fixed step: here every run respawns up to 12 times, with --load cores kept busy. Each run must end
@@ -37,6 +37,8 @@ CRITERIA = ("ig", "eg", "pe")
 #: What a respawned explorer logs when it takes the gridworld's state from its reader because the
 #: executor never delivered it (ExplorerNode.await_first_state).
 MISSED_STATE = "never delivered by the executor"
+#: What an explorer ends with when no state came (ExplorerNode.await_first_state).
+GAVE_UP = "no state from the gridworld on"
 
 
 def alive(pid: int) -> bool:
@@ -57,7 +59,7 @@ def node_pid(out: Path, node: str) -> int | None:
 
 
 def one_run(folder: Path, criterion: str, steps: int, gap: float, seed: int,
-            timeout: float) -> tuple[bool, int, float, str]:
+            timeout: float, kills_per_node: int) -> tuple[bool, int, float, str]:
     """One run under a storm of kills; (passed, kills, seconds, output)."""
     out = folder / "run"
     started = time.monotonic()
@@ -71,7 +73,7 @@ def one_run(folder: Path, criterion: str, steps: int, gap: float, seed: int,
         cwd=folder, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )
     chooser = random.Random(seed)
-    victims = [node for node in RESPAWNABLE for _ in range(MAX_RESPAWNS)]
+    victims = [node for node in RESPAWNABLE for _ in range(kills_per_node)]
     chooser.shuffle(victims)
     kills = 0
     for victim in victims:
@@ -106,7 +108,8 @@ def one_run(folder: Path, criterion: str, steps: int, gap: float, seed: int,
     passed = (
         summary["graph_equals_core"] is True
         and summary["model_transitions"] == summary["recorded_transitions"] == steps
-        and sum(summary["respawns"].values()) == kills
+        # An explorer that ends itself without the gridworld's state is respawned too.
+        and sum(summary["respawns"].values()) == kills + output.count(GAVE_UP)
     )
     return passed, kills, seconds, output + "\n" + json.dumps(summary)
 
@@ -119,6 +122,10 @@ def main() -> int:
     parser.add_argument("--timeout", type=float, default=600.0, help="seconds a run may take")
     parser.add_argument("--load", type=int, default=1, help="cores kept busy (default 1)")
     parser.add_argument("--keep", type=Path, default=Path("/tmp/eg_ros_respawn_storm"))
+    parser.add_argument(
+        "--kills-per-node", type=int, default=MAX_RESPAWNS,
+        help=f"SIGKILLs of each node a run (default {MAX_RESPAWNS}, every respawn it has)",
+    )
     parser.add_argument(
         "--repeat-seed", type=int, default=None,
         help="every run with this run's seed, criterion and kill schedule (one that failed)",
@@ -133,13 +140,14 @@ def main() -> int:
             with tempfile.TemporaryDirectory(prefix="eg_ros_storm_") as scratch:
                 passed, kills, seconds, output = one_run(
                     Path(scratch), criterion, arguments.steps, arguments.gap, seed,
-                    arguments.timeout,
+                    arguments.timeout, arguments.kills_per_node,
                 )
             rows[criterion].append((passed, kills, seconds))
             if not passed:
                 (arguments.keep / f"{run:03d}_{criterion}.log").write_text(output)
-            missed = output.count(MISSED_STATE)
+            missed, gave_up = output.count(MISSED_STATE), output.count(GAVE_UP)
             note = f"; a state taken from the reader {missed} time(s)" if missed else ""
+            note += f"; an explorer ended without a state {gave_up} time(s)" if gave_up else ""
             print(f"[{run + 1}/{arguments.runs}] {criterion} (seed {seed}): {kills} kills, "
                   f"{'ok' if passed else 'FAILED'} in {seconds:.0f} s{note}", flush=True)
     print("\n| criterion | runs | kills | failed | slowest (s) |\n| --- | --- | --- | --- | --- |")
