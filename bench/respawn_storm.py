@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Kill every node of a running graph over and over, at random moments: each run SIGKILLs each
 of the four nodes --kills-per-node times (by default as often as a run respawns it, three), in a
-random order, a random 0.2 to --gap s apart, so that a node may die while another is still being respawned or catching up.
+random order, a random 0.2 to --gap s apart, so that a node may die while another is still being
+respawned or catching up.
 
 A sharper search for the respawn hang than bench/fault_loop.py, which kills one node a run at a
 fixed step: here every run respawns up to 12 times, with --load cores kept busy. Each run must end
