@@ -83,3 +83,21 @@ def _processes_only_where_marked(request, monkeypatch):
         )
 
     monkeypatch.setattr(subprocess.Popen, "__init__", refuse)
+
+
+@pytest.fixture
+def ros_context():
+    """A private rclpy Context on a ROS_DOMAIN_ID of its own, shut down and released after the
+    test."""
+    import rclpy
+
+    from eg_ros.domains import claim_domain_id
+
+    domain, lock = claim_domain_id(None)
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain)
+    try:
+        yield context
+    finally:
+        rclpy.try_shutdown(context=context)
+        lock.close()

@@ -28,21 +28,10 @@ from eg_ros.nodes.gridworld_node import GridworldNode  # noqa: E402
 from eg_ros.nodes.messages import shape_to_msg  # noqa: E402
 from eg_ros.nodes.model_node import ModelNode  # noqa: E402
 from eg_ros.nodes.qos import LATCHED_QOS, LATEST_QOS, SERVICE_QOS, STREAM_QOS  # noqa: E402
-from eg_ros.domains import claim_domain_id  # noqa: E402
 from eg_ros_interfaces.msg import ProbeResult, Transition, WorldInfo  # noqa: E402
 from eg_ros_interfaces.srv import ComputeGains, Execute  # noqa: E402
 
 HORIZON = 2
-
-
-@pytest.fixture
-def context():
-    domain, lock = claim_domain_id(None)
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain)
-    yield context
-    rclpy.shutdown(context=context)
-    lock.close()
 
 
 def spin_until(executor, condition, timeout: float = 20.0, state=lambda: "") -> None:
@@ -62,7 +51,8 @@ def call(executor, client, request):
     return response
 
 
-def test_gains_computed_ahead_are_the_requests_own_and_only_its_inputs_take_them(context):
+def test_gains_computed_ahead_are_the_requests_own_and_only_its_inputs_take_them(ros_context):
+    context = ros_context
     gridworld = GridworldNode(context=context)
     model, empowerment = ModelNode(context=context), EmpowermentNode(context=context)
     client = rclpy.create_node("client", context=context)
@@ -146,7 +136,8 @@ def test_gains_computed_ahead_are_the_requests_own_and_only_its_inputs_take_them
     assert empowerment.anticipated.step == 6 and empowerment.counts.computed == 3
 
 
-def test_the_mirror_follows_the_transition_stream_and_resyncs_when_it_misses_some(context):
+def test_the_mirror_follows_the_transition_stream_and_resyncs_when_it_misses_some(ros_context):
+    context = ros_context
     source = rclpy.create_node("source", context=context)
     world_pub = source.create_publisher(WorldInfo, "world", LATCHED_QOS)
     shape = GridWorld.from_preset("open_room").shape

@@ -151,83 +151,71 @@ def test_a_lost_answer_is_made_up_for_by_sending_the_request_again(busy_service)
     node.destroy_node()
 
 
-def test_a_call_nobody_answers_ends_at_its_deadline_or_when_the_server_is_gone():
-    domain, lock = claim_domain_id(None)
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain)
-    try:
-        node = rclpy.create_node("lonely", context=context)
-        client = node.create_client(GetParameterTypes, "nobody", qos_profile=SERVICE_QOS)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        started = time.monotonic()
-        response, sends = call_until_answered(
-            client,
-            GetParameterTypes.Request(),
-            executor.spin_until_future_complete,
-            0.2,
-            started + 1.0,
-        )
-        assert response is None and sends == 3  # sent at 0, 0.2 and 0.6 s; the deadline at 1 s
-        assert 1.0 <= time.monotonic() - started < 3.0
-        started = time.monotonic()
-        response, sends = call_until_answered(
-            client,
-            GetParameterTypes.Request(),
-            executor.spin_until_future_complete,
-            0.2,
-            started + 30,
-            alive=client.service_is_ready,
-        )
-        assert response is None and sends == 1 and time.monotonic() - started < 1.0
-        assert client._pending_requests == {}  # nothing left waiting for an answer
-    finally:
-        rclpy.shutdown(context=context)
-        lock.close()
+def test_a_call_nobody_answers_ends_at_its_deadline_or_when_the_server_is_gone(ros_context):
+    context = ros_context
+    node = rclpy.create_node("lonely", context=context)
+    client = node.create_client(GetParameterTypes, "nobody", qos_profile=SERVICE_QOS)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    started = time.monotonic()
+    response, sends = call_until_answered(
+        client,
+        GetParameterTypes.Request(),
+        executor.spin_until_future_complete,
+        0.2,
+        started + 1.0,
+    )
+    assert response is None and sends == 3  # sent at 0, 0.2 and 0.6 s; the deadline at 1 s
+    assert 1.0 <= time.monotonic() - started < 3.0
+    started = time.monotonic()
+    response, sends = call_until_answered(
+        client,
+        GetParameterTypes.Request(),
+        executor.spin_until_future_complete,
+        0.2,
+        started + 30,
+        alive=client.service_is_ready,
+    )
+    assert response is None and sends == 1 and time.monotonic() - started < 1.0
+    assert client._pending_requests == {}  # nothing left waiting for an answer
 
 
-def test_a_respawned_server_is_sent_the_request_as_soon_as_it_appears():
+def test_a_respawned_server_is_sent_the_request_as_soon_as_it_appears(ros_context):
     # A killed server stays listed until discovery drops it, so the client still sees a server and
     # would wait out its doubling resends; here the dead one is a server nobody spins, and its
     # successor appears after the first send. Waiting for the next resend would take 20 s.
-    domain, lock = claim_domain_id(None)
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain)
-    try:
-        dead = rclpy.create_node("dead", context=context)
-        dead.create_service(GetParameterTypes, "respawned", lambda request, response: response)
-        node = rclpy.create_node("caller", context=context)
-        client = node.create_client(GetParameterTypes, "respawned", qos_profile=SERVICE_QOS)
-        assert client.wait_for_service(timeout_sec=10)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
+    context = ros_context
+    dead = rclpy.create_node("dead", context=context)
+    dead.create_service(GetParameterTypes, "respawned", lambda request, response: response)
+    node = rclpy.create_node("caller", context=context)
+    client = node.create_client(GetParameterTypes, "respawned", qos_profile=SERVICE_QOS)
+    assert client.wait_for_service(timeout_sec=10)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
 
-        def respawn_then_spin(future, seconds):
-            if len(executor.get_nodes()) == 1:
-                successor = rclpy.create_node("successor", context=context)
-                successor.create_service(
-                    GetParameterTypes, "respawned", lambda request, response: response
-                )
-                executor.add_node(successor)
-            executor.spin_until_future_complete(future, timeout_sec=seconds)
+    def respawn_then_spin(future, seconds):
+        if len(executor.get_nodes()) == 1:
+            successor = rclpy.create_node("successor", context=context)
+            successor.create_service(
+                GetParameterTypes, "respawned", lambda request, response: response
+            )
+            executor.add_node(successor)
+        executor.spin_until_future_complete(future, timeout_sec=seconds)
 
-        started = time.monotonic()
-        response, sends = call_until_answered(
-            client,
-            GetParameterTypes.Request(),
-            respawn_then_spin,
-            resend_after=20.0,
-            deadline=started + 30,
-            servers=lambda: node.count_services(client.srv_name),
-        )
-        assert response is not None and sends >= 2
-        assert time.monotonic() - started < 20.0
-    finally:
-        rclpy.shutdown(context=context)
-        lock.close()
+    started = time.monotonic()
+    response, sends = call_until_answered(
+        client,
+        GetParameterTypes.Request(),
+        respawn_then_spin,
+        resend_after=20.0,
+        deadline=started + 30,
+        servers=lambda: node.count_services(client.srv_name),
+    )
+    assert response is not None and sends >= 2
+    assert time.monotonic() - started < 20.0
 
 
-def test_the_explorer_starts_its_clock_once_its_first_steps_services_are_discovered():
+def test_the_explorer_starts_its_clock_once_its_first_steps_services_are_discovered(ros_context):
     # Discovering the servers is the explorer's start-up: counted in the first step, it would be
     # the run's slowest step. The explorer serves callbacks meanwhile, and goes on as soon as the
     # gridworld's execute and the criterion's compute_gains (appearing later here) are both seen.
@@ -235,38 +223,32 @@ def test_the_explorer_starts_its_clock_once_its_first_steps_services_are_discove
     from eg_ros.nodes.explorer_node import DISCOVERY_WAIT, ExplorerNode
     from eg_ros_interfaces.srv import ComputeGains, Execute
 
-    domain, lock = claim_domain_id(None)
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain)
-    try:
-        explorer = ExplorerNode(context=context)  # EG: served by the empowerment node
-        explorer.start(GridWorld.from_preset("open_room").shape)
-        servers = rclpy.create_node("servers", context=context)
-        servers.create_service(Execute, "execute", lambda q, a: a, qos_profile=SERVICE_QOS)
-        late = []
+    context = ros_context
+    explorer = ExplorerNode(context=context)  # EG: served by the empowerment node
+    explorer.start(GridWorld.from_preset("open_room").shape)
+    servers = rclpy.create_node("servers", context=context)
+    servers.create_service(Execute, "execute", lambda q, a: a, qos_profile=SERVICE_QOS)
+    late = []
 
-        def offer_gains():
-            if not late:
-                late.append(servers.create_service(
-                    ComputeGains, "empowerment/compute_gains", lambda q, a: a,
-                    qos_profile=SERVICE_QOS,
-                ))
+    def offer_gains():
+        if not late:
+            late.append(servers.create_service(
+                ComputeGains, "empowerment/compute_gains", lambda q, a: a,
+                qos_profile=SERVICE_QOS,
+            ))
 
-        servers.create_timer(0.5, offer_gains)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(explorer)
-        executor.add_node(servers)
-        explorer.executor_ = executor
-        started = time.monotonic()
-        explorer.await_services(explorer.config)
-        waited = time.monotonic() - started
-        assert late, "went on before compute_gains existed"
-        assert explorer.execute_client.service_is_ready()
-        assert explorer.gain_clients["empowerment"].service_is_ready()
-        assert 0.5 <= waited < DISCOVERY_WAIT
-    finally:
-        rclpy.shutdown(context=context)
-        lock.close()
+    servers.create_timer(0.5, offer_gains)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(explorer)
+    executor.add_node(servers)
+    explorer.executor_ = executor
+    started = time.monotonic()
+    explorer.await_services(explorer.config)
+    waited = time.monotonic() - started
+    assert late, "went on before compute_gains existed"
+    assert explorer.execute_client.service_is_ready()
+    assert explorer.gain_clients["empowerment"].service_is_ready()
+    assert 0.5 <= waited < DISCOVERY_WAIT
 
 
 def test_waiting_for_answers_on_the_events_executor_keeps_no_memory_per_call(busy_service):

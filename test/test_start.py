@@ -228,10 +228,12 @@ def test_a_goal_whose_answer_is_lost_is_sent_again_and_one_never_answered_times_
         rclpy.try_shutdown()
 
 
-def test_an_explorer_takes_the_gridworlds_state_from_its_reader_when_the_executor_never_delivers():
-    # A respawned explorer once waited for ever for the gridworld's latched state with the
-    # gridworld up: the executor is not told of a sample whose new-message event it misses. Here
-    # the executor serves another node only, so no event of the explorer's reaches it at all.
+def test_an_explorer_takes_the_gridworlds_state_from_its_reader_when_the_executor_never_delivers(
+    ros_context,
+):
+    # rclpy's EventsExecutor takes a sample only on the middleware's new-message event: a waiting
+    # explorer looks into its reader itself. Here the executor serves another node only, so no
+    # event of the explorer's reaches it at all.
     from rclpy.executors import SingleThreadedExecutor
 
     from eg_ros.core.world import GridWorld
@@ -239,63 +241,53 @@ def test_an_explorer_takes_the_gridworlds_state_from_its_reader_when_the_executo
     from eg_ros.nodes.qos import LATCHED_QOS
     from eg_ros_interfaces.msg import State
 
-    domain, lock = claim_domain_id(None)
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain)
-    try:
-        explorer = ExplorerNode(context=context)
-        explorer.start(GridWorld.from_preset("open_room").shape)
-        gridworld = rclpy.create_node("gridworld", context=context)
-        publisher = gridworld.create_publisher(State, "state", LATCHED_QOS)
-        publisher.publish(State(step=7, state=12))
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(gridworld)
-        explorer.executor_ = executor
-        states = []
-        # In a thread, so that a wait for ever fails the test instead of hanging it.
-        waiting = threading.Thread(
-            target=lambda: states.append(explorer.await_first_state(look_every=0.5)), daemon=True
-        )
-        waiting.start()
-        waiting.join(timeout=10)
-        assert states, "no state in 10 s though the gridworld's sits in the explorer's reader"
-        assert (states[0].step, states[0].state) == (7, 12)
-    finally:
-        rclpy.shutdown(context=context)
-        lock.close()
+    context = ros_context
+    explorer = ExplorerNode(context=context)
+    explorer.start(GridWorld.from_preset("open_room").shape)
+    gridworld = rclpy.create_node("gridworld", context=context)
+    publisher = gridworld.create_publisher(State, "state", LATCHED_QOS)
+    publisher.publish(State(step=7, state=12))
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(gridworld)
+    explorer.executor_ = executor
+    states = []
+    # In a thread, so that a wait for ever fails the test instead of hanging it.
+    waiting = threading.Thread(
+        target=lambda: states.append(explorer.await_first_state(look_every=0.5)), daemon=True
+    )
+    waiting.start()
+    waiting.join(timeout=10)
+    assert states, "no state in 10 s though the gridworld's sits in the explorer's reader"
+    assert (states[0].step, states[0].state) == (7, 12)
 
 
-def test_a_node_waiting_for_its_world_takes_it_from_the_reader_when_the_executor_never_delivers():
+def test_a_node_waiting_for_its_world_takes_it_from_the_reader_when_the_executor_never_delivers(
+    ros_context,
+):
     # The same for the world every node but the gridworld waits for: the reminder, due every
     # REMIND_EVERY s, is called here by hand on a node that no executor serves.
     from eg_ros.nodes.maps import when_map_arrives
     from eg_ros.nodes.qos import LATCHED_QOS
     from eg_ros_interfaces.msg import WorldInfo
 
-    domain, lock = claim_domain_id(None)
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain)
-    try:
-        waiting = rclpy.create_node("model", context=context)
-        started = []
-        when_map_arrives(waiting, "world", "the gridworld's world", started.append, WorldInfo)
-        gridworld = rclpy.create_node("gridworld", context=context)
-        gridworld.create_publisher(WorldInfo, "world", LATCHED_QOS).publish(
-            WorldInfo(n_states=81)
-        )
-        (reminder,) = waiting.timers
-        deadline = time.monotonic() + 10
-        while not started and time.monotonic() < deadline:
-            time.sleep(0.1)  # the sample reaches the reader
-            reminder.callback()
-        assert [msg.n_states for msg in started] == [81]
-        assert reminder.is_canceled()
-    finally:
-        rclpy.shutdown(context=context)
-        lock.close()
+    context = ros_context
+    waiting = rclpy.create_node("model", context=context)
+    started = []
+    when_map_arrives(waiting, "world", "the gridworld's world", started.append, WorldInfo)
+    gridworld = rclpy.create_node("gridworld", context=context)
+    gridworld.create_publisher(WorldInfo, "world", LATCHED_QOS).publish(
+        WorldInfo(n_states=81)
+    )
+    (reminder,) = waiting.timers
+    deadline = time.monotonic() + 10
+    while not started and time.monotonic() < deadline:
+        time.sleep(0.1)  # the sample reaches the reader
+        reminder.callback()
+    assert [msg.n_states for msg in started] == [81]
+    assert reminder.is_canceled()
 
 
-def test_an_explorer_without_the_gridworlds_state_ends_naming_what_it_knows():
+def test_an_explorer_without_the_gridworlds_state_ends_naming_what_it_knows(ros_context):
     # A gap in the process's discovery is not mended by waiting: ending lets the respawned
     # process discover the graph afresh.
     from rclpy.executors import SingleThreadedExecutor
@@ -303,20 +295,14 @@ def test_an_explorer_without_the_gridworlds_state_ends_naming_what_it_knows():
     from eg_ros.core.world import GridWorld
     from eg_ros.nodes.explorer_node import ExplorerNode
 
-    domain, lock = claim_domain_id(None)
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain)
-    try:
-        explorer = ExplorerNode(context=context)
-        explorer.start(GridWorld.from_preset("open_room").shape)
-        explorer.executor_ = SingleThreadedExecutor(context=context)
-        explorer.executor_.add_node(explorer)
-        with pytest.raises(RuntimeError) as refused:
-            explorer.await_first_state(look_every=0.2, give_up_after=0.5)
-        assert str(refused.value) == (
-            "no state from the gridworld on /state 0.5 s after its world came (0 publisher(s)"
-            " of it, 0 of /execute known): ending, so that a new process discovers it"
-        )
-    finally:
-        rclpy.shutdown(context=context)
-        lock.close()
+    context = ros_context
+    explorer = ExplorerNode(context=context)
+    explorer.start(GridWorld.from_preset("open_room").shape)
+    explorer.executor_ = SingleThreadedExecutor(context=context)
+    explorer.executor_.add_node(explorer)
+    with pytest.raises(RuntimeError) as refused:
+        explorer.await_first_state(look_every=0.2, give_up_after=0.5)
+    assert str(refused.value) == (
+        "no state from the gridworld on /state 0.5 s after its world came (0 publisher(s)"
+        " of it, 0 of /execute known): ending, so that a new process discovers it"
+    )
