@@ -5,21 +5,23 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Callable
+from typing import Callable, Iterable
 
 import numpy as np
 import rclpy
 from rclpy.action import ActionClient
 from rclpy.action.client import ClientGoalHandle
 from rclpy.client import Client
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from eg_ros.core.work_bounds import MAX_TRANSITIONS_PER_ANSWER
 from eg_ros.nodes.calls import call_until_answered, CallTimes
 from eg_ros.nodes.goals import PAUSED
 from eg_ros.nodes.qos import LATCHED_QOS, SERVICE_QOS, STATUS_QOS
 from eg_ros_interfaces.msg import Progress
-from rcl_interfaces.srv import SetParameters
+from rcl_interfaces.srv import GetParameters, SetParameters
 from std_msgs.msg import String
 from eg_ros_interfaces.srv import (
     ComputeGains,
@@ -59,6 +61,42 @@ READY_POLL = 0.02
 
 class StalledError(TimeoutError):
     """The explorer made no progress for longer than the run allows, though no node died."""
+
+
+def unreachable(nodes: Iterable[str], timeout: float) -> list[str]:
+    """The nodes among ``nodes`` whose parameter service gave no answer within ``timeout`` s to a
+    participant that joins the graph now: a frozen node, or one that new processes do not
+    discover. A newcomer asks because the hang it finds is of newcomers: respawned nodes that
+    waited for ever on a node the older processes still reached."""
+    context = rclpy.Context()
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node("eg_ros_reachability", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    clients = {
+        name: node.create_client(GetParameters, f"/{name}/get_parameters", qos_profile=SERVICE_QOS)
+        for name in nodes
+    }
+    futures: dict[str, list] = {name: [] for name in clients}
+    last_sent: dict[str, float] = {}
+    answered: set[str] = set()
+    deadline = time.monotonic() + timeout
+    try:
+        while len(answered) < len(clients) and time.monotonic() < deadline:
+            for name, client in clients.items():
+                if any(future.done() for future in futures[name]):
+                    answered.add(name)
+                elif client.service_is_ready() and (
+                    time.monotonic() - last_sent.get(name, -math.inf) > RESEND_AFTER
+                ):
+                    futures[name].append(client.call_async(GetParameters.Request()))
+                    last_sent[name] = time.monotonic()
+            executor.spin_once(timeout_sec=READY_POLL)
+        return sorted(set(clients) - answered)
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        context.try_shutdown()
 
 
 class GraphClient(Node):
@@ -180,13 +218,17 @@ class GraphClient(Node):
         check_alive: Callable[[], None],
         on_progress: Callable[[Progress], None] | None,
         stall_timeout: float = math.inf,
+        recover: Callable[[], None] = lambda: None,
+        recover_after: float = math.inf,
     ) -> Progress:
         """Spin until the explorer reports ``steps`` steps done; the last progress message.
 
-        StalledError once no progress came for ``stall_timeout`` s while the run was not paused:
-        a node that is alive but stuck would otherwise leave the run waiting for ever, as no
+        ``recover`` is called each time no progress came for ``recover_after`` s more while the
+        run was not paused, and StalledError is raised once none came for ``stall_timeout`` s: a
+        node that is alive but stuck would otherwise leave the run waiting for ever, as no
         process died for check_alive to see."""
         seen, moved = -1, time.monotonic()
+        tried = moved
         status = self.create_subscription(
             String, "explore/status", self._on_status, STATUS_QOS
         )
@@ -202,12 +244,15 @@ class GraphClient(Node):
                 if self.status == PAUSED or (
                     self.progress is not None and self.progress.steps_done != done
                 ):
-                    moved = time.monotonic()
+                    moved = tried = time.monotonic()
                 elif time.monotonic() - moved > stall_timeout:
                     raise StalledError(
                         f"no progress for {stall_timeout:g} s at step {done or 0} of {steps},"
                         " though every node is alive"
                     )
+                elif time.monotonic() - tried > recover_after:
+                    recover()
+                    tried = time.monotonic()
                 if (
                     self.progress is not None
                     and self.progress.steps_done != seen

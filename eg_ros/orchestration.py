@@ -31,6 +31,10 @@ from eg_ros.run_results import (
 from eg_ros.stacks import answer_stack_requests
 from eg_ros.supervisor import Graph, beside_chain
 
+#: Seconds a node has to answer a newcomer's request once the run stalled: far above a healthy
+#: answer (milliseconds), so that a node busy in one long computation is not taken for the fault.
+ANSWER_WAIT = 10.0
+
 
 def run_experiment(arguments: argparse.Namespace) -> int:
     import rclpy
@@ -104,6 +108,8 @@ def run_experiment(arguments: argparse.Namespace) -> int:
                 check_alive,
                 None if display is None else lambda p: display.update(p.steps_done),
                 arguments.stall_timeout,
+                lambda: restart_unreachable(graph, arguments.recover_after),
+                arguments.recover_after,
             )
         except StalledError as error:
             tails = graph.log_tails()
@@ -190,6 +196,20 @@ class Stopped(Exception):
 class Terminated(Exception):
     """SIGTERM (a `timeout`, a job scheduler, `kill`): stop the graph on the way out, as for
     Ctrl-C."""
+
+
+def restart_unreachable(graph: Graph, stalled_for: float) -> None:
+    """Restart the nodes of ``graph`` that a newly joining process cannot reach, the run having
+    made no progress for ``stalled_for`` s."""
+    from eg_ros.graph_client import unreachable
+
+    restartable = [node for node in graph.processes if graph.may_respawn(node)]
+    for node in unreachable(restartable, ANSWER_WAIT) if restartable else []:
+        graph.restart(
+            node,
+            f"did not answer a newly joining process within {ANSWER_WAIT:g} s, the run making"
+            f" no progress for {stalled_for:g} s or more",
+        )
 
 
 def _terminate(*_) -> None:

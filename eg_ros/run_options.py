@@ -91,6 +91,16 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
         ),
     )
     parser.add_argument(
+        "--recover-after",
+        type=float,
+        default=30.0,
+        help=(
+            "when the explorer reports no progress for this many seconds while not paused,"
+            " restart the nodes that a newly joining process cannot reach (frozen, or not"
+            " discovered), as if they had died; again after as many seconds more (default 30)"
+        ),
+    )
+    parser.add_argument(
         "--remote",
         nargs="+",
         default=[],
@@ -159,7 +169,7 @@ def check_arguments(arguments: argparse.Namespace) -> None:
             f"--remote {' '.join(unknown)}: not a node of the graph; use some of "
             f"{', '.join(RESPAWNABLE)}"
         )
-    for option in ("start_timeout", "stall_timeout"):
+    for option in ("start_timeout", "stall_timeout", "recover_after"):
         if not getattr(arguments, option) > 0:  # NaN too
             raise ExperimentError(
                 f"--{option.replace('_', '-')} {getattr(arguments, option)} must be a positive"

@@ -165,25 +165,45 @@ class Graph:
             if process.poll() is None:
                 continue
             tail = self.log_tail(node)
-            if self.respawn and node in RESPAWNABLE and self.respawns.get(node, 0) < MAX_RESPAWNS:
-                self.respawns[node] = self.respawns.get(node, 0) + 1
+            if self.may_respawn(node):
                 # A node that ended itself (code > 0) gave its reason in its last log lines.
                 why = ""
                 if process.returncode > 0:
                     why = "; its last log lines:\n" + "\n".join(tail.splitlines()[-3:])
-                print(
-                    f"\nnode '{node}' died with exit code {process.returncode}; respawning it "
-                    f"({self.respawns[node]} of at most {MAX_RESPAWNS}){why}",
-                    file=sys.stderr,
-                    flush=True,
-                )
-                self.start(node, self.parameters[node])
+                self._respawn(node, f"died with exit code {process.returncode}", "respawning", why)
                 continue
             why = f"; respawned {self.respawns.get(node, 0)} times already" if self.respawn else ""
             raise ExperimentError(
                 f"node '{node}' died with exit code {process.returncode}{why}; its last log "
                 f"lines:\n{tail}"
             )
+
+    def may_respawn(self, node: str) -> bool:
+        """Whether ``node`` is this graph's to start again, with respawns left."""
+        return (
+            self.respawn
+            and node in RESPAWNABLE
+            and node in self.processes
+            and self.respawns.get(node, 0) < MAX_RESPAWNS
+        )
+
+    def restart(self, node: str, why: str) -> None:
+        """End ``node``'s live process and start it again, as after its death: a respawn."""
+        process = self.processes[node]
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)  # also ends a stopped process
+            process.wait()
+        self._respawn(node, why, "restarting")
+
+    def _respawn(self, node: str, why: str, doing: str, details: str = "") -> None:
+        self.respawns[node] = self.respawns.get(node, 0) + 1
+        print(
+            f"\nnode '{node}' {why}; {doing} it ({self.respawns[node]} of at most"
+            f" {MAX_RESPAWNS}){details}",
+            file=sys.stderr,
+            flush=True,
+        )
+        self.start(node, self.parameters[node])
 
     def stop(self, grace: float = 5.0) -> None:
         for process in self.processes.values():

@@ -192,6 +192,35 @@ def test_a_node_alive_but_stuck_ends_the_run_naming_the_stall(tmp_path):
         assert not Path(f"/proc/{node['pid']}").exists()
 
 
+def test_a_node_that_answers_nobody_is_restarted_and_the_run_equals_the_core(tmp_path):
+    # SIGSTOP: the gridworld stays alive and answers nobody, as a node that new processes do not
+    # discover would; no process dies for a respawn to follow.
+    process, out = start_run(
+        tmp_path, "--criterion", "eg", "--recover-after", "3", "--progress-every", "10"
+    )
+    wait_for_recorded(process, out, 50)
+    pid = json.loads((out / "nodes.json").read_text())["gridworld"]["pid"]
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        _, stderr = process.communicate(timeout=300)
+    except subprocess.TimeoutExpired:
+        where = stacks(process, out)
+        raise AssertionError(f"the run did not end in 300 s after the stop:\n{where}") from None
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signal.SIGCONT)
+    assert process.returncode == 0, stderr[-8000:]
+    assert (
+        "node 'gridworld' did not answer a newly joining process within 10 s, the run making no"
+        " progress for 3 s or more; restarting it (1 of at most 3)"
+    ) in stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["graph_equals_core"] is True
+    assert summary["respawns"] == {"gridworld": 1}
+    assert summary["model_transitions"] == summary["recorded_transitions"] == STEPS
+    assert "resumed from the record" in (out / "logs" / "gridworld.log").read_text()
+
+
 def test_record_refuses_another_run_a_repeated_step_and_a_hole(tmp_path):
     path = tmp_path / "model_record.sqlite"
     record = TransitionRecord(path, {"world": "open_room", "alpha": 0.01})

@@ -294,3 +294,23 @@ def test_waiting_for_answers_on_the_events_executor_keeps_no_memory_per_call(bus
         tracemalloc.stop()
         executor.shutdown()
     assert min(grown) < 4_000, f"bytes kept by each block of 500 calls: {grown}"
+
+
+def test_a_newcomer_names_the_nodes_that_do_not_answer_it(ros_context, monkeypatch):
+    from eg_ros.graph_client import unreachable
+
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(ros_context.get_domain_id()))
+    serving = rclpy.create_node("serving", context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(serving)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    try:
+        started = time.monotonic()
+        # "absent" never appears; "serving" answers from its own participant.
+        assert unreachable(["serving", "absent"], timeout=5.0) == ["absent"]
+        assert time.monotonic() - started >= 5.0  # "absent" was waited for to the end
+        assert unreachable(["serving"], timeout=5.0) == []
+    finally:
+        executor.shutdown()
+        serving.destroy_node()
