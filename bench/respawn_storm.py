@@ -8,8 +8,9 @@ A sharper search for the respawn hang than bench/fault_loop.py, which kills one 
 fixed step: here every run respawns up to 12 times, with --load cores kept busy. Each run must end
 by itself (exit 0, within --timeout), equal the core run of its steps and hold each step exactly
 once; a run that does not keeps its output in --keep. Runs use scripts/run_experiment.py with
---stall-timeout, so a stuck graph ends with every node's last log lines. Prints a line per run and
-a table per criterion."""
+--stall-timeout 120 and the default --recover-after (30 s): a stuck graph first restarts the nodes
+a newcomer cannot reach, then ends with every node's last log lines. Prints a line per run and a
+table per criterion."""
 
 from __future__ import annotations
 
@@ -40,6 +41,9 @@ CRITERIA = ("ig", "eg", "pe")
 MISSED_STATE = "never delivered by the executor"
 #: What an explorer ends with when no state came (ExplorerNode.await_first_state).
 GAVE_UP = "no state from the gridworld on"
+#: What the run script says when it restarts a node that a newcomer could not reach
+#: (orchestration.restart_unreachable).
+RESTARTED = "did not answer a newly joining process"
 
 
 def alive(pid: int) -> bool:
@@ -69,7 +73,7 @@ def one_run(folder: Path, criterion: str, steps: int, gap: float, seed: int,
             sys.executable, str(ROOT / "scripts" / "run_experiment.py"),
             "--world", "lava_room", "--steps", str(steps), "--seed", str(seed),
             "--criterion", criterion, "--horizon", "1", "--out", str(out),
-            "--compare-core", "--quiet", "--stall-timeout", "60",
+            "--compare-core", "--quiet", "--stall-timeout", "120",
         ],
         cwd=folder, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )
@@ -109,8 +113,10 @@ def one_run(folder: Path, criterion: str, steps: int, gap: float, seed: int,
     passed = (
         summary["graph_equals_core"] is True
         and summary["model_transitions"] == summary["recorded_transitions"] == steps
-        # An explorer that ends itself without the gridworld's state is respawned too.
-        and sum(summary["respawns"].values()) == kills + output.count(GAVE_UP)
+        # An explorer that ends itself without the gridworld's state is respawned too, and so is
+        # a node restarted because a newcomer could not reach it.
+        and sum(summary["respawns"].values())
+        == kills + output.count(GAVE_UP) + output.count(RESTARTED)
     )
     return passed, kills, seconds, output + "\n" + json.dumps(summary)
 
@@ -149,6 +155,10 @@ def main() -> int:
             missed, gave_up = output.count(MISSED_STATE), output.count(GAVE_UP)
             note = f"; a state taken from the reader {missed} time(s)" if missed else ""
             note += f"; an explorer ended without a state {gave_up} time(s)" if gave_up else ""
+            restarted = [
+                line.split("'")[1] for line in output.splitlines() if RESTARTED in line
+            ]
+            note += f"; restarted unreachable: {', '.join(restarted)}" if restarted else ""
             print(f"[{run + 1}/{arguments.runs}] {criterion} (seed {seed}): {kills} kills, "
                   f"{'ok' if passed else 'FAILED'} in {seconds:.0f} s{note}", flush=True)
     print("\n| criterion | runs | kills | failed | slowest (s) |\n| --- | --- | --- | --- | --- |")
