@@ -34,8 +34,10 @@ def host_environment(domain: int, discovery: str, host: Host) -> dict[str, str]:
     env.update(DISCOVERY[discovery])
     if discovery == "static peers":
         env["ROS_STATIC_PEERS"] = host.peer
-    # No shared memory between the "hosts": every sample crosses the veth pair, as between
-    # machines.
+    # With SUBNET, no shared memory between the "hosts": every sample crosses the veth pair, as
+    # between machines. With LOCALHOST, rmw_fastrtps sets up its own SHM and UDPv4 transports and
+    # ignores this variable, so samples may pass through the /dev/shm the namespaces share; the
+    # discovery still crosses the veth pair, to the static peer.
     env["FASTDDS_BUILTIN_TRANSPORTS"] = "UDPv4"
     return env
 
