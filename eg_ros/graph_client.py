@@ -63,7 +63,9 @@ class StalledError(TimeoutError):
     """The explorer made no progress for longer than the run allows, though no node died."""
 
 
-def unreachable(nodes: Iterable[str], timeout: float) -> list[str]:
+def unreachable(
+    nodes: Iterable[str], timeout: float, check_alive: Callable[[], None] = lambda: None
+) -> list[str]:
     """The nodes among ``nodes`` whose parameter service gave no answer within ``timeout`` s to a
     participant that joins the graph now: a frozen node, or one that new processes do not
     discover. A newcomer asks because the hang it finds is of newcomers: respawned nodes that
@@ -83,6 +85,7 @@ def unreachable(nodes: Iterable[str], timeout: float) -> list[str]:
     deadline = time.monotonic() + timeout
     try:
         while len(answered) < len(clients) and time.monotonic() < deadline:
+            check_alive()
             for name, client in clients.items():
                 if any(future.done() for future in futures[name]):
                     answered.add(name)

@@ -11,6 +11,7 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -108,7 +109,7 @@ def run_experiment(arguments: argparse.Namespace) -> int:
                 check_alive,
                 None if display is None else lambda p: display.update(p.steps_done),
                 arguments.stall_timeout,
-                lambda: restart_unreachable(graph, arguments.recover_after),
+                lambda: restart_unreachable(graph, arguments.recover_after, check_alive),
                 arguments.recover_after,
             )
         except StalledError as error:
@@ -198,13 +199,17 @@ class Terminated(Exception):
     Ctrl-C."""
 
 
-def restart_unreachable(graph: Graph, stalled_for: float) -> None:
+def restart_unreachable(
+    graph: Graph, stalled_for: float, check_alive: Callable[[], None]
+) -> None:
     """Restart the nodes of ``graph`` that a newly joining process cannot reach, the run having
     made no progress for ``stalled_for`` s."""
     from eg_ros.graph_client import unreachable
 
-    restartable = [node for node in graph.processes if graph.may_respawn(node)]
-    for node in unreachable(restartable, ANSWER_WAIT) if restartable else []:
+    asked = {node: graph.processes[node] for node in graph.processes if graph.may_respawn(node)}
+    for node in unreachable(asked, ANSWER_WAIT, check_alive) if asked else []:
+        if graph.processes[node] is not asked[node]:
+            continue  # died and was respawned while asked: its new process was not
         graph.restart(
             node,
             f"did not answer a newly joining process within {ANSWER_WAIT:g} s, the run making"
