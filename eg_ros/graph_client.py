@@ -291,20 +291,43 @@ class GraphClient(Node):
         return np.array(rows, dtype=np.int64).reshape(-1, 4)
 
     def snapshot(
-        self, steps: int = 0, check_alive: Callable[[], None] = lambda: None, timeout: float = 60.0
+        self,
+        steps: int = 0,
+        check_alive: Callable[[], None] = lambda: None,
+        timeout: float = 60.0,
+        recover: Callable[[], None] = lambda: None,
+        recover_after: float = math.inf,
     ) -> dict:
         """The model's sequence, observation total and alpha, once it has applied ``steps``
         transitions: the model is beside the step's chain, and after a gridworld's restart it
         catches up from the gridworld's record, so it may finish after the explorer.
-        TimeoutError naming both counts after ``timeout`` s."""
-        deadline = time.monotonic() + timeout
-        while (response := self.call("model/snapshot", GetSnapshot.Request())).sequence < steps:
-            check_alive()
-            if time.monotonic() > deadline:
-                raise TimeoutError(
-                    f"the model has applied {response.sequence} of the {steps} executed steps"
-                    f" after {timeout} s"
+
+        As in follow(), with the model's sequence for progress and an unanswered call for none:
+        ``recover`` is called each time none came for ``recover_after`` s more, and TimeoutError,
+        naming both counts, is raised once none came for ``timeout`` s."""
+        applied, moved = -1, time.monotonic()
+        tried = moved
+        while True:
+            try:
+                response = self.call(
+                    "model/snapshot", GetSnapshot.Request(), timeout=min(timeout, recover_after)
                 )
+            except TimeoutError:
+                response = None
+            if response is not None and response.sequence >= steps:
+                break
+            if response is not None and response.sequence != applied:
+                applied, moved = response.sequence, time.monotonic()
+                tried = moved
+            check_alive()
+            if time.monotonic() - moved > timeout:
+                raise TimeoutError(
+                    f"the model has applied {max(applied, 0)} of the {steps} executed steps, and"
+                    f" none for {timeout:g} s"
+                )
+            if time.monotonic() - tried > recover_after:
+                recover()
+                tried = time.monotonic()
             rclpy.spin_once(self, timeout_sec=0.1)
         return {
             "sequence": response.sequence,

@@ -79,6 +79,9 @@ def run_experiment(arguments: argparse.Namespace) -> int:
             raise Stopped(stop_requests[0])
         graph.check_alive()
 
+    def recover() -> None:
+        restart_unreachable(graph, arguments.recover_after, check_alive)
+
     client = None
     try:
         # The explorer starts with its servers: it waits for them itself (await_services), and
@@ -109,7 +112,7 @@ def run_experiment(arguments: argparse.Namespace) -> int:
                 check_alive,
                 None if display is None else lambda p: display.update(p.steps_done),
                 arguments.stall_timeout,
-                lambda: restart_unreachable(graph, arguments.recover_after, check_alive),
+                recover,
                 arguments.recover_after,
             )
         except StalledError as error:
@@ -127,7 +130,9 @@ def run_experiment(arguments: argparse.Namespace) -> int:
         transitions = (
             client.transitions(arguments.steps) if "gridworld" in arguments.remote else None
         )
-        snapshot = client.snapshot(arguments.steps, check_alive)
+        snapshot = client.snapshot(
+            arguments.steps, check_alive, recover=recover, recover_after=arguments.recover_after
+        )
         landscape = client.landscape(arguments.horizon) if arguments.landscape else None
     finally:
         if client is not None:

@@ -192,23 +192,41 @@ def test_a_node_alive_but_stuck_ends_the_run_naming_the_stall(tmp_path):
         assert not Path(f"/proc/{node['pid']}").exists()
 
 
-def test_a_node_that_answers_nobody_is_restarted_and_the_run_equals_the_core(tmp_path):
-    # SIGSTOP: the gridworld stays alive and answers nobody, as a node that new processes do not
-    # discover would; no process dies for a respawn to follow.
+def own_shm_ports(pid: int) -> list[Path]:
+    """The Fast DDS shared-memory ports that process ``pid`` listens on: those whose lock file it
+    holds."""
+    held = set()
+    for line in Path("/proc/locks").read_text().splitlines():
+        fields = line.split()
+        if "->" not in fields and fields[4] == str(pid):  # "->": a waiter, not a holder
+            held.add(int(fields[5].split(":")[-1]))
+    return [
+        lock.with_name(lock.name[: -len("_el")])
+        for lock in Path("/dev/shm").glob("fastdds_port*_el")
+        if lock.stat().st_ino in held
+    ]
+
+
+def test_a_node_new_processes_cannot_reach_is_restarted_and_the_run_equals_the_core(tmp_path):
+    # The respawn storm's hang: a gridworld up, that older processes reach and newcomers do not.
+    # Unlinking its shared-memory ports makes one: a newcomer opening a port by name creates a
+    # new one that nobody listens on, while older processes keep the old one mapped. The model's
+    # respawn then waits for the gridworld's world, and no process dies for a respawn to follow.
     process, out = start_run(
         tmp_path, "--criterion", "eg", "--recover-after", "3", "--progress-every", "10"
     )
     wait_for_recorded(process, out, 50)
-    pid = json.loads((out / "nodes.json").read_text())["gridworld"]["pid"]
-    os.kill(pid, signal.SIGSTOP)
+    nodes = json.loads((out / "nodes.json").read_text())
+    ports = own_shm_ports(nodes["gridworld"]["pid"])
+    assert ports, "the gridworld holds no shared-memory port"
+    for port in ports:
+        port.unlink()
+    os.kill(nodes["model"]["pid"], signal.SIGKILL)
     try:
         _, stderr = process.communicate(timeout=300)
     except subprocess.TimeoutExpired:
         where = stacks(process, out)
-        raise AssertionError(f"the run did not end in 300 s after the stop:\n{where}") from None
-    finally:
-        with contextlib.suppress(ProcessLookupError):
-            os.kill(pid, signal.SIGCONT)
+        raise AssertionError(f"the run did not end in 300 s after the kill:\n{where}") from None
     assert process.returncode == 0, stderr[-8000:]
     assert (
         "node 'gridworld' did not answer a newly joining process within 10 s, the run making no"
@@ -216,7 +234,7 @@ def test_a_node_that_answers_nobody_is_restarted_and_the_run_equals_the_core(tmp
     ) in stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["graph_equals_core"] is True
-    assert summary["respawns"] == {"gridworld": 1}
+    assert summary["respawns"]["gridworld"] == 1
     assert summary["model_transitions"] == summary["recorded_transitions"] == STEPS
     assert "resumed from the record" in (out / "logs" / "gridworld.log").read_text()
 
