@@ -123,10 +123,15 @@ class GraphClient(Node):
     # clients: a new client per call made every call wait for discovery, and the server for the new
     # reader (up to 100 ms each).
     def wait_ready(
-        self, services: list[str], timeout: float, check_alive: Callable[[], None]
+        self,
+        services: list[str],
+        timeout: float,
+        check_alive: Callable[[], None],
+        recover: Callable[[], None] = lambda: None,
+        recover_after: float = math.inf,
     ) -> None:
         """Return once every one of ``services`` is served; TimeoutError naming those missing
-        after ``timeout`` s.
+        after ``timeout`` s, ``recover`` called every ``recover_after`` s before.
 
         All clients at once, looked at every READY_POLL s: one client after the other, each
         waited for in rclpy's wait_for_service sleeps of 0.25 s, cost at least 0.25 s per
@@ -136,6 +141,7 @@ class GraphClient(Node):
             name: self.create_client(service_type(name), name, qos_profile=SERVICE_QOS)
             for name in services
         }
+        tried = time.monotonic()
         try:
             while missing := [name for name, c in clients.items() if not c.service_is_ready()]:
                 check_alive()
@@ -144,6 +150,9 @@ class GraphClient(Node):
                         f"service(s) {', '.join(repr(n) for n in missing)} did not appear"
                         f" within {timeout} s"
                     )
+                if time.monotonic() - tried > recover_after:
+                    recover()
+                    tried = time.monotonic()
                 time.sleep(READY_POLL)
         finally:
             for client in clients.values():

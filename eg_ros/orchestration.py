@@ -102,6 +102,10 @@ def run_experiment(arguments: argparse.Namespace) -> int:
             ],
             arguments.start_timeout,
             check_alive,
+            # Only once a node was respawned: a first start may be slow, and a respawn joining a
+            # graph is what newcomers failed at.
+            lambda: recover() if graph.respawns else None,
+            arguments.recover_after,
         )
         graph.lower_shares()
         threading.Thread(target=import_writers, daemon=True).start()
