@@ -7,10 +7,10 @@ respawned or catching up.
 A sharper search for the respawn hang than bench/fault_loop.py, which kills one node a run at a
 fixed step: here every run respawns up to 12 times, with --load cores kept busy. Each run must end
 by itself (exit 0, within --timeout), equal the core run of its steps and hold each step exactly
-once; a run that does not keeps its output in --keep. Runs use scripts/run_experiment.py with
---stall-timeout 120 and the default --recover-after (30 s): a stuck graph first restarts the nodes
-a newcomer cannot reach, then ends with every node's last log lines. Prints a line per run and a
-table per criterion."""
+once; a run that does not, or that restarted a node, keeps its output in --keep. Runs use
+scripts/run_experiment.py with --stall-timeout 120 and the default --recover-after (30 s): a stuck
+graph first restarts the nodes a newcomer cannot reach, then ends with every node's last log lines.
+Prints a line per run and a table per criterion."""
 
 from __future__ import annotations
 
@@ -150,14 +150,14 @@ def main() -> int:
                     arguments.timeout, arguments.kills_per_node,
                 )
             rows[criterion].append((passed, kills, seconds))
-            if not passed:
+            restarted = [
+                line.split("'")[1] for line in output.splitlines() if RESTARTED in line
+            ]
+            if not passed or restarted:  # a restart's line says whether a port was replaced
                 (arguments.keep / f"{run:03d}_{criterion}.log").write_text(output)
             missed, gave_up = output.count(MISSED_STATE), output.count(GAVE_UP)
             note = f"; a state taken from the reader {missed} time(s)" if missed else ""
             note += f"; an explorer ended without a state {gave_up} time(s)" if gave_up else ""
-            restarted = [
-                line.split("'")[1] for line in output.splitlines() if RESTARTED in line
-            ]
             note += f"; restarted unreachable: {', '.join(restarted)}" if restarted else ""
             print(f"[{run + 1}/{arguments.runs}] {criterion} (seed {seed}): {kills} kills, "
                   f"{'ok' if passed else 'FAILED'} in {seconds:.0f} s{note}", flush=True)

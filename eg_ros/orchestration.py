@@ -29,6 +29,7 @@ from eg_ros.run_results import (
     run_files,
     write_results,
 )
+from eg_ros.shm_ports import replaced_ports
 from eg_ros.stacks import answer_stack_requests
 from eg_ros.supervisor import Graph, beside_chain
 
@@ -219,10 +220,12 @@ def restart_unreachable(
     for node in unreachable(asked, ANSWER_WAIT, check_alive) if asked else []:
         if graph.processes[node] is not asked[node]:
             continue  # died and was respawned while asked: its new process was not
+        replaced = ", ".join(replaced_ports(asked[node].pid))
+        evidence = replaced and f" (its shared-memory port(s) {replaced} replaced in /dev/shm)"
         graph.restart(
             node,
             f"did not answer a newly joining process within {ANSWER_WAIT:g} s, the run making"
-            f" no progress for {stalled_for:g} s or more",
+            f" no progress for {stalled_for:g} s or more{evidence}",
         )
 
 

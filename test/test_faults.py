@@ -22,6 +22,7 @@ ROOT = Path(__file__).resolve().parents[1]
 pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
 
 from eg_ros.bag import read_bag_transitions  # noqa: E402
+from eg_ros.shm_ports import own_ports  # noqa: E402
 from eg_ros.stacks import STACKS_SIGNAL, ask_for_stacks  # noqa: E402
 from eg_ros.transition_record import (  # noqa: E402
     RecordError,
@@ -192,21 +193,6 @@ def test_a_node_alive_but_stuck_ends_the_run_naming_the_stall(tmp_path):
         assert not Path(f"/proc/{node['pid']}").exists()
 
 
-def own_shm_ports(pid: int) -> list[Path]:
-    """The Fast DDS shared-memory ports that process ``pid`` listens on: those whose lock file it
-    holds."""
-    held = set()
-    for line in Path("/proc/locks").read_text().splitlines():
-        fields = line.split()
-        if "->" not in fields and fields[4] == str(pid):  # "->": a waiter, not a holder
-            held.add(int(fields[5].split(":")[-1]))
-    return [
-        lock.with_name(lock.name[: -len("_el")])
-        for lock in Path("/dev/shm").glob("fastdds_port*_el")
-        if lock.stat().st_ino in held
-    ]
-
-
 def test_a_node_new_processes_cannot_reach_is_restarted_and_the_run_equals_the_core(tmp_path):
     # The respawn storm's hang: a gridworld up, that older processes reach and newcomers do not.
     # Unlinking its shared-memory ports makes one: a newcomer opening a port by name creates a
@@ -217,7 +203,7 @@ def test_a_node_new_processes_cannot_reach_is_restarted_and_the_run_equals_the_c
     )
     wait_for_recorded(process, out, 50)
     nodes = json.loads((out / "nodes.json").read_text())
-    ports = own_shm_ports(nodes["gridworld"]["pid"])
+    ports = own_ports(nodes["gridworld"]["pid"])
     assert ports, "the gridworld holds no shared-memory port"
     for port in ports:
         port.unlink()
@@ -230,8 +216,11 @@ def test_a_node_new_processes_cannot_reach_is_restarted_and_the_run_equals_the_c
     assert process.returncode == 0, stderr[-8000:]
     assert (
         "node 'gridworld' did not answer a newly joining process within 10 s, the run making no"
-        " progress for 3 s or more; restarting it (1 of at most 3)"
+        " progress for 3 s or more (its shared-memory port(s) "
     ) in stderr
+    assert "replaced in /dev/shm); restarting it (1 of at most 3)" in stderr
+    for port in ports:
+        assert port.name in stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["graph_equals_core"] is True
     assert summary["respawns"]["gridworld"] == 1
