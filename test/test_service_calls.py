@@ -314,3 +314,25 @@ def test_a_newcomer_names_the_nodes_that_do_not_answer_it(ros_context, monkeypat
     finally:
         executor.shutdown()
         serving.destroy_node()
+
+
+def test_a_process_names_the_ports_it_listens_on_once_they_are_replaced(ros_context):
+    import os
+
+    from eg_ros.shm_ports import own_ports, replaced_ports
+
+    node = rclpy.create_node("listening", context=ros_context)
+    deadline = time.monotonic() + 5.0
+    while not (ports := own_ports(os.getpid())) and time.monotonic() < deadline:
+        time.sleep(0.05)  # the participant takes its ports' locks as it starts
+    assert ports and all(port.exists() for port in ports)
+    assert replaced_ports(os.getpid()) == []
+    # Another file under the port's name, as a newcomer's: the process still maps the old one.
+    ports[0].unlink()
+    ports[0].write_bytes(b"")
+    try:
+        assert replaced_ports(os.getpid()) == [ports[0].name]
+    finally:
+        ports[0].unlink()
+    assert replaced_ports(os.getpid()) == [ports[0].name]  # gone
+    node.destroy_node()
