@@ -9,8 +9,9 @@ Scenarios, each --runs times:
 - double-kill: the answerer is SIGKILLed twice, a random 0.3 to 3 s apart, and a new pinger joins
   after its third start: both pingers must hear it;
 - niced: an answerer at nice 19 stays up beside --hogs busy cores; a new pinger joins each run.
-A run fails when a pinger hears no answer within --timeout s. Prints a line per failure and one
-summary line."""
+A run fails when a pinger hears no answer within --timeout s. After each run, every live process
+is checked for a port it listens on that was replaced in /dev/shm (eg_ros.shm_ports), the state
+that makes a process unreachable to newcomers. Prints a line per failure and one summary line."""
 
 from __future__ import annotations
 
@@ -31,6 +32,7 @@ if __name__ == "__main__":
     bootstrap.reexec_in_environment(__file__, sys.argv[1:])
 
 from eg_ros.domains import claim_domain_id, node_environment  # noqa: E402
+from eg_ros.shm_ports import replaced_ports  # noqa: E402
 
 
 def answerer(tag: str) -> None:
@@ -128,7 +130,7 @@ def main() -> int:
     chooser = random.Random(1)
     hogs = [subprocess.Popen(["sh", "-c", "while :; do :; done"])
             for _ in range(arguments.hogs if arguments.scenario == "niced" else 0)]
-    times, failures = [], 0
+    times, failures, replaced = [], 0, 0
     try:
         _, old_heard = graph.start("pinger", "old")
         if arguments.scenario == "niced":
@@ -157,6 +159,11 @@ def main() -> int:
                 listeners = [heard]
             tag = "A" if arguments.scenario == "niced" else f"{run}"
             waits = [hears(heard, tag, since, arguments.timeout) for heard in listeners]
+            for process in graph.processes:
+                if process.poll() is None and replaced_ports(process.pid):
+                    replaced += 1
+                    print(f"run {run}: process {process.pid} listens on a replaced port "
+                          f"{replaced_ports(process.pid)}", flush=True)
             if None in waits:
                 failures += 1
                 print(f"run {run}: a pinger heard no answer in {arguments.timeout:g} s "
@@ -178,7 +185,8 @@ def main() -> int:
     slowest = ""
     if times:
         slowest = f", median {times[len(times) // 2]:.2f} s, slowest {times[-1]:.2f} s"
-    print(f"{arguments.scenario}: {arguments.runs} runs, {failures} unheard{slowest}")
+    print(f"{arguments.scenario}: {arguments.runs} runs, {failures} unheard{slowest}; {replaced}"
+          " time(s) a live process listened on a port replaced in /dev/shm")
     return int(failures > 0)
 
 
