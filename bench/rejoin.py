@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import queue
 import random
+import re
 import subprocess
 import sys
 import threading
@@ -72,18 +73,23 @@ class Graph:
     def __init__(self, env: dict[str, str]) -> None:
         self.env = env
         self.processes: list[subprocess.Popen] = []
+        #: Fast DDS's shared-memory transport errors, from every process's output.
+        self.shm_errors: list[str] = []
 
     def start(self, role: str, name: str, nice: int = 0) -> tuple[subprocess.Popen, queue.Queue]:
         heard: queue.Queue = queue.Queue()
         process = subprocess.Popen(
             ["nice", "-n", str(nice), sys.executable, __file__, "--role", role, "--name", name],
-            env=self.env, stdout=subprocess.PIPE, text=True,
+            env=self.env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
         )
 
         def read() -> None:
             for line in process.stdout:
                 if line.startswith("PONG "):
                     heard.put(line.split()[1])
+                elif "RTPS_TRANSPORT_SHM" in line:
+                    plain = re.sub(r"\x1b\[[0-9;]*m", "", line)  # Fast DDS colours its log
+                    self.shm_errors.append(plain.split("] ")[-1].strip())
 
         threading.Thread(target=read, daemon=True).start()
         self.processes.append(process)
@@ -186,7 +192,10 @@ def main() -> int:
     if times:
         slowest = f", median {times[len(times) // 2]:.2f} s, slowest {times[-1]:.2f} s"
     print(f"{arguments.scenario}: {arguments.runs} runs, {failures} unheard{slowest}; {replaced}"
-          " time(s) a live process listened on a port replaced in /dev/shm")
+          " time(s) a live process listened on a port replaced in /dev/shm;"
+          f" {len(graph.shm_errors)} shared-memory transport error(s)")
+    for error in sorted(set(graph.shm_errors)):
+        print(f"  {graph.shm_errors.count(error)} x {error}")
     return int(failures > 0)
 
 
