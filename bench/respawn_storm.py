@@ -18,6 +18,7 @@ import argparse
 import json
 import os
 import random
+import re
 import signal
 import subprocess
 import sys
@@ -41,6 +42,9 @@ CRITERIA = ("ig", "eg", "pe")
 MISSED_STATE = "never delivered by the executor"
 #: What an explorer ends with when no state came (ExplorerNode.await_first_state).
 GAVE_UP = "no state from the gridworld on"
+#: What Fast DDS's shared-memory transport logs its errors under, in colour.
+SHM_ERROR = "RTPS_TRANSPORT_SHM"
+COLOUR = r"\x1b\[[0-9;]*m"
 #: What the run script says when it restarts a node that a newcomer could not reach
 #: (orchestration.restart_unreachable).
 RESTARTED = "did not answer a newly joining process"
@@ -107,6 +111,12 @@ def one_run(folder: Path, criterion: str, steps: int, gap: float, seed: int,
             f"\n[explorer] {line}" for line in explorer_log.read_text().splitlines()
             if MISSED_STATE in line or "waiting for the gridworld's state" in line
         )
+    for log in sorted((out / "logs").glob("*.log")):
+        output += "".join(
+            f"\n[{log.stem}] {re.sub(COLOUR, '', line)}"
+            for line in log.read_text(errors="replace").splitlines()
+            if SHM_ERROR in line
+        )
     if process.returncode != 0:
         return False, kills, seconds, output
     summary = json.loads((out / "summary.json").read_text())
@@ -153,12 +163,16 @@ def main() -> int:
             restarted = [
                 line.split("'")[1] for line in output.splitlines() if RESTARTED in line
             ]
-            if not passed or restarted:  # a restart's line says whether a port was replaced
+            # A restart's line says whether a port was replaced; the nodes' shared-memory errors
+            # are in the output too.
+            if not passed or restarted or SHM_ERROR in output:
                 (arguments.keep / f"{run:03d}_{criterion}.log").write_text(output)
             missed, gave_up = output.count(MISSED_STATE), output.count(GAVE_UP)
             note = f"; a state taken from the reader {missed} time(s)" if missed else ""
             note += f"; an explorer ended without a state {gave_up} time(s)" if gave_up else ""
             note += f"; restarted unreachable: {', '.join(restarted)}" if restarted else ""
+            shm_errors = output.count(SHM_ERROR)
+            note += f"; {shm_errors} shared-memory transport error(s)" if shm_errors else ""
             print(f"[{run + 1}/{arguments.runs}] {criterion} (seed {seed}): {kills} kills, "
                   f"{'ok' if passed else 'FAILED'} in {seconds:.0f} s{note}", flush=True)
     print("\n| criterion | runs | kills | failed | slowest (s) |\n| --- | --- | --- | --- | --- |")
