@@ -107,6 +107,18 @@ def stacks(process: subprocess.Popen, out: Path) -> str:
     return f"logs: {logs}\n{where}\n[run script] {stderr[-4000:]}"
 
 
+def ended_well(process: subprocess.Popen, out: Path) -> str:
+    """The run's stderr, once it ended with exit 0; AssertionError with its error, or with where
+    every process waits if it did not end within 300 s of the fault."""
+    try:
+        _, stderr = process.communicate(timeout=300)
+    except subprocess.TimeoutExpired:
+        where = stacks(process, out)
+        raise AssertionError(f"the run did not end in 300 s after the fault:\n{where}") from None
+    assert process.returncode == 0, stderr[-8000:]
+    return stderr
+
+
 @pytest.mark.parametrize(
     "victim, criterion",
     [("model", "ig"), ("empowerment", "eg"), ("gridworld", "eg"), ("explorer", "pe")],
@@ -116,12 +128,7 @@ def test_a_killed_node_is_respawned_and_the_run_equals_the_core(tmp_path, victim
     wait_for_recorded(process, out, STEPS // 3)
     pid = json.loads((out / "nodes.json").read_text())[victim]["pid"]
     os.kill(pid, signal.SIGKILL)
-    try:
-        stdout, stderr = process.communicate(timeout=300)
-    except subprocess.TimeoutExpired:
-        where = stacks(process, out)
-        raise AssertionError(f"the run did not end in 300 s after the kill:\n{where}") from None
-    assert process.returncode == 0, stderr[-8000:]
+    stderr = ended_well(process, out)
     assert f"node '{victim}' died with exit code -9; respawning it (1 of at most 3)" in stderr
     summary = json.loads((out / "summary.json").read_text())
     # Visits and actions equal an uninterrupted in-process run with the same seed.
@@ -208,12 +215,7 @@ def test_a_node_new_processes_cannot_reach_is_restarted_and_the_run_equals_the_c
     for port in ports:
         port.unlink()
     os.kill(nodes["model"]["pid"], signal.SIGKILL)
-    try:
-        _, stderr = process.communicate(timeout=300)
-    except subprocess.TimeoutExpired:
-        where = stacks(process, out)
-        raise AssertionError(f"the run did not end in 300 s after the kill:\n{where}") from None
-    assert process.returncode == 0, stderr[-8000:]
+    stderr = ended_well(process, out)
     assert (
         "node 'gridworld' did not answer a newly joining process within 10 s, the run making no"
         " progress for 3 s or more (its shared-memory port(s) "
