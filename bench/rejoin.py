@@ -88,7 +88,7 @@ class Graph:
                 if line.startswith("PONG "):
                     heard.put(line.split()[1])
                 elif "RTPS_TRANSPORT_SHM" in line:
-                    plain = re.sub(r"\x1b\[[0-9;]*m", "", line)  # Fast DDS colours its log
+                    plain = re.sub(r"\x1b\[[0-9;?]*[A-Za-z]|\r", "", line)  # Fast DDS colours
                     self.shm_errors.append(plain.split("] ")[-1].strip())
 
         threading.Thread(target=read, daemon=True).start()
@@ -136,12 +136,14 @@ def main() -> int:
     chooser = random.Random(1)
     hogs = [subprocess.Popen(["sh", "-c", "while :; do :; done"])
             for _ in range(arguments.hogs if arguments.scenario == "niced" else 0)]
-    times, failures, replaced = [], 0, 0
+    times, failures, replaced, deaf = [], 0, 0, 0
     try:
         _, old_heard = graph.start("pinger", "old")
-        if arguments.scenario == "niced":
-            graph.start("answerer", "A", nice=19)
         answer = None
+        if arguments.scenario == "niced":
+            answer, _ = graph.start("answerer", "A", nice=19)
+            if hears(old_heard, "A", time.monotonic(), 120.0) is None:  # slow to start, niced
+                raise SystemExit("the niced answerer did not answer in 120 s")
         for run in range(arguments.runs):
             listeners = [old_heard]
             if arguments.scenario == "respawn":
@@ -166,10 +168,19 @@ def main() -> int:
             tag = "A" if arguments.scenario == "niced" else f"{run}"
             waits = [hears(heard, tag, since, arguments.timeout) for heard in listeners]
             for process in graph.processes:
-                if process.poll() is None and replaced_ports(process.pid):
-                    replaced += 1
-                    print(f"run {run}: process {process.pid} listens on a replaced port "
-                          f"{replaced_ports(process.pid)}", flush=True)
+                ports = replaced_ports(process.pid) if process.poll() is None else []
+                if not ports:
+                    continue
+                replaced += 1
+                role = " ".join(process.args[-4:])
+                # Does a newcomer hear it? Only an answerer can tell.
+                heard_by_new = None
+                if process is answer:
+                    _, probe = graph.start("pinger", f"probe{run}")
+                    heard_by_new = hears(probe, tag, time.monotonic(), arguments.timeout)
+                    deaf += heard_by_new is None
+                print(f"run {run}: live process {process.pid} ({role}) listens on replaced port(s)"
+                      f" {ports}; a newcomer heard it after {heard_by_new} s", flush=True)
             if None in waits:
                 failures += 1
                 print(f"run {run}: a pinger heard no answer in {arguments.timeout:g} s "
@@ -192,7 +203,8 @@ def main() -> int:
     if times:
         slowest = f", median {times[len(times) // 2]:.2f} s, slowest {times[-1]:.2f} s"
     print(f"{arguments.scenario}: {arguments.runs} runs, {failures} unheard{slowest}; {replaced}"
-          " time(s) a live process listened on a port replaced in /dev/shm;"
+          f" time(s) a live process listened on a port replaced in /dev/shm ({deaf} answerer(s)"
+          " of them unheard by a newcomer);"
           f" {len(graph.shm_errors)} shared-memory transport error(s)")
     for error in sorted(set(graph.shm_errors)):
         print(f"  {graph.shm_errors.count(error)} x {error}")
