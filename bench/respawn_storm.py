@@ -123,10 +123,10 @@ def one_run(folder: Path, criterion: str, steps: int, gap: float, seed: int,
     passed = (
         summary["graph_equals_core"] is True
         and summary["model_transitions"] == summary["recorded_transitions"] == steps
-        # An explorer that ends itself without the gridworld's state is respawned too, and so is
-        # a node restarted because a newcomer could not reach it.
-        and sum(summary["respawns"].values())
-        == kills + output.count(GAVE_UP) + output.count(RESTARTED)
+        and sum(summary["respawns"].values()) == kills
+        # An explorer that ends itself without the gridworld's state is restarted, and so is a
+        # node that a newcomer could not reach.
+        and sum(summary["restarts"].values()) == output.count(GAVE_UP) + output.count(RESTARTED)
     )
     return passed, kills, seconds, output + "\n" + json.dumps(summary)
 

@@ -105,7 +105,7 @@ def run_experiment(arguments: argparse.Namespace) -> int:
             check_alive,
             # Only once a node was respawned: a first start may be slow, and a respawn joining a
             # graph is what newcomers failed at.
-            lambda: recover() if graph.respawns else None,
+            lambda: recover() if graph.respawns or graph.restarts else None,
             arguments.recover_after,
         )
         graph.lower_shares()
@@ -160,7 +160,7 @@ def run_experiment(arguments: argparse.Namespace) -> int:
         progress,
         snapshot,
         landscape,
-        graph.respawns,
+        {"respawns": graph.respawns, "restarts": graph.restarts},
         {
             "domain_id": domain,
             "seconds_total": time.monotonic() - started,
@@ -216,7 +216,7 @@ def restart_unreachable(
     made no progress for ``stalled_for`` s."""
     from eg_ros.graph_client import unreachable
 
-    asked = {node: graph.processes[node] for node in graph.processes if graph.may_respawn(node)}
+    asked = {node: graph.processes[node] for node in graph.processes if graph.may_restart(node)}
     for node in unreachable(asked, ANSWER_WAIT, check_alive) if asked else []:
         if graph.processes[node] is not asked[node]:
             continue  # died and was respawned while asked: its new process was not

@@ -74,7 +74,7 @@ def write_results(
     progress,
     snapshot,
     landscape,
-    respawns: dict,
+    starts_again: dict[str, dict[str, int]],
     timing: dict,
 ) -> dict:
     """Write the results folder; returns the summary (with private '_' entries for the caller).
@@ -163,7 +163,8 @@ def write_results(
     # How far the model is from the world's true table, where the world has one.
     summary["learning"] = curve
     summary["recorded_transitions"] = int(len(recorded))
-    summary["respawns"] = dict(respawns)
+    # Per node: "respawns" after a death, "restarts" of a node newcomers could not reach.
+    summary.update({kind: dict(counts) for kind, counts in starts_again.items()})
     if summary["model_transitions"] != summary["steps"]:
         raise ExperimentError(
             f"the model holds {summary['model_transitions']} transitions for {summary['steps']} "

@@ -12,13 +12,18 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from eg_ros.exit_codes import UNDISCOVERED
 from eg_ros.run_errors import ExperimentError
 from eg_ros.stacks import ask_for_stacks
 
 #: Nodes whose state survives a restart: the gridworld's and the model's records, the model's
 #: snapshot for the empowerment node, the gridworld's state and history for the explorer.
 RESPAWNABLE = ("gridworld", "model", "empowerment", "explorer")
+#: Respawns of a node that died: beyond them it is a crash that repeats, and the run ends.
 MAX_RESPAWNS = 3
+#: Restarts of a node alive but not reached by newcomers, or ended as undiscovered: another
+#: budget, so that deaths cannot spend what would recover a stall.
+MAX_RESTARTS = 3
 
 
 def executable(node: str) -> Path:
@@ -98,6 +103,7 @@ class Graph:
     processes: dict[str, subprocess.Popen] = field(default_factory=dict)
     parameters: dict[str, dict] = field(default_factory=dict)
     respawns: dict[str, int] = field(default_factory=dict)
+    restarts: dict[str, int] = field(default_factory=dict)
     #: Nodes given the smaller share of contended cores once the graph runs (see beside_chain).
     beside_chain: frozenset[str] = frozenset()
     shares_lowered: bool = False
@@ -124,7 +130,12 @@ class Graph:
         (self.folder / "nodes.json").write_text(
             json.dumps(
                 {
-                    name: {"pid": p.pid, "respawns": self.respawns.get(name, 0), "command": p.args}
+                    name: {
+                        "pid": p.pid,
+                        "respawns": self.respawns.get(name, 0),
+                        "restarts": self.restarts.get(name, 0),
+                        "command": p.args,
+                    }
                     for name, p in self.processes.items()
                 },
                 indent=2,
@@ -165,12 +176,19 @@ class Graph:
             if process.poll() is None:
                 continue
             tail = self.log_tail(node)
+            # A node that ended itself (code > 0) gave its reason in its last log lines.
+            why = ""
+            if process.returncode > 0:
+                why = "; its last log lines:\n" + "\n".join(tail.splitlines()[-3:])
+            if process.returncode == UNDISCOVERED and self.may_restart(node):
+                self._start_again(
+                    node, f"ended undiscovered (exit code {UNDISCOVERED})", self.restarts, why
+                )
+                continue
             if self.may_respawn(node):
-                # A node that ended itself (code > 0) gave its reason in its last log lines.
-                why = ""
-                if process.returncode > 0:
-                    why = "; its last log lines:\n" + "\n".join(tail.splitlines()[-3:])
-                self._respawn(node, f"died with exit code {process.returncode}", "respawning", why)
+                self._start_again(
+                    node, f"died with exit code {process.returncode}", self.respawns, why
+                )
                 continue
             why = f"; respawned {self.respawns.get(node, 0)} times already" if self.respawn else ""
             raise ExperimentError(
@@ -179,27 +197,32 @@ class Graph:
             )
 
     def may_respawn(self, node: str) -> bool:
-        """Whether ``node`` is this graph's to start again, with respawns left."""
-        return (
-            self.respawn
-            and node in RESPAWNABLE
-            and node in self.processes
-            and self.respawns.get(node, 0) < MAX_RESPAWNS
-        )
+        """Whether ``node`` is this graph's to start again after its death, with respawns left."""
+        return self._ours(node) and self.respawns.get(node, 0) < MAX_RESPAWNS
+
+    def may_restart(self, node: str) -> bool:
+        """Whether ``node`` is this graph's to restart while alive, with restarts left."""
+        return self._ours(node) and self.restarts.get(node, 0) < MAX_RESTARTS
+
+    def _ours(self, node: str) -> bool:
+        return self.respawn and node in RESPAWNABLE and node in self.processes
 
     def restart(self, node: str, why: str) -> None:
-        """End ``node``'s live process and start it again, as after its death: a respawn."""
+        """End ``node``'s live process and start it again, on its budget of restarts."""
         process = self.processes[node]
         if process.poll() is None:
             os.killpg(process.pid, signal.SIGKILL)  # also ends a stopped process
             process.wait()
-        self._respawn(node, why, "restarting")
+        self._start_again(node, why, self.restarts)
 
-    def _respawn(self, node: str, why: str, doing: str, details: str = "") -> None:
-        self.respawns[node] = self.respawns.get(node, 0) + 1
+    def _start_again(self, node: str, why: str, counts: dict[str, int], details: str = "") -> None:
+        counts[node] = counts.get(node, 0) + 1
+        if counts is self.respawns:
+            doing, limit = "respawning", MAX_RESPAWNS
+        else:
+            doing, limit = "restarting", MAX_RESTARTS
         print(
-            f"\nnode '{node}' {why}; {doing} it ({self.respawns[node]} of at most"
-            f" {MAX_RESPAWNS}){details}",
+            f"\nnode '{node}' {why}; {doing} it ({counts[node]} of at most {limit}){details}",
             file=sys.stderr,
             flush=True,
         )

@@ -134,6 +134,7 @@ def test_a_killed_node_is_respawned_and_the_run_equals_the_core(tmp_path, victim
     # Visits and actions equal an uninterrupted in-process run with the same seed.
     assert summary["graph_equals_core"] is True
     assert summary["respawns"] == {victim: 1}
+    assert summary["restarts"] == {}
     # The posterior holds exactly one count per executed step; the record holds every step exactly
     # once.
     assert summary["model_transitions"] == summary["recorded_transitions"] == STEPS
@@ -225,7 +226,8 @@ def test_a_node_new_processes_cannot_reach_is_restarted_and_the_run_equals_the_c
         assert port.name in stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["graph_equals_core"] is True
-    assert summary["respawns"]["gridworld"] == 1
+    assert summary["respawns"] == {"model": 1}
+    assert summary["restarts"]["gridworld"] == 1
     assert summary["model_transitions"] == summary["recorded_transitions"] == STEPS
     assert "resumed from the record" in (out / "logs" / "gridworld.log").read_text()
 

@@ -293,16 +293,58 @@ def test_an_explorer_without_the_gridworlds_state_ends_naming_what_it_knows(ros_
     from rclpy.executors import SingleThreadedExecutor
 
     from eg_ros.core.world import GridWorld
-    from eg_ros.nodes.explorer_node import ExplorerNode
+    from eg_ros.nodes.explorer_node import ExplorerNode, Undiscovered
 
     context = ros_context
     explorer = ExplorerNode(context=context)
     explorer.start(GridWorld.from_preset("open_room").shape)
     explorer.executor_ = SingleThreadedExecutor(context=context)
     explorer.executor_.add_node(explorer)
-    with pytest.raises(RuntimeError) as refused:
+    with pytest.raises(Undiscovered) as refused:
         explorer.await_first_state(look_every=0.2, give_up_after=0.5)
     assert str(refused.value) == (
         "no state from the gridworld on /state 0.5 s after its world came (0 publisher(s)"
         " of it, 0 of /execute known): ending, so that a new process discovers it"
     )
+
+
+class Ended:
+    """A node's process that ended with ``returncode`` (None: still running)."""
+
+    def __init__(self, returncode: int | None) -> None:
+        self.returncode, self.pid = returncode, 0
+
+    def poll(self) -> int | None:
+        return self.returncode
+
+
+def test_a_node_ended_undiscovered_is_restarted_on_a_budget_its_deaths_cannot_spend(
+    tmp_path, monkeypatch, capsys
+):
+    from eg_ros.exit_codes import UNDISCOVERED
+    from eg_ros.run_errors import ExperimentError
+    from eg_ros.supervisor import MAX_RESPAWNS, MAX_RESTARTS
+
+    (tmp_path / "logs").mkdir()
+    (tmp_path / "logs" / "explorer.log").write_text("no state from the gridworld\n")
+    graph = Graph(tmp_path, {})
+    graph.parameters["explorer"] = {}
+    monkeypatch.setattr(
+        Graph, "start", lambda self, node, parameters: self.processes.update({node: Ended(None)})
+    )
+    for _ in range(MAX_RESPAWNS):
+        graph.processes["explorer"] = Ended(-9)
+        graph.check_alive()
+    for _ in range(MAX_RESTARTS):
+        graph.processes["explorer"] = Ended(UNDISCOVERED)
+        graph.check_alive()
+    assert (graph.respawns, graph.restarts) == ({"explorer": 3}, {"explorer": 3})
+    said = capsys.readouterr().err
+    assert "node 'explorer' died with exit code -9; respawning it (3 of at most 3)" in said
+    assert (
+        f"node 'explorer' ended undiscovered (exit code {UNDISCOVERED}); restarting it"
+        " (3 of at most 3); its last log lines:\nno state from the gridworld"
+    ) in said
+    graph.processes["explorer"] = Ended(UNDISCOVERED)
+    with pytest.raises(ExperimentError, match="exit code 75; respawned 3 times already"):
+        graph.check_alive()

@@ -32,6 +32,7 @@ from eg_ros.core.explorer import ExplorerConfig, choice_at, plan_of_choice
 from eg_ros.core.shape import WorldShape
 from eg_ros.core.work_bounds import MAX_TRANSITIONS_PER_ANSWER
 from eg_ros.core.world import Transition
+from eg_ros.exit_codes import UNDISCOVERED
 from eg_ros.nodes.parameters import declare_settings
 from eg_ros.settings import NODE_SETTINGS
 from eg_ros.nodes.answers import RETRY_LATER
@@ -71,6 +72,10 @@ STATE_WAIT = 30.0
 
 class ServiceUnavailable(RuntimeError):
     """A service did not answer within the retry budget."""
+
+
+class Undiscovered(RuntimeError):
+    """The gridworld stays unseen from this process: a new process may discover it."""
 
 
 class ExplorerNode(Node):
@@ -290,7 +295,7 @@ class ExplorerNode(Node):
                     f" {self.count_services(execute)} of {execute} known"
                 )
                 if looked - started >= give_up_after:
-                    raise RuntimeError(
+                    raise Undiscovered(
                         f"no state from the gridworld on {topic} {give_up_after:g} s after its"
                         f" world came ({known}): ending, so that a new process discovers it"
                     )
@@ -527,7 +532,7 @@ class ExplorerNode(Node):
             if self.goal is not None:
                 self.finish(Explore.Result.FAILED, str(error))
                 self._spin_for(0.5)  # the result and the status reach their readers
-            raise SystemExit(1) from None
+            raise SystemExit(UNDISCOVERED if isinstance(error, Undiscovered) else 1) from None
         raise SystemExit(0)
 
     def _run(self) -> None:
