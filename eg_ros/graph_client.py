@@ -63,6 +63,23 @@ class StalledError(TimeoutError):
     """The explorer made no progress for longer than the run allows, though no node died."""
 
 
+class Recovery:
+    """Calls ``recover`` each time ``after`` s more pass without progress: the one timer of the
+    run's three waits (wait_ready, follow, snapshot)."""
+
+    def __init__(self, recover: Callable[[], None], after: float) -> None:
+        self.recover, self.after = recover, after
+        self.since = time.monotonic()
+
+    def progressed(self) -> None:
+        self.since = time.monotonic()
+
+    def tick(self) -> None:
+        if time.monotonic() - self.since > self.after:
+            self.recover()
+            self.since = time.monotonic()
+
+
 def unreachable(
     nodes: Iterable[str], timeout: float, check_alive: Callable[[], None] = lambda: None
 ) -> list[str]:
@@ -141,7 +158,7 @@ class GraphClient(Node):
             name: self.create_client(service_type(name), name, qos_profile=SERVICE_QOS)
             for name in services
         }
-        tried = time.monotonic()
+        recovery = Recovery(recover, recover_after)
         try:
             while missing := [name for name, c in clients.items() if not c.service_is_ready()]:
                 check_alive()
@@ -150,9 +167,7 @@ class GraphClient(Node):
                         f"service(s) {', '.join(repr(n) for n in missing)} did not appear"
                         f" within {timeout} s"
                     )
-                if time.monotonic() - tried > recover_after:
-                    recover()
-                    tried = time.monotonic()
+                recovery.tick()
                 time.sleep(READY_POLL)
         finally:
             for client in clients.values():
@@ -240,7 +255,7 @@ class GraphClient(Node):
         node that is alive but stuck would otherwise leave the run waiting for ever, as no
         process died for check_alive to see."""
         seen, moved = -1, time.monotonic()
-        tried = moved
+        recovery = Recovery(recover, recover_after)
         status = self.create_subscription(
             String, "explore/status", self._on_status, STATUS_QOS
         )
@@ -256,15 +271,15 @@ class GraphClient(Node):
                 if self.status == PAUSED or (
                     self.progress is not None and self.progress.steps_done != done
                 ):
-                    moved = tried = time.monotonic()
+                    moved = time.monotonic()
+                    recovery.progressed()
                 elif time.monotonic() - moved > stall_timeout:
                     raise StalledError(
                         f"no progress for {stall_timeout:g} s at step {done or 0} of {steps},"
                         " though every node is alive"
                     )
-                elif time.monotonic() - tried > recover_after:
-                    recover()
-                    tried = time.monotonic()
+                else:
+                    recovery.tick()
                 if (
                     self.progress is not None
                     and self.progress.steps_done != seen
@@ -315,7 +330,7 @@ class GraphClient(Node):
         ``recover`` is called each time none came for ``recover_after`` s more, and TimeoutError,
         naming both counts, is raised once none came for ``timeout`` s."""
         applied, moved = -1, time.monotonic()
-        tried = moved
+        recovery = Recovery(recover, recover_after)
         while True:
             try:
                 response = self.call(
@@ -327,16 +342,14 @@ class GraphClient(Node):
                 break
             if response is not None and response.sequence != applied:
                 applied, moved = response.sequence, time.monotonic()
-                tried = moved
+                recovery.progressed()
             check_alive()
             if time.monotonic() - moved > timeout:
                 raise TimeoutError(
                     f"the model has applied {max(applied, 0)} of the {steps} executed steps, and"
                     f" none for {timeout:g} s"
                 )
-            if time.monotonic() - tried > recover_after:
-                recover()
-                tried = time.monotonic()
+            recovery.tick()
             rclpy.spin_once(self, timeout_sec=0.1)
         return {
             "sequence": response.sequence,
