@@ -4,7 +4,6 @@ scripts/run_experiment.py)."""
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import signal
 import sys
@@ -28,6 +27,7 @@ from eg_ros.run_results import (
     recorded_steps,
     run_files,
     write_results,
+    write_summary,
 )
 from eg_ros.shm_ports import replaced_ports
 from eg_ros.stacks import answer_stack_requests
@@ -138,7 +138,12 @@ def run_experiment(arguments: argparse.Namespace) -> int:
         snapshot = client.snapshot(
             arguments.steps, check_alive, recover=recover, recover_after=arguments.recover_after
         )
-        landscape = client.landscape(arguments.horizon) if arguments.landscape else None
+        landscape = None
+        if arguments.landscape:
+            try:
+                landscape = client.landscape(arguments.horizon)
+            except RuntimeError as refused:  # an optional measure: the run's results stay
+                landscape = str(refused)
     finally:
         if client is not None:
             client.destroy_node()
@@ -182,13 +187,11 @@ def run_experiment(arguments: argparse.Namespace) -> int:
         core_started = time.monotonic()
         core = explore(make_core_world(arguments), arguments.config, arguments.steps)
         summary["core_seconds"] = time.monotonic() - core_started
-        same = core.actions == summary.pop("_actions") and np.array_equal(
-            core.visits, summary["_visits"]
+        same = core.actions == transitions[:, 1].tolist() and np.array_equal(
+            core.visits, np.bincount(transitions[:, 0], minlength=world.n_states)
         )
         summary["graph_equals_core"] = bool(same)
-        (folder / "summary.json").write_text(
-            json.dumps({k: v for k, v in summary.items() if not k.startswith("_")}, indent=2)
-        )
+        write_summary(folder, summary)
         if not same:
             print(f"graph and core runs differ: see {folder}", file=sys.stderr)
             return 1

@@ -6,7 +6,10 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import os
+import sys
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -77,12 +80,13 @@ def write_results(
     starts_again: dict[str, dict[str, int]],
     timing: dict,
 ) -> dict:
-    """Write the results folder; returns the summary (with private '_' entries for the caller).
-    The records are checked first: a run whose records disagree leaves no results but its logs."""
-    from eg_ros.bag import write_bag
-    from eg_ros.reproduction.learning import run_curve
-    from eg_ros.results import write_heat_map, write_learning_curve
+    """Write the results folder and return its summary. The records are checked first: a run
+    whose records disagree leaves no results but its logs. Then the run's own results
+    (parameters, counts, steps, summary.json), and only then the optional measures (bag, learning
+    curve, figures): a measure that fails is named in the summary's ``measures`` with its reason,
+    and the results stay.
 
+    ``landscape`` is the (S,) final landscape, or the reason (str) it could not be made."""
     shape = world.shape
     states, actions, next_states, resets = transitions.T
     visits = np.bincount(states, minlength=world.n_states)
@@ -99,6 +103,110 @@ def write_results(
             f"the model's record ({len(recorded)} transitions) differs from the gridworld's "
             f"{len(transitions)} executed steps"
         )
+    summary = {
+        "steps": int(len(states)),
+        "world": shape.name,
+        "criterion": arguments.criterion,
+        "horizon": arguments.horizon,
+        "objective": arguments.objective,
+        "seed": arguments.seed,
+        "lava_entries": world.shape.trap_entries(states, next_states),
+        "resets": int(np.sum(resets >= 0)),
+        "states_visited": int(np.count_nonzero(visits)),
+        "n_states": world.n_states,
+        "model_transitions": int(snapshot["sequence"]),
+        "model_observations": int(snapshot["total"]),
+        **timing,
+        "recorded_transitions": int(len(recorded)),
+    }
+    # Per node: "respawns" after a death, "restarts" of a node newcomers could not reach.
+    summary.update({kind: dict(counts) for kind, counts in starts_again.items()})
+    if summary["model_transitions"] != summary["steps"]:
+        raise ExperimentError(
+            f"the model holds {summary['model_transitions']} transitions for {summary['steps']} "
+            "executed steps"
+        )
+    per_step = arguments.samples if arguments.config.learns_try_outs else 1
+    if summary["model_observations"] != per_step * summary["steps"]:
+        raise ExperimentError(
+            f"the model learnt {summary['model_observations']} observations from "
+            f"{summary['steps']} steps; {per_step} per step were due"
+        )
+    write_counts(folder, arguments, shape, transitions, visits, action_counts)
+    # How far the model is from the world's true table, where the world has one: filled in by
+    # the learning measure below, null until then (and where it fails).
+    summary["learning"] = None
+    summary["measures"] = {}
+    # Written now, before any measure: a measure that kills the process leaves the results.
+    write_summary(folder, summary)
+    measures = summary["measures"]
+    if isinstance(landscape, str):
+        measures["landscape"] = f"failed: {landscape}"
+    elif landscape is not None:
+        np.save(folder / "empowerment_landscape.npy", landscape)
+        measures["landscape"] = WRITTEN
+    try_outs = read_try_outs(folder / MODEL_RECORD_NAME)
+    start = int(transitions[0, 0]) if len(transitions) else world.state
+    title = (
+        f"{arguments.criterion} T={arguments.horizon}, {Path(shape.name).name},"
+        f" {len(states)} steps"
+    )
+
+    def bag() -> str:
+        from eg_ros.bag import write_bag
+
+        write_bag(folder / BAG_NAME, transitions, state_cells(shape), start, try_outs)
+        return WRITTEN
+
+    def learning() -> str:
+        from eg_ros.reproduction.learning import run_curve
+        from eg_ros.results import write_learning_curve
+
+        curve = run_curve(world, arguments.config, transitions, try_outs)
+        if curve is None:
+            return "not made: the world has no known table small enough to measure against"
+        summary["learning"] = curve
+        write_learning_curve(curve, folder / "learning.png", title)
+        return WRITTEN
+
+    def visitation() -> str:
+        from eg_ros.results import write_heat_map
+
+        if shape.grid is None:
+            return "not made: the world has no map"
+        write_heat_map(shape.grid, shape.cell_values(visits), folder / "visitation.png", title)
+        return WRITTEN
+
+    for name, measure in (("bag", bag), ("learning", learning), ("visitation", visitation)):
+        measures[name] = optional_measure(name, measure)
+    write_summary(folder, summary)
+    return summary
+
+
+#: A measure's entry in the summary's ``measures`` when it was written.
+WRITTEN = "written"
+
+
+def optional_measure(name: str, measure: Callable[[], str]) -> str:
+    """``measure()``'s outcome, or ``failed: <error>`` (also said on stderr) where it raised: an
+    optional measure never costs the run its results."""
+    try:
+        return measure()
+    except Exception as error:  # noqa: BLE001 - any failure of a measure is reported, not fatal
+        reason = f"failed: {type(error).__name__}: {error}"
+        print(f"warning: the run's {name} was not written ({reason})", file=sys.stderr)
+        return reason
+
+
+def write_summary(folder: Path, summary: dict) -> None:
+    """``summary.json``, replaced whole: a reader never sees a half-written file."""
+    partial = folder / "summary.json.partial"
+    partial.write_text(json.dumps(summary, indent=2))
+    os.replace(partial, folder / "summary.json")
+
+
+def write_counts(folder, arguments, shape, transitions, visits, action_counts) -> None:
+    """The run's parameters (config.json), visits, action counts and transitions (.npy, .csv)."""
     config = {
         key: str(value) if isinstance(value, Path) else value
         for key, value in vars(arguments).items()
@@ -126,59 +234,6 @@ def write_results(
         writer = csv.writer(handle)
         writer.writerow(["step", "state", "action", "next_state", "reset_to"])
         writer.writerows([k, *map(int, row)] for k, row in enumerate(transitions))
-    if landscape is not None:
-        np.save(folder / "empowerment_landscape.npy", landscape)
-    start = int(transitions[0, 0]) if len(transitions) else world.state
-    try_outs = read_try_outs(folder / MODEL_RECORD_NAME)
-    write_bag(folder / BAG_NAME, transitions, state_cells(shape), start, try_outs)
-    curve = run_curve(world, arguments.config, transitions, try_outs)
-    title = (
-        f"{arguments.criterion} T={arguments.horizon}, {Path(shape.name).name},"
-        f" {len(states)} steps"
-    )
-    if curve is not None:
-        write_learning_curve(curve, folder / "learning.png", title)
-    if shape.grid is not None:
-        write_heat_map(
-            shape.grid,
-            shape.cell_values(visits),
-            folder / "visitation.png",
-            title,
-        )
-    summary = {
-        "steps": int(len(states)),
-        "world": shape.name,
-        "criterion": arguments.criterion,
-        "horizon": arguments.horizon,
-        "objective": arguments.objective,
-        "seed": arguments.seed,
-        "lava_entries": world.shape.trap_entries(states, next_states),
-        "resets": int(np.sum(resets >= 0)),
-        "states_visited": int(np.count_nonzero(visits)),
-        "n_states": world.n_states,
-        "model_transitions": int(snapshot["sequence"]),
-        "model_observations": int(snapshot["total"]),
-        **timing,
-    }
-    # How far the model is from the world's true table, where the world has one.
-    summary["learning"] = curve
-    summary["recorded_transitions"] = int(len(recorded))
-    # Per node: "respawns" after a death, "restarts" of a node newcomers could not reach.
-    summary.update({kind: dict(counts) for kind, counts in starts_again.items()})
-    if summary["model_transitions"] != summary["steps"]:
-        raise ExperimentError(
-            f"the model holds {summary['model_transitions']} transitions for {summary['steps']} "
-            "executed steps"
-        )
-    per_step = arguments.samples if arguments.config.learns_try_outs else 1
-    if summary["model_observations"] != per_step * summary["steps"]:
-        raise ExperimentError(
-            f"the model learnt {summary['model_observations']} observations from "
-            f"{summary['steps']} steps; {per_step} per step were due"
-        )
-    (folder / "summary.json").write_text(json.dumps(summary, indent=2))
-    summary["_actions"], summary["_visits"] = [int(a) for a in actions], visits
-    return summary
 
 
 def state_cells(shape) -> list[tuple[int, int]]:

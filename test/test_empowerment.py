@@ -94,3 +94,52 @@ def test_candidates_with_their_own_start_states_equal_composing_each_alone():
         together = compose_channels(mean, starts, horizon, len(starts))
         for c, start in enumerate(starts):
             assert np.array_equal(together[c], compose_channels(mean, int(start), horizon, 1)[0])
+
+
+def learnt_model(world: GridWorld, storage: str, steps: int, seed: int):
+    """A neighbours-support model of ``world`` taught ``steps`` random transitions."""
+    from eg_ros.core.models import forward_model
+
+    model = forward_model(world.shape, 0.01, "neighbours", storage)
+    rng = np.random.default_rng(seed)
+    for _ in range(steps):
+        transition = world.step(int(rng.integers(5)))
+        model.update(transition.state, transition.action, transition.next_state)
+    return model
+
+
+@pytest.mark.parametrize("horizon", [1, 2, 3])
+def test_a_landscape_on_the_cells_within_reach_equals_the_one_on_every_state(horizon):
+    from eg_ros.core.blahut_arimoto import blahut_arimoto
+    from eg_ros.core.channel import batched_channels
+    from eg_ros.core.empowerment import model_landscape
+
+    world = GridWorld.from_preset("lava_room", noise={"up": 0.2, "left": 0.1}, seed=4)
+    model = learnt_model(world, "dense", 600, 4)
+    assert model.landscape_outputs(horizon) < world.n_states
+    every = np.concatenate([
+        blahut_arimoto(batch, 1e-9, 2000).capacity
+        for batch in batched_channels(model.mean(), horizon, 1 << 30)
+    ])
+    assert np.allclose(model_landscape(model, horizon, 1e-9, 2000).capacity, every, atol=1e-7)
+    # The exact landscape of the true table, which reaches few states from each, too.
+    table = world.transition_matrices()
+    exact = np.concatenate([
+        blahut_arimoto(batch, 1e-9, 2000).capacity
+        for batch in batched_channels(table, horizon, 1 << 30)
+    ])
+    assert np.allclose(empowerment_landscape(table, horizon, 1e-9, 2000).capacity, exact, atol=1e-7)
+
+
+@pytest.mark.parametrize("storage", ["dense", "sparse"])
+def test_a_landscape_of_1500_states_at_horizon_2_is_within_its_bound(storage):
+    from eg_ros.core.empowerment import model_landscape
+    from eg_ros.core.gridmap import open_room_text, parse_map
+
+    world = GridWorld(parse_map(open_room_text(41)), seed=2)
+    assert world.n_states >= 1500
+    model = learnt_model(world, storage, 300, 2)
+    # A channel at T = 2 reaches the 13 cells of a diamond, not every state.
+    assert model.landscape_outputs(2) == 13
+    landscape = model_landscape(model, 2).capacity
+    assert landscape.shape == (world.n_states,) and np.isfinite(landscape).all()

@@ -30,7 +30,7 @@ from eg_ros.nodes.empowerment_node import EmpowermentNode  # noqa: E402
 from eg_ros.nodes.explorer_node import ExplorerNode  # noqa: E402
 from eg_ros.nodes.gridworld_node import GridworldNode  # noqa: E402
 from eg_ros.nodes.model_node import ModelNode  # noqa: E402
-from eg_ros.nodes.qos import LATCHED_QOS, STATUS_QOS  # noqa: E402
+from eg_ros.nodes.qos import LATCHED_QOS, STATUS_COURSE_QOS, STATUS_QOS  # noqa: E402
 from eg_ros.domains import claim_domain_id  # noqa: E402
 from eg_ros_interfaces.action import Explore  # noqa: E402
 
@@ -60,7 +60,7 @@ class Graph:
         self.status: list[str] = []
         self.markers: list[MarkerArray] = []
         self.client.create_subscription(
-            String, "explore/status", lambda m: self.status.append(m.data), STATUS_QOS
+            String, "explore/status", lambda m: self.status.append(m.data), STATUS_COURSE_QOS
         )
         self.client.create_subscription(
             MarkerArray, "explore/markers", self.markers.append, LATCHED_QOS
@@ -236,6 +236,13 @@ def test_pause_and_resume_and_the_status_in_order(graph):
         "exploration_started",
         "exploration_complete",
     ]
+    # A reader that joins now (`ros2 topic echo --once`) gets the current status, not a past one.
+    late: list[str] = []
+    graph.client.create_subscription(
+        String, "explore/status", lambda m: late.append(m.data), STATUS_QOS
+    )
+    graph.until(lambda: late, "a late reader's first status")
+    assert late == ["exploration_complete"]
 
 
 def test_markers_show_the_agent_and_its_candidates_in_the_map_frame(graph):

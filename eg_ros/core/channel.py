@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable, Iterator
 
 import numpy as np
 
@@ -84,6 +85,29 @@ def reachable_states(support: np.ndarray, start: int, horizon: int) -> np.ndarra
             break
         reached = grown
     return np.flatnonzero(reached)
+
+
+def batched_channels(mean: np.ndarray, horizon: int, max_bytes: int) -> Iterator[np.ndarray]:
+    """The (B, A**T, S) T-step channels of every state under (A, S, S) ``mean``, in state order, in
+    batches of consecutive states that fit ``max_bytes``."""
+    n_actions, n_states, _ = mean.shape
+    check_channel_fits(n_actions, n_states, horizon, 1, max_bytes)
+    batch = max(1, min(n_states, max_bytes // channel_bytes(n_actions, n_states, horizon)))
+    for first in range(0, n_states, batch):
+        starts = np.arange(first, min(first + batch, n_states))
+        yield compose_channels(mean, starts, horizon, len(starts))
+
+
+def local_channels(
+    mean: np.ndarray, horizon: int, cells_of: Callable[[int], np.ndarray]
+) -> Iterator[np.ndarray]:
+    """The (1, A**T, L) T-step channel of every state under (A, S, S) ``mean``, in state order,
+    each on the sorted (L,) states ``cells_of(state)`` that hold all its mass (those within T
+    steps): the capacities are those of the full channels, at L outputs instead of S."""
+    for state in range(mean.shape[1]):
+        cells = cells_of(state)
+        local = mean[:, cells][:, :, cells]
+        yield compose_channels(local, int(np.searchsorted(cells, state)), horizon, 1)
 
 
 def compose_channels(

@@ -28,7 +28,7 @@ import numpy as np
 
 from eg_ros.settings import check, default
 
-from .channel import channel_bytes, check_channel_fits, compose_channels, reachable_states
+from .channel import batched_channels, local_channels, reachable_states
 from .forward_model import ForwardModel, check_alpha, draw_dirichlet_rows
 
 
@@ -263,15 +263,17 @@ class DirichletModel(ForwardModel):
         return mean, int(position[state]), position[rows_state[kept]], deltas, kept
 
     def landscape_outputs(self, horizon: int) -> int:
-        """Every state: the dense store composes a landscape's channels over all of them."""
-        return self.n_states
+        """Every state under the ``all`` support; else the most cells within T steps of a state."""
+        if self.full_support:
+            return self.n_states
+        return max(len(self.local_states(s, horizon)) for s in range(self.n_states))
 
     def landscape_channels(self, horizon: int, max_channel_bytes: int) -> Iterator[np.ndarray]:
-        """The (B, A**T, S) T-step channels of every state under the posterior mean, in batches
-        of consecutive states that fit ``max_channel_bytes``."""
-        check_channel_fits(self.n_actions, self.n_states, horizon, 1, max_channel_bytes)
-        size = channel_bytes(self.n_actions, self.n_states, horizon)
-        batch = max(1, min(self.n_states, max_channel_bytes // size))
-        for first in range(0, self.n_states, batch):
-            starts = np.arange(first, min(first + batch, self.n_states))
-            yield compose_channels(self._mean, starts, horizon, len(starts))
+        """The T-step channels of every state under the posterior mean: (B, A**T, S) batches under
+        the ``all`` support; else one (1, A**T, L) channel a state on its cells within T steps."""
+        if self.full_support:
+            yield from batched_channels(self._mean, horizon, max_channel_bytes)
+        else:
+            yield from local_channels(
+                self._mean, horizon, lambda state: self.local_states(state, horizon)
+            )

@@ -7,7 +7,13 @@ import numpy as np
 from eg_ros.settings import default
 
 from .blahut_arimoto import CapacityResult, blahut_arimoto
-from .channel import channel_bytes, check_channel_fits, compose_channels
+from .channel import (
+    batched_channels,
+    check_channel_fits,
+    compose_channels,
+    local_channels,
+    reachable_states,
+)
 from .forward_model import ForwardModel
 from .work_bounds import landscape_iterations
 
@@ -37,16 +43,19 @@ def empowerment_landscape(
     max_channel_bytes: int = default("max_channel_bytes"),
     stopping: str = default("stopping"),
 ) -> CapacityResult:
-    """Empowerment of every state, (S,) arrays in a CapacityResult; states are batched to fit
-    memory."""
-    n_actions, n_states, _ = transitions.shape
-    check_channel_fits(n_actions, n_states, horizon, 1, max_channel_bytes)
-    batch = max(1, min(n_states, max_channel_bytes // channel_bytes(n_actions, n_states, horizon)))
-    parts = []
-    for first in range(0, n_states, batch):
-        starts = np.arange(first, min(first + batch, n_states))
-        channels = compose_channels(transitions, starts, horizon, len(starts))
-        parts.append(blahut_arimoto(channels, tolerance, max_iterations, stopping=stopping))
+    """Empowerment of every state, (S,) arrays in a CapacityResult: each state's channel on the
+    states the (A, S, S) ``transitions`` reach from it within T steps, or all states in batches
+    that fit memory where a state reaches nearly all."""
+    n_states = transitions.shape[1]
+    support = transitions.any(axis=0)
+    reach = [reachable_states(support, state, horizon) for state in range(n_states)]
+    if max(map(len, reach)) * 2 <= n_states:
+        channels = local_channels(transitions, horizon, reach.__getitem__)
+    else:
+        channels = batched_channels(transitions, horizon, max_channel_bytes)
+    parts = [
+        blahut_arimoto(batch, tolerance, max_iterations, stopping=stopping) for batch in channels
+    ]
     return _joined(parts)
 
 

@@ -18,10 +18,13 @@ LATCHED_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
-#: explore/status: its last ten values for whoever joins, so that a late reader sees a goal's
-#: whole course (started, paused, resumed, complete), not only its end.
-STATUS_QOS = QoSProfile(
-    depth=10,
+#: explore/status is a state: a late reader (``ros2 topic echo --once``) gets the current one
+#: first, as from /map and /state. Its course is in the action's feedback and result, and a reader
+#: that wants every value from its start subscribes with STATUS_COURSE_QOS.
+STATUS_QOS = LATCHED_QOS
+#: A reader of explore/status that keeps every value it gets until it takes them.
+STATUS_COURSE_QOS = QoSProfile(
+    depth=100,
     history=HistoryPolicy.KEEP_LAST,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
