@@ -128,7 +128,8 @@ def test_a_landscape_on_the_cells_within_reach_equals_the_one_on_every_state(hor
         blahut_arimoto(batch, 1e-9, 2000).capacity
         for batch in batched_channels(table, horizon, 1 << 30)
     ])
-    assert np.allclose(empowerment_landscape(table, horizon, 1e-9, 2000).capacity, exact, atol=1e-7)
+    landscape = empowerment_landscape(table, horizon, 1e-9, 2000).capacity
+    assert np.allclose(landscape, exact, atol=1e-7)
 
 
 @pytest.mark.parametrize("storage", ["dense", "sparse"])

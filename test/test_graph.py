@@ -505,19 +505,22 @@ def start_endless_run(tmp_path: Path) -> tuple[subprocess.Popen, list[str]]:
 
 
 def test_a_finished_run_on_a_large_map_keeps_its_summary_and_every_measure(tmp_path):
-    from test_ros_maps import room_pixels, write_pgm, write_yaml
-
-    # 40 x 40 cells of 0.5 m: a map_server map of 1,600 free cells, explored at T = 2, whose
-    # learning curve ends with the learnt E^2 landscape of every state.
-    write_pgm(tmp_path / "map.pgm", room_pixels(40, 40, 10, []))
+    # 40 x 40 cells of 0.5 m (10 free pixels of 0.05 m a side): a map_server map of 1,600 free
+    # cells, explored at T = 2, whose learning curve ends with the learnt E^2 landscape.
+    (tmp_path / "map.pgm").write_bytes(b"P5\n400 400\n255\n" + bytes([254]) * 400 * 400)
+    (tmp_path / "map.yaml").write_text(
+        "image: map.pgm\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\nnegate: 0\n"
+        "occupied_thresh: 0.65\nfree_thresh: 0.196\n"
+    )
     out = tmp_path / "run"
     result = run_experiment(
-        tmp_path, "--world", str(write_yaml(tmp_path, "map.pgm")), "--cell-size", "0.5",
+        tmp_path, "--world", str(tmp_path / "map.yaml"), "--cell-size", "0.5",
         "--horizon", "2", "--steps", "150", "--seed", "1", "--out", str(out), "--quiet",
     )  # fmt: skip
     assert result.returncode == 0, result.stderr[-3000:]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["n_states"] == 1600 and summary["steps"] == 150
-    assert summary["measures"] == {"bag": "written", "learning": "written", "visitation": "written"}
+    written = {"bag": "written", "learning": "written", "visitation": "written"}
+    assert summary["measures"] == written
     assert summary["learning"]["empowerment_error"] >= 0
     assert not any(key.startswith("_") for key in summary)
