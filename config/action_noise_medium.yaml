@@ -25,6 +25,7 @@ empowerment:
     tolerance: 1.0e-10
     max_iterations: 10000
     stopping: gap
+    warm_start: true
     tie_tolerance: 1.0e-08
     units: nats
     anticipate: true

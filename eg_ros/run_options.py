@@ -13,16 +13,14 @@ from eg_ros.core.world import WORLD_PRESETS, World
 from eg_ros.domains import DOMAIN_IDS
 from eg_ros.params_files import ParamsFileError, read_params_file
 from eg_ros.run_errors import ExperimentError
-from eg_ros.settings import RUN_FILES, SETTINGS, check, nodes_of
+from eg_ros.command_line import OPTIONS, true_or_false
+from eg_ros.settings import SETTINGS, check, nodes_of
 from eg_ros.supervisor import MAX_RESPAWNS, RESPAWNABLE
 
 DESCRIPTION = """Run one exploration through the ROS 2 node graph: start the four nodes on a free
 ROS_DOMAIN_ID, follow the run, write its results folder."""
 
 
-#: The node parameters run_experiment.py takes as options: all of them but the files it places in
-#: the results folder itself.
-OPTIONS = tuple(name for name in SETTINGS if nodes_of(name) and name not in RUN_FILES)
 #: The parameter file a run writes into its results folder: its effective parameters.
 PARAMETERS_NAME = "parameters.yaml"
 
@@ -54,7 +52,7 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
         parser.add_argument(
             "--" + name.replace("_", "-"),
             dest=name,
-            type=setting.type,
+            type=true_or_false if setting.type is bool else setting.type,
             default=argparse.SUPPRESS,
             metavar=setting.type.__name__.upper(),
             help=option_help(name),

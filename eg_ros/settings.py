@@ -380,6 +380,7 @@ NODE_SETTINGS: dict[str, tuple[str, ...]] = {
         "tolerance",
         "max_iterations",
         "stopping",
+        "warm_start",
         "tie_tolerance",
         "units",
         "anticipate",

@@ -302,7 +302,7 @@ class EmpowermentNode(Node):
             samples = probe_from_msg(probe)
             state = int(probe.state)
             self.model.check_state(state)
-            warm = self.warm_starts.get(state, settings.horizon)
+            warm = self.warm_start(state, settings.horizon)
             result = compute_gains(self.model, state, settings, samples, warm)
         # Never fatal here: the request, if it comes, computes again and answers with the error.
         except Exception:  # noqa: BLE001
@@ -323,6 +323,11 @@ class EmpowermentNode(Node):
             result=result,
             decomposition=result.decomposition(),
         )
+
+    def warm_start(self, state: int, horizon: int):
+        """The source to start Blahut-Arimoto from at ``state``, or None (``warm_start`` false),
+        as the core's explorer takes it."""
+        return self.warm_starts.get(state, horizon) if self.values["warm_start"] else None
 
     # -- services
     # -------------------------------------------------------------------------------------
@@ -349,7 +354,7 @@ class EmpowermentNode(Node):
         await self._wait_for(int(request.expected_sequence))
         self.model.check_state(request.state)
         samples = request_samples(self.model, request, settings)
-        warm = self.warm_starts.get(int(request.state), settings.horizon)
+        warm = self.warm_start(int(request.state), settings.horizon)
         ahead = self.anticipated
         if ahead is not None and ahead.serves(
             int(request.step),

@@ -33,6 +33,7 @@ from eg_ros.core.ros_map import read_map_yaml
 from eg_ros.core.kernel_cache import sources_digest
 from eg_ros.core.world import GridWorld, noise_spec
 from eg_ros.gym_worlds import is_gymnasium
+from eg_ros.command_line import option_arguments
 from eg_ros.settings import default
 from eg_ros.worlds import make_world
 
@@ -191,47 +192,30 @@ def _run_core(spec: RunSpec) -> dict:
     return _values(result, time.perf_counter() - started)
 
 
+def graph_arguments(spec: RunSpec) -> list[str]:
+    """The run script's options for ``spec``: every ExplorerConfig field, derived from the
+    settings table (none can be left out), the world, its noise and options, and the steps."""
+    values = {**spec.config().to_dict(), "world": spec.world, "steps": spec.steps}
+    values.update({
+        name: value
+        for name, value in (("noise", spec.noise), ("world_options", spec.world_options))
+        if value
+    })
+    return option_arguments(values)
+
+
 def _run_graph(spec: RunSpec) -> dict:
     """The same run through the ROS 2 node graph (scripts/run_experiment.py on a free domain
     id)."""
-    config = spec.config()
+    if spec.checkpoints:
+        raise ValueError(
+            f"{spec.experiment}/{spec.label}: a learning run holds the model against the world's"
+            " table at its checkpoints in the core; run it with engine 'core'"
+        )
     with tempfile.TemporaryDirectory(prefix="eg_ros_reproduce_") as scratch:
         out = Path(scratch) / "run"
-        command = [
-            sys.executable,
-            "-P",
-            "-m",
-            "eg_ros.orchestration",
-            "--world",
-            spec.world,
-            "--criterion",
-            config.criterion,
-            "--horizon",
-            str(config.horizon),
-            "--objective",
-            config.objective,
-            "--samples",
-            str(config.samples),
-            "--batches",
-            str(config.batches),
-            "--noise",
-            spec.noise,
-            "--gain-mode",
-            config.gain_mode,
-            "--alpha",
-            str(config.alpha),
-            "--support",
-            config.support,
-            "--update",
-            config.update,
-            "--steps",
-            str(spec.steps),
-            "--seed",
-            str(spec.seed),
-            "--out",
-            str(out),
-            "--quiet",
-        ]
+        command = [sys.executable, "-P", "-m", "eg_ros.orchestration", *graph_arguments(spec)]
+        command += ["--out", str(out), "--quiet"]
         env = dict(os.environ)
         env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         # The package this process runs: `-m` alone would take the one in the working directory
