@@ -270,13 +270,21 @@ class CopiedEnvWorld:
         state, _ = self.unwrapped.reset(seed=seed)
         return int(state)
 
-    def _try(self, action: int, k: int) -> int:
+    def _try(self, action: int, k: int, stream: Stream = Stream.WORLD_PROBE) -> int:
         if self._terminal:
             return self.state  # a sink
         twin = copy.deepcopy(self.unwrapped)
-        twin.np_random = generator(self.seed, Stream.WORLD_PROBE, self.step_count * 4096 + k)
+        twin.np_random = generator(self.seed, stream, self.step_count * 4096 + k)
         state, *_ = twin.step(action)
         return int(state)
+
+    def try_outs(self, action: int, n_samples: int) -> np.ndarray:
+        if not 0 <= int(action) < self.n_actions:
+            raise ValueError(f"action index {action} out of range 0..{self.n_actions - 1}")
+        return np.array(
+            [self._try(int(action), k, Stream.WORLD_UPDATE) for k in range(n_samples)],
+            dtype=np.int64,
+        )
 
     def probe(self, n_samples: int) -> np.ndarray:
         return np.array(

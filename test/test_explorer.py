@@ -301,18 +301,69 @@ def test_try_outs_update_makes_the_model_m_prime_of_the_chosen_action():
     assert transitions_only.model.counts.sum() == 6
 
 
-def test_try_outs_are_learnt_only_where_the_explorer_tried_out_its_actions():
-    assert ExplorerConfig(update="try_outs").learns_try_outs
-    for without in (
-        dict(gain_mode="predictive"),
-        dict(criterion="random"),
-        dict(update="transition"),
-    ):
-        config = ExplorerConfig(**{"update": "try_outs", **without})
-        assert not config.learns_try_outs
-        assert explore(small_world(1), config, 5).state_action_counts.sum() == 5
+@pytest.mark.parametrize("update", ["try_outs", "fresh_try_outs", "transition"])
+@pytest.mark.parametrize("gain_mode", ["oracle", "predictive"])
+def test_every_explorer_of_a_comparison_learns_as_many_observations_a_step(update, gain_mode):
+    """The learning comparisons compare exploration, not data: under a try-out reading (where the
+    explorer tries actions out in the world) every criterion, random included, learns `samples`
+    try-outs of its executed action a step; otherwise each learns its transition."""
+    learnt = {}
+    for criterion in ("eg", "ig", "pe", "novelty", "random"):
+        config = ExplorerConfig(
+            criterion=criterion, horizon=1, update=update, gain_mode=gain_mode, samples=6, seed=3
+        )
+        explorer = Explorer(small_world(3, noise={"up": 0.3}), config)
+        explorer.run(12)
+        learnt[criterion] = explorer.model.counts.sum()
+    per_step = 6 if update != "transition" and gain_mode == "oracle" else 1
+    assert learnt == dict.fromkeys(learnt, 12 * per_step)
     with pytest.raises(ValueError, match="unknown update 'all'"):
         ExplorerConfig(update="all")
+
+
+def test_the_fresh_batch_is_drawn_apart_from_the_decisions_probe():
+    """update='fresh_try_outs': the batch the model learns comes from the update stream, so a
+    decision's probe (whose batch won the argmax) never enters the model, and the batch a state
+    and step get is the same whatever the probe drew."""
+    noise = dict.fromkeys(("left", "right", "up", "down", "stay"), 0.5)
+    world = small_world(2, noise=noise)
+    config = ExplorerConfig(criterion="eg", horizon=1, update="fresh_try_outs", samples=40, seed=2)
+    explorer, probed = Explorer(world, config), []
+    for _ in range(5):
+        state, step = world.state, world.step_count
+        twin = small_world(2, noise=noise)
+        twin.restore(state, step)
+        probe, counts_before = twin.probe(40), explorer.model.counts.copy()
+        transition = explorer.step()
+        learnt = explorer.model.counts[transition.action, state] - counts_before[
+            transition.action, state
+        ]
+        expected = np.bincount(twin.try_outs(transition.action, 40), minlength=world.n_states)
+        assert (learnt == expected).all()
+        in_probe = np.bincount(probe[transition.action], minlength=len(learnt))
+        probed.append((learnt == in_probe).all())
+    assert not all(probed)  # the probe's batches were other draws
+
+
+def test_the_fresh_batch_is_unbiased_where_the_decisions_own_batch_is_selected():
+    """A decision picks the action whose probe looked most surprising (here: the most distinct
+    next states). Its own batch then under-counts the intended successor (the winner's curse);
+    a fresh batch of the same action, from the update stream, does not (400 decisions, each
+    mean's standard error about 0.006)."""
+    world = small_world(4, noise={"up": 0.4, "left": 0.4})
+    truth = world.transition_matrices()
+    selected, fresh = [], []
+    for step in range(400):
+        world.restore(int(step % world.n_states), step)
+        probe = world.probe(10)
+        winner = int(np.argmax([len(set(row)) for row in probe]))
+        state = world.state
+        intended = world.next_state_table[state, winner]
+        share = truth[winner, state, intended]
+        selected.append(np.mean(probe[winner] == intended) - share)
+        fresh.append(np.mean(world.try_outs(winner, 10) == intended) - share)
+    assert np.mean(selected) < -0.025
+    assert abs(np.mean(fresh)) < 0.02
 
 
 def test_the_chosen_candidates_decomposition_is_recorded_per_step():

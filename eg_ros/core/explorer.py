@@ -2,9 +2,12 @@
 
 Per step: observe the state, get hypothetical experience for every candidate (oracle probe of the
 world or the model's predictive), compute the criterion's gains, choose the best with a seeded
-tie-break, execute, and update the model: with the executed action's try-outs from the state
-(``update='try_outs'``, the default, Algorithm 1's m' of the chosen action) or with the executed
-transition only (``update='transition'``). With the sequence
+tie-break, execute, and update the model with one of three readings: the executed action's
+try-outs of the decision's probe (``update='try_outs'``, Algorithm 1's m' of the chosen action,
+literally), a fresh batch of as many try-outs drawn from a stream no decision saw
+(``'fresh_try_outs'``: the decision's batch won the argmax, so it is a selected sample), or the
+executed transition only (``'transition'``). Every criterion, random included, learns the same
+number of observations a step under each. With the sequence
 objective the explorer chooses a whole action sequence; ``sequence_execution='whole'`` executes all
 of it before choosing again (a lava reset cuts it short), ``'first'`` executes its first action and
 chooses again."""
@@ -37,6 +40,8 @@ from .empowerment import model_landscape
 from .rng import Stream, generator
 from .world import Transition, World
 
+#: The update readings under which an executed step teaches the model try-outs of its action.
+TRY_OUT_UPDATES = ("try_outs", "fresh_try_outs")
 #: The landscape is for display: the paper's budget per state, so that the flat channels of
 #: unvisited states do not take the whole max_iterations.
 LANDSCAPE_MAX_ITERATIONS = PAPER_MAX_ITERATIONS
@@ -94,12 +99,11 @@ class ExplorerConfig:
 
     @property
     def learns_try_outs(self) -> bool:
-        """Whether executed steps teach the model their try-outs: only where the explorer tried its
-        actions out in the world (the oracle mode of a criterion with samples); otherwise it learns
-        the transition."""
-        return (
-            self.update == "try_outs" and self.gain_mode == "oracle" and self.needs_samples
-        )
+        """Whether executed steps teach the model ``samples`` try-outs of the executed action (a
+        try-out reading, where the explorer tries its actions out in the world: the oracle mode),
+        whatever the criterion, so that every explorer of a comparison learns as much data;
+        otherwise it learns the transition."""
+        return self.update in TRY_OUT_UPDATES and self.gain_mode == "oracle"
 
     @property
     def needs_samples(self) -> bool:
@@ -229,18 +233,28 @@ class Explorer:
         action = self.plan.pop(0)
         try_outs = None
         if self.config.learns_try_outs:
-            # The model learns one batch of n try-outs, the update whose gain the K batches
-            # estimate: the world's probe of n at this step, which is the decision's own probe
-            # when that drew n (K = 1), so it is reused.
-            n = self.settings.samples
-            reuse = decided and self.config.objective == "action" and self.settings.batches == 1
-            try_outs = samples[action, :, 0] if reuse else self.world.probe(n)[action]
+            try_outs = self.update_batch(action, samples if decided else None)
         transition = world.step(action)
         learn(self.model, transition, try_outs)
         self._record(transition, self.last_gains if decided else None)
         if transition.reset_to >= 0:
             self.plan.clear()
         return transition
+
+    def update_batch(self, action: int, samples: np.ndarray | None) -> np.ndarray:
+        """(n,) try-outs of ``action`` from the current state that the model learns: a fresh batch
+        from the update stream (``fresh_try_outs``: no decision saw it), or the world's probe of n
+        at this step (``try_outs``), which is the decision's own probe when that drew n (K = 1,
+        ``samples`` given), so it is reused."""
+        n = self.settings.samples
+        if self.config.update == "fresh_try_outs":
+            return self.world.try_outs(action, n)
+        reuse = (
+            samples is not None
+            and self.config.objective == "action"
+            and self.settings.batches == 1
+        )
+        return samples[action, :, 0] if reuse else self.world.probe(n)[action]
 
     def _record(self, transition: Transition, gains: GainResult | None) -> None:
         result = self.result

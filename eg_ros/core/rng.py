@@ -20,6 +20,7 @@ class Stream(IntEnum):
     TIE_BREAK = 2  # the explorer's choice among equally good actions
     PREDICTIVE = 3  # samples drawn from the model's own posterior predictive
     WORLD_START = 4  # a random start cell
+    WORLD_UPDATE = 5  # the fresh try-outs an executed step teaches the model: no decision saw them
 
 
 def generator(seed: int, stream: Stream, step: int) -> np.random.Generator:

@@ -18,7 +18,7 @@ from eg_ros.settings import check, default
 from .gridmap import GridMap
 from .rng import Stream, generator
 from .shape import WorldShape
-from .world import Transition, trajectories
+from .world import Transition, fresh_try_outs, trajectories
 
 
 class TabularWorld:
@@ -119,13 +119,22 @@ class TabularWorld:
         rng = generator(self.seed, Stream.WORLD_PROBE, self.step_count)
         return trajectories(self._sample, self.state, horizon, n_samples, self.n_actions, rng)
 
-    def step(self, action: int) -> Transition:
-        """Execute an action: the transition (with its unobserved reset out of a trap)."""
+    def try_outs(self, action: int, n_samples: int) -> np.ndarray:
+        """(n,) next states of trying ``action`` n times, from the update stream."""
+        self._check_action(action)
+        rng = generator(self.seed, Stream.WORLD_UPDATE, self.step_count)
+        return fresh_try_outs(self._sample, self.state, int(action), n_samples, rng)
+
+    def _check_action(self, action: int) -> None:
         if not 0 <= int(action) < self.n_actions:
             raise ValueError(
                 f"action index {action} out of range; actions are 0..{self.n_actions - 1}"
                 f" ({', '.join(self.action_names)})"
             )
+
+    def step(self, action: int) -> Transition:
+        """Execute an action: the transition (with its unobserved reset out of a trap)."""
+        self._check_action(action)
         rng = generator(self.seed, Stream.WORLD_STEP, self.step_count)
         state = self.state
         next_state = int(self._sample(np.array([state]), np.array([int(action)]), rng)[0])

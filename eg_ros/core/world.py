@@ -177,6 +177,10 @@ class World(Protocol):
     def probe_sequences(self, horizon: int, n_samples: int) -> np.ndarray:
         """(A**T, n, T) states visited by n trajectories of every action sequence of length T."""
 
+    def try_outs(self, action: int, n_samples: int) -> np.ndarray:
+        """(n,) next states of trying ``action`` n times from the current state, without moving,
+        from a stream of their own (Stream.WORLD_UPDATE): independent of every probe."""
+
     def resume(self, transitions: list[Transition]) -> None:
         """Continue after the recorded ``transitions`` (steps 0..n-1, in order)."""
 
@@ -316,6 +320,12 @@ class GridWorld:
         rng = generator(self.seed, Stream.WORLD_PROBE, self.step_count) if self._noisy else None
         return trajectories(self._sample, self.state, horizon, n_samples, N_ACTIONS, rng)
 
+    def try_outs(self, action: int, n_samples: int) -> np.ndarray:
+        """(n,) next cells of trying ``action`` n times from the current cell, without moving,
+        from the update stream (independent of every probe)."""
+        rng = generator(self.seed, Stream.WORLD_UPDATE, self.step_count) if self._noisy else None
+        return fresh_try_outs(self._sample, self.state, action_index(action), n_samples, rng)
+
     def step(self, action: int) -> Transition:
         """Execute an action: returns the transition and advances the step counter."""
         action = action_index(action)
@@ -334,6 +344,12 @@ class GridWorld:
         self.state = transition.state_after
         self.step_count += 1
         return transition
+
+
+def fresh_try_outs(sample, state: int, action: int, n_samples: int, rng) -> np.ndarray:
+    """(n,) next states of ``action`` tried n times from ``state``; ``sample(states, actions,
+    rng)`` draws the next states of equal-shaped arrays."""
+    return sample(np.full(n_samples, state), np.full(n_samples, action), rng)
 
 
 def trajectories(sample, start: int, horizon: int, n_samples: int, n_actions: int, rng):

@@ -596,6 +596,7 @@ class ExplorerNode(Node):
                 probe_samples=config.samples * config.batches if probe_next else 0,
                 probe_horizon=length,
                 try_outs=config.samples if config.learns_try_outs else 0,
+                fresh_try_outs=config.update == "fresh_try_outs",
             ),
             "execute",
         )

@@ -167,7 +167,12 @@ class GridworldNode(Node):
         else:
             try_outs = ()
             if request.try_outs > 0:
-                try_outs = self.world.probe(int(request.try_outs))[int(request.action)]
+                n, action = int(request.try_outs), int(request.action)
+                try_outs = (
+                    self.world.try_outs(action, n)
+                    if request.fresh_try_outs
+                    else self.world.probe(n)[action]
+                )
             transition = Step.of(self.world.step(int(request.action)), try_outs)
             # Durable (with a record) before the step is announced
             self.history.append(transition)
