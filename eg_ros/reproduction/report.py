@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from eg_ros.core.world import GridWorld
-from eg_ros.reproduction import figures, metrics, noise_measures
+from eg_ros.reproduction import figures, metrics, noise_measures, verdicts
 from eg_ros.reproduction.experiments import LAVA_HORIZONS, NOISE_LEVELS, Experiment
 from eg_ros.reproduction.runner import RunRecord
 
@@ -66,6 +66,18 @@ def measures_of(experiment: Experiment, records: list[RunRecord]) -> dict[str, n
                 np.nan if r.states is None else metrics.cover_steps(r.states, world.n_states)
             ),
         ),
+        # A run through the graph keeps no states: its chosen actions per state are unknown.
+        "share_residual": per_run(
+            records,
+            lambda r: (
+                np.nan
+                if r.states is None
+                else noise_measures.share_residual(
+                    world,
+                    noise_measures.state_action_counts(r.states, r.actions, world.n_states),
+                )
+            ),
+        ),
         "rightward_skew": per_run(records, lambda r: noise_measures.skews(world, r.visits)[0]),
         "downward_skew": per_run(records, lambda r: noise_measures.skews(world, r.visits)[1]),
         "ms_per_step": per_run(records, lambda r: 1e3 * r.seconds / max(r.spec.steps, 1)),
@@ -89,18 +101,33 @@ def _p(p_value: float | None) -> str:
     return "" if p_value is None else f" (p = {p_value:.3g})"
 
 
-#: Margins of the claims of no effect (two one-sided tests), and why each is as wide as it is.
-#: IG's inner/wall ratio within 10 % of the random walk's (whose visitation is uniform in a
-#: room where a move into a wall stays): EG's focus on the centre raises it by about 30 %.
-UNIFORM_MARGIN = 0.10
-#: EG T=1's lava ratio not below IG's by more than a fifth of IG's: the avoidance the paper means
-#: (T = 3) cuts it by more than four fifths.
-LAVA_MARGIN = 0.20
-#: A half's share within 0.05 of the random explorer's: EG's preference the paper shows moves it
-#: by about 0.1.
-HALF_MARGIN = 0.05
+#: Margins of the claims of no effect (two one-sided tests), each argued in one sentence (the
+#: report's header repeats them) and each held against the effect it must tell apart: where the
+#: margin is not smaller than that effect, the claim is inconclusive (see verdicts.equivalence).
+MARGINS = {
+    "uniform": (
+        0.10,
+        "IG's inner/wall visit ratio within 0.10 of the random walk's: a tenth of the ratio of a"
+        " uniform visitation (1), held against EG T=1's own distance from the random walk",
+    ),
+    "lava": (
+        0.20,
+        "EG T=1's normalised lava ratio not below IG's by more than 0.20: a fifth of IG's ratio,"
+        " held against the avoidance the paper means (IG's ratio less EG T=3's)",
+    ),
+    "half": (
+        0.05,
+        "a half's share within 0.05 of the random explorer's: held against EG's own distance from"
+        " the random explorer's share, the preference the claim must tell apart",
+    ),
+}
+UNIFORM_MARGIN, LAVA_MARGIN, HALF_MARGIN = (MARGINS[k][0] for k in ("uniform", "lava", "half"))
 #: "Still visits every state": every state within twice the random walk's cover time.
 COVER_FACTOR = 2.0
+#: Fig. 3's measure of the chosen actions: the share of reliable minus noisy chosen actions with
+#: the noise's own term taken off (eg_ros.reproduction.noise_measures.share_residual), read
+#: against the random explorer's in the same world and seeds.
+SHARE = "share_residual"
 
 
 def _beside(group: dict[str, dict[str, np.ndarray]], labels: list[str]) -> str:
@@ -117,12 +144,15 @@ def _beside(group: dict[str, dict[str, np.ndarray]], labels: list[str]) -> str:
     return "; ".join(parts)
 
 
-def _all(ps: list[float | None]) -> str:
-    """The verdict of a family of one-sided tests that must all hold (Holm-adjusted)."""
-    adjusted = metrics.holm(ps)
-    if any(p is None for p in adjusted):
-        return "untested (needs ≥ 2 runs per group)"
-    return "holds" if all(p < metrics.SIGNIFICANCE for p in adjusted) else "does not hold"
+def _stuck(group: dict[str, dict[str, np.ndarray]], labels: list[str]) -> bool:
+    """Whether any explorer of ``labels`` (those whose behaviour the claim is about) is stuck."""
+    return any(verdicts.is_stuck(group[label]) for label in labels if label in group)
+
+
+def _effect(first, second, stuck: bool) -> tuple[float | None, str]:
+    """The one-sided p that mean(first) is above mean(second), and the claim's verdict."""
+    p, opposite = verdicts.directional(first, second)
+    return p, verdicts.effect(p, opposite, stuck)
 
 
 def paper_claims(
@@ -130,34 +160,40 @@ def paper_claims(
 ) -> list[Claim]:
     """The qualitative claims of the paper, each checked on the measures of the experiments that
     ran, against the null it needs: the random explorer where the paper names none, the IG
-    explorer where it compares with IG; claims of no effect by two one-sided tests."""
+    explorer where it compares with IG; claims of no effect by two one-sided tests. Verdicts:
+    eg_ros.reproduction.verdicts."""
     claims: list[Claim] = []
     m = measures
     if "open_room" in m:
         room = m["open_room"]
         ig_cv, ig_ratio = room["IG"]["variation"], room["IG"]["inner_to_wall"]
         if NULL in room:
-            p = metrics.within_margin(ig_ratio, room[NULL]["inner_to_wall"], UNIFORM_MARGIN)
+            null_ratio = room[NULL]["inner_to_wall"]
+            p = metrics.within_margin(ig_ratio, null_ratio, UNIFORM_MARGIN)
+            focus = float(np.mean(room["EG T=1"]["inner_to_wall"]) - np.mean(null_ratio))
             claims.append(
                 Claim(
                     "1a",
                     "IG visits states about uniformly in a deterministic world",
                     f"inner/wall visit ratio, IG vs random (uniform), within ±{UNIFORM_MARGIN}"
-                    " (TOST); coefficient of variation of visits beside",
-                    f"{_fmt(ig_ratio)} vs {_fmt(room[NULL]['inner_to_wall'])}{_p(p)}; CV"
+                    f" (TOST; EG T=1's distance {focus:+.3f}); coefficient of variation of"
+                    " visits beside",
+                    f"{_fmt(ig_ratio)} vs {_fmt(null_ratio)}{_p(p)}; CV"
                     f" {_fmt(ig_cv)} vs {_fmt(room[NULL]['variation'])}",
-                    metrics.verdict(p),
+                    verdicts.equivalence(p, UNIFORM_MARGIN, focus),
                     _beside(room, ["IG", NULL]),
                 )
             )
-        p = metrics.greater(room["EG T=1"]["inner_to_wall"], ig_ratio)
+        p, verdict = _effect(
+            room["EG T=1"]["inner_to_wall"], ig_ratio, _stuck(room, ["EG T=1"])
+        )
         claims.append(
             Claim(
                 "1b",
                 "EG visits more empowered states (room centre) more often than wall cells",
                 "inner/wall visit ratio, EG T=1 vs IG",
                 f"{_fmt(room['EG T=1']['inner_to_wall'])} vs {_fmt(ig_ratio)}{_p(p)}",
-                metrics.verdict(p),
+                verdict,
                 _beside(room, ["EG T=1", "IG"]),
             )
         )
@@ -169,11 +205,15 @@ def paper_claims(
         if label.startswith("EG") and "predictive" not in label
     ]
     if deterministic:
-        ps, values = [], []
+        ps, opposite, values = [], [], []
         for name, label in deterministic:
             eg, null = m[name][label]["cover_steps"], m[name][NULL]["cover_steps"]
             never = int(np.count_nonzero(~np.isfinite(eg)))
             ps.append(1.0 if never else metrics.below_times(eg, null, COVER_FACTOR))
+            # The other way: slower than COVER_FACTOR x random's (a run that never covered is).
+            opposite.append(
+                0.0 if never else metrics.below_times(null * COVER_FACTOR**2, eg, COVER_FACTOR)
+            )
             least = float(np.min(m[name][label]["least_cell_share"]))
             values.append(
                 f"{name} {label}: {_mean_steps(eg)} vs {_mean_steps(null)} steps"
@@ -189,7 +229,7 @@ def paper_claims(
                 " random's (one-sided, on logs, every EG run of the deterministic worlds, Holm);"
                 " the least-visited cell's share x S beside (1 = uniform)",
                 "; ".join(values),
-                _all(ps),
+                verdicts.family(ps, opposite),
                 "; ".join(f"{n} {_beside(m[n], [lab])}" for n, lab in deterministic),
             )
         )
@@ -199,7 +239,7 @@ def paper_claims(
                 m[name]["EG T=1"]["empowerment_correlation"],
                 m[name]["IG"]["empowerment_correlation"],
             )
-            p = metrics.greater(eg, ig)
+            p, verdict = _effect(eg, ig, _stuck(m[name], ["EG T=1"]))
             claims.append(
                 Claim(
                     "1c",
@@ -207,7 +247,7 @@ def paper_claims(
                     "Spearman correlation of visits with the true 1-step empowerment, EG T=1"
                     " vs IG",
                     f"{_fmt(eg)} vs {_fmt(ig)}{_p(p)}",
-                    metrics.verdict(p),
+                    verdict,
                     _beside(m[name], ["EG T=1", "IG"]),
                 )
             )
@@ -218,13 +258,14 @@ def paper_claims(
         )
         p_more, p_less = metrics.greater(third, first), metrics.greater(first, third)
         p = None if p_more is None else min(1.0, 2 * min(p_more, p_less))
+        verdict = verdicts.effect(p, None, _stuck(m["open_room"], ["EG T=1", "EG T=3"]))
         claims.append(
             Claim(
                 "1d",
                 "The visitation is affected by the empowerment horizon",
                 "inner/wall visit ratio, EG T=3 vs EG T=1 (two-sided)",
                 f"{_fmt(third)} vs {_fmt(first)}{_p(p)}",
-                metrics.verdict(p),
+                verdict,
                 _beside(m["open_room"], ["EG T=1", "EG T=3"]),
             )
         )
@@ -240,32 +281,35 @@ def _lava_claims(lava: dict[str, np.ndarray], group: dict) -> list[Claim]:
     claims = []
     ig = lava["IG"]
     if "EG T=3" in lava:
-        p = metrics.greater(ig, lava["EG T=3"])
+        p, verdict = _effect(ig, lava["EG T=3"], _stuck(group, ["EG T=3"]))
         claims.append(
             Claim(
                 "2c",
                 "EG with T = 3 visits lava less than IG",
                 "lava ratio normalised by IG's mean, EG T=3 vs IG",
                 f"{_fmt(lava['EG T=3'])} vs {_fmt(ig)}{_p(p)}",
-                metrics.verdict(p),
+                verdict,
                 _beside(group, ["EG T=3", "IG"]),
             )
         )
     p = metrics.not_below(lava["EG T=1"], ig, LAVA_MARGIN)
+    avoidance = float(np.mean(ig) - np.mean(lava["EG T=3"])) if "EG T=3" in lava else np.inf
     claims.append(
         Claim(
             "2b",
             "EG with T = 1 does not avoid lava (not below IG)",
             f"normalised lava ratio, EG T=1 not below IG by more than {LAVA_MARGIN}"
-            " (non-inferiority, one-sided)",
+            f" (non-inferiority, one-sided; T = 3's avoidance {avoidance:.3f})",
             f"{_fmt(lava['EG T=1'])} vs {_fmt(ig)}{_p(p)}",
-            metrics.verdict(p),
+            verdicts.equivalence(p, LAVA_MARGIN, avoidance),
             _beside(group, ["EG T=1", "IG"]),
         )
     )
     horizons = [t for t in LAVA_HORIZONS if f"EG T={t}" in lava]
+    eg_labels = [f"EG T={t}" for t in horizons]
     pairs = list(zip(horizons, horizons[1:]))
     ps = [metrics.greater(lava[f"EG T={a}"], lava[f"EG T={b}"]) for a, b in pairs]
+    opposite = [metrics.greater(lava[f"EG T={b}"], lava[f"EG T={a}"]) for a, b in pairs]
     adjusted = metrics.holm(ps)
     means = ", ".join(f"T={t}: {lava[f'EG T={t}'].mean():.3f}" for t in horizons)
     steps = ", ".join(
@@ -278,11 +322,12 @@ def _lava_claims(lava: dict[str, np.ndarray], group: dict) -> list[Claim]:
             "The lava ratio falls more and more with the horizon",
             "normalised lava ratio, each horizon below the one before (one-sided Welch, Holm)",
             f"{means}; {steps}",
-            _all(ps),
-            _beside(group, [f"EG T={t}" for t in horizons]),
+            verdicts.family(ps, opposite, _stuck(group, eg_labels)),
+            _beside(group, eg_labels),
         )
     )
     rest = [metrics.greater(lava["EG T=1"], lava[f"EG T={t}"]) for t in horizons[1:]]
+    rest_opposite = [metrics.greater(lava[f"EG T={t}"], lava["EG T=1"]) for t in horizons[1:]]
     adjusted = metrics.holm(rest)
     claims.append(
         Claim(
@@ -293,19 +338,19 @@ def _lava_claims(lava: dict[str, np.ndarray], group: dict) -> list[Claim]:
                 f"T=1 > T={t}" + ("" if p is None else f" (p = {p:.2g})")
                 for t, p in zip(horizons[1:], adjusted)
             ),
-            _all(rest),
-            _beside(group, [f"EG T={t}" for t in horizons]),
+            verdicts.family(rest, rest_opposite, _stuck(group, eg_labels[1:])),
+            _beside(group, eg_labels),
         )
     )
     if "novelty" in lava:
-        p = metrics.greater(lava["novelty"], ig)
+        p, verdict = _effect(lava["novelty"], ig, _stuck(group, ["novelty"]))
         claims.append(
             Claim(
                 "2 (text)",
                 "A novelty seeker visits lava even more often than IG",
                 "normalised lava ratio, novelty vs IG",
                 f"{_fmt(lava['novelty'])} vs {_fmt(ig)}{_p(p)}",
-                metrics.verdict(p),
+                verdict,
                 _beside(group, ["novelty", "IG"]),
             )
         )
@@ -322,26 +367,25 @@ def _noise_claims(m: dict) -> list[Claim]:
         ("PE", "PE takes the noisy actions more often than the random walk", -1),
         ("EG T=1", "EG prefers the reliable actions more than the random walk does", 1),
     ):
-        values, ps = [], []
+        values, ps, opposite = [], [], []
         for world in levels:
-            own = m[world][label]["reliable_minus_noisy"]
-            null = m[world][NULL]["reliable_minus_noisy"]
+            own, null = m[world][label][SHARE], m[world][NULL][SHARE]
             values.append(f"p_a={NOISE_LEVELS[world]}: {_fmt(own)} vs {_fmt(null)}")
             ps.append(metrics.greater(sign * own, sign * null))
+            opposite.append(metrics.greater(sign * null, sign * own))
         claims.append(
             Claim(
                 "3",
                 claim + " (at every noise level)",
-                "share of chosen down+right minus up+left, vs random in the same world and seeds"
-                " (not vs 0: the noise alone moves it by about -(q_left sigma_left + q_up"
-                " sigma_up) for an agent that does not press against walls, as novelty shows;"
-                " one-sided Welch, Holm)",
+                "share of chosen down+right minus up+left less the noise's own term"
+                " -(q_left sigma_left + q_up sigma_up) (share_residual), vs random in the same"
+                " world and seeds (one-sided Welch, Holm)",
                 "; ".join(values),
-                _all(ps),
+                verdicts.family(ps, opposite, any(_stuck(m[w], [label]) for w in levels)),
                 "; ".join(_beside(m[w], [label, NULL]) for w in levels),
             )
         )
-    values, ps = [], []
+    values, ps, opposite = [], [], []
     for world in levels:
         own, null = m[world]["EG T=1"], m[world][NULL]
         for key, name in (("rightward_skew", "right"), ("downward_skew", "down")):
@@ -349,6 +393,8 @@ def _noise_claims(m: dict) -> list[Claim]:
                 f"p_a={NOISE_LEVELS[world]} {name}: {_fmt(own[key])} vs {_fmt(null[key])}"
             )
             ps.append(metrics.greater(own[key], null[key]))
+            opposite.append(metrics.greater(null[key], own[key]))
+    eg_stuck = any(_stuck(m[w], ["EG T=1"]) for w in levels)
     claims.append(
         Claim(
             "3",
@@ -357,31 +403,25 @@ def _noise_claims(m: dict) -> list[Claim]:
             "visit-weighted mean x and y from the centre, in halves of the room (y down), EG T=1"
             " vs random, each (one-sided Welch, Holm)",
             "; ".join(values),
-            _all(ps),
+            verdicts.family(ps, opposite, eg_stuck),
             "; ".join(_beside(m[w], ["EG T=1", NULL]) for w in levels),
         )
     )
     if len(levels) >= 2:
-        xs = np.concatenate(
-            [[NOISE_LEVELS[w]] * len(m[w]["EG T=1"]["reliable_minus_noisy"]) for w in levels]
-        )
-        ys = np.concatenate([
-            m[w]["EG T=1"]["reliable_minus_noisy"] - m[w][NULL]["reliable_minus_noisy"].mean()
-            for w in levels
-        ])
+        xs = np.concatenate([[NOISE_LEVELS[w]] * len(m[w]["EG T=1"][SHARE]) for w in levels])
+        ys = np.concatenate([m[w]["EG T=1"][SHARE] - m[w][NULL][SHARE].mean() for w in levels])
         p = metrics.decreasing(xs, -ys)
         claims.append(
             Claim(
                 "3b-d",
                 "EG prefers the reliable actions more as the noise grows",
-                "EG's reliable-minus-noisy share less random's, against p_a (Spearman,"
-                " one-sided)",
+                "EG's share_residual less random's, against p_a (Spearman, one-sided)",
                 ", ".join(
-                    f"{NOISE_LEVELS[w]}: {above_null(m[w], 'EG T=1', 'reliable_minus_noisy'):+.3f}"
+                    f"{NOISE_LEVELS[w]}: {above_null(m[w], 'EG T=1', SHARE):+.3f}"
                     for w in levels
                 )
                 + _p(p),
-                metrics.verdict(p),
+                verdicts.effect(p, metrics.decreasing(xs, ys), eg_stuck),
                 "; ".join(_beside(m[w], ["EG T=1"]) for w in levels),
             )
         )
@@ -399,31 +439,33 @@ def _halves_claims(room: dict) -> list[Claim]:
         label for label in room if label.startswith("EG") and "predictive" not in label
     )
     eg, ig = room[eg_label]["left_half_share"], room["IG"]["left_half_share"]
-    p = metrics.greater(eg, ig)
+    eg_stuck = _stuck(room, [eg_label])
+    p, verdict = _effect(eg, ig, eg_stuck)
     claims.append(
         Claim(
             "4",
             f"EG ({eg_label}) spends more time in the noiseless half than IG",
             "share of visits in the left half, EG vs IG",
             f"{_fmt(eg)} vs {_fmt(ig)}{_p(p)}",
-            metrics.verdict(p),
+            verdict,
             _beside(room, [eg_label, "IG"]),
         )
     )
     if NULL not in room:
         return claims
     null = room[NULL]["left_half_share"]
-    p = metrics.greater(eg, null)
+    p, verdict = _effect(eg, null, eg_stuck)
     claims.append(
         Claim(
             "4",
             f"EG ({eg_label}) prefers the noiseless half",
             "left-half share, EG vs random (whose share is the room's own, not 0.5)",
             f"{_fmt(eg)} vs {_fmt(null)}{_p(p)}",
-            metrics.verdict(p),
+            verdict,
             _beside(room, [eg_label, NULL]),
         )
     )
+    preference = float(np.mean(eg) - np.mean(null))
     for label in ("IG", "PE"):
         share = room[label]["left_half_share"]
         p = metrics.within_margin(share, null, HALF_MARGIN)
@@ -431,9 +473,10 @@ def _halves_claims(room: dict) -> list[Claim]:
             Claim(
                 "4",
                 f"{label} does not prefer either half",
-                f"left-half share, {label} vs random, within ±{HALF_MARGIN} (TOST)",
+                f"left-half share, {label} vs random, within ±{HALF_MARGIN} (TOST; EG's"
+                f" preference {preference:+.3f})",
                 f"{_fmt(share)} vs {_fmt(null)}{_p(p)}",
-                metrics.verdict(p),
+                verdicts.equivalence(p, HALF_MARGIN, preference),
                 _beside(room, [label, NULL]),
             )
         )
@@ -564,19 +607,21 @@ def markdown(
         "",
         (
             f"Generated by `scripts/reproduce_paper.py` from {setup['runs_total']} runs:"
-            f" {setup['runs']} seed(s) per explorer, {setup['steps']} steps each, engine"
+            f" {setup['runs']} seed(s) per explorer"
+            + (f" (seeds {setup['seeds'][0]}-{setup['seeds'][1]})" if "seeds" in setup else "")
+            + f", {setup['steps']} steps each, engine"
             f" `{setup['engine']}`, model support `{setup['support']}`, model update"
             f" `{setup.get('update', 'transition')}`, science core {setup['core_version']}. Every"
             " number below is computed from those runs (per-run values in `measures.json`) as"
-            " mean ± standard deviation over runs. A claim of an effect holds when a one-sided"
-            f" Welch t-test gives p < {metrics.SIGNIFICANCE}, a claim of no effect when two"
-            " one-sided tests place the difference within the margin its row states; each is"
-            " read against the null it needs (the random explorer in the same world and seeds,"
-            " or IG where the paper compares with IG), and a family that must hold at every"
-            " level or horizon is Holm-corrected. Beside every verdict: each explorer's coverage"
-            " (the least over runs) and largest single-cell share of the visits (the most), so"
-            " that a preference won by getting stuck shows."
+            " mean ± standard deviation over runs, each claim read against the null it needs"
+            " (the random explorer in the same world and seeds, or IG where the paper compares"
+            f" with IG). {verdicts.RULES} Beside every verdict: each explorer's coverage (the"
+            " least over runs) and largest single-cell share of the visits (the most)."
         ),
+        "",
+        "**The margins**, stated before the runs:",
+        "",
+        *[f"- {text}." for _, text in MARGINS.values()],
         "",
         (
             "**The reading.** The paper leaves open what an unvisited (s, a) predicts and what an"
@@ -620,17 +665,9 @@ def markdown(
         f"| {c.figure} | {c.claim} | {c.quantity} | {c.value} | **{c.verdict}** | {c.beside} |"
         for c in claims
     ]
-    failing = [c for c in claims if c.verdict == "does not hold"]
-    untested = sum(c.verdict.startswith("untested") for c in claims)
-    lines += [
-        "",
-        (
-            f"{len(claims) - len(failing) - untested} of {len(claims)} claims hold,"
-            f" {untested} cannot be tested and {len(failing)} do not hold"
-            f"{':' if failing else '.'}"
-        ),
-    ]
-    lines += [f"- {c.claim}: {c.value}" for c in failing]
+    named = [c for c in claims if c.verdict != verdicts.HOLDS]
+    lines += ["", verdicts.count_line([c.verdict for c in claims]) + (":" if named else ".")]
+    lines += [f"- **{c.verdict}**: {c.claim}: {c.value}" for c in named]
     lines += ["", "## Figures", ""] + [f"![{p}]({p})" for p in pictures]
     lines += [
         "",
