@@ -39,6 +39,9 @@ from eg_ros.reproduction.runner import (  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 QUICK_RUNS, QUICK_STEPS = 2, 100
+#: The verdicts' seeds start here: apart from every seed a reading was chosen on (the fidelity
+#: study's 1-10) or confirmed on (its 101-110), so that no verdict is read off a selection run.
+FIRST_SEED = 201
 
 
 def parse_arguments(argv: list[str]) -> argparse.Namespace:
@@ -50,6 +53,15 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
     )
     parser.add_argument(
         "--steps", type=int, default=None, help="steps per run (default 50,000, as in the paper)"
+    )
+    parser.add_argument(
+        "--first-seed",
+        type=int,
+        default=FIRST_SEED,
+        help=(
+            f"the runs' seeds are this and the next --runs - 1 (default {FIRST_SEED}: apart from"
+            " the fidelity study's selection seeds 1-10 and confirmation seeds 101-110)"
+        ),
     )
     parser.add_argument(
         "--quick",
@@ -112,6 +124,8 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
     )
     if runs < 1:
         parser.error(f"--runs {runs} must be at least 1")
+    if arguments.first_seed < 0:
+        parser.error(f"--first-seed {arguments.first_seed} must be 0 or more")
     if steps < 1:
         parser.error(f"--steps {steps} must be at least 1")
     if arguments.workers < 1:
@@ -165,7 +179,7 @@ def specifications(arguments: argparse.Namespace) -> list[RunSpec]:
         )
         for e in arguments.experiments
         for v in e.variants
-        for seed in range(arguments.runs)
+        for seed in range(arguments.first_seed, arguments.first_seed + arguments.runs)
     ]
 
 
@@ -202,6 +216,7 @@ def main(argv: list[str]) -> int:
         return 1
     setup = {
         "runs": arguments.runs,
+        "seeds": [arguments.first_seed, arguments.first_seed + arguments.runs - 1],
         "steps": arguments.steps,
         "engine": "ros" if arguments.ros else "core",
         "support": arguments.support,

@@ -86,7 +86,7 @@ def test_report_values_are_computed_from_the_recorded_runs(quick):
     report = (folder / "report" / "REPORT.md").read_text()
     world = GridWorld.from_preset("open_room")
     ig = cached_runs(folder / "cache", "open_room", "IG")
-    assert sorted(run["seed"] for run in ig) == [0, 1] and all(
+    assert sorted(run["seed"] for run in ig) == [201, 202] and all(
         run["visits"].sum() == 100 for run in ig
     )
 

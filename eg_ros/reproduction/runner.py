@@ -30,7 +30,7 @@ from eg_ros.core.criteria import CRITERION_TABLE
 from eg_ros.core.explorer import Explorer, ExplorerConfig, explore
 from eg_ros.core.gridmap import is_map_file
 from eg_ros.core.ros_map import read_map_yaml
-from eg_ros.core.kernel_cache import sources_digest
+from eg_ros.core.kernel_cache import code_of, sources_digest
 from eg_ros.core.world import GridWorld, noise_spec
 from eg_ros.gym_worlds import is_gymnasium
 from eg_ros.command_line import option_arguments
@@ -40,17 +40,36 @@ from eg_ros.worlds import make_world
 ENGINES = ("core", "ros")
 
 
+#: The code beside the core that decides a run's numbers (relative to the core's folder): the
+#: Gymnasium worlds, the world factory, the learning measures; and the libraries of those worlds.
+RUN_CODE = ("../gym_worlds.py", "../worlds.py", "../reproduction/learning.py")
+RUN_LIBRARIES = ("gymnasium", "minigrid")
+
+
 @functools.cache
 def core_version() -> str:
-    """Hash of the science core's code and built-in maps: part of every cache key. Docstrings and
-    comments are left out, so documenting the core keeps its cached runs. Once per process: it is
-    the code this process has loaded, and parsing the core took half a second a run."""
+    """Hash of what decides a run: the science core's code and built-in maps, RUN_CODE and the
+    versions of RUN_LIBRARIES; part of every cache key. Docstrings and comments are left out, so
+    documenting the code keeps its cached runs. Once per process: it is the code this process has
+    loaded, and parsing the core took half a second a run."""
     return core_version_at(Path(__file__).resolve().parents[1] / "core")
 
 
 def core_version_at(core: Path) -> str:
     """core_version of the science core in folder ``core`` (another checkout's, say)."""
-    return sources_digest(core, code_only=True, data="maps/*.txt")[:16]
+    from importlib.metadata import PackageNotFoundError, version
+
+    digest = hashlib.sha256(sources_digest(core, code_only=True, data="maps/*.txt").encode())
+    for name in RUN_CODE:
+        path = core / name
+        code = code_of(path.read_text()).encode() if path.exists() else b""
+        digest.update(name.encode() + b"\0" + code)
+    for library in RUN_LIBRARIES:
+        try:
+            digest.update(f"{library}=={version(library)}".encode())
+        except PackageNotFoundError:
+            digest.update(f"{library} absent".encode())
+    return digest.hexdigest()[:16]
 
 
 @dataclass(frozen=True)
