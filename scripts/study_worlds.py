@@ -4,9 +4,11 @@ MiniGrid's navigation envs): EG at T = 1, 2, 3, IG, PE, novelty and the random n
 
 For every env, explorer and seed: the share of the reachable states and (s, a) pairs visited, the
 mean total variation between the true rows and the model's mean over every reachable (s, a), and
-the error of the learnt E^2 against the exact one, at checkpoints up to --steps. Writes
-reports/worlds/REPORT.md (the table at 1,000, 5,000 and 20,000 steps, each explorer against the
-random one), measures.json and learning.png. Runs are cached with the reproduction's."""
+the error of the learnt E^2 against the exact one, at checkpoints up to --steps, under the
+unbiased update reading and the paper's literal one side by side (every explorer learning as many
+try-outs a step). Writes reports/worlds/REPORT.md (the tables at 1,000, 5,000 and 20,000 steps,
+each explorer against the random one), measures.json and learning_<update>.png. Runs are cached
+with the reproduction's."""
 
 from __future__ import annotations
 
@@ -37,6 +39,13 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
         "worlds", ROOT,
     )
     parser.add_argument("--only", nargs="+", default=None, help="envs (labels) to run")
+    parser.add_argument(
+        "--updates",
+        nargs="+",
+        default=None,
+        choices=("fresh_try_outs", "try_outs"),
+        help="the update readings to run side by side (default: fresh_try_outs try_outs)",
+    )
     return parser.parse_args(argv)
 
 
@@ -49,7 +58,8 @@ def main(argv: list[str]) -> int:
     steps = arguments.steps or (QUICK_STEPS if arguments.quick else DEFAULT_STEPS)
     out = arguments.out or ROOT / "reports" / ("worlds_quick" if arguments.quick else "worlds")
     envs = worlds_report.select(arguments.only)
-    specs = worlds_report.specifications(envs, runs, steps)
+    updates = tuple(arguments.updates or worlds_report.UPDATES)
+    specs = worlds_report.specifications(envs, runs, steps, updates)
     started = time.perf_counter()
 
     def progress(record, done: int, total: int) -> None:
@@ -67,7 +77,7 @@ def main(argv: list[str]) -> int:
         "wall_seconds": time.perf_counter() - started,
         "cpu_seconds": sum(r.seconds for r in records),
     }
-    worlds_report.write(out, envs, records, setup)
+    worlds_report.write(out, envs, records, setup, updates)
     print(f"wrote {out / 'REPORT.md'} in {setup['wall_seconds'] / 60:.1f} min")
     return 0
 
