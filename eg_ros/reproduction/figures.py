@@ -69,7 +69,7 @@ def action_bars(groups: dict[str, dict[str, np.ndarray]], path: Path, title: str
         ax.set_xticks(np.arange(len(ACTIONS)), ACTIONS)
         ax.axhline(1 / len(ACTIONS), color="grey", linewidth=0.8, linestyle=":")
         ax.set_title(panel, fontsize=9)
-    axes[0][0].set_ylabel("share of chosen actions")
+    axes[0][0].set_ylabel("share of chosen actions (error bars: ±1 sd over runs)")
     axes[0][-1].legend(fontsize=7)
     figure.suptitle(title, fontsize=10)
     figure.tight_layout()
@@ -112,19 +112,25 @@ def lava_ratio_plot(
     plt.close(figure)
 
 
-def halves_plot(shares: dict[str, np.ndarray], path: Path, null: str = "random") -> None:
+def halves_plot(
+    shares: dict[str, np.ndarray], path: Path, margin: float, null: str = "random"
+) -> None:
     """Fig. 4: share of visits in the noiseless left half per explorer (mean +- sd), against the
-    ``null`` explorer's share in the same room and seeds, measured rather than assumed 0.5."""
+    ``null`` explorer's share in the same room and seeds, measured rather than assumed 0.5, with
+    the band of +-``margin`` around it that a claim of no preference (TOST) must stay within."""
     figure, ax = plt.subplots(figsize=(1.1 * len(shares) + 2, 3.4))
     labels = list(shares)
     means = [shares[k].mean() for k in labels]
     sds = [shares[k].std(ddof=1) if len(shares[k]) > 1 else 0.0 for k in labels]
     ax.bar(range(len(labels)), means, yerr=sds, capsize=3, color="C0")
     if null in shares:
-        ax.axhline(shares[null].mean(), color="grey", linestyle=":", label=f"{null}'s share")
+        centre = shares[null].mean()
+        ax.axhline(centre, color="grey", linestyle=":", label=f"{null}'s share")
+        ax.axhspan(centre - margin, centre + margin, color="grey", alpha=0.15,
+                   label=f"no-preference margin ±{margin:g} (TOST)")
         ax.legend(fontsize=7)
     ax.set_xticks(range(len(labels)), labels, rotation=30, ha="right", fontsize=8)
-    ax.set_ylabel("share of visits in the left half")
+    ax.set_ylabel("left-half share of visits (±1 sd)", fontsize=8)
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)

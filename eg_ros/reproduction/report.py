@@ -209,11 +209,17 @@ def paper_claims(
         for name, label in deterministic:
             eg, null = m[name][label]["cover_steps"], m[name][NULL]["cover_steps"]
             never = int(np.count_nonzero(~np.isfinite(eg)))
-            ps.append(1.0 if never else metrics.below_times(eg, null, COVER_FACTOR))
-            # The other way: slower than COVER_FACTOR x random's (a run that never covered is).
-            opposite.append(
-                0.0 if never else metrics.below_times(null * COVER_FACTOR**2, eg, COVER_FACTOR)
-            )
+            if not np.isfinite(null).all():  # the null's own cover time unknown: no test
+                ps.append(None)
+                opposite.append(None)
+            else:
+                ps.append(1.0 if never else metrics.below_times(eg, null, COVER_FACTOR))
+                # The other way: slower than COVER_FACTOR x random's (a run that never covered
+                # is).
+                opposite.append(
+                    0.0 if never
+                    else metrics.below_times(null * COVER_FACTOR**2, eg, COVER_FACTOR)
+                )
             least = float(np.min(m[name][label]["least_cell_share"]))
             values.append(
                 f"{name} {label}: {_mean_steps(eg)} vs {_mean_steps(null)} steps"
@@ -594,6 +600,7 @@ def draw_figures(
         figures.halves_plot(
             {k: v["left_half_share"] for k, v in measures["state_noise_room"].items()},
             folder / "fig4_halves.png",
+            HALF_MARGIN,
         )
         written.append("fig4_halves.png")
     return written
