@@ -29,6 +29,8 @@ READINGS: dict[str, dict] = {
     "transition, neighbours": {"update": "transition", "support": "neighbours"},
     "try-outs, all": {"update": "try_outs", "support": "all"},
     "try-outs, neighbours": {"update": "try_outs", "support": "neighbours"},
+    "fresh try-outs, all": {"update": "fresh_try_outs", "support": "all"},
+    "fresh try-outs, neighbours": {"update": "fresh_try_outs", "support": "neighbours"},
 }
 #: Readings a user can add with --readings: the paper's own Blahut-Arimoto stopping rule.
 EXTRA_READINGS: dict[str, dict] = {
