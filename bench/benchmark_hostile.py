@@ -51,9 +51,9 @@ def main() -> int:
 
     from eg_ros.core.explorer import ExplorerConfig, explore
     from eg_ros.core.world import GridWorld
-    from eg_ros.domains import claim_domain_id, node_environment
-    from eg_ros.graph_client import GraphClient
-    from eg_ros.supervisor import Graph
+    from eg_ros.run.domains import claim_domain_id, node_environment
+    from eg_ros.run.graph_client import GraphClient
+    from eg_ros.run.supervisor import Graph
     from eg_ros_interfaces.action import Explore
     from hostile import SURFACES, HostileClient
 

@@ -113,7 +113,7 @@ if __name__ == "__main__":
     bootstrap.reexec_in_environment(__file__, sys.argv[1:])
 sys.path.insert(0, str(ROOT))
 
-from eg_ros.domains import claim_domain_id, node_environment  # noqa: E402
+from eg_ros.run.domains import claim_domain_id, node_environment  # noqa: E402
 from launch_packages import LAUNCH_PATHS, launch_environment  # noqa: E402
 
 if __name__ == "__main__":

@@ -10,7 +10,7 @@ Scenarios, each --runs times:
   after its third start: both pingers must hear it;
 - niced: an answerer at nice 19 stays up beside --hogs busy cores; a new pinger joins each run.
 A run fails when a pinger hears no answer within --timeout s. After each run, every live process
-is checked for a port it listens on that was replaced in /dev/shm (eg_ros.shm_ports), the state
+is checked for a port it listens on that was replaced in /dev/shm (eg_ros.run.shm_ports), the state
 that makes a process unreachable to newcomers. Prints a line per failure and one summary line."""
 
 from __future__ import annotations
@@ -32,8 +32,8 @@ import bootstrap  # noqa: E402
 if __name__ == "__main__":
     bootstrap.reexec_in_environment(__file__, sys.argv[1:])
 
-from eg_ros.domains import claim_domain_id, node_environment  # noqa: E402
-from eg_ros.shm_ports import replaced_ports  # noqa: E402
+from eg_ros.run.domains import claim_domain_id, node_environment  # noqa: E402
+from eg_ros.run.shm_ports import replaced_ports  # noqa: E402
 
 
 def answerer(tag: str) -> None:

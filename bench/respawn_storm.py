@@ -34,7 +34,7 @@ from cpu_load import busy_cores  # noqa: E402
 if __name__ == "__main__":
     bootstrap.reexec_in_environment(__file__, sys.argv[1:])
 
-from eg_ros.supervisor import MAX_RESPAWNS, RESPAWNABLE  # noqa: E402
+from eg_ros.run.supervisor import MAX_RESPAWNS, RESPAWNABLE  # noqa: E402
 
 CRITERIA = ("ig", "eg", "pe")
 #: What a respawned explorer logs when it takes the gridworld's state from its reader because the

@@ -91,7 +91,7 @@ if __name__ == "__main__":
         except (KeyboardInterrupt, ExternalShutdownException):
             pass  # terminated by the parent: the end of its role
         raise SystemExit(0)
-    from eg_ros.domains import claim_domain_id, node_environment
+    from eg_ros.run.domains import claim_domain_id, node_environment
 
     domain, lock = claim_domain_id(None)
     env = node_environment(domain)

@@ -28,7 +28,7 @@ from cpu_load import busy_cores  # noqa: E402
 if __name__ == "__main__":
     bootstrap.reexec_in_environment(__file__, sys.argv[1:])
 
-from eg_ros.domains import claim_domain_id, node_environment  # noqa: E402
+from eg_ros.run.domains import claim_domain_id, node_environment  # noqa: E402
 
 NODE = """
 import faulthandler, signal, sys

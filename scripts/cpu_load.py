@@ -28,7 +28,7 @@ CALL_BOUND = 5.0
 def busy_cores(count: int) -> Iterator[list[subprocess.Popen]]:
     """``count`` processes that each keep a core busy (as other jobs on a shared machine do) while
     inside."""
-    from eg_ros.supervisor import _die_with_parent
+    from eg_ros.run.supervisor import _die_with_parent
 
     burners = [
         subprocess.Popen(
@@ -94,9 +94,9 @@ def stress(
     The explorer's criterion swaps between eg and ig every ``swap_every`` s, so both gains services
     carry its answers, which Fast DDS also hands to the script's clients of them."""
     import rclpy
-    from eg_ros.graph_client import GraphClient
-    from eg_ros.domains import claim_domain_id, node_environment
-    from eg_ros.supervisor import Graph
+    from eg_ros.run.graph_client import GraphClient
+    from eg_ros.run.domains import claim_domain_id, node_environment
+    from eg_ros.run.supervisor import Graph
     from eg_ros_interfaces.srv import ComputeGains, GetTransitions
 
     (folder / "logs").mkdir(parents=True, exist_ok=True)

@@ -19,7 +19,7 @@ if __name__ == "__main__":
     bootstrap.reexec_in_environment(__file__, sys.argv[1:])
 
 from eg_ros.nodes.executor import exit_with  # noqa: E402
-from eg_ros.orchestration import main  # noqa: E402
+from eg_ros.run.session import main  # noqa: E402
 
 if __name__ == "__main__":
     # The results are written and closed when main returns: end without the interpreter's

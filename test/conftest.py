@@ -91,7 +91,7 @@ def ros_context():
     test."""
     import rclpy
 
-    from eg_ros.domains import claim_domain_id
+    from eg_ros.run.domains import claim_domain_id
 
     domain, lock = claim_domain_id(None)
     context = rclpy.Context()

@@ -15,7 +15,7 @@ from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, Paramet
 from rcl_interfaces.srv import SetParameters
 from rclpy.node import Node
 
-from eg_ros.graph_client import RESEND_AFTER, SERVICE_TYPES
+from eg_ros.run.graph_client import RESEND_AFTER, SERVICE_TYPES
 from eg_ros.nodes.calls import call_until_answered
 from eg_ros.nodes.qos import SERVICE_QOS
 from eg_ros.settings import NODE_SETTINGS, SETTINGS

@@ -20,8 +20,8 @@ rclpy = pytest.importorskip(
     "rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2"
 )
 
-from eg_ros.domains import claim_domain_id, node_environment  # noqa: E402
-from eg_ros.supervisor import executable  # noqa: E402
+from eg_ros.run.domains import claim_domain_id, node_environment  # noqa: E402
+from eg_ros.run.supervisor import executable  # noqa: E402
 
 # The running graph fixture, shared with test_graph.
 from test_graph import graph, set_parameter, wait_for_progress  # noqa: E402,F401

@@ -18,7 +18,7 @@ def test_the_cache_key_covers_the_code_beside_the_core_that_decides_a_run(tmp_pa
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy((package / "core" / name).resolve(), target)
     before = core_version_at(copy / "core")
-    learning = copy / "reproduction" / "learning.py"
+    learning = copy / "measures" / "learning.py"
     learning.write_text(learning.read_text() + "\n# A comment changes no run.\n")
     assert core_version_at(copy / "core") == before
     learning.write_text(learning.read_text() + "\nEMPOWERMENT_HORIZON = 3\n")

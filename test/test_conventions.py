@@ -226,6 +226,12 @@ def test_every_module_of_the_runtime_package_serves_the_runtime():
         if isinstance(n, ast.Assign) and getattr(n.targets[0], "id", "") == "NODES"
     )
     imported |= {f"eg_ros.nodes.{node}_node" for node in nodes}
+    # Modules run with `python -m`: a __main__ module, or one with a __main__ guard.
+    imported |= {
+        ".".join(p.relative_to(ROOT).with_suffix("").parts)
+        for p in (ROOT / "eg_ros").rglob("*.py")
+        if p.name == "__main__.py" or 'if __name__ == "__main__":' in p.read_text()
+    }
     modules = {
         ".".join(p.relative_to(ROOT).with_suffix("").parts)
         for p in (ROOT / "eg_ros").rglob("*.py")

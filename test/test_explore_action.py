@@ -31,7 +31,7 @@ from eg_ros.nodes.explorer_node import ExplorerNode  # noqa: E402
 from eg_ros.nodes.gridworld_node import GridworldNode  # noqa: E402
 from eg_ros.nodes.model_node import ModelNode  # noqa: E402
 from eg_ros.nodes.qos import LATCHED_QOS, STATUS_COURSE_QOS, STATUS_QOS  # noqa: E402
-from eg_ros.domains import claim_domain_id  # noqa: E402
+from eg_ros.run.domains import claim_domain_id  # noqa: E402
 from eg_ros_interfaces.action import Explore  # noqa: E402
 
 #: Fast decisions, the same as the core's below.

@@ -21,8 +21,8 @@ pytestmark = pytest.mark.process
 ROOT = Path(__file__).resolve().parents[1]
 pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
 
-from eg_ros.bag import read_bag_transitions  # noqa: E402
-from eg_ros.shm_ports import own_ports  # noqa: E402
+from eg_ros.run.bag import read_bag_transitions  # noqa: E402
+from eg_ros.run.shm_ports import own_ports  # noqa: E402
 from eg_ros.stacks import STACKS_SIGNAL, ask_for_stacks  # noqa: E402
 from eg_ros.transition_record import (  # noqa: E402
     RecordError,
@@ -264,8 +264,8 @@ def test_record_refuses_another_run_a_repeated_step_and_a_hole(tmp_path):
 
 
 def test_a_run_reads_its_steps_from_the_gridworld_record_and_refuses_one_short(tmp_path):
-    from eg_ros.run_errors import ExperimentError
-    from eg_ros.run_results import recorded_steps
+    from eg_ros.run.errors import ExperimentError
+    from eg_ros.run.results import recorded_steps
 
     path = tmp_path / "world_record.sqlite"
     record = TransitionRecord(path, {"world": "open_room"})

@@ -21,8 +21,8 @@ rclpy = pytest.importorskip(
     "rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2"
 )
 
-from eg_ros.domains import claim_domain_id, node_environment  # noqa: E402
-from eg_ros.supervisor import Graph, executable  # noqa: E402
+from eg_ros.run.domains import claim_domain_id, node_environment  # noqa: E402
+from eg_ros.run.supervisor import Graph, executable  # noqa: E402
 from eg_ros.params_files import read_params_file  # noqa: E402
 
 
@@ -78,14 +78,13 @@ GRAPH_STEPS = 120
 def core_actions(tmp_path: Path, criterion: str, horizon: int, options: list[str]) -> list:
     """The actions of the core run of a graph case."""
     from eg_ros.core.explorer import explore
-    from eg_ros.orchestration import make_core_world
-    from eg_ros.run_options import parse_arguments
+    from eg_ros.run.plan import parse_plan
 
-    arguments = parse_arguments(
+    plan = parse_plan(
         ["--world", "lava_room", "--criterion", criterion, "--horizon", str(horizon),
          "--steps", str(GRAPH_STEPS), "--seed", "4", "--out", str(tmp_path / "run"), *options]
     )  # fmt: skip
-    return explore(make_core_world(arguments), arguments.config, GRAPH_STEPS).actions
+    return explore(plan.fresh_world(), plan.config, GRAPH_STEPS).actions
 
 
 @pytest.mark.parametrize("criterion, horizon, options", [c for c in GRAPH_CASES if c[2]])
@@ -202,7 +201,7 @@ def test_a_run_is_repeated_from_its_parameter_file(tmp_path):
 
 
 def test_orchestration_refuses_bad_arguments_and_existing_folders(tmp_path, monkeypatch, capsys):
-    from eg_ros.orchestration import main
+    from eg_ros.run.session import main
 
     monkeypatch.chdir(tmp_path)
     existing = tmp_path / "taken"
@@ -310,7 +309,7 @@ def graph(tmp_path_factory):
     ]:
         running.start(node, parameters)
     rclpy.init()
-    from eg_ros.graph_client import GraphClient
+    from eg_ros.run.graph_client import GraphClient
 
     client = GraphClient("test_client")
     client.wait_ready(

@@ -7,8 +7,8 @@ import pytest
 
 from eg_ros.core.explorer import ExplorerConfig
 from eg_ros.reproduction.runner import RunSpec, graph_arguments
-from eg_ros.run_options import parse_arguments
-from eg_ros.run_results import node_parameters
+from eg_ros.run.plan import parse_plan
+from eg_ros.run.results import node_parameters
 from eg_ros.settings import SETTINGS, check
 
 
@@ -42,10 +42,11 @@ def test_every_explorer_setting_of_a_study_run_reaches_the_nodes_that_read_it(tm
         engine="graph", noise='{"up": 0.3}',
     )  # fmt: skip
     assert all(settings[name] != SETTINGS[name].default for name in fields)
-    arguments = parse_arguments([*graph_arguments(spec), "--out", str(tmp_path / "run")])
-    assert arguments.config == spec.config()
-    assert (arguments.world, arguments.steps, arguments.noise) == ("open_room", 30, '{"up": 0.3}')
-    parameters = node_parameters(arguments)
+    plan = parse_plan([*graph_arguments(spec), "--out", str(tmp_path / "run")])
+    assert plan.config == spec.config()
+    world = (plan.settings["world"], plan.steps, plan.settings["noise"])
+    assert world == ("open_room", 30, '{"up": 0.3}')
+    parameters = node_parameters(plan)
     for name in fields:
         readers = [node for node, values in parameters.items() if name in values]
         assert readers, f"{name}: no node of the graph reads it"
@@ -54,6 +55,6 @@ def test_every_explorer_setting_of_a_study_run_reaches_the_nodes_that_read_it(tm
 
 def test_a_bool_option_reads_false_as_false():
     for text, value in (("false", False), ("True", True), ("0", False)):
-        assert parse_arguments(["--warm-start", text]).settings["warm_start"] is value
+        assert parse_plan(["--warm-start", text]).settings["warm_start"] is value
     with pytest.raises(SystemExit):
-        parse_arguments(["--warm-start", "maybe"])
+        parse_plan(["--warm-start", "maybe"])

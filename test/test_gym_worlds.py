@@ -15,7 +15,7 @@ from eg_ros.core.explorer import Explorer, ExplorerConfig
 from eg_ros.core.tabular_world import TabularWorld
 from eg_ros.core.world import GridWorld, action_sequences
 from eg_ros.gym_worlds import WorldError
-from eg_ros.reproduction import learning
+from eg_ros.measures import learning
 from eg_ros.worlds import make_world
 
 gymnasium = pytest.importorskip("gymnasium", reason="set up by scripts/bootstrap.py")

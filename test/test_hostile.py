@@ -21,8 +21,8 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 
 from eg_ros.core.explorer import ExplorerConfig, explore  # noqa: E402
 from eg_ros.core.world import GridWorld  # noqa: E402
-from eg_ros.domains import claim_domain_id, node_environment  # noqa: E402
-from eg_ros.supervisor import Graph  # noqa: E402
+from eg_ros.run.domains import claim_domain_id, node_environment  # noqa: E402
+from eg_ros.run.supervisor import Graph  # noqa: E402
 from eg_ros_interfaces.action import Explore  # noqa: E402
 from hostile import SURFACES, HostileClient  # noqa: E402
 
@@ -32,7 +32,7 @@ EXPLORER = {"criterion": "eg", "horizon": 2, "seed": 5}
 
 @pytest.mark.default_context
 def test_a_run_under_a_hostile_client_decides_as_the_core_does(tmp_path):
-    from eg_ros.graph_client import GraphClient
+    from eg_ros.run.graph_client import GraphClient
 
     (tmp_path / "logs").mkdir()
     domain, lock = claim_domain_id(None)

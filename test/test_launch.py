@@ -20,7 +20,7 @@ import pytest
 
 from eg_ros.core.explorer import ExplorerConfig, explore
 from eg_ros.core.world import GridWorld
-from eg_ros.domains import claim_domain_id, node_environment
+from eg_ros.run.domains import claim_domain_id, node_environment
 from eg_ros.transition_record import read_transitions
 from launch_packages import BUILD_SCRIPT, LAUNCH_PATHS, has_launch_ros, launch_environment
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from eg_ros.core.world import GridWorld
-from eg_ros.progress import Progress
+from eg_ros.run.progress import Progress
 
 
 def step(coroutine):

@@ -21,7 +21,7 @@ from eg_ros.nodes.empowerment_node import EmpowermentNode  # noqa: E402
 from eg_ros.nodes.explorer_node import ExplorerNode  # noqa: E402
 from eg_ros.nodes.gridworld_node import GridworldNode  # noqa: E402
 from eg_ros.nodes.model_node import ModelNode  # noqa: E402
-from eg_ros.domains import claim_domain_id  # noqa: E402
+from eg_ros.run.domains import claim_domain_id  # noqa: E402
 from eg_ros.params_files import read_params_file  # noqa: E402
 from eg_ros.settings import NODE_SETTINGS, SETTINGS, Setting  # noqa: E402
 

@@ -31,7 +31,7 @@ from eg_ros.nodes.explorer_node import CONFIG_PARAMETERS, ExplorerNode  # noqa: 
 from eg_ros.nodes.gridworld_node import GridworldNode  # noqa: E402
 from eg_ros.nodes.model_node import ModelNode  # noqa: E402
 from eg_ros.nodes.qos import SERVICE_QOS  # noqa: E402
-from eg_ros.domains import claim_domain_id  # noqa: E402
+from eg_ros.run.domains import claim_domain_id  # noqa: E402
 from eg_ros.settings import NODE_SETTINGS, SETTINGS  # noqa: E402
 from eg_ros_interfaces.msg import ProbeResult  # noqa: E402
 from eg_ros_interfaces.srv import (  # noqa: E402

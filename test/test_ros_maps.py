@@ -216,7 +216,7 @@ def test_the_gridworld_takes_a_live_map_and_the_others_learn_its_geometry():
     from eg_ros.nodes.qos import LATCHED_QOS
     from eg_ros.nodes.gridworld_node import GridworldNode
     from eg_ros.nodes.model_node import ModelNode
-    from eg_ros.domains import claim_domain_id
+    from eg_ros.run.domains import claim_domain_id
 
     domain, lock = claim_domain_id(None)
     context = rclpy.Context()

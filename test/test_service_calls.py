@@ -21,7 +21,7 @@ from rcl_interfaces.srv import GetParameterTypes  # noqa: E402
 
 from eg_ros.nodes.calls import call_until_answered  # noqa: E402
 from eg_ros.nodes.qos import SERVICE_QOS  # noqa: E402
-from eg_ros.domains import claim_domain_id  # noqa: E402
+from eg_ros.run.domains import claim_domain_id  # noqa: E402
 
 FLOOD = 50  # answers to the other client while ours waits: five times the default history's depth
 
@@ -297,7 +297,7 @@ def test_waiting_for_answers_on_the_events_executor_keeps_no_memory_per_call(bus
 
 
 def test_a_newcomer_names_the_nodes_that_do_not_answer_it(ros_context, monkeypatch):
-    from eg_ros.graph_client import unreachable
+    from eg_ros.run.graph_client import unreachable
 
     monkeypatch.setenv("ROS_DOMAIN_ID", str(ros_context.get_domain_id()))
     serving = rclpy.create_node("serving", context=ros_context)
@@ -319,7 +319,7 @@ def test_a_newcomer_names_the_nodes_that_do_not_answer_it(ros_context, monkeypat
 def test_a_process_names_the_ports_it_listens_on_once_they_are_replaced(ros_context):
     import os
 
-    from eg_ros.shm_ports import own_ports, replaced_ports
+    from eg_ros.run.shm_ports import own_ports, replaced_ports
 
     node = rclpy.create_node("listening", context=ros_context)
     deadline = time.monotonic() + 5.0

@@ -12,7 +12,8 @@ import pytest
 
 from eg_ros.core.criteria import GainSettings
 from eg_ros.core.explorer import ExplorerConfig
-from eg_ros.params_files import params_file_text, read_params_file, shipped_files
+from eg_ros.params_files import params_file_text, read_params_file
+from eg_ros.reproduction.config_files import shipped_files
 from eg_ros.settings import (
     NODE_SETTINGS,
     PARAMETERS_DOC,
@@ -75,18 +76,19 @@ def test_every_node_parameter_and_every_option_is_a_setting():
 
 def test_run_experiment_options_are_the_settings(tmp_path):
     pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
-    from eg_ros.run_options import OPTIONS, parse_arguments
+    from eg_ros.command_line import OPTIONS
+    from eg_ros.run.plan import parse_plan
 
-    arguments = parse_arguments(["--out", str(tmp_path / "run")])
+    plan = parse_plan(["--out", str(tmp_path / "run")])
     assert set(OPTIONS) == {name for names in NODE_SETTINGS.values() for name in names} - set(
         RUN_FILES
     )
     for name in OPTIONS:
-        assert getattr(arguments, name) == SETTINGS[name].default, name
+        assert plan.settings[name] == SETTINGS[name].default, name
     for field in fields(ExplorerConfig):
         if field.name in OPTIONS:
-            assert getattr(arguments.config, field.name) == SETTINGS[field.name].default
-    given = parse_arguments([
+            assert getattr(plan.config, field.name) == SETTINGS[field.name].default
+    given = parse_plan([
         "--out",
         str(tmp_path / "run"),
         "--horizon",
@@ -96,7 +98,8 @@ def test_run_experiment_options_are_the_settings(tmp_path):
         "--stopping",
         "change",
     ])
-    assert (given.horizon, given.wait_timeout, given.config.stopping) == (2, 3.0, "change")
+    values = (given.settings["horizon"], given.settings["wait_timeout"], given.config.stopping)
+    assert values == (2, 3.0, "change")
 
 
 def test_the_parameters_reference_is_generated_from_the_settings():
@@ -115,6 +118,6 @@ def test_the_shipped_parameter_files_are_generated_from_the_settings():
         path = ROOT / "config" / f"{name}.yaml"
         assert path.read_text() == params_file_text(
             values, header
-        ), f"{path} is stale: regenerate with python3 -m eg_ros.params_files"
+        ), f"{path} is stale: regenerate with python3 -m eg_ros.reproduction.config_files"
         read = read_params_file(path)
         assert read == {**{n: SETTINGS[n].default for n in read}, **values}

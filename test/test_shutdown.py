@@ -25,7 +25,7 @@ from eg_ros.nodes.executor import (  # noqa: E402
     make_executor,
     SHUTDOWN_CHECK_PERIOD,
 )
-from eg_ros.domains import claim_domain_id, node_environment  # noqa: E402
+from eg_ros.run.domains import claim_domain_id, node_environment  # noqa: E402
 
 pytestmark = pytest.mark.process
 

@@ -20,8 +20,8 @@ rclpy = pytest.importorskip(
     "rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2"
 )
 
-from eg_ros.domains import claim_domain_id, handing_over, node_environment  # noqa: E402
-from eg_ros.supervisor import BESIDE_CHAIN_NICE, Graph, beside_chain  # noqa: E402
+from eg_ros.run.domains import claim_domain_id, handing_over, node_environment  # noqa: E402
+from eg_ros.run.supervisor import BESIDE_CHAIN_NICE, Graph, beside_chain  # noqa: E402
 from rclpy.task import Future  # noqa: E402
 
 
@@ -87,7 +87,7 @@ def test_a_node_log_shows_its_lines_while_the_node_runs(tmp_path, monkeypatch):
 def graph_and_client(tmp_path, name: str):
     """(Graph, GraphClient) on a domain of their own, the client on rclpy's default context; every
     node stopped after."""
-    from eg_ros.graph_client import GraphClient
+    from eg_ros.run.graph_client import GraphClient
 
     (tmp_path / "logs").mkdir()
     domain, lock = claim_domain_id(None)
@@ -153,7 +153,7 @@ def test_a_gains_request_before_the_first_snapshot_waits_for_it_and_says_so_trut
 
 
 CLAIM = (
-    "import sys; from eg_ros.domains import claim_domain_id;"
+    "import sys; from eg_ros.run.domains import claim_domain_id;"
     " claim_domain_id(int(sys.argv[1]))"
 )
 
@@ -209,7 +209,7 @@ class AnswersTheSecondGoal:
 
 @pytest.mark.default_context
 def test_a_goal_whose_answer_is_lost_is_sent_again_and_one_never_answered_times_out():
-    from eg_ros.graph_client import GOAL_RESEND_AFTER, GraphClient
+    from eg_ros.run.graph_client import GOAL_RESEND_AFTER, GraphClient
 
     rclpy.init()
     client = GraphClient("goal_client")
@@ -322,8 +322,8 @@ def test_a_node_ended_undiscovered_is_restarted_on_a_budget_its_deaths_cannot_sp
     tmp_path, monkeypatch, capsys
 ):
     from eg_ros.exit_codes import UNDISCOVERED
-    from eg_ros.run_errors import ExperimentError
-    from eg_ros.supervisor import MAX_RESPAWNS, MAX_RESTARTS
+    from eg_ros.run.errors import ExperimentError
+    from eg_ros.run.supervisor import MAX_RESPAWNS, MAX_RESTARTS
 
     (tmp_path / "logs").mkdir()
     (tmp_path / "logs" / "explorer.log").write_text("no state from the gridworld\n")

@@ -15,8 +15,8 @@ import pytest
 
 pytest.importorskip("rclpy", reason="run through scripts/run_tests.py, which sets up ROS 2")
 
-from eg_ros.domains import claim_domain_id, handing_over, node_environment  # noqa: E402
-from eg_ros.supervisor import executable  # noqa: E402
+from eg_ros.run.domains import claim_domain_id, handing_over, node_environment  # noqa: E402
+from eg_ros.run.supervisor import executable  # noqa: E402
 from two_hosts import Host, two_hosts, why_not_possible  # noqa: E402
 
 pytestmark = pytest.mark.process

@@ -23,3 +23,11 @@ _.np_random  # eg_ros/gym_worlds.py: a copied env's generator, which its step dr
 # apart to report the candidate); removed with the next change of the core, whose version keys
 # every cached run.
 _.plan_from_gains
+_.seconds_total  # eg_ros/run/summary.py: summary.json's fields, which asdict writes
+_.seconds_exploring
+_.explorer_steps_per_second
+_.step_ms
+_.states_visited
+_.recorded_transitions
+_.graph_equals_core
+_.core_seconds

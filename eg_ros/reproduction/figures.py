@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from eg_ros.core.world import ACTIONS  # noqa: E402
-from eg_ros.results import draw_heat_map  # noqa: E402
+from eg_ros.measures.figures import draw_heat_map  # noqa: E402
 
 
 def heat_map_figure(

@@ -42,7 +42,7 @@ ENGINES = ("core", "ros")
 
 #: The code beside the core that decides a run's numbers (relative to the core's folder): the
 #: Gymnasium worlds, the world factory, the learning measures; and the libraries of those worlds.
-RUN_CODE = ("../gym_worlds.py", "../worlds.py", "../reproduction/learning.py")
+RUN_CODE = ("../gym_worlds.py", "../worlds.py", "../measures/learning.py")
 RUN_LIBRARIES = ("gymnasium", "minigrid")
 
 
@@ -145,7 +145,7 @@ class RunRecord:
     novelty: np.ndarray | None = None
     progress: np.ndarray | None = None
     #: The learning measures at each checkpoint: "steps" and one (checkpoints,) array per name of
-    #: eg_ros.reproduction.learning.MEASURES (None: the run had none).
+    #: eg_ros.measures.learning.MEASURES (None: the run had none).
     learning: dict | None = None
 
 
@@ -164,7 +164,7 @@ def world_of(spec: RunSpec):
 
 def _run_learning(spec: RunSpec, world) -> dict:
     """A run stopped at each checkpoint to measure what its model has learnt of the world."""
-    from eg_ros.reproduction import learning
+    from eg_ros.measures import learning
 
     explorer = Explorer(world, spec.config())
     table = world.transition_matrices()
@@ -233,7 +233,7 @@ def _run_graph(spec: RunSpec) -> dict:
         )
     with tempfile.TemporaryDirectory(prefix="eg_ros_reproduce_") as scratch:
         out = Path(scratch) / "run"
-        command = [sys.executable, "-P", "-m", "eg_ros.orchestration", *graph_arguments(spec)]
+        command = [sys.executable, "-P", "-m", "eg_ros.run", *graph_arguments(spec)]
         command += ["--out", str(out), "--quiet"]
         env = dict(os.environ)
         env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -351,7 +351,7 @@ def executor(workers: int, dask: str | None):
 
 
 def load(spec: RunSpec, path: Path, cached: bool = True) -> RunRecord:
-    from eg_ros.reproduction.learning import MEASURES
+    from eg_ros.measures.learning import MEASURES
 
     with np.load(path) as data:
         steps = {

@@ -12,7 +12,7 @@ import numpy as np
 from scipy.stats import false_discovery_control
 
 from eg_ros.reproduction import metrics
-from eg_ros.reproduction.learning import EMPOWERMENT_AT, EMPOWERMENT_HORIZON, MEASURES
+from eg_ros.measures.learning import EMPOWERMENT_AT, EMPOWERMENT_HORIZON, MEASURES
 from eg_ros.reproduction.runner import RunRecord, RunSpec
 
 NULL = "random"

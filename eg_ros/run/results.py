@@ -1,9 +1,9 @@
-"""A run's results folder: its parameters, counts, steps, bag, heat map and summary, checked
-against the records of the gridworld and the model."""
+"""A run's results folder, written from the records of the gridworld and the model (checked
+against each other first): its parameters, counts, steps and summary, then the optional measures
+(bag, learning curve, figures)."""
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import os
@@ -14,8 +14,9 @@ from typing import Callable
 import numpy as np
 
 from eg_ros.core.world import World
-from eg_ros.run_errors import ExperimentError
-from eg_ros.run_options import OPTIONS, PARAMETERS_NAME  # noqa: F401 (the folder's files)
+from eg_ros.run.errors import ExperimentError
+from eg_ros.run.plan import RunPlan
+from eg_ros.run.summary import RunSummary, RunTiming
 from eg_ros.settings import NODE_SETTINGS, RUN_FILES
 from eg_ros.transition_record import read_transitions, read_try_outs
 
@@ -28,23 +29,23 @@ WORLD_RECORD_NAME = "world_record.sqlite"
 BAG_NAME = "bag"
 
 
-def run_files(arguments: argparse.Namespace) -> dict[str, dict]:
+def run_files(plan: RunPlan) -> dict[str, dict]:
     """Per node, the parameters naming files in the results folder (given with -p, never in a
     file)."""
     return {
-        "gridworld": {"world_record": str((arguments.out / WORLD_RECORD_NAME).resolve())},
-        "model": {"model_record": str((arguments.out / MODEL_RECORD_NAME).resolve())},
+        "gridworld": {"world_record": str((plan.out / WORLD_RECORD_NAME).resolve())},
+        "model": {"model_record": str((plan.out / MODEL_RECORD_NAME).resolve())},
         "empowerment": {},
         "explorer": {},
     }
 
 
-def node_parameters(arguments: argparse.Namespace) -> dict[str, dict]:
+def node_parameters(plan: RunPlan) -> dict[str, dict]:
     """Every node's effective parameters, by node."""
-    files = run_files(arguments)
+    files = run_files(plan)
     return {
         node: {
-            **{name: arguments.settings[name] for name in names if name not in RUN_FILES},
+            **{name: plan.settings[name] for name in names if name not in RUN_FILES},
             **files[node],
         }
         for node, names in NODE_SETTINGS.items()
@@ -54,8 +55,8 @@ def node_parameters(arguments: argparse.Namespace) -> dict[str, dict]:
 def import_writers() -> None:
     """Import the results' writers, whose libraries (matplotlib, rosbags) take most of a second
     to load: run in a thread while the graph explores, it spares the end of the run that wait."""
-    import eg_ros.bag  # noqa: F401
-    import eg_ros.results  # noqa: F401
+    import eg_ros.measures.figures  # noqa: F401
+    import eg_ros.run.bag  # noqa: F401
 
 
 def recorded_steps(path: Path, count: int) -> np.ndarray:
@@ -71,15 +72,15 @@ def recorded_steps(path: Path, count: int) -> np.ndarray:
 
 def write_results(
     folder: Path,
-    arguments,
+    plan: RunPlan,
     world: World,
     transitions: np.ndarray,
     progress,
     snapshot,
     landscape,
     starts_again: dict[str, dict[str, int]],
-    timing: dict,
-) -> dict:
+    timing: RunTiming,
+) -> RunSummary:
     """Write the results folder and return its summary. The records are checked first: a run
     whose records disagree leaves no results but its logs. Then the run's own results
     (parameters, counts, steps, summary.json), and only then the optional measures (bag, learning
@@ -103,43 +104,42 @@ def write_results(
             f"the model's record ({len(recorded)} transitions) differs from the gridworld's "
             f"{len(transitions)} executed steps"
         )
-    summary = {
-        "steps": int(len(states)),
-        "world": shape.name,
-        "criterion": arguments.criterion,
-        "horizon": arguments.horizon,
-        "objective": arguments.objective,
-        "seed": arguments.seed,
-        "lava_entries": world.shape.trap_entries(states, next_states),
-        "resets": int(np.sum(resets >= 0)),
-        "states_visited": int(np.count_nonzero(visits)),
-        "n_states": world.n_states,
-        "model_transitions": int(snapshot["sequence"]),
-        "model_observations": int(snapshot["total"]),
-        **timing,
-        "recorded_transitions": int(len(recorded)),
-    }
-    # Per node: "respawns" after a death, "restarts" of a node newcomers could not reach.
-    summary.update({kind: dict(counts) for kind, counts in starts_again.items()})
-    if summary["model_transitions"] != summary["steps"]:
+    config = plan.config
+    summary = RunSummary(
+        steps=int(len(states)),
+        world=shape.name,
+        criterion=config.criterion,
+        horizon=config.horizon,
+        objective=config.objective,
+        seed=config.seed,
+        lava_entries=world.shape.trap_entries(states, next_states),
+        resets=int(np.sum(resets >= 0)),
+        states_visited=int(np.count_nonzero(visits)),
+        n_states=world.n_states,
+        model_transitions=int(snapshot["sequence"]),
+        model_observations=int(snapshot["total"]),
+        recorded_transitions=int(len(recorded)),
+        timing=timing,
+        respawns=dict(starts_again["respawns"]),
+        restarts=dict(starts_again["restarts"]),
+    )
+    if summary.model_transitions != summary.steps:
         raise ExperimentError(
-            f"the model holds {summary['model_transitions']} transitions for {summary['steps']} "
+            f"the model holds {summary.model_transitions} transitions for {summary.steps} "
             "executed steps"
         )
-    per_step = arguments.samples if arguments.config.learns_try_outs else 1
-    if summary["model_observations"] != per_step * summary["steps"]:
+    per_step = config.samples if config.learns_try_outs else 1
+    if summary.model_observations != per_step * summary.steps:
         raise ExperimentError(
-            f"the model learnt {summary['model_observations']} observations from "
-            f"{summary['steps']} steps; {per_step} per step were due"
+            f"the model learnt {summary.model_observations} observations from "
+            f"{summary.steps} steps; {per_step} per step were due"
         )
-    write_counts(folder, arguments, shape, transitions, visits, action_counts)
-    # How far the model is from the world's true table, where the world has one: filled in by
-    # the learning measure below, null until then (and where it fails).
-    summary["learning"] = None
-    summary["measures"] = {}
-    # Written now, before any measure: a measure that kills the process leaves the results.
+    write_counts(folder, plan, shape, transitions, visits, action_counts)
+    # Written now, before any measure: a measure that kills the process leaves the results. The
+    # learning curve (how far the model is from the world's true table, where the world has one)
+    # is filled in by its measure below, null until then and where it fails.
     write_summary(folder, summary)
-    measures = summary["measures"]
+    measures = summary.measures
     if isinstance(landscape, str):
         measures["landscape"] = f"failed: {landscape}"
     elif landscape is not None:
@@ -148,29 +148,29 @@ def write_results(
     try_outs = read_try_outs(folder / MODEL_RECORD_NAME)
     start = int(transitions[0, 0]) if len(transitions) else world.state
     title = (
-        f"{arguments.criterion} T={arguments.horizon}, {Path(shape.name).name},"
+        f"{config.criterion} T={config.horizon}, {Path(shape.name).name},"
         f" {len(states)} steps"
     )
 
     def bag() -> str:
-        from eg_ros.bag import write_bag
+        from eg_ros.run.bag import write_bag
 
         write_bag(folder / BAG_NAME, transitions, state_cells(shape), start, try_outs)
         return WRITTEN
 
     def learning() -> str:
-        from eg_ros.reproduction.learning import run_curve
-        from eg_ros.results import write_learning_curve
+        from eg_ros.measures.figures import write_learning_curve
+        from eg_ros.measures.learning import run_curve
 
-        curve = run_curve(world, arguments.config, transitions, try_outs)
+        curve = run_curve(world, config, transitions, try_outs)
         if curve is None:
             return "not made: the world has no known table small enough to measure against"
-        summary["learning"] = curve
+        summary.learning = curve
         write_learning_curve(curve, folder / "learning.png", title)
         return WRITTEN
 
     def visitation() -> str:
-        from eg_ros.results import write_heat_map
+        from eg_ros.measures.figures import write_heat_map
 
         if shape.grid is None:
             return "not made: the world has no map"
@@ -198,23 +198,31 @@ def optional_measure(name: str, measure: Callable[[], str]) -> str:
         return reason
 
 
-def write_summary(folder: Path, summary: dict) -> None:
+def write_summary(folder: Path, summary: RunSummary) -> None:
     """``summary.json``, replaced whole: a reader never sees a half-written file."""
     partial = folder / "summary.json.partial"
-    partial.write_text(json.dumps(summary, indent=2))
+    partial.write_text(json.dumps(summary.as_json(), indent=2))
     os.replace(partial, folder / "summary.json")
 
 
-def write_counts(folder, arguments, shape, transitions, visits, action_counts) -> None:
-    """The run's parameters (config.json), visits, action counts and transitions (.npy, .csv)."""
+def write_counts(folder, plan: RunPlan, shape, transitions, visits, action_counts) -> None:
+    """The run's plan (config.json), visits, action counts and transitions (.npy, .csv)."""
     config = {
-        key: str(value) if isinstance(value, Path) else value
-        for key, value in vars(arguments).items()
-        if key not in ("config", "settings", *OPTIONS)
+        "out": str(plan.out),
+        "params_file": None if plan.params_file is None else str(plan.params_file),
+        "domain_id": plan.domain_id,
+        "landscape": plan.landscape,
+        "compare_core": plan.compare_core,
+        "quiet": plan.quiet,
+        "start_timeout": plan.start_timeout,
+        "stall_timeout": plan.stall_timeout,
+        "recover_after": plan.recover_after,
+        "remote": list(plan.remote),
+        "respawn": plan.respawn,
+        "settings": dict(plan.settings),
+        "explorer_config": plan.config.to_dict(),
+        "node_parameters": node_parameters(plan),
     }
-    config["settings"] = arguments.settings
-    config["explorer_config"] = arguments.config.to_dict()
-    config["node_parameters"] = node_parameters(arguments)
     (folder / "config.json").write_text(json.dumps(config, indent=2))
     np.save(folder / "visits.npy", visits)
     np.save(folder / "action_counts.npy", action_counts)

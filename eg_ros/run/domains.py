@@ -8,7 +8,7 @@ import os
 import tempfile
 from pathlib import Path
 
-from eg_ros.run_errors import ExperimentError
+from eg_ros.run.errors import ExperimentError
 
 DOMAIN_IDS = range(1, 102)  # valid ROS 2 domain ids on Linux with the default port mapping
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from eg_ros.exit_codes import UNDISCOVERED
-from eg_ros.run_errors import ExperimentError
+from eg_ros.run.errors import ExperimentError
 from eg_ros.stacks import ask_for_stacks
 
 #: Nodes whose state survives a restart: the gridworld's and the model's records, the model's

@@ -1,9 +1,8 @@
-"""Start the graph as processes, follow a run, collect its results (used by
-scripts/run_experiment.py)."""
+"""One run's graph session: start the nodes as processes, follow the run, stop them, and hand the
+records to the results writer (scripts/run_experiment.py, ``python -m eg_ros.run``)."""
 
 from __future__ import annotations
 
-import argparse
 import os
 import signal
 import sys
@@ -15,13 +14,12 @@ from typing import Callable
 import numpy as np
 
 from eg_ros.core.explorer import explore
-from eg_ros.domains import claim_domain_id, node_environment
+from eg_ros.run.domains import claim_domain_id, node_environment
+from eg_ros.run.errors import ExperimentError
 from eg_ros.params_files import params_file_text
-from eg_ros.progress import Progress
-from eg_ros.run_errors import ExperimentError
-from eg_ros.run_options import make_core_world, parse_arguments
-from eg_ros.run_results import (
-    PARAMETERS_NAME,
+from eg_ros.run.plan import PARAMETERS_NAME, RunPlan, parse_plan
+from eg_ros.run.progress import Progress
+from eg_ros.run.results import (
     WORLD_RECORD_NAME,
     import_writers,
     recorded_steps,
@@ -29,28 +27,31 @@ from eg_ros.run_results import (
     write_results,
     write_summary,
 )
-from eg_ros.shm_ports import replaced_ports
+from eg_ros.run.shm_ports import replaced_ports
+from eg_ros.run.summary import RunTiming
+from eg_ros.run.supervisor import Graph, beside_chain
 from eg_ros.stacks import answer_stack_requests
-from eg_ros.supervisor import Graph, beside_chain
 
 #: Seconds a node has to answer a newcomer's request once the run stalled: far above a healthy
 #: answer (milliseconds), so that a node busy in one long computation is not taken for the fault.
 ANSWER_WAIT = 10.0
 
 
-def run_experiment(arguments: argparse.Namespace) -> int:
+def run_experiment(plan: RunPlan) -> int:
+    """Run ``plan`` through the graph: 0 once its results are written (1 where --compare-core
+    found the graph apart from the core)."""
     import rclpy
-    from eg_ros.graph_client import GraphClient, StalledError
+    from eg_ros.run.graph_client import GraphClient, StalledError
 
-    folder: Path = arguments.out
+    folder: Path = plan.out
     (folder / "logs").mkdir(parents=True)
-    domain, lock = claim_domain_id(arguments.domain_id)
+    domain, lock = claim_domain_id(plan.domain_id)
     env = node_environment(domain)
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     params_file = folder / PARAMETERS_NAME
     params_file.write_text(
         params_file_text(
-            arguments.settings,
+            plan.settings,
             f"The effective parameters of the run in {folder}; repeat it with\n"
             f"python3 scripts/run_experiment.py --params-file {params_file}",
         )
@@ -58,11 +59,11 @@ def run_experiment(arguments: argparse.Namespace) -> int:
     graph = Graph(
         folder,
         env,
-        arguments.respawn,
+        plan.respawn,
         params_file,
-        beside_chain=beside_chain(arguments.config.gain_settings().criterion_entry.server),
+        beside_chain=beside_chain(plan.config.gain_settings().criterion_entry.server),
     )
-    parameters = run_files(arguments)
+    parameters = run_files(plan)
     started = time.monotonic()
     from rclpy.signals import SignalHandlerOptions
 
@@ -81,7 +82,7 @@ def run_experiment(arguments: argparse.Namespace) -> int:
         graph.check_alive()
 
     def recover() -> None:
-        restart_unreachable(graph, arguments.recover_after, check_alive)
+        restart_unreachable(graph, plan.recover_after, check_alive)
 
     client = None
     try:
@@ -90,7 +91,7 @@ def run_experiment(arguments: argparse.Namespace) -> int:
         # be exploring before this script sees every service: the exploring time counts from here.
         launched = time.monotonic()
         for node in ("gridworld", "model", "empowerment", "explorer"):
-            if node not in arguments.remote:
+            if node not in plan.remote:
                 graph.start(node, parameters[node])
         client = GraphClient()
         client.wait_ready(
@@ -101,24 +102,24 @@ def run_experiment(arguments: argparse.Namespace) -> int:
                 "model/snapshot",
                 "empowerment/compute_gains",
             ],
-            arguments.start_timeout,
+            plan.start_timeout,
             check_alive,
             # Only once a node was respawned: a first start may be slow, and a respawn joining a
             # graph is what newcomers failed at.
             lambda: recover() if graph.respawns or graph.restarts else None,
-            arguments.recover_after,
+            plan.recover_after,
         )
         graph.lower_shares()
         threading.Thread(target=import_writers, daemon=True).start()
-        display = None if arguments.quiet else Progress(arguments.steps)
+        display = None if plan.quiet else Progress(plan.steps)
         try:
             progress = client.follow(
-                arguments.steps,
+                plan.steps,
                 check_alive,
                 None if display is None else lambda p: display.update(p.steps_done),
-                arguments.stall_timeout,
+                plan.stall_timeout,
                 recover,
-                arguments.recover_after,
+                plan.recover_after,
             )
         except StalledError as error:
             tails = graph.log_tails()
@@ -133,15 +134,15 @@ def run_experiment(arguments: argparse.Namespace) -> int:
         # A gridworld of this run records into the results folder: read there once it stopped, as
         # the service answers with a message per step (seconds for 50,000 steps).
         transitions = (
-            client.transitions(arguments.steps) if "gridworld" in arguments.remote else None
+            client.transitions(plan.steps) if "gridworld" in plan.remote else None
         )
         snapshot = client.snapshot(
-            arguments.steps, check_alive, recover=recover, recover_after=arguments.recover_after
+            plan.steps, check_alive, recover=recover, recover_after=plan.recover_after
         )
         landscape = None
-        if arguments.landscape:
+        if plan.landscape:
             try:
-                landscape = client.landscape(arguments.horizon)
+                landscape = client.landscape(plan.config.horizon)
             except RuntimeError as refused:  # an optional measure: the run's results stay
                 landscape = str(refused)
     finally:
@@ -155,48 +156,44 @@ def run_experiment(arguments: argparse.Namespace) -> int:
     if stop_requests:
         raise Stopped(stop_requests[0])
     if transitions is None:
-        transitions = recorded_steps(folder / WORLD_RECORD_NAME, arguments.steps)
-    world = make_core_world(arguments)
+        transitions = recorded_steps(folder / WORLD_RECORD_NAME, plan.steps)
+    world = plan.world
     summary = write_results(
         folder,
-        arguments,
+        plan,
         world,
         transitions,
         progress,
         snapshot,
         landscape,
         {"respawns": graph.respawns, "restarts": graph.restarts},
-        {
-            "domain_id": domain,
-            "seconds_total": time.monotonic() - started,
-            # From the nodes' launch to the explorer's last step: their start-up is in it.
-            "seconds_exploring": finished - launched,
-            "steps_per_second": arguments.steps / max(finished - launched, 1e-9),
-            # The explorer's own rate, from its first step (since its last start, if it was
-            # respawned): the graph's per-step cost with no process start-up in it.
-            "explorer_steps_per_second": progress.steps_per_second,
-            # Per-step latency the explorer measured (since its last start, if it was respawned).
-            "step_ms": {
+        RunTiming(
+            domain_id=domain,
+            seconds_total=time.monotonic() - started,
+            seconds_exploring=finished - launched,
+            steps_per_second=plan.steps / max(finished - launched, 1e-9),
+            explorer_steps_per_second=progress.steps_per_second,
+            step_ms={
                 "p50": progress.step_p50_ms,
                 "p99": progress.step_p99_ms,
                 "max": progress.step_max_ms,
             },
-        },
+        ),
     )
-    if arguments.compare_core:
+    if plan.compare_core:
         core_started = time.monotonic()
-        core = explore(make_core_world(arguments), arguments.config, arguments.steps)
-        summary["core_seconds"] = time.monotonic() - core_started
+        core = explore(plan.fresh_world(), plan.config, plan.steps)
+        summary.core_seconds = time.monotonic() - core_started
         same = core.actions == transitions[:, 1].tolist() and np.array_equal(
             core.visits, np.bincount(transitions[:, 0], minlength=world.n_states)
         )
-        summary["graph_equals_core"] = bool(same)
+        summary.graph_equals_core = bool(same)
         write_summary(folder, summary)
         if not same:
             print(f"graph and core runs differ: see {folder}", file=sys.stderr)
             return 1
     print(
-        f"results in {folder}: {arguments.steps} steps in {finished - launched:.1f} s from the"
+        f"results in {folder}: {plan.steps} steps in {finished - launched:.1f} s from the"
         f" nodes' launch; the explorer took {progress.steps_per_second:.0f} steps/s from its"
         " first step"
     )
@@ -217,7 +214,7 @@ def restart_unreachable(
 ) -> None:
     """Restart the nodes of ``graph`` that a newly joining process cannot reach, the run having
     made no progress for ``stalled_for`` s."""
-    from eg_ros.graph_client import unreachable
+    from eg_ros.run.graph_client import unreachable
 
     asked = {node: graph.processes[node] for node in graph.processes if graph.may_restart(node)}
     for node in unreachable(asked, ANSWER_WAIT, check_alive) if asked else []:
@@ -237,13 +234,12 @@ def _terminate(*_) -> None:
 
 
 def main(argv: list[str]) -> int:
-    """The command line of scripts/run_experiment.py (also ``python -m eg_ros.orchestration`` once
-    set up)."""
+    """The command line of scripts/run_experiment.py (also ``python -m eg_ros.run`` once set
+    up)."""
     signal.signal(signal.SIGTERM, _terminate)
     answer_stack_requests()
     try:
-        arguments = parse_arguments(argv)
-        return run_experiment(arguments)
+        return run_experiment(parse_plan(argv))
     except ExperimentError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
@@ -260,7 +256,3 @@ def main(argv: list[str]) -> int:
     except Terminated:
         print("\nterminated: every node was stopped", file=sys.stderr)
         return 128 + signal.SIGTERM
-
-
-if __name__ == "__main__":
-    raise SystemExit(main(sys.argv[1:]))
