@@ -140,6 +140,16 @@ def plan_of_choice(config: ExplorerConfig, choice: int, n_actions: int) -> list[
     return [int(a) for a in sequence]
 
 
+@dataclass(frozen=True)
+class Move:
+    """A decided action, the (n,) try-outs the model will learn of it (None: its transition), and
+    the decision's gains where this step decided (None within a plan)."""
+
+    action: int
+    try_outs: np.ndarray | None
+    gains: GainResult | None
+
+
 @dataclass
 class ExplorationResult:
     """What a run records. Arrays: visits (S,) steps started in each state; action_counts (A,);
@@ -213,8 +223,17 @@ class Explorer:
 
     def step(self) -> Transition:
         """Choose (if no plan is pending), execute and learn from one action."""
+        move = self.decide()
+        transition = self.execute(move)
+        self.learn(move, transition)
+        return transition
+
+    def decide(self) -> "Move":
+        """The next action: the plan's next, or a new decision's first at the current state (on
+        the model as it is now)."""
         world, step = self.world, self.world.step_count
         state = world.state
+        samples = None
         decided = not self.plan
         if decided:
             samples = self.hypothetical_samples(step)
@@ -231,15 +250,20 @@ class Explorer:
             self.last_choice = choice_at(self.config, self.last_gains.gains, step)
             self.plan = plan_of_choice(self.config, self.last_choice, world.n_actions)
         action = self.plan.pop(0)
-        try_outs = None
-        if self.config.learns_try_outs:
-            try_outs = self.update_batch(action, samples if decided else None)
-        transition = world.step(action)
-        learn(self.model, transition, try_outs)
-        self._record(transition, self.last_gains if decided else None)
+        try_outs = self.update_batch(action, samples) if self.config.learns_try_outs else None
+        return Move(action, try_outs, self.last_gains if decided else None)
+
+    def execute(self, move: "Move") -> Transition:
+        """Execute a decided move in the world."""
+        transition = self.world.step(move.action)
         if transition.reset_to >= 0:
             self.plan.clear()
         return transition
+
+    def learn(self, move: "Move", transition: Transition) -> None:
+        """Teach the model the executed ``move`` and record it."""
+        learn(self.model, transition, move.try_outs)
+        self._record(transition, move.gains)
 
     def update_batch(self, action: int, samples: np.ndarray | None) -> np.ndarray:
         """(n,) try-outs of ``action`` from the current state that the model learns: a fresh batch
