@@ -41,7 +41,7 @@ explorer:
     batches: 1
     gain_mode: oracle
     sequence_execution: whole
-    update: try_outs
+    update: fresh_try_outs
     tie_tolerance: 1.0e-08
     tie_break: draw
     steps: 50000

@@ -216,8 +216,9 @@ SETTINGS: dict[str, Setting] = _settings(
     # seeds.
     Setting(
         "update",
-        "try_outs",
-        "a step teaches the model its transition, or its action's try-outs",
+        "fresh_try_outs",
+        "a step teaches the model its transition, the decision's try-outs of its action"
+        " (Algorithm 1 read literally: a selected sample), or as many fresh ones",
         choices=UPDATES,
         live=True,
     ),

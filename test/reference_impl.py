@@ -283,10 +283,17 @@ def explore(
             if objective == "sequence" and sequence_execution == "first":
                 plan = plan[:1]
         action = plan.pop(0)
-        # update "try_outs": the model learns the executed action's try-outs from this state, not
-        # its one step.
-        learns_try_outs = update == "try_outs" and gain_mode == "oracle" and criterion != "random"
-        try_outs = world.probe(samples)[action] if learns_try_outs else None
+        # A try-out reading: the model learns `samples` try-outs of the executed action from this
+        # state, not its one step, whatever the criterion: the decision's probe of this step
+        # ("try_outs"), or a fresh batch from the update stream ("fresh_try_outs").
+        learns_try_outs = update in ("try_outs", "fresh_try_outs") and gain_mode == "oracle"
+        try_outs = None
+        if learns_try_outs:
+            try_outs = (
+                world.try_outs(action, samples)
+                if update == "fresh_try_outs"
+                else world.probe(samples)[action]
+            )
         transition = world.step(action)
         if try_outs is None:
             counts[transition.action, transition.state, transition.next_state] += 1

@@ -226,6 +226,10 @@ def test_every_module_of_the_runtime_package_serves_the_runtime():
         if isinstance(n, ast.Assign) and getattr(n.targets[0], "id", "") == "NODES"
     )
     imported |= {f"eg_ros.nodes.{node}_node" for node in nodes}
+    # The core's public API (``from eg_ros.core import name``, as the README shows).
+    import eg_ros.core
+
+    imported |= {f"eg_ros.core.{module}" for module in eg_ros.core._HOMES}
     # Modules run with `python -m`: a __main__ module, or one with a __main__ guard.
     imported |= {
         ".".join(p.relative_to(ROOT).with_suffix("").parts)

@@ -191,14 +191,22 @@ def test_eg_at_the_start_is_equal_for_every_action():
         assert gains.min() > least and np.allclose(gains, gains[0], atol=1e-9), (support, gains)
 
 
-def test_eg_prefers_the_reliable_action_once_noise_is_known():
-    # "up" is replaced with probability 0.8: after learning, trying it again gains less than a
-    # reliable move.
+@pytest.mark.parametrize(
+    "update, prefers_reliable", [("try_outs", True), ("fresh_try_outs", False)]
+)
+def test_eg_prefers_the_reliable_action_only_when_it_learns_its_decisions_own_try_outs(
+    update, prefers_reliable
+):
+    """The action up is replaced w.p. 0.8. Learning the batch that won the argmax, the model
+    believes up more reliable than it is, and a try-out showing its noise would lower E^1: EG
+    avoids it (the paper's Fig. 3). Learning fresh batches, the model knows the noise, and each
+    new batch of up still moves its posterior (eq. 12's progress) where a learnt reliable move
+    gains nothing: EG takes up more."""
     world = GridWorld.from_preset("open_room", noise={"up": 0.8}, seed=1)
-    explorer = Explorer(world, ExplorerConfig(criterion="eg", horizon=1, seed=1))
+    explorer = Explorer(world, ExplorerConfig(criterion="eg", horizon=1, seed=1, update=update))
     explorer.run(3000)
     up, down = explorer.result.action_counts[2], explorer.result.action_counts[3]
-    assert up < down
+    assert (up < down) == prefers_reliable
 
 
 def test_landscape_of_the_final_model():

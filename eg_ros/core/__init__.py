@@ -2,8 +2,8 @@
 
 Worlds (:mod:`.gridmap`, :mod:`.world`), the Dirichlet forward model (:mod:`.dirichlet`), T-step
 channels (:mod:`.channel`), Blahut-Arimoto (:mod:`.blahut_arimoto`), empowerment
-(:mod:`.empowerment`), the criteria (:mod:`.criteria`) and the exploration loop of Algorithm 1
-(:mod:`.explorer`). Values in nats."""
+(:mod:`.empowerment`), the criteria (:mod:`.criteria`), the exploration loop of Algorithm 1
+(:mod:`.explorer`) and a team of explorers over one model (:mod:`.team`). Values in nats."""
 
 import sys as _sys
 from importlib import import_module as _import_module
@@ -30,6 +30,7 @@ _HOMES = {
     "explorer": ("ExplorationResult", "Explorer", "ExplorerConfig", "explore"),
     "gridmap": ("GridMap", "MapError", "parse_map"),
     "map_loader": ("builtin_map_names", "load_map"),
+    "team": ("Team", "TeamResult", "explore_team"),
     "world": (
         "ACTIONS", "NOISE_PRESETS", "WORLD_PRESETS", "GridWorld", "Transition", "action_sequences"
     ),

@@ -632,11 +632,11 @@ def markdown(
         "",
         (
             "**The reading.** The paper leaves open what an unvisited (s, a) predicts and what an"
-            " executed step teaches the model; this reproduction uses `support neighbours` and"
-            " `update try_outs`, the reading under which the fidelity study"
-            " (`reports/fidelity/REPORT.md`) found the most claims to hold, at 2,000 steps and on"
-            " its own seeds and rooms; that report confirms (or not) the choice on seeds and room"
-            " sizes it did not see."
+            " executed step teaches the model; this reproduction uses"
+            f" `support {setup['support']}` and `update {setup.get('update', 'transition')}` (the"
+            " README says why the defaults"
+            " are what they are; `reports/fidelity/REPORT.md` measures every claim under each"
+            " reading). Every explorer, random included, learns as many observations a step."
         ),
         "",
         (
