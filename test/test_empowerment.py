@@ -109,27 +109,31 @@ def learnt_model(world: GridWorld, storage: str, steps: int, seed: int):
 
 
 @pytest.mark.parametrize("horizon", [1, 2, 3])
-def test_a_landscape_on_the_cells_within_reach_equals_the_one_on_every_state(horizon):
+def test_channels_on_the_cells_within_reach_give_the_capacities_of_those_on_every_state(horizon):
     from eg_ros.core.blahut_arimoto import blahut_arimoto
-    from eg_ros.core.channel import batched_channels
-    from eg_ros.core.empowerment import model_landscape
+    from eg_ros.core.channel import batched_channels, local_channels
 
     world = GridWorld.from_preset("lava_room", noise={"up": 0.2, "left": 0.1}, seed=4)
     model = learnt_model(world, "dense", 600, 4)
-    assert model.landscape_outputs(horizon) < world.n_states
-    every = np.concatenate([
-        blahut_arimoto(batch, 1e-9, 2000).capacity
-        for batch in batched_channels(model.mean(), horizon, 1 << 30)
-    ])
-    assert np.allclose(model_landscape(model, horizon, 1e-9, 2000).capacity, every, atol=1e-7)
-    # The exact landscape of the true table, which reaches few states from each, too.
-    table = world.transition_matrices()
-    exact = np.concatenate([
-        blahut_arimoto(batch, 1e-9, 2000).capacity
-        for batch in batched_channels(table, horizon, 1 << 30)
-    ])
-    landscape = empowerment_landscape(table, horizon, 1e-9, 2000).capacity
-    assert np.allclose(landscape, exact, atol=1e-7)
+    local, every = (
+        np.concatenate([blahut_arimoto(c, 1e-9, 2000).capacity for c in channels])
+        for channels in (
+            local_channels(model.mean(), horizon, lambda s: model.local_states(s, horizon)),
+            batched_channels(model.mean(), horizon, 1 << 30),
+        )
+    )
+    assert np.allclose(local, every, atol=1e-12)
+
+
+def test_the_exact_landscape_of_a_room_too_large_for_every_state_is_ln_reachable_cells():
+    from eg_ros.core.gridmap import open_room_text, parse_map
+    from eg_ros.core.work_bounds import fits_every_state
+
+    world = GridWorld(parse_map(open_room_text(41)))
+    assert not fits_every_state(world.n_states, 5, 2)  # composed on the cells each reaches
+    landscape = empowerment_landscape(world.transition_matrices(), 2).capacity
+    expected = [np.log(reachable(world, s, 2)) for s in range(world.n_states)]
+    assert np.allclose(landscape, expected, atol=1e-9)
 
 
 @pytest.mark.parametrize("storage", ["dense", "sparse"])

@@ -30,6 +30,7 @@ from eg_ros.settings import check, default
 
 from .channel import batched_channels, local_channels, reachable_states
 from .forward_model import ForwardModel, check_alpha, draw_dirichlet_rows
+from .work_bounds import fits_every_state
 
 
 def support_mask(grid, support: str) -> np.ndarray | None:
@@ -262,16 +263,23 @@ class DirichletModel(ForwardModel):
         deltas = deltas[kept] if local else deltas[kept][:, cells]
         return mean, int(position[state]), position[rows_state[kept]], deltas, kept
 
+    def _composes_locally(self, horizon: int) -> bool:
+        return not self.full_support and not fits_every_state(
+            self.n_states, self.n_actions, horizon
+        )
+
     def landscape_outputs(self, horizon: int) -> int:
-        """Every state under the ``all`` support; else the most cells within T steps of a state."""
-        if self.full_support:
+        """Every state, or the most cells within T steps of a state where the channels are
+        composed on those (see landscape_channels)."""
+        if not self._composes_locally(horizon):
             return self.n_states
         return max(len(self.local_states(s, horizon)) for s in range(self.n_states))
 
     def landscape_channels(self, horizon: int, max_channel_bytes: int) -> Iterator[np.ndarray]:
-        """The T-step channels of every state under the posterior mean: (B, A**T, S) batches under
-        the ``all`` support; else one (1, A**T, L) channel a state on its cells within T steps."""
-        if self.full_support:
+        """The T-step channels of every state under the posterior mean: (B, A**T, S) batches over
+        every state where those fit the landscape's work bound (fits_every_state); else, under the
+        ``neighbours`` support, one (1, A**T, L) channel a state on its cells within T steps."""
+        if not self._composes_locally(horizon):
             yield from batched_channels(self._mean, horizon, max_channel_bytes)
         else:
             yield from local_channels(

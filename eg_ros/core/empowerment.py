@@ -15,7 +15,7 @@ from .channel import (
     reachable_states,
 )
 from .forward_model import ForwardModel
-from .work_bounds import landscape_iterations
+from .work_bounds import fits_every_state, landscape_iterations
 
 
 def empowerment(
@@ -43,16 +43,17 @@ def empowerment_landscape(
     max_channel_bytes: int = default("max_channel_bytes"),
     stopping: str = default("stopping"),
 ) -> CapacityResult:
-    """Empowerment of every state, (S,) arrays in a CapacityResult: each state's channel on the
-    states the (A, S, S) ``transitions`` reach from it within T steps, or all states in batches
-    that fit memory where a state reaches nearly all."""
-    n_states = transitions.shape[1]
-    support = transitions.any(axis=0)
-    reach = [reachable_states(support, state, horizon) for state in range(n_states)]
-    if max(map(len, reach)) * 2 <= n_states:
-        channels = local_channels(transitions, horizon, reach.__getitem__)
-    else:
+    """Empowerment of every state, (S,) arrays in a CapacityResult: the channels over every state
+    in batches that fit memory, or, where those would not fit a landscape's work bound
+    (fits_every_state), each state's channel on the states the (A, S, S) ``transitions`` reach
+    from it within T steps."""
+    n_actions, n_states, _ = transitions.shape
+    if fits_every_state(n_states, n_actions, horizon):
         channels = batched_channels(transitions, horizon, max_channel_bytes)
+    else:
+        support = transitions.any(axis=0)
+        reach = [reachable_states(support, state, horizon) for state in range(n_states)]
+        channels = local_channels(transitions, horizon, reach.__getitem__)
     parts = [
         blahut_arimoto(batch, tolerance, max_iterations, stopping=stopping) for batch in channels
     ]

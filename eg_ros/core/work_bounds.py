@@ -95,6 +95,14 @@ def check_hypothetical_states(
     return n_actions**candidate_length
 
 
+def fits_every_state(n_states: int, n_actions: int, horizon: int) -> bool:
+    """Whether a landscape's channels composed over every state (``n_states`` outputs each) fit
+    its work bound; where they do not, they are composed on the states each reaches instead, which
+    gives the same capacities at more cost per unit of work."""
+    floor = LANDSCAPE_WORK_BUDGET / MIN_LANDSCAPE_ITERATIONS
+    return product_at_most(floor, (n_actions, int(horizon)), (n_states, 2)) is not None
+
+
 def landscape_iterations(
     n_states: int, n_actions: int, channel_states: int, horizon: int, max_iterations: int
 ) -> int:
