@@ -395,6 +395,12 @@ def test_services_refuse_bad_requests_and_keep_serving(graph):
             ComputeGains.Request(criterion="eg", state=0, horizon=1),
             "is not served by",
         ),
+        # Both servers read a request alike (eg_ros.nodes.samples): a horizon is never defaulted.
+        (
+            "model/compute_gains",
+            ComputeGains.Request(criterion="ig", state=0, horizon=0),
+            "horizon = 0",
+        ),
     ]
     for service, request, message in bad:
         response = client.call(service, request)

@@ -27,13 +27,17 @@ from eg_ros.core.explorer import LANDSCAPE_MAX_ITERATIONS, learn
 from eg_ros.core.empowerment import model_landscape
 from eg_ros.nodes.anticipation import Anticipated, AnticipationCounts
 from eg_ros.nodes.parameters import declare_settings
-from eg_ros.settings import default
 from eg_ros.nodes.answers import RetryLater, answers
 from eg_ros.nodes.executor import exit_with, spin
 from eg_ros.nodes.gate import SequenceGate
 from eg_ros.nodes.maps import learn_world
 from eg_ros.nodes.messages import grid_message, probe_from_msg, transition_from_msg
-from eg_ros.nodes.samples import request_samples
+from eg_ros.nodes.samples import (
+    SERVER_SETTINGS,
+    request_key,
+    request_samples,
+    request_settings,
+)
 from eg_ros.nodes.qos import LATCHED_QOS, LATEST_QOS, SERVICE_QOS, STREAM_QOS
 from eg_ros.transition_record import Step
 from eg_ros_interfaces.msg import ProbeResult, Transition as TransitionMsg
@@ -133,29 +137,12 @@ class EmpowermentNode(Node):
     def settings_for(self, request: ComputeGains.Request) -> GainSettings:
         """The GainSettings of a gains request (ValueError naming a bad field), reused across
         requests."""
-        key = (
-            int(request.horizon),
-            request.objective or default("objective"),
-            max(1, request.samples),
-            request.gain_mode or default("gain_mode"),
-            max(1, request.batches),
-        )
+        key = request_key(request)
         if key not in self._settings:
             if len(self._settings) >= 64:
                 self._settings.clear()  # a bound for a client that keeps changing its requests
-            horizon, objective, samples, gain_mode, batches = key
-            get = self.values.get
-            self._settings[key] = GainSettings(
-                criterion="eg",
-                horizon=horizon,
-                objective=objective,
-                samples=samples,
-                gain_mode=gain_mode,
-                tolerance=get("tolerance"),
-                max_iterations=get("max_iterations"),
-                stopping=get("stopping"),
-                tie_tolerance=get("tie_tolerance"),
-                batches=batches,
+            self._settings[key] = request_settings(
+                key, **{name: self.values[name] for name in SERVER_SETTINGS}
             )
             # Before anything the request's horizon, try-outs or batches size is computed.
             self._settings[key].check_work(self.shape.n_actions, 1)

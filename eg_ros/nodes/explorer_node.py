@@ -53,6 +53,7 @@ from eg_ros.nodes.maps import learn_world, REMIND_EVERY
 from eg_ros.nodes.markers import decision_markers, landscape_markers
 from eg_ros.nodes.messages import grid_message, probe_from_msg, transition_from_msg
 from eg_ros.nodes.qos import LATCHED_QOS, SERVICE_QOS, STATUS_QOS
+from eg_ros.nodes.samples import gains_request
 from eg_ros_interfaces.action import Explore
 from eg_ros_interfaces.msg import Progress, State
 from eg_ros_interfaces.srv import ComputeGains, Execute, GetTransitions, Probe
@@ -312,18 +313,7 @@ class ExplorerNode(Node):
             # Computed here, with no model: the table's gain function of such a criterion needs
             # none.
             return criterion.gains(None, state, settings, sequences, None, None).gains, None
-        request = ComputeGains.Request(
-            criterion=config.criterion,
-            state=state,
-            horizon=config.horizon,
-            objective=config.objective,
-            gain_mode=config.gain_mode,
-            samples=config.samples,
-            batches=config.batches,
-            seed=config.seed,
-            step=step,
-            expected_sequence=step,
-        )
+        request = gains_request(config, state, step)
         if config.gain_mode == "oracle":
             # The sizes the probe declares (the server checks its data against them).
             if probe is None or (probe.candidates, probe.samples, probe.length) != (

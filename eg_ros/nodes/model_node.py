@@ -9,7 +9,7 @@ import numpy as np
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
-from eg_ros.core.criteria import GainSettings, check_served, compute_gains
+from eg_ros.core.criteria import check_served, compute_gains
 from eg_ros.core.models import forward_model
 from eg_ros.core.shape import WorldShape
 from eg_ros.core.explorer import learn
@@ -17,13 +17,12 @@ from eg_ros.core.work_bounds import MAX_TRANSITIONS_PER_ANSWER
 from eg_ros.core.world import Transition
 from eg_ros.transition_record import Step, TransitionRecord
 from eg_ros.nodes.parameters import declare_settings
-from eg_ros.settings import default
 from eg_ros.nodes.answers import RetryLater, answers
 from eg_ros.nodes.executor import exit_with, spin
 from eg_ros.nodes.gate import SequenceGate
 from eg_ros.nodes.maps import learn_world
 from eg_ros.nodes.messages import transition_from_msg, transition_to_msg
-from eg_ros.nodes.samples import request_samples
+from eg_ros.nodes.samples import request_key, request_samples, request_settings
 from eg_ros.nodes.qos import SERVICE_QOS, STREAM_QOS
 from eg_ros_interfaces.msg import ModelUpdate, Transition as TransitionMsg
 from eg_ros_interfaces.srv import ComputeGains, GetSnapshot, GetTransitions
@@ -214,14 +213,7 @@ class ModelNode(Node):
     ) -> ComputeGains.Response:
         response.units = "nats"
         check_served(request.criterion, "model")
-        settings = GainSettings(
-            criterion=request.criterion,
-            horizon=max(1, request.horizon),
-            objective=request.objective or default("objective"),
-            samples=max(1, request.samples),
-            gain_mode=request.gain_mode or default("gain_mode"),
-            batches=max(1, request.batches),
-        )
+        settings = request_settings(request_key(request))
         settings.check_work(self.model.n_actions, 1)  # before anything they size is computed
         timeout = self.values["wait_timeout"]
         expected = int(request.expected_sequence)
