@@ -28,7 +28,7 @@ from eg_ros.core.gridmap import MapError, parse_map
 from eg_ros.core.rng import Stream, generator
 from eg_ros.core.shape import WorldShape
 from eg_ros.core.tabular_world import TabularWorld
-from eg_ros.core.world import Transition
+from eg_ros.core.world import Transition, trap_clock
 
 PREFIX = "gymnasium:"
 #: Action names of the envs whose actions have names (by the env's name, before its version).
@@ -303,20 +303,18 @@ class CopiedEnvWorld:
         if not 0 <= int(action) < self.n_actions:
             raise ValueError(f"action index {action} out of range 0..{self.n_actions - 1}")
         state, reset_to = self.state, -1
-        if self._terminal:
-            next_state = state
-            self.steps_in_trap += 1
-            if self.steps_in_trap >= self.lava_reset_after:
-                reset_to, self._terminal = self._reset(), False
+        was_terminal, truncated = self._terminal, False
+        if was_terminal:
+            next_state = state  # a sink
         else:
-            observed, _, terminated, truncated, _ = self.unwrapped.step(int(action))
+            observed, _, self._terminal, truncated, _ = self.unwrapped.step(int(action))
             next_state = int(observed)
-            if terminated:
-                self._terminal, self.steps_in_trap = True, 0
-                if self.lava_reset_after == 0:
-                    reset_to, self._terminal = self._reset(), False
-            elif truncated:
-                reset_to = self._reset()
+        # A terminal state is a trap: the rule of every world's lava.
+        self.steps_in_trap, reset = trap_clock(
+            self.steps_in_trap, was_terminal, self._terminal, self.lava_reset_after
+        )
+        if reset or (truncated and not self._terminal):
+            reset_to, self._terminal = self._reset(), False
         transition = Transition(self.step_count, state, int(action), next_state, reset_to)
         self.state = transition.state_after
         self.step_count += 1

@@ -207,3 +207,15 @@ def test_a_world_resumes_after_its_recorded_steps_exactly_as_if_it_had_run_on():
     broken = history[:10] + history[11:]
     with pytest.raises(ValueError, match="does not follow step 9"):
         GridWorld.from_preset("lava_room", seed=3).resume(broken)
+
+
+def test_the_trap_rule_counts_the_steps_inside_and_resets_at_the_bound():
+    from eg_ros.core.world import trap_clock
+
+    # Into the trap (count 0), two steps inside (1, 2): the second reaches reset_after = 2.
+    assert trap_clock(7, from_trap=False, into_trap=True, reset_after=2) == (0, False)
+    assert trap_clock(0, from_trap=True, into_trap=True, reset_after=2) == (1, False)
+    assert trap_clock(1, from_trap=True, into_trap=True, reset_after=2) == (0, True)
+    # A step outside leaves the count; reset_after 0 resets on entry.
+    assert trap_clock(3, from_trap=False, into_trap=False, reset_after=2) == (3, False)
+    assert trap_clock(0, from_trap=False, into_trap=True, reset_after=0) == (0, True)

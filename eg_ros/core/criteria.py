@@ -122,12 +122,9 @@ class GainSettings:
         settings would enumerate, carry or compose more than the work bounds allow
         (:mod:`.work_bounds`), its channels on ``n_states`` states. A few logarithms, whatever
         the horizon: call it before anything that the horizon sizes."""
-        sequence = self.objective == "sequence"
-        length = self.horizon if sequence else 1
+        length = candidate_length(self)
         draws = self.draws if self.needs_samples() else 1
-        n_candidates = check_hypothetical_states(
-            n_actions, self.horizon if sequence else 1, draws, length
-        )
+        n_candidates = check_hypothetical_states(n_actions, length, draws, length)
         if self.criterion_entry.builds_channels:
             check_channel_fits(
                 n_actions,

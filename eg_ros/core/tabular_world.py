@@ -18,7 +18,7 @@ from eg_ros.settings import check, default
 from .gridmap import GridMap
 from .rng import Stream, generator
 from .shape import WorldShape
-from .world import Transition, fresh_try_outs, trajectories
+from .world import Transition, fresh_try_outs, trajectories, trap_clock
 
 
 class TabularWorld:
@@ -139,11 +139,10 @@ class TabularWorld:
         state = self.state
         next_state = int(self._sample(np.array([state]), np.array([int(action)]), rng)[0])
         reset_pick = self._draw_initial(rng)
-        reset_to = -1
-        if self.traps[next_state]:
-            self.steps_in_trap = self.steps_in_trap + 1 if self.traps[state] else 0
-            if self.steps_in_trap >= self.lava_reset_after:
-                reset_to, self.steps_in_trap = reset_pick, 0
+        self.steps_in_trap, reset = trap_clock(
+            self.steps_in_trap, self.traps[state], self.traps[next_state], self.lava_reset_after
+        )
+        reset_to = reset_pick if reset else -1
         transition = Transition(self.step_count, state, int(action), next_state, reset_to)
         self.state = transition.state_after
         self.step_count += 1
@@ -158,8 +157,12 @@ class TabularWorld:
                     f"recorded step {transition.step} (from state {transition.state}) does not"
                     f" follow step {k - 1}, which left the agent in state {state}"
                 )
-            if self.traps[transition.next_state]:
-                in_trap = in_trap + 1 if self.traps[transition.state] else 0
+            in_trap, _ = trap_clock(
+                in_trap,
+                self.traps[transition.state],
+                self.traps[transition.next_state],
+                self.lava_reset_after,
+            )
             if transition.reset_to >= 0:
                 in_trap = 0
             state = transition.state_after

@@ -274,8 +274,13 @@ class GridWorld:
                     f"recorded step {transition.step} (from state {transition.state}) does not"
                     f" follow step {k - 1}, which left the agent in state {state}"
                 )
-            if self.grid.lava[transition.next_state]:
-                steps_in_lava = steps_in_lava + 1 if self.grid.lava[transition.state] else 0
+            lava = self.grid.lava
+            steps_in_lava, _ = trap_clock(
+                steps_in_lava,
+                lava[transition.state],
+                lava[transition.next_state],
+                self.lava_reset_after,
+            )
             if transition.reset_to >= 0:
                 steps_in_lava = 0
             state = transition.state_after
@@ -336,10 +341,14 @@ class GridWorld:
             rng = generator(self.seed, Stream.WORLD_STEP, self.step_count)
             next_state = int(self._sample(np.array([state]), np.array([action]), rng)[0])
             reset_pick = int(self._resettable[rng.integers(len(self._resettable))])
-            if self.grid.lava[next_state]:
-                self.steps_in_lava = self.steps_in_lava + 1 if self.grid.lava[state] else 0
-                if self.steps_in_lava >= self.lava_reset_after:
-                    reset_to, self.steps_in_lava = reset_pick, 0
+            self.steps_in_lava, reset = trap_clock(
+                self.steps_in_lava,
+                self.grid.lava[state],
+                self.grid.lava[next_state],
+                self.lava_reset_after,
+            )
+            if reset:
+                reset_to = reset_pick
         transition = Transition(self.step_count, state, action, next_state, reset_to)
         self.state = transition.state_after
         self.step_count += 1
@@ -350,6 +359,17 @@ def fresh_try_outs(sample, state: int, action: int, n_samples: int, rng) -> np.n
     """(n,) next states of ``action`` tried n times from ``state``; ``sample(states, actions,
     rng)`` draws the next states of equal-shaped arrays."""
     return sample(np.full(n_samples, state), np.full(n_samples, action), rng)
+
+
+def trap_clock(steps: int, from_trap: bool, into_trap: bool, reset_after: int) -> tuple[int, bool]:
+    """The steps spent inside a trap after one step, and whether that step resets the agent: the
+    paper's lava rule, for every world. A step into a trap from outside starts the count at 0,
+    each further step inside adds one, and at ``reset_after`` the agent is reset (an unobserved
+    jump), the count back to 0; a step outside a trap leaves the count alone."""
+    if not into_trap:
+        return steps, False
+    steps = steps + 1 if from_trap else 0
+    return (0, True) if steps >= reset_after else (steps, False)
 
 
 def trajectories(sample, start: int, horizon: int, n_samples: int, n_actions: int, rng):

@@ -27,7 +27,7 @@ from rclpy.task import Future
 from std_msgs.msg import Bool, String
 from visualization_msgs.msg import MarkerArray
 
-from eg_ros.core.criteria import gain_servers
+from eg_ros.core.criteria import candidate_length, gain_servers
 from eg_ros.core.explorer import ExplorerConfig, choice_at, plan_of_choice
 from eg_ros.core.shape import WorldShape
 from eg_ros.core.work_bounds import MAX_TRANSITIONS_PER_ANSWER
@@ -577,7 +577,7 @@ class ExplorerNode(Node):
             self.decision = Decision(self.state, choice, list(self.plan), gains, ends_of(probe))
         action = self.plan.pop(0)
         probe_next = not self.plan and config.needs_samples and config.gain_mode == "oracle"
-        length = config.horizon if config.objective == "sequence" else 1
+        length = candidate_length(config.gain_settings())
         response = self.call(
             self.execute_client,
             Execute.Request(
