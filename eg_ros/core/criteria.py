@@ -460,14 +460,7 @@ def empowerment_gains(
     elif settings.batches > 1:
         return _mean_gains(settings, channels, init, n_candidates)
     else:
-        batch = _candidates_batch(channels, init)
-        budget = iteration_budget(settings.max_iterations, channels.shape)
-        # The baseline shifts every gain equally, so it is needed only to the reporting precision;
-        # the decision depends on the candidates alone, which run until the near-best set is
-        # proven.
-        baseline = Companion(
-            n_candidates, settings.report_tolerance, min(budget, BASELINE_MAX_ITERATIONS)
-        )
+        batch, budget, baseline = _certifying(settings, channels, init, n_candidates)
         choice = certify_near_best(
             batch,
             np.arange(n_candidates),
@@ -498,6 +491,21 @@ def empowerment_gains(
     )
 
 
+def _certifying(
+    settings: GainSettings, channels: np.ndarray, init: np.ndarray | None, n_channels: int
+) -> tuple[BlahutArimotoBatch, int, Companion]:
+    """What certifies a request's near-best set: the BA batch of its ``n_channels`` candidate
+    channels and (last) baseline, the iteration budget, and the baseline's companion. The baseline
+    shifts every gain equally, so it is needed only to the reporting precision; the decision
+    depends on the candidates alone, which run until the near-best set is proven."""
+    batch = _candidates_batch(channels, init)
+    budget = iteration_budget(settings.max_iterations, channels.shape)
+    baseline = Companion(
+        n_channels, settings.report_tolerance, min(budget, BASELINE_MAX_ITERATIONS)
+    )
+    return batch, budget, baseline
+
+
 def _candidates_batch(channels: np.ndarray, init: np.ndarray | None) -> BlahutArimotoBatch:
     """The BA batch of a request's candidates and (last) baseline, whose channels share most rows:
     their entropies are computed once."""
@@ -514,11 +522,7 @@ def _mean_gains(
     the best's gain, so that the seeded tie-break chooses among them."""
     batches = settings.batches
     n_candidates = n_channels // batches
-    batch = _candidates_batch(channels, init)
-    budget = iteration_budget(settings.max_iterations, channels.shape)
-    baseline = Companion(
-        n_channels, settings.report_tolerance, min(budget, BASELINE_MAX_ITERATIONS)
-    )
+    batch, budget, baseline = _certifying(settings, channels, init, n_channels)
     choice = certify_near_best_means(
         batch,
         np.arange(n_channels).reshape(n_candidates, batches),
