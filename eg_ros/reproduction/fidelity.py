@@ -17,7 +17,7 @@ import numpy as np
 from eg_ros.core.gridmap import open_room_text
 from eg_ros.core.map_loader import builtin_map_names
 from eg_ros.core.world import ACTIONS, GridWorld
-from eg_ros.reproduction import metrics
+from eg_ros.reproduction import metrics, verdicts
 from eg_ros.reproduction.experiments import Experiment, Variant, paper_experiments
 from eg_ros.reproduction.report import Claim, measures_of, paper_claims
 from eg_ros.reproduction.runner import RunRecord, RunSpec
@@ -265,7 +265,7 @@ def room_claims(
             )
     experiment_of = {e.name: e for e in experiments}
     for horizon in HORIZONS:
-        values, verdicts = [], []
+        values, ps, opposite, stuck = [], [], [], False
         for n, name in present.items():
             if f"EG T={horizon}" not in runs[name]:
                 continue
@@ -274,29 +274,24 @@ def room_claims(
                 for label in ("IG", f"EG T={horizon}")
             }
             eg, ig = m[f"EG T={horizon}"]["inner_to_wall"], m["IG"]["inner_to_wall"]
-            p = metrics.greater(eg, ig)
+            p, other = verdicts.directional(eg, ig)
+            ps.append(p)
+            opposite.append(other)
+            stuck |= verdicts.is_stuck(m[f"EG T={horizon}"])
+            # Summaries leave out the runs whose ratio is undefined, as the test does, and say
+            # how many.
             values.append(
-                f"{n}x{n}: {eg.mean():.2f} vs {ig.mean():.2f} (p = {p:.2g})"
-                if p is not None
-                else f"{n}x{n}: untested"
+                f"{n}x{n}: {metrics.Summary(eg)} vs {metrics.Summary(ig)}"
+                + ("" if p is None else f" (p = {p:.2g})")
             )
-            verdicts.append(metrics.verdict(p))
-        if verdicts:
+        if ps:
             claims.append(
                 Claim(
                     "1b",
                     f"EG T={horizon} visits the inner cells more than IG, in every open room",
-                    "inner/wall visit ratio, EG vs IG (one-sided Welch), per room size",
+                    "inner/wall visit ratio, EG vs IG (one-sided Welch at each size, Holm)",
                     "; ".join(values),
-                    (
-                        "holds"
-                        if all(v == "holds" for v in verdicts)
-                        else (
-                            "untested"
-                            if any(v.startswith("untested") for v in verdicts)
-                            else "does not hold"
-                        )
-                    ),
+                    verdicts.family(ps, opposite, stuck),
                 )
             )
     if "lava_room_large" in runs:

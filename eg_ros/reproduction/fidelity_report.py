@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from eg_ros.core.world import GridWorld  # noqa: E402
-from eg_ros.reproduction import figures, metrics  # noqa: E402
+from eg_ros.reproduction import figures, metrics, verdicts  # noqa: E402
 from eg_ros.reproduction.fidelity import (  # noqa: E402
     HORIZONS,
     ROOM_SIZES,
@@ -399,8 +399,9 @@ def write(
             f" {setup['cpu_seconds'] / 60:.1f} CPU-minutes of exploring when they ran; this"
             f" report's invocation took {setup['wall_seconds'] / 60:.1f} min on {setup['workers']}"
             " worker(s), runs found in the cache included. Every verdict is computed from those"
-            " runs by the reproduction's stated tests (one-sided Welch or one-sample t-tests, p <"
-            f" {metrics.SIGNIFICANCE}; coverage: every seed visits every state)."
+            f" runs by the reproduction's stated tests. {verdicts.RULES} Coverage claims hold"
+            " where every seed visits every state. The robust score counts the claims that hold"
+            " over the whole run and in its last fifth (not those held by a stuck explorer)."
         ),
         "",
     ]

@@ -210,10 +210,3 @@ def decreasing(horizons: np.ndarray, values: np.ndarray) -> float | None:
         return None
     result = stats.spearmanr(horizons, values)
     return float(result.pvalue / 2 if result.statistic < 0 else 1 - result.pvalue / 2)
-
-
-def verdict(p_value: float | None, expect_significant: bool = True) -> str:
-    if p_value is None:
-        return "untested (needs ≥ 2 runs per group)"
-    significant = p_value < SIGNIFICANCE
-    return "holds" if significant == expect_significant else "does not hold"
