@@ -2,7 +2,7 @@
 
 The core's dataclasses take their defaults and their checks from here, the nodes declare their
 parameters from here (`eg_ros.nodes.parameters`), `run_experiment.py` builds its options from here,
-and docs/PARAMETERS.md is generated from here (`python3 -m eg_ros.settings`).
+and docs/PARAMETERS.md is generated from here (`python3 -m eg_ros.parameters_doc`).
 `test/test_settings.py` fails if any of them disagree. Pure Python, no ROS import: the core uses it
 too.
 
@@ -427,54 +427,3 @@ def check(name: str, value) -> Value:
 
 def nodes_of(name: str) -> list[str]:
     return [node for node, names in NODE_SETTINGS.items() if name in names]
-
-
-#: Where the parameters' reference lives (written by ``python3 -m eg_ros.settings``).
-PARAMETERS_DOC = "docs/PARAMETERS.md"
-
-
-def parameters_document() -> str:
-    """docs/PARAMETERS.md: every node parameter (markdown_table) and how to change one."""
-    return (
-        "# Parameters\n\n"
-        "Every node's parameters, generated from `eg_ros/settings.py` by `python3 -m"
-        " eg_ros.settings`. Live ones take a change (`ros2 param set`) at the next decision or\n"
-        "request; the others are read-only. `run_experiment.py` takes each as an option"
-        " (`--world-options`, ...).\n\n" + markdown_table()
-    )
-
-
-def markdown_table() -> str:
-    """The parameter table: every node parameter, its default, range, nodes and liveness."""
-    rows = [
-        "| parameter | default | allowed | nodes | live | meaning |",
-        "| --- | --- | --- | --- | --- | --- |",
-    ]
-    for setting in SETTINGS.values():
-        nodes = nodes_of(setting.name)
-        if not nodes:
-            continue
-        value = (
-            repr(setting.default)
-            if isinstance(setting.default, str)
-            else (
-                f"{setting.default:g}"
-                if isinstance(setting.default, float)
-                else str(setting.default).lower()
-            )
-        )
-        unit = f" ({setting.unit})" if setting.unit else ""
-        where = "all" if len(nodes) == len(NODE_SETTINGS) else ", ".join(nodes)
-        rows.append(
-            f"| `{setting.name}` | `{value}` | {setting.rule()} | {where} | "
-            f"{'yes' if setting.live else 'no'} | {setting.description}{unit} |"
-        )
-    return "\n".join(rows) + "\n"
-
-
-if __name__ == "__main__":
-    from pathlib import Path
-
-    target = Path(__file__).resolve().parents[1] / PARAMETERS_DOC
-    target.write_text(parameters_document())
-    print(target)

@@ -14,13 +14,8 @@ from eg_ros.core.criteria import GainSettings
 from eg_ros.core.explorer import ExplorerConfig
 from eg_ros.params_files import params_file_text, read_params_file
 from eg_ros.reproduction.config_files import shipped_files
-from eg_ros.settings import (
-    NODE_SETTINGS,
-    PARAMETERS_DOC,
-    RUN_FILES,
-    SETTINGS,
-    parameters_document,
-)
+from eg_ros.parameters_doc import PARAMETERS_DOC, parameters_document
+from eg_ros.settings import NODE_SETTINGS, RUN_FILES, SETTINGS
 
 ROOT = Path(__file__).resolve().parents[1]
 CORE_CONFIGS = (ExplorerConfig, GainSettings)
@@ -104,7 +99,7 @@ def test_run_experiment_options_are_the_settings(tmp_path):
 
 def test_the_parameters_reference_is_generated_from_the_settings():
     document = (ROOT / PARAMETERS_DOC).read_text()
-    assert document == parameters_document(), "regenerate it: python3 -m eg_ros.settings"
+    assert document == parameters_document(), "regenerate it: python3 -m eg_ros.parameters_doc"
     for setting in SETTINGS.values():
         if any(setting.name in names for names in NODE_SETTINGS.values()):
             assert f"| `{setting.name}` |" in document
