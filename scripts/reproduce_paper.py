@@ -32,9 +32,11 @@ from eg_ros.reproduction.experiments import paper_experiments, select  # noqa: E
 from eg_ros.reproduction.report import write_report  # noqa: E402
 from eg_ros.reproduction.runner import (  # noqa: E402
     RunSpec,
-    add_dask_argument,
+    add_sweep_arguments,
     core_version,
     run_all,
+    sweep_main,
+    sweep_sizes,
 )
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -48,12 +50,10 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument(
-        "--runs", type=int, default=None, help="seeds per explorer (default 10, as in the paper)"
-    )
-    parser.add_argument(
-        "--steps", type=int, default=None, help="steps per run (default 50,000, as in the paper)"
-    )
+    add_sweep_arguments(
+        parser, 10, 50_000, f"{QUICK_RUNS} runs of {QUICK_STEPS} steps: checks the pipeline, not"
+        " the paper", "paper", ROOT,
+    )  # fmt: skip
     parser.add_argument(
         "--first-seed",
         type=int,
@@ -62,15 +62,6 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
             f"the runs' seeds are this and the next --runs - 1 (default {FIRST_SEED}: apart from"
             " the fidelity study's selection seeds 1-10 and confirmation seeds 101-110)"
         ),
-    )
-    parser.add_argument(
-        "--quick",
-        action="store_true",
-        help=f"{QUICK_RUNS} runs of {QUICK_STEPS} steps: checks the pipeline, not the paper",
-    )
-    add_dask_argument(parser)
-    parser.add_argument(
-        "--workers", type=int, default=os.cpu_count() or 1, help="parallel runs (default: cores)"
     )
     parser.add_argument(
         "--only", nargs="+", metavar="EXPERIMENT", help="run only these experiments"
@@ -104,32 +95,10 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
     parser.add_argument(
         "--ros", action="store_true", help="run every experiment through the ROS 2 node graph"
     )
-    parser.add_argument(
-        "--out", type=Path, default=None, help="report folder (default reports/paper[_quick])"
-    )
-    parser.add_argument(
-        "--cache",
-        type=Path,
-        default=ROOT / "results" / "cache",
-        help="where finished runs are kept (default results/cache)",
-    )
     arguments = parser.parse_args(argv)
-    runs = (
-        arguments.runs if arguments.runs is not None else (QUICK_RUNS if arguments.quick else 10)
-    )
-    steps = (
-        arguments.steps
-        if arguments.steps is not None
-        else (QUICK_STEPS if arguments.quick else 50_000)
-    )
-    if runs < 1:
-        parser.error(f"--runs {runs} must be at least 1")
+    runs, steps = sweep_sizes(parser, arguments, (10, QUICK_RUNS), (50_000, QUICK_STEPS))
     if arguments.first_seed < 0:
         parser.error(f"--first-seed {arguments.first_seed} must be 0 or more")
-    if steps < 1:
-        parser.error(f"--steps {steps} must be at least 1")
-    if arguments.workers < 1:
-        parser.error(f"--workers {arguments.workers} must be at least 1")
     if arguments.support not in SUPPORTS:
         parser.error(
             f"--support '{arguments.support}' is unknown; use one of {', '.join(SUPPORTS)}"
@@ -203,17 +172,7 @@ def main(argv: list[str]) -> int:
             flush=True,
         )
 
-    try:
-        records = run_all(specs, arguments.cache, arguments.workers, progress, arguments.dask)
-    except KeyboardInterrupt:
-        print(
-            "\ninterrupted: finished runs are cached; run the same command again to resume",
-            file=sys.stderr,
-        )
-        return 130
-    except RuntimeError as error:  # a cluster that cannot be reached, a worker that cannot run
-        print(f"reproduce_paper: {error}; finished runs are cached", file=sys.stderr)
-        return 1
+    records = run_all(specs, arguments.cache, arguments.workers, progress, arguments.dask)
     setup = {
         "runs": arguments.runs,
         "seeds": [arguments.first_seed, arguments.first_seed + arguments.runs - 1],
@@ -238,4 +197,4 @@ def main(argv: list[str]) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main(sys.argv[1:]))
+    raise SystemExit(sweep_main("reproduce_paper", main, sys.argv[1:]))

@@ -31,22 +31,16 @@ QUICK_LONG_RUNS, QUICK_LONG_STEPS = 1, 300
 
 
 def parse_arguments(argv: list[str]) -> argparse.Namespace:
-    from eg_ros.reproduction.runner import add_dask_argument
+    from eg_ros.reproduction.runner import add_sweep_arguments, sweep_sizes
 
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument(
-        "--runs", type=int, default=None, help=f"seeds per explorer (default {DEFAULT_RUNS})"
-    )
-    parser.add_argument(
-        "--steps", type=int, default=None, help=f"steps per run (default {DEFAULT_STEPS})"
-    )
-    parser.add_argument(
-        "--quick",
-        action="store_true",
-        help=f"{QUICK_RUNS} seeds x {QUICK_STEPS} steps: checks the pipeline in a few minutes",
-    )
+    add_sweep_arguments(
+        parser, DEFAULT_RUNS, DEFAULT_STEPS,
+        f"{QUICK_RUNS} seeds x {QUICK_STEPS} steps: checks the pipeline in a few minutes",
+        "fidelity", ROOT,
+    )  # fmt: skip
     parser.add_argument(
         "--no-confirm",
         dest="confirm",
@@ -80,24 +74,10 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
         default=None,
         help=f"seeds of the coverage-target runs (default {LONG_RUNS})",
     )
-    add_dask_argument(parser)
-    parser.add_argument(
-        "--workers", type=int, default=os.cpu_count() or 1, help="parallel runs (default: cores)"
-    )
-    parser.add_argument(
-        "--out", type=Path, default=None, help="report folder (default reports/fidelity[_quick])"
-    )
-    parser.add_argument(
-        "--cache",
-        type=Path,
-        default=ROOT / "results" / "cache",
-        help="run cache shared with reproduce_paper.py (default results/cache)",
-    )
     arguments = parser.parse_args(argv)
-    for name in ("runs", "steps", "workers"):
-        value = getattr(arguments, name)
-        if value is not None and value < 1:
-            parser.error(f"--{name} = {value} must be at least 1")
+    arguments.runs, arguments.steps = sweep_sizes(
+        parser, arguments, (DEFAULT_RUNS, QUICK_RUNS), (DEFAULT_STEPS, QUICK_STEPS)
+    )
     return arguments
 
 
@@ -117,8 +97,7 @@ def main(argv: list[str]) -> int:
         )
         return 2
     readings = {n: known[n] for n in names}
-    runs = arguments.runs or (QUICK_RUNS if arguments.quick else DEFAULT_RUNS)
-    steps = arguments.steps or (QUICK_STEPS if arguments.quick else DEFAULT_STEPS)
+    runs, steps = arguments.runs, arguments.steps
     out = arguments.out or ROOT / "reports" / ("fidelity_quick" if arguments.quick else "fidelity")
     specs = fidelity.specifications(readings, runs, steps)
     started = time.perf_counter()
@@ -225,8 +204,6 @@ def main(argv: list[str]) -> int:
 if __name__ == "__main__":
     bootstrap.reexec_in_environment(__file__, sys.argv[1:])
     sys.path.insert(0, str(ROOT))
-    try:
-        raise SystemExit(main(sys.argv[1:]))
-    except RuntimeError as error:  # a cluster that cannot be reached, a worker that cannot run
-        print(f"study_fidelity: {error}; finished runs are cached", file=sys.stderr)
-        raise SystemExit(1) from None
+    from eg_ros.reproduction.runner import sweep_main
+
+    raise SystemExit(sweep_main("study_fidelity", main, sys.argv[1:]))

@@ -29,15 +29,15 @@ QUICK_LONG_RUNS, QUICK_LONG_STEPS = 2, 300
 
 
 def parse_arguments(argv: list[str]) -> argparse.Namespace:
-    from eg_ros.reproduction.runner import add_dask_argument
+    from eg_ros.reproduction.runner import add_sweep_arguments, sweep_sizes
 
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--runs", type=int, default=None, help=f"seeds (default {DEFAULT_RUNS})")
-    parser.add_argument(
-        "--steps", type=int, default=None, help=f"steps per run (default {DEFAULT_STEPS})"
-    )
+    add_sweep_arguments(
+        parser, DEFAULT_RUNS, DEFAULT_STEPS, f"{QUICK_RUNS} seeds x {QUICK_STEPS} steps, 7 x 7",
+        "noise", ROOT,
+    )  # fmt: skip
     parser.add_argument(
         "--batches",
         type=int,
@@ -47,9 +47,6 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
     )
     parser.add_argument(
         "--sizes", type=int, nargs="+", default=[7, 9, 11], help="room sides (default 7 9 11)"
-    )
-    parser.add_argument(
-        "--quick", action="store_true", help=f"{QUICK_RUNS} seeds x {QUICK_STEPS} steps, 7 x 7"
     )
     parser.add_argument(
         "--long-steps",
@@ -70,24 +67,10 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
         action="store_true",
         help="report only the screen's runs already in the cache; the report counts the others",
     )
-    add_dask_argument(parser)
-    parser.add_argument(
-        "--workers", type=int, default=os.cpu_count() or 1, help="parallel runs (default: cores)"
-    )
-    parser.add_argument(
-        "--out", type=Path, default=None, help="report folder (default reports/noise[_quick])"
-    )
-    parser.add_argument(
-        "--cache",
-        type=Path,
-        default=ROOT / "results" / "cache",
-        help="run cache shared with reproduce_paper.py (default results/cache)",
-    )
     arguments = parser.parse_args(argv)
-    for name in ("runs", "steps", "workers"):
-        value = getattr(arguments, name)
-        if value is not None and value < 1:
-            parser.error(f"--{name} = {value} must be at least 1")
+    arguments.runs, arguments.steps = sweep_sizes(
+        parser, arguments, (DEFAULT_RUNS, QUICK_RUNS), (DEFAULT_STEPS, QUICK_STEPS)
+    )
     if any(k < 1 for k in arguments.batches) or sorted(arguments.batches) != arguments.batches:
         parser.error("--batches takes whole numbers >= 1, smallest first, e.g. 1 2 4 8")
     if any(size < 3 for size in arguments.sizes):
@@ -116,8 +99,7 @@ def main(argv: list[str]) -> int:
     from eg_ros.reproduction import noise_report, noise_study
     from eg_ros.reproduction.runner import core_version, run_all
 
-    runs = arguments.runs or (QUICK_RUNS if arguments.quick else DEFAULT_RUNS)
-    steps = arguments.steps or (QUICK_STEPS if arguments.quick else DEFAULT_STEPS)
+    runs, steps = arguments.runs, arguments.steps
     sizes = (7,) if arguments.quick else tuple(arguments.sizes)
     batches = tuple(arguments.batches)
     out = arguments.out or ROOT / "reports" / ("noise_quick" if arguments.quick else "noise")
@@ -193,8 +175,6 @@ def main(argv: list[str]) -> int:
 if __name__ == "__main__":
     bootstrap.reexec_in_environment(__file__, sys.argv[1:])
     sys.path.insert(0, str(ROOT))
-    try:
-        raise SystemExit(main(sys.argv[1:]))
-    except RuntimeError as error:
-        print(f"study_noise: {error}; finished runs are cached", file=sys.stderr)
-        raise SystemExit(1) from None
+    from eg_ros.reproduction.runner import sweep_main
+
+    raise SystemExit(sweep_main("study_noise", main, sys.argv[1:]))

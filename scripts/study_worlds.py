@@ -29,7 +29,7 @@ QUICK_RUNS, QUICK_STEPS = 2, 1000
 
 
 def parse_arguments(argv: list[str]) -> argparse.Namespace:
-    from eg_ros.reproduction.runner import add_sweep_arguments
+    from eg_ros.reproduction.runner import add_sweep_arguments, sweep_sizes
 
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -46,7 +46,11 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
         choices=("fresh_try_outs", "try_outs"),
         help="the update readings to run side by side (default: fresh_try_outs try_outs)",
     )
-    return parser.parse_args(argv)
+    arguments = parser.parse_args(argv)
+    arguments.runs, arguments.steps = sweep_sizes(
+        parser, arguments, (DEFAULT_RUNS, QUICK_RUNS), (DEFAULT_STEPS, QUICK_STEPS)
+    )
+    return arguments
 
 
 def main(argv: list[str]) -> int:
@@ -54,8 +58,7 @@ def main(argv: list[str]) -> int:
     from eg_ros.reproduction import worlds_report
     from eg_ros.reproduction.runner import core_version, run_all
 
-    runs = arguments.runs or (QUICK_RUNS if arguments.quick else DEFAULT_RUNS)
-    steps = arguments.steps or (QUICK_STEPS if arguments.quick else DEFAULT_STEPS)
+    runs, steps = arguments.runs, arguments.steps
     out = arguments.out or ROOT / "reports" / ("worlds_quick" if arguments.quick else "worlds")
     envs = worlds_report.select(arguments.only)
     updates = tuple(arguments.updates or worlds_report.UPDATES)
@@ -85,8 +88,6 @@ def main(argv: list[str]) -> int:
 if __name__ == "__main__":
     bootstrap.reexec_in_environment(__file__, sys.argv[1:])
     sys.path.insert(0, str(ROOT))
-    try:
-        raise SystemExit(main(sys.argv[1:]))
-    except (RuntimeError, ValueError) as error:
-        print(f"study_worlds: {error}; finished runs are cached", file=sys.stderr)
-        raise SystemExit(1) from None
+    from eg_ros.reproduction.runner import sweep_main
+
+    raise SystemExit(sweep_main("study_worlds", main, sys.argv[1:]))

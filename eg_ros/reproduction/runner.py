@@ -314,6 +314,41 @@ def add_sweep_arguments(
     )
 
 
+def sweep_sizes(
+    parser, arguments, runs: tuple[int, int], steps: tuple[int, int]
+) -> tuple[int, int]:
+    """The seeds and steps of a sweep: --runs and --steps as given, else ``runs`` and ``steps``
+    (each (full, quick)) by --quick; argparse's error (exit 2) for a count below 1, --workers
+    too."""
+    quick = int(bool(arguments.quick))
+    chosen = {
+        "runs": arguments.runs if arguments.runs is not None else runs[quick],
+        "steps": arguments.steps if arguments.steps is not None else steps[quick],
+        "workers": arguments.workers,
+    }
+    for name, value in chosen.items():
+        if value < 1:
+            parser.error(f"--{name} {value} must be at least 1")
+    return chosen["runs"], chosen["steps"]
+
+
+def sweep_main(name: str, main: Callable[[list[str]], int], argv: list[str]) -> int:
+    """A sweep script's exit code: ``main(argv)``'s, or 1 with the reason where a cluster cannot
+    be reached or a run cannot be made (finished runs stay cached), 130 on Ctrl-C."""
+    try:
+        return main(argv)
+    except KeyboardInterrupt:
+        print(
+            f"\n{name}: interrupted; finished runs are cached: run the same command again to"
+            " resume",
+            file=sys.stderr,
+        )
+        return 130
+    except (RuntimeError, ValueError) as error:
+        print(f"{name}: {error}; finished runs are cached", file=sys.stderr)
+        return 1
+
+
 def add_dask_argument(parser) -> None:
     """The ``--dask ADDRESS`` option of the scripts that sweep runs."""
     parser.add_argument(
