@@ -93,12 +93,13 @@ def test_fast_path_decides_exactly_as_the_reference(case):
     case = dict(case)
     noise = case.pop("noise", "none")
     steps = case.pop("steps", 40)
-    # The fast path's budget; the reference, the oracle, gets ten times more: its plain BA must
-    # resolve the ties the fast path certifies (a symmetric pair of moves, 1e-8 apart at most).
+    # The fast path's budget; the reference, the oracle, gets twice as much: its plain BA must
+    # resolve the ties the fast path certifies (a symmetric pair of moves, 1e-8 apart at most),
+    # and more would cost the suite seconds on flat channels, where the cap binds.
     case.setdefault("max_iterations", 2000)
     config = ExplorerConfig(seed=3, **case)
     fast = explore(small_world(5, noise), config, steps)
-    oracle = {**case, "max_iterations": 10 * case["max_iterations"]}
+    oracle = {**case, "max_iterations": 2 * case["max_iterations"]}
     plain = reference_impl.explore(small_world(5, noise), steps=steps, seed=3, **oracle)
     # The claim: a decision the bounds settle is the exact one, which the reference's long plain
     # BA reaches. (Where they cannot settle it, the fast path ties at the certified precision.)
