@@ -66,9 +66,8 @@ GRAPH_CASES = [
     ("eg", 2, ["--batches", "3", "--noise", '{"up": 0.3, "left": 0.2}']),  # default readings
     ("eg", 1, ["--gain-mode", "predictive", "--support", "all"]),
     ("eg", 2, ["--objective", "sequence", "--update", "transition", "--noise", '{"up": 0.3}']),
-    ("eg", 1, ["--update", "try_outs", "--noise", '{"up": 0.3, "left": 0.3}']),
     ("ig", 1, []),
-    ("pe", 1, ["--noise", '{"up": 0.3}']),
+    ("pe", 1, ["--noise", '{"up": 0.3}', "--update", "try_outs"]),  # the paper-literal reading
     ("novelty", 1, []),
     ("random", 1, []),
 ]
