@@ -13,7 +13,6 @@ from typing import Callable
 
 import numpy as np
 
-from eg_ros.core.world import World
 from eg_ros.run.errors import ExperimentError
 from eg_ros.run.plan import RunPlan
 from eg_ros.run.summary import RunSummary, RunTiming
@@ -73,7 +72,6 @@ def recorded_steps(path: Path, count: int) -> np.ndarray:
 def write_results(
     folder: Path,
     plan: RunPlan,
-    world: World,
     transitions: np.ndarray,
     progress,
     snapshot,
@@ -88,6 +86,7 @@ def write_results(
     and the results stay.
 
     ``landscape`` is the (S,) final landscape, or the reason (str) it could not be made."""
+    world = plan.world
     shape = world.shape
     states, actions, next_states, resets = transitions.T
     visits = np.bincount(states, minlength=world.n_states)

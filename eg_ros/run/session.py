@@ -157,11 +157,9 @@ def run_experiment(plan: RunPlan) -> int:
         raise Stopped(stop_requests[0])
     if transitions is None:
         transitions = recorded_steps(folder / WORLD_RECORD_NAME, plan.steps)
-    world = plan.world
     summary = write_results(
         folder,
         plan,
-        world,
         transitions,
         progress,
         snapshot,
@@ -185,7 +183,7 @@ def run_experiment(plan: RunPlan) -> int:
         core = explore(plan.fresh_world(), plan.config, plan.steps)
         summary.core_seconds = time.monotonic() - core_started
         same = core.actions == transitions[:, 1].tolist() and np.array_equal(
-            core.visits, np.bincount(transitions[:, 0], minlength=world.n_states)
+            core.visits, np.bincount(transitions[:, 0], minlength=plan.world.n_states)
         )
         summary.graph_equals_core = bool(same)
         write_summary(folder, summary)
